@@ -1,0 +1,202 @@
+//! Exact discretisation of a linear time-invariant interval.
+//!
+//! For `x' = A x + B u + G w` (w unit-intensity white noise, u held constant over the
+//! interval) the exact discrete model over `dt` is
+//!
+//! ```text
+//! x_k = Phi x_{k-1} + Gamma u + w_d,   Phi   = expm(A dt)
+//!                                      Gamma = (∫0^dt expm(A s) ds) B
+//!                                      Qd    = ∫0^dt expm(A s) G Gᵀ expm(Aᵀ s) ds
+//! ```
+//!
+//! These are the blocks Van Loan's method reads off `expm` of the 2N × 2N matrices
+//! `[[-A, G Gᵀ], [0, Aᵀ]]` and `[[A, I], [0, 0]]`. We compute the same blocks without forming
+//! the 2N matrices (so every size stays static): scale `dt` down by `2^s` until
+//! `‖A‖₁ h ≤ 1/4`, sum the Taylor series of the three blocks to round-off, then square back up
+//! with the doubling identities
+//!
+//! ```text
+//! Phi(2h) = Phi(h)²
+//! I(2h)   = I(h) + Phi(h) I(h)                 I(h) = ∫0^h expm(A s) ds
+//! Q(2h)   = Q(h) + Phi(h) Q(h) Phi(h)ᵀ
+//! ```
+//!
+//! The Taylor coefficients of `Q` follow from `Q' = A Q + Q Aᵀ + W`, `Q(0) = 0`:
+//! `Q(h) = Σ_k M_k h^(k+1)/(k+1)!` with `M_0 = W`, `M_k = A M_(k-1) + M_(k-1) Aᵀ`.
+
+use nalgebra::SMatrix;
+
+use crate::{FilterError, Result};
+
+/// The exact discrete-time model of one interval.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Discrete<const N: usize> {
+    /// State transition matrix `Phi = expm(A dt)`.
+    pub phi: SMatrix<f64, N, N>,
+    /// `∫0^dt expm(A s) ds`; multiply by B to get the control matrix Gamma.
+    pub integral: SMatrix<f64, N, N>,
+    /// Process noise covariance `Qd` (symmetric positive semi-definite).
+    pub qd: SMatrix<f64, N, N>,
+}
+
+/// Largest number of Taylor terms; the scaling makes ~20 enough for full precision.
+const MAX_TERMS: usize = 40;
+
+/// Discretise `x' = A x + G w` over `dt_s` seconds, with `w_intensity = G Gᵀ`.
+///
+/// `dt_s` must be finite and non-negative; `dt_s = 0` gives `Phi = I`, `Qd = 0`.
+pub fn discretize<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    w_intensity: &SMatrix<f64, N, N>,
+    dt_s: f64,
+) -> Result<Discrete<N>> {
+    if !dt_s.is_finite() || dt_s < 0.0 {
+        return Err(FilterError::BadInterval { dt_s });
+    }
+    if !a.iter().chain(w_intensity.iter()).all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite {
+            what: "system or noise matrix",
+        });
+    }
+    // Scaling: h = dt / 2^s with ‖A‖₁ h ≤ 1/4, so the Q series ratio 2‖A‖h ≤ 1/2.
+    let norm = a.column_iter().map(|c| c.abs().sum()).fold(0.0, f64::max);
+    let mut squarings = 0u32;
+    let mut h = dt_s;
+    while norm * h > 0.25 && squarings < 60 {
+        h *= 0.5;
+        squarings += 1;
+    }
+
+    let id = SMatrix::<f64, N, N>::identity();
+    let mut phi = id;
+    let mut integral = id * h;
+    let mut qd = w_intensity * h;
+    // term_a = A^k h^k / k!, term_m = M_k h^(k+1) / (k+1)!
+    let mut term_a = id;
+    let mut term_m = w_intensity * h;
+    for k in 1..MAX_TERMS {
+        let kf = k as f64;
+        term_a = (a * term_a) * (h / kf);
+        let am = a * term_m;
+        term_m = (am + am.transpose()) * (h / (kf + 1.0));
+        phi += term_a;
+        integral += term_a * (h / (kf + 1.0));
+        qd += term_m;
+        let small_a = term_a.amax() <= f64::EPSILON * 1e-3 * phi.amax();
+        let small_m = term_m.amax() <= f64::EPSILON * 1e-3 * qd.amax().max(f64::MIN_POSITIVE);
+        if small_a && small_m {
+            break;
+        }
+    }
+    for _ in 0..squarings {
+        qd += phi * qd * phi.transpose();
+        integral += phi * integral;
+        phi *= phi;
+    }
+    // Qd is symmetric in exact arithmetic; remove round-off asymmetry.
+    let qd = (qd + qd.transpose()) * 0.5;
+    Ok(Discrete { phi, integral, qd })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Matrix3};
+
+    #[test]
+    fn gauss_markov_scalar_matches_closed_form() {
+        // x' = -mu x + sigma sqrt(2 mu) w: Phi = e^(-mu dt), Qd = sigma² (1 - e^(-2 mu dt)).
+        let (mu, sigma, dt) = (1.0 / 300.0, 2e-6, 0.1);
+        let a = SMatrix::<f64, 1, 1>::new(-mu);
+        let w = SMatrix::<f64, 1, 1>::new(sigma * sigma * 2.0 * mu);
+        let d = discretize(&a, &w, dt).unwrap();
+        let phi = (-mu * dt).exp();
+        assert!((d.phi[0] - phi).abs() < 1e-15);
+        let q = -sigma * sigma * (-2.0 * mu * dt).exp_m1();
+        assert!((d.qd[0] - q).abs() < 1e-14 * q);
+        assert!((d.integral[0] + (-mu * dt).exp_m1() / mu).abs() < 1e-15);
+    }
+
+    #[test]
+    fn phi_matches_short_taylor_for_small_dt() {
+        let a = Matrix3::new(0.0, -7e-5, -1.6e-7, 7e-5, 0.0, 0.0, 9.8, 0.0, 0.0);
+        let w = Matrix3::zeros();
+        for dt in [1e-4, 1e-3, 1e-2] {
+            let d = discretize(&a, &w, dt).unwrap();
+            let a_dt = a * dt;
+            let taylor = Matrix3::identity() + a_dt + a_dt * a_dt / 2.0;
+            // The remainder is A³dt³/6 in size.
+            let bound = (a_dt * a_dt * a_dt).amax() / 6.0 * 1.01 + 1e-16;
+            assert!((d.phi - taylor).amax() <= bound, "dt {dt}");
+        }
+    }
+
+    #[test]
+    fn rotation_is_exact() {
+        // A = [[0, -w], [w, 0]] → Phi is a rotation by w dt, even for a long interval.
+        let w = 2.0;
+        let a = Matrix2::new(0.0, -w, w, 0.0);
+        let d = discretize(&a, &Matrix2::zeros(), 3.0).unwrap();
+        let (s, c) = (w * 3.0f64).sin_cos();
+        assert!((d.phi - Matrix2::new(c, -s, s, c)).amax() < 1e-13);
+    }
+
+    /// expm(A s) by many small RK4-exact steps, independent of the code under test.
+    fn expm_fine(a: &Matrix3<f64>, s: f64, steps: usize) -> Matrix3<f64> {
+        let h = s / steps as f64;
+        let ah = a * h;
+        let step = Matrix3::identity()
+            + ah
+            + ah * ah / 2.0
+            + ah * ah * ah / 6.0
+            + ah * ah * ah * ah / 24.0;
+        let mut m = Matrix3::identity();
+        for _ in 0..steps {
+            m = step * m;
+        }
+        m
+    }
+
+    #[test]
+    fn qd_is_symmetric_psd_and_equals_fine_integration() {
+        let a = Matrix3::new(0.0, -7e-5, -1.6e-7, 7e-5, -0.01, 0.0, 9.8, 0.3, -0.02);
+        let g = Matrix3::new(1e-3, 0.0, 0.0, 2e-3, 1e-3, 0.0, 0.0, 5e-4, 3e-3);
+        let w = g * g.transpose();
+        let dt = 0.7;
+        let d = discretize(&a, &w, dt).unwrap();
+        assert_eq!(d.qd, d.qd.transpose());
+        let eig = d.qd.symmetric_eigenvalues();
+        assert!(eig.iter().all(|&l| l >= -1e-18), "{eig}");
+        // Composite Simpson over [0, dt].
+        let n = 400;
+        let mut q = Matrix3::zeros();
+        let mut integral = Matrix3::zeros();
+        for i in 0..=n {
+            let s = dt * i as f64 / n as f64;
+            let e = expm_fine(&a, s, 200);
+            let wgt = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            q += e * w * e.transpose() * wgt;
+            integral += e * wgt;
+        }
+        q *= dt / n as f64 / 3.0;
+        integral *= dt / n as f64 / 3.0;
+        assert!((d.qd - q).amax() < 1e-9 * q.amax(), "{} vs {}", d.qd, q);
+        assert!((d.integral - integral).amax() < 1e-9 * integral.amax());
+        assert!((d.phi - expm_fine(&a, dt, 2000)).amax() < 1e-11);
+    }
+
+    #[test]
+    fn rejects_bad_interval() {
+        let a = Matrix2::<f64>::zeros();
+        assert!(discretize(&a, &a, -1.0).is_err());
+        assert!(discretize(&a, &a, f64::NAN).is_err());
+        let d = discretize(&a, &a, 0.0).unwrap();
+        assert_eq!(d.phi, Matrix2::identity());
+    }
+}

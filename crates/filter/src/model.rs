@@ -1,0 +1,134 @@
+//! The model interface and the forward filter that runs any model.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::disc::discretize;
+use crate::kalman::{Estimate, UpdateOutcome};
+use crate::{FilterError, Result};
+
+/// Everything a model may need at one epoch (one GNSS velocity message), as plain numbers
+/// assembled by the caller. SI units; angles in radians.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpochInput {
+    /// Epoch time, ns (sensor time of the GNSS message).
+    pub time_ns: i64,
+    /// Geodetic latitude, rad.
+    pub latitude_rad: f64,
+    /// GNSS north velocity, m/s.
+    pub gnss_velocity_north_mps: f64,
+    /// GNSS east velocity, m/s.
+    pub gnss_velocity_east_mps: f64,
+    /// One-sigma noise of each GNSS velocity component, m/s.
+    pub gnss_velocity_sigma_mps: f64,
+    /// Horizontal-correction accelerometer output along H at the epoch, m/s².
+    pub dg_accel_mps2: f64,
+    /// Horizontal-correction integrator output (north velocity along H) at the epoch, m/s.
+    pub dg_velocity_mps: f64,
+    /// Control applied by the device at the epoch: `[beta rad/s, gamma rad/s, velocity m/s²]`.
+    pub control: [f64; 3],
+}
+
+/// A measurement `y = H x + v`, `v ~ N(0, R)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement<const N: usize, const M: usize> {
+    /// Measured values `y`.
+    pub y: SVector<f64, M>,
+    /// Measurement matrix `H`.
+    pub h: SMatrix<f64, M, N>,
+    /// Measurement noise covariance `R`.
+    pub r: SMatrix<f64, M, M>,
+}
+
+/// A linear error-state model `x' = A x + B u + G w`, `y = H x + v`, with N states and M
+/// measurements per epoch. Implemented by [`crate::dg9::Dg9`] and later models; the filter,
+/// smoother and observability code are generic over it.
+pub trait Model<const N: usize, const M: usize> {
+    /// State names in order (used in reports and observability output).
+    fn state_names(&self) -> [&'static str; N];
+    /// Index of the azimuth error `gamma` (rad) in the state.
+    fn gamma_index(&self) -> usize;
+    /// Initial covariance `P0`.
+    fn initial_covariance(&self) -> SMatrix<f64, N, N>;
+    /// System matrix `A` for the interval starting at epoch `e`.
+    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N>;
+    /// Noise intensity `G Gᵀ` (constant).
+    fn noise_intensity(&self) -> SMatrix<f64, N, N>;
+    /// Known input `B u` held over the interval starting at epoch `e`.
+    fn control(&self, e: &EpochInput) -> SVector<f64, N>;
+    /// The measurement at epoch `e`.
+    fn measurement(&self, e: &EpochInput) -> Measurement<N, M>;
+}
+
+/// One forward-filter epoch.
+#[derive(Clone, Copy, Debug)]
+pub struct Step<const N: usize, const M: usize> {
+    /// Epoch time, ns.
+    pub time_ns: i64,
+    /// Transition from the previous epoch: `Phi` and the prior `x⁻, P⁻` (None at the first epoch).
+    pub transition: Option<(SMatrix<f64, N, N>, Estimate<N>)>,
+    /// Posterior `x⁺, P⁺`.
+    pub posterior: Estimate<N>,
+    /// The measurement update.
+    pub update: UpdateOutcome<M>,
+}
+
+/// Forward Kalman filter over a sequence of epochs (MODEL.md "Discretisation"):
+/// at the first epoch `x = 0, P = P0` and an update; afterwards predict over
+/// `dt = t_k - t_(k-1)` with A and u from epoch k-1, then update.
+pub struct ForwardFilter<'m, Mo, const N: usize, const M: usize> {
+    model: &'m Mo,
+    estimate: Estimate<N>,
+    previous: Option<EpochInput>,
+    gate_nis: Option<f64>,
+    w: SMatrix<f64, N, N>,
+}
+
+impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, N, M> {
+    /// A filter at `x = 0, P = P0`. `gate_nis` is the NIS above which an update is rejected.
+    pub fn new(model: &'m Mo, gate_nis: Option<f64>) -> Self {
+        ForwardFilter {
+            model,
+            estimate: Estimate::new(model.initial_covariance()),
+            previous: None,
+            gate_nis,
+            w: model.noise_intensity(),
+        }
+    }
+
+    /// The current estimate.
+    pub fn estimate(&self) -> &Estimate<N> {
+        &self.estimate
+    }
+
+    /// Processes one epoch: prediction (except at the first) and measurement update.
+    pub fn step(&mut self, e: &EpochInput) -> Result<Step<N, M>> {
+        let transition = match self.previous {
+            None => None,
+            Some(prev) => {
+                let dt_ns = e.time_ns - prev.time_ns;
+                if dt_ns <= 0 {
+                    return Err(FilterError::TimeNotIncreasing {
+                        previous_ns: prev.time_ns,
+                        time_ns: e.time_ns,
+                    });
+                }
+                let dt_s = dt_ns as f64 * 1e-9;
+                let a = self.model.system_matrix(&prev);
+                let d = discretize(&a, &self.w, dt_s)?;
+                // x⁻ = Phi x⁺ + Gamma u,  Gamma u = (∫ expm(As) ds) (B u)
+                let gamma_u = d.integral * self.model.control(&prev);
+                self.estimate.predict(&d.phi, &d.qd, &gamma_u);
+                Some((d.phi, self.estimate))
+            }
+        };
+        let m = self.model.measurement(e);
+        let update = self.estimate.update(&m.y, &m.h, &m.r, self.gate_nis)?;
+        self.previous = Some(*e);
+        Ok(Step {
+            time_ns: e.time_ns,
+            transition,
+            posterior: self.estimate,
+            update,
+        })
+    }
+}
