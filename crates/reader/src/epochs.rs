@@ -1,0 +1,191 @@
+//! Pairs each GNSS epoch with the directional-gyro record interpolated at its time.
+
+use std::collections::VecDeque;
+
+use crate::samples::{DgSample, GnssSample, Sample};
+
+/// The DG record linearly interpolated at a GNSS epoch (heading across the 0/360 wrap).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DgAt {
+    /// Heading reading, deg in [0, 360).
+    pub heading_deg: f64,
+    /// Accelerometer along H, m/s².
+    pub accel_mps2: f64,
+    /// Integrator output, m/s.
+    pub velocity_mps: f64,
+    /// Control `[beta rad/s, gamma rad/s, velocity m/s²]`.
+    pub control: [f64; 3],
+}
+
+/// A GNSS epoch with the DG interpolated at its time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Epoch {
+    /// The GNSS record (its time is the epoch time).
+    pub gnss: GnssSample,
+    /// The DG at that time.
+    pub dg: DgAt,
+}
+
+/// Why a GNSS record produced no epoch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dropped {
+    /// No DG record before it (GNSS starts before the DG).
+    BeforeFirstDg,
+    /// No DG record after it (the log ends).
+    AfterLastDg,
+    /// The bracketing DG records are further apart than the allowed gap.
+    DgGap,
+}
+
+/// Linear interpolation of two DG records at `t_ns` (`a.time_ns ≤ t_ns ≤ b.time_ns`).
+pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
+    let span = (b.time_ns - a.time_ns) as f64;
+    let w = if span > 0.0 {
+        (t_ns - a.time_ns) as f64 / span
+    } else {
+        1.0
+    };
+    let lerp = |x: f64, y: f64| x + w * (y - x);
+    let dh = (b.heading_deg - a.heading_deg + 180.0).rem_euclid(360.0) - 180.0;
+    DgAt {
+        heading_deg: (a.heading_deg + w * dh).rem_euclid(360.0),
+        accel_mps2: lerp(a.accel_mps2, b.accel_mps2),
+        velocity_mps: lerp(a.velocity_mps, b.velocity_mps),
+        control: [
+            lerp(a.control[0], b.control[0]),
+            lerp(a.control[1], b.control[1]),
+            lerp(a.control[2], b.control[2]),
+        ],
+    }
+}
+
+/// Turns time-ordered samples into epochs. A GNSS record waits for the first DG record at or
+/// after its time, then is interpolated between it and the one before.
+#[derive(Debug)]
+pub struct EpochAssembler {
+    max_dg_gap_ns: i64,
+    previous_dg: Option<DgSample>,
+    waiting: VecDeque<GnssSample>,
+    ready: VecDeque<Epoch>,
+    dropped: Vec<(GnssSample, Dropped)>,
+}
+
+impl EpochAssembler {
+    /// An assembler that refuses to interpolate across DG gaps longer than `max_dg_gap_ns`.
+    pub fn new(max_dg_gap_ns: i64) -> Self {
+        EpochAssembler {
+            max_dg_gap_ns,
+            previous_dg: None,
+            waiting: VecDeque::new(),
+            ready: VecDeque::new(),
+            dropped: Vec::new(),
+        }
+    }
+
+    /// Feeds one sample (in time order). Truth samples are ignored here.
+    pub fn push(&mut self, s: &Sample) {
+        match s {
+            Sample::Gnss(g) => {
+                if self.previous_dg.is_some() {
+                    self.waiting.push_back(*g);
+                } else {
+                    self.dropped.push((*g, Dropped::BeforeFirstDg));
+                }
+            }
+            Sample::Dg(d) => {
+                while let Some(g) = self.waiting.front().copied() {
+                    if g.time_ns > d.time_ns {
+                        break;
+                    }
+                    self.waiting.pop_front();
+                    let a = self.previous_dg.expect("waiting implies a previous DG");
+                    if d.time_ns - a.time_ns > self.max_dg_gap_ns {
+                        self.dropped.push((g, Dropped::DgGap));
+                    } else {
+                        self.ready.push_back(Epoch {
+                            gnss: g,
+                            dg: interpolate(&a, d, g.time_ns),
+                        });
+                    }
+                }
+                self.previous_dg = Some(*d);
+            }
+            Sample::Truth(_) => {}
+        }
+    }
+
+    /// Marks the end of input: GNSS records still waiting have no DG after them.
+    pub fn finish(&mut self) {
+        while let Some(g) = self.waiting.pop_front() {
+            self.dropped.push((g, Dropped::AfterLastDg));
+        }
+    }
+
+    /// The next complete epoch.
+    pub fn pop(&mut self) -> Option<Epoch> {
+        self.ready.pop_front()
+    }
+
+    /// Takes the GNSS records dropped since the last call.
+    pub fn take_dropped(&mut self) -> Vec<(GnssSample, Dropped)> {
+        std::mem::take(&mut self.dropped)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dg(t: i64, h: f64) -> DgSample {
+        DgSample {
+            time_ns: t,
+            heading_deg: h,
+            accel_mps2: t as f64,
+            velocity_mps: 0.0,
+            control: [0.0, 1.0, 0.0],
+        }
+    }
+    fn gnss(t: i64) -> GnssSample {
+        GnssSample {
+            time_ns: t,
+            latitude_deg: 0.0,
+            longitude_deg: 0.0,
+            altitude_m: 0.0,
+            velocity_north_mps: 0.0,
+            velocity_east_mps: 0.0,
+            velocity_up_mps: 0.0,
+            velocity_sigma_mps: None,
+        }
+    }
+
+    #[test]
+    fn heading_wraps_through_north() {
+        let at = interpolate(&dg(0, 359.0), &dg(10, 3.0), 5);
+        assert!((at.heading_deg - 1.0).abs() < 1e-12);
+        let at = interpolate(&dg(0, 1.0), &dg(10, 357.0), 5);
+        assert!((at.heading_deg - 359.0).abs() < 1e-12);
+        assert_eq!(at.accel_mps2, 5.0);
+    }
+
+    #[test]
+    fn pairs_and_drops() {
+        let mut a = EpochAssembler::new(100);
+        a.push(&Sample::Gnss(gnss(0)));
+        a.push(&Sample::Dg(dg(1, 10.0)));
+        a.push(&Sample::Gnss(gnss(5)));
+        a.push(&Sample::Dg(dg(11, 20.0)));
+        a.push(&Sample::Gnss(gnss(400)));
+        a.push(&Sample::Dg(dg(500, 20.0)));
+        a.push(&Sample::Gnss(gnss(600)));
+        a.finish();
+        let e = a.pop().unwrap();
+        assert_eq!(e.gnss.time_ns, 5);
+        assert!((e.dg.heading_deg - 14.0).abs() < 1e-12);
+        assert!(a.pop().is_none());
+        let d: Vec<_> = a.take_dropped().into_iter().map(|x| x.1).collect();
+        assert_eq!(
+            d,
+            [Dropped::BeforeFirstDg, Dropped::DgGap, Dropped::AfterLastDg]
+        );
+    }
+}

@@ -1,0 +1,598 @@
+//! Typed samples in sensor-time order.
+
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap};
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+use crate::source::{McapSource, RawMessage};
+use crate::{ReadError, Result};
+
+/// Schema names of the native channels.
+pub mod schema {
+    /// Hardware directional gyro.
+    pub const DG: &str = "dgkf.DirectionalGyro";
+    /// GNSS velocity.
+    pub const GNSS: &str = "dgkf.GnssVelocity";
+    /// Strapdown IMU.
+    pub const IMU: &str = "dgkf.Imu";
+    /// Simulator truth.
+    pub const TRUTH: &str = "dgkf.Truth";
+}
+
+/// What a channel is used for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Role {
+    /// Directional-gyro records.
+    Dg,
+    /// GNSS velocity.
+    Gnss,
+    /// Strapdown IMU samples (recognised, not yet processed).
+    Imu,
+    /// Simulator truth.
+    Truth,
+}
+
+impl Role {
+    /// Lower-case name used in messages and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Dg => "dg",
+            Role::Gnss => "gnss",
+            Role::Imu => "imu",
+            Role::Truth => "truth",
+        }
+    }
+    /// The schema name that identifies the role.
+    pub fn schema(self) -> &'static str {
+        match self {
+            Role::Dg => schema::DG,
+            Role::Gnss => schema::GNSS,
+            Role::Imu => schema::IMU,
+            Role::Truth => schema::TRUTH,
+        }
+    }
+}
+
+/// Topic overrides: `None` finds the role by schema name (the first channel with it wins).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Topics {
+    /// Topic of the directional gyro.
+    pub dg: Option<String>,
+    /// Topic of the GNSS velocity.
+    pub gnss: Option<String>,
+    /// Topic of the IMU.
+    pub imu: Option<String>,
+    /// Topic of the truth channel.
+    pub truth: Option<String>,
+}
+
+/// Gives channels their roles: by configured topic, else by schema name (first channel wins).
+#[derive(Clone, Debug, Default)]
+pub struct RoleFinder {
+    topics: Topics,
+    claimed: BTreeMap<Role, String>,
+}
+
+impl RoleFinder {
+    /// A finder with these overrides.
+    pub fn new(topics: Topics) -> Self {
+        RoleFinder {
+            topics,
+            claimed: BTreeMap::new(),
+        }
+    }
+
+    /// The role of a newly seen channel (call once per channel).
+    pub fn assign(&mut self, topic: &str, schema_name: &str) -> Option<Role> {
+        let role = [Role::Dg, Role::Gnss, Role::Imu, Role::Truth]
+            .into_iter()
+            .find(|&r| match self.topics.get(r) {
+                Some(t) => t == topic,
+                None => schema_name == r.schema() && !self.claimed.contains_key(&r),
+            })?;
+        self.claimed.insert(role, topic.to_string());
+        Some(role)
+    }
+
+    /// The topic that has each role.
+    pub fn claimed(&self) -> &BTreeMap<Role, String> {
+        &self.claimed
+    }
+}
+
+impl Topics {
+    fn get(&self, role: Role) -> Option<&str> {
+        match role {
+            Role::Dg => self.dg.as_deref(),
+            Role::Gnss => self.gnss.as_deref(),
+            Role::Imu => self.imu.as_deref(),
+            Role::Truth => self.truth.as_deref(),
+        }
+    }
+}
+
+/// A directional-gyro record (SI units except heading).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DgSample {
+    /// Sensor time, ns.
+    pub time_ns: i64,
+    /// DG heading reading, deg clockwise from north in [0, 360).
+    pub heading_deg: f64,
+    /// Accelerometer along H, m/s².
+    pub accel_mps2: f64,
+    /// Integrator output along H, m/s.
+    pub velocity_mps: f64,
+    /// Applied control `[beta rad/s, gamma rad/s, velocity m/s²]` (zero when absent).
+    pub control: [f64; 3],
+}
+
+/// A GNSS velocity record.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GnssSample {
+    /// Sensor time, ns.
+    pub time_ns: i64,
+    /// Latitude, deg.
+    pub latitude_deg: f64,
+    /// Longitude, deg.
+    pub longitude_deg: f64,
+    /// Altitude, m.
+    pub altitude_m: f64,
+    /// North velocity, m/s.
+    pub velocity_north_mps: f64,
+    /// East velocity, m/s.
+    pub velocity_east_mps: f64,
+    /// Up velocity, m/s.
+    pub velocity_up_mps: f64,
+    /// The record's own velocity sigma, m/s, if it has one.
+    pub velocity_sigma_mps: Option<f64>,
+}
+
+/// A simulator truth record.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TruthSample {
+    /// Sensor time, ns.
+    pub time_ns: i64,
+    /// True heading, deg.
+    pub heading_deg: f64,
+    /// True error state (MODEL.md order, SI).
+    pub x: [f64; 9],
+}
+
+/// A decoded sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Sample {
+    /// Directional gyro.
+    Dg(DgSample),
+    /// GNSS velocity.
+    Gnss(GnssSample),
+    /// Truth.
+    Truth(TruthSample),
+}
+
+impl Sample {
+    /// Sensor time, ns.
+    pub fn time_ns(&self) -> i64 {
+        match self {
+            Sample::Dg(s) => s.time_ns,
+            Sample::Gnss(s) => s.time_ns,
+            Sample::Truth(s) => s.time_ns,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Time {
+    sec: i64,
+    nsec: i64,
+}
+
+impl Time {
+    fn ns(&self) -> std::result::Result<i64, String> {
+        if !(0..1_000_000_000).contains(&self.nsec) {
+            return Err(format!("timestamp nsec {} outside 0..1e9", self.nsec));
+        }
+        self.sec
+            .checked_mul(1_000_000_000)
+            .and_then(|s| s.checked_add(self.nsec))
+            .ok_or_else(|| format!("timestamp sec {} out of range", self.sec))
+    }
+}
+
+#[derive(Deserialize)]
+struct DgJson {
+    timestamp: Time,
+    heading_deg: f64,
+    accel_mps2: f64,
+    velocity_mps: f64,
+    #[serde(default)]
+    control: Option<ControlJson>,
+}
+
+#[derive(Deserialize, Default)]
+struct ControlJson {
+    #[serde(default)]
+    beta_radps: f64,
+    #[serde(default)]
+    gamma_radps: f64,
+    #[serde(default)]
+    velocity_mps2: f64,
+}
+
+#[derive(Deserialize)]
+struct GnssJson {
+    timestamp: Time,
+    latitude_deg: f64,
+    #[serde(default)]
+    longitude_deg: f64,
+    #[serde(default)]
+    altitude_m: f64,
+    velocity_north_mps: f64,
+    velocity_east_mps: f64,
+    #[serde(default)]
+    velocity_up_mps: f64,
+    #[serde(default)]
+    velocity_sigma_mps: Option<f64>,
+}
+
+#[derive(Deserialize)]
+struct TruthJson {
+    timestamp: Time,
+    heading_deg: f64,
+    x: [f64; 9],
+}
+
+/// Largest plausible vehicle speed, m/s: faster GNSS records are rejected.
+pub const MAX_SPEED_MPS: f64 = 300.0;
+
+fn finite(values: &[f64]) -> std::result::Result<(), String> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err("a value is NaN or infinite".into())
+    }
+}
+
+/// Decodes one message of a known role.
+pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sample, String> {
+    if encoding != "json" {
+        return Err(format!(
+            "message encoding `{encoding}` is not supported for {} (expected json)",
+            role.schema()
+        ));
+    }
+    let bad = |e: serde_json::Error| format!("invalid {} JSON: {e}", role.schema());
+    match role {
+        Role::Dg => {
+            let m: DgJson = serde_json::from_slice(data).map_err(bad)?;
+            let c = m.control.unwrap_or_default();
+            finite(&[
+                m.heading_deg,
+                m.accel_mps2,
+                m.velocity_mps,
+                c.beta_radps,
+                c.gamma_radps,
+                c.velocity_mps2,
+            ])?;
+            Ok(Sample::Dg(DgSample {
+                time_ns: m.timestamp.ns()?,
+                heading_deg: m.heading_deg.rem_euclid(360.0),
+                accel_mps2: m.accel_mps2,
+                velocity_mps: m.velocity_mps,
+                control: [c.beta_radps, c.gamma_radps, c.velocity_mps2],
+            }))
+        }
+        Role::Gnss => {
+            let m: GnssJson = serde_json::from_slice(data).map_err(bad)?;
+            finite(&[
+                m.latitude_deg,
+                m.longitude_deg,
+                m.altitude_m,
+                m.velocity_north_mps,
+                m.velocity_east_mps,
+                m.velocity_up_mps,
+                m.velocity_sigma_mps.unwrap_or(1.0),
+            ])?;
+            if m.latitude_deg.abs() > 90.0 || m.longitude_deg.abs() > 360.0 {
+                return Err(format!(
+                    "position out of range (latitude {} deg, longitude {} deg)",
+                    m.latitude_deg, m.longitude_deg
+                ));
+            }
+            let speed = m.velocity_north_mps.hypot(m.velocity_east_mps);
+            if speed > MAX_SPEED_MPS {
+                return Err(format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"));
+            }
+            if let Some(s) = m.velocity_sigma_mps {
+                if s <= 0.0 {
+                    return Err(format!("velocity_sigma_mps {s} is not positive"));
+                }
+            }
+            Ok(Sample::Gnss(GnssSample {
+                time_ns: m.timestamp.ns()?,
+                latitude_deg: m.latitude_deg,
+                longitude_deg: m.longitude_deg,
+                altitude_m: m.altitude_m,
+                velocity_north_mps: m.velocity_north_mps,
+                velocity_east_mps: m.velocity_east_mps,
+                velocity_up_mps: m.velocity_up_mps,
+                velocity_sigma_mps: m.velocity_sigma_mps,
+            }))
+        }
+        Role::Truth => {
+            let m: TruthJson = serde_json::from_slice(data).map_err(bad)?;
+            finite(&m.x)?;
+            finite(&[m.heading_deg])?;
+            Ok(Sample::Truth(TruthSample {
+                time_ns: m.timestamp.ns()?,
+                heading_deg: m.heading_deg,
+                x: m.x,
+            }))
+        }
+        Role::Imu => Err("IMU input is not processed yet".into()),
+    }
+}
+
+/// Per-channel counts kept while streaming.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ChannelStats {
+    /// Role of the channel, if it has one.
+    pub role: Option<Role>,
+    /// Messages seen.
+    pub messages: u64,
+    /// Messages decoded and used.
+    pub used: u64,
+    /// Skipped messages by reason.
+    pub skipped: BTreeMap<String, u64>,
+}
+
+/// A skipped record, for logs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skipped {
+    /// Topic.
+    pub topic: String,
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// Why.
+    pub reason: String,
+}
+
+/// Options of [`SampleStream`].
+#[derive(Clone, Debug)]
+pub struct StreamOptions {
+    /// Topic overrides.
+    pub topics: Topics,
+    /// Reordering window, ns: samples may arrive this much out of sensor-time order.
+    pub reorder_window_ns: i64,
+    /// Turn the first bad record into an error.
+    pub strict: bool,
+}
+
+impl Default for StreamOptions {
+    fn default() -> Self {
+        StreamOptions {
+            topics: Topics::default(),
+            reorder_window_ns: 2_000_000_000,
+            strict: false,
+        }
+    }
+}
+
+/// Decoded samples in sensor-time order, with the raw messages handed to an observer
+/// (for pass-through) as they are read.
+pub struct SampleStream {
+    source: McapSource,
+    options: StreamOptions,
+    /// Role per channel id (None = no role).
+    roles: BTreeMap<u16, Option<Role>>,
+    finder: RoleFinder,
+    stats: BTreeMap<String, ChannelStats>,
+    heap: BinaryHeap<Reverse<Queued>>,
+    arrival: u64,
+    newest_ns: i64,
+    emitted_ns: Option<i64>,
+    last_per_role: BTreeMap<Role, i64>,
+    skipped_log: Vec<Skipped>,
+    done: bool,
+}
+
+/// A sample in the reorder heap, ordered by (sensor time, arrival).
+#[derive(Clone, Copy, Debug)]
+struct Queued {
+    time_ns: i64,
+    arrival: u64,
+    sample: Sample,
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == std::cmp::Ordering::Equal
+    }
+}
+impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        (self.time_ns, self.arrival).cmp(&(other.time_ns, other.arrival))
+    }
+}
+
+impl SampleStream {
+    /// Streams `source` with `options`.
+    pub fn new(source: McapSource, options: StreamOptions) -> Self {
+        SampleStream {
+            source,
+            roles: BTreeMap::new(),
+            finder: RoleFinder::new(options.topics.clone()),
+            stats: BTreeMap::new(),
+            heap: BinaryHeap::new(),
+            arrival: 0,
+            newest_ns: i64::MIN,
+            emitted_ns: None,
+            last_per_role: BTreeMap::new(),
+            skipped_log: Vec::new(),
+            done: false,
+            options,
+        }
+    }
+
+    /// Per-topic statistics so far.
+    pub fn stats(&self) -> &BTreeMap<String, ChannelStats> {
+        &self.stats
+    }
+
+    /// The topic that has each role.
+    pub fn claimed(&self) -> &BTreeMap<Role, String> {
+        self.finder.claimed()
+    }
+
+    /// Takes the records skipped since the last call.
+    pub fn take_skipped(&mut self) -> Vec<Skipped> {
+        std::mem::take(&mut self.skipped_log)
+    }
+
+    /// The file being read.
+    pub fn path(&self) -> PathBuf {
+        self.source.path().to_path_buf()
+    }
+
+    fn role_of(&mut self, ch: &mcap::Channel<'static>) -> Option<Role> {
+        if let Some(r) = self.roles.get(&ch.id) {
+            return *r;
+        }
+        let schema_name = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        let role = self.finder.assign(&ch.topic, schema_name);
+        self.roles.insert(ch.id, role);
+        self.stats.entry(ch.topic.clone()).or_default().role = role;
+        role
+    }
+
+    fn skip(&mut self, m: &RawMessage, reason: String) -> Result<()> {
+        if self.options.strict {
+            return Err(ReadError::BadRecord {
+                path: self.path(),
+                topic: m.channel.topic.clone(),
+                log_time_ns: m.log_time_ns,
+                reason,
+            });
+        }
+        let st = self.stats.entry(m.channel.topic.clone()).or_default();
+        // Count by the reason's kind (text before the first ':'), keep the detail in the log.
+        let kind = reason.split(':').next().unwrap_or(&reason).to_string();
+        *st.skipped.entry(kind).or_default() += 1;
+        self.skipped_log.push(Skipped {
+            topic: m.channel.topic.clone(),
+            log_time_ns: m.log_time_ns,
+            reason,
+        });
+        Ok(())
+    }
+
+    /// Reads the next raw message, decoding it if it has a role. Returns the raw message so
+    /// the caller can copy it through; decoded samples are queued for [`Self::pop_ready`].
+    pub fn next_raw(&mut self) -> Option<Result<RawMessage>> {
+        if self.done {
+            return None;
+        }
+        let m = match self.source.next() {
+            None => {
+                self.done = true;
+                return None;
+            }
+            Some(Err(e)) => {
+                self.done = true;
+                return Some(Err(e));
+            }
+            Some(Ok(m)) => m,
+        };
+        self.stats.entry(m.channel.topic.clone()).or_default().messages += 1;
+        if let Some(role) = self.role_of(&m.channel) {
+            if let Err(e) = self.accept(role, &m) {
+                self.done = true;
+                return Some(Err(e));
+            }
+        }
+        Some(Ok(m))
+    }
+
+    fn accept(&mut self, role: Role, m: &RawMessage) -> Result<()> {
+        let sample = match decode(role, &m.channel.message_encoding, &m.data) {
+            Ok(s) => s,
+            Err(reason) => return self.skip(m, reason),
+        };
+        let t = sample.time_ns();
+        if let Some(&last) = self.last_per_role.get(&role) {
+            if t == last {
+                return self.skip(m, format!("duplicate timestamp: {t} ns repeats the previous record"));
+            }
+            if t < last {
+                return self.skip(m, format!("timestamp going backwards: {t} ns after {last} ns"));
+            }
+        }
+        if self.emitted_ns.is_some_and(|e| t < e) {
+            return self.skip(m, format!("out of order: {t} ns arrived after later samples were processed (beyond the reorder window)"));
+        }
+        self.last_per_role.insert(role, t);
+        self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+        self.newest_ns = self.newest_ns.max(t);
+        self.heap.push(Reverse(Queued {
+            time_ns: t,
+            arrival: self.arrival,
+            sample,
+        }));
+        self.arrival += 1;
+        Ok(())
+    }
+
+    /// The next sample whose time is settled (older than the newest by the reorder window,
+    /// or any sample once the file has been read to the end).
+    pub fn pop_ready(&mut self) -> Option<Sample> {
+        let t = self.heap.peek()?.0.time_ns;
+        if !self.done && t > self.newest_ns.saturating_sub(self.options.reorder_window_ns) {
+            return None;
+        }
+        let Reverse(q) = self.heap.pop()?;
+        self.emitted_ns = Some(q.time_ns);
+        Some(q.sample)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decodes_dg_with_and_without_control() {
+        let d = br#"{"timestamp":{"sec":1,"nsec":500},"heading_deg":-10.0,"accel_mps2":0.1,"velocity_mps":3.0}"#;
+        let Sample::Dg(s) = decode(Role::Dg, "json", d).unwrap() else {
+            panic!()
+        };
+        assert_eq!(s.time_ns, 1_000_000_500);
+        assert_eq!(s.heading_deg, 350.0);
+        assert_eq!(s.control, [0.0; 3]);
+        let d = br#"{"timestamp":{"sec":1,"nsec":0},"heading_deg":10,"accel_mps2":0,"velocity_mps":3,"control":{"beta_radps":1e-5,"gamma_radps":2e-5,"velocity_mps2":3e-3}}"#;
+        let Sample::Dg(s) = decode(Role::Dg, "json", d).unwrap() else {
+            panic!()
+        };
+        assert_eq!(s.control, [1e-5, 2e-5, 3e-3]);
+    }
+
+    #[test]
+    fn rejects_bad_gnss() {
+        let ok = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":50,"longitude_deg":30,"altitude_m":0,"velocity_north_mps":1,"velocity_east_mps":2,"velocity_up_mps":0}"#;
+        assert!(decode(Role::Gnss, "json", ok).is_ok());
+        let fast = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":50,"velocity_north_mps":400,"velocity_east_mps":2}"#;
+        assert!(decode(Role::Gnss, "json", fast).unwrap_err().contains("speed"));
+        let lat = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":91,"velocity_north_mps":4,"velocity_east_mps":2}"#;
+        assert!(decode(Role::Gnss, "json", lat).unwrap_err().contains("latitude"));
+        let wrong = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":"x","velocity_north_mps":4,"velocity_east_mps":2}"#;
+        assert!(decode(Role::Gnss, "json", wrong).is_err());
+        assert!(decode(Role::Gnss, "cdr", ok).is_err());
+    }
+}

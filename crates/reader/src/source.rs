@@ -1,0 +1,104 @@
+//! Streaming access to the raw messages of an MCAP file.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use mcap::sans_io::linear_reader::LinearReaderOptions;
+
+use crate::{ReadError, Result};
+
+/// Records larger than this are treated as corruption rather than allocated.
+const RECORD_LENGTH_LIMIT: usize = 256 << 20;
+
+/// One message as stored, with its channel.
+#[derive(Clone, Debug)]
+pub struct RawMessage {
+    /// The channel (topic, schema, encoding).
+    pub channel: Arc<mcap::Channel<'static>>,
+    /// MCAP sequence number.
+    pub sequence: u32,
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// MCAP publish time, ns.
+    pub publish_time_ns: u64,
+    /// The serialised message.
+    pub data: Vec<u8>,
+}
+
+/// An MCAP file read front to back, one record at a time; chunk CRCs are checked before a
+/// chunk's messages are used.
+pub struct McapSource {
+    path: PathBuf,
+    reader: mcap::io::MessageReader<BufReader<File>>,
+    failed: bool,
+}
+
+impl McapSource {
+    /// Opens `path`.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::open(&path).map_err(|source| ReadError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let meta = file.metadata().map_err(|source| ReadError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        if meta.is_dir() {
+            return Err(ReadError::Io {
+                path,
+                source: std::io::Error::other("is a directory"),
+            });
+        }
+        if meta.len() == 0 {
+            return Err(ReadError::Io {
+                path,
+                source: std::io::Error::other("file is empty"),
+            });
+        }
+        let options = LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(RECORD_LENGTH_LIMIT);
+        let reader =
+            mcap::io::MessageReader::new_with_options(BufReader::with_capacity(1 << 16, file), options);
+        Ok(McapSource {
+            path,
+            reader,
+            failed: false,
+        })
+    }
+
+    /// The file being read.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Iterator for McapSource {
+    type Item = Result<RawMessage>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        match self.reader.next()? {
+            Ok(m) => Some(Ok(RawMessage {
+                channel: m.channel,
+                sequence: m.sequence,
+                log_time_ns: m.log_time,
+                publish_time_ns: m.publish_time,
+                data: m.data.into_owned(),
+            })),
+            Err(source) => {
+                self.failed = true;
+                Some(Err(ReadError::Mcap {
+                    path: self.path.clone(),
+                    source,
+                }))
+            }
+        }
+    }
+}
