@@ -1,0 +1,50 @@
+//! JSON schemas of every channel dgkf writes. The `foxglove.*` ones are Foxglove's published
+//! schemas copied verbatim (see `schemas/foxglove/README.md`).
+
+/// `dgkf.Heading`.
+pub const HEADING: &str = include_str!("../schemas/dgkf/Heading.json");
+/// `dgkf.ErrorState`.
+pub const ERROR_STATE: &str = include_str!("../schemas/dgkf/ErrorState.json");
+/// `dgkf.Innovation`.
+pub const INNOVATION: &str = include_str!("../schemas/dgkf/Innovation.json");
+/// `dgkf.DirectionalGyro` (input; written by the simulator).
+pub const DIRECTIONAL_GYRO: &str = include_str!("../schemas/dgkf/DirectionalGyro.json");
+/// `dgkf.GnssVelocity` (input; written by the simulator).
+pub const GNSS_VELOCITY: &str = include_str!("../schemas/dgkf/GnssVelocity.json");
+/// `dgkf.Truth` (simulator).
+pub const TRUTH: &str = include_str!("../schemas/dgkf/Truth.json");
+/// `foxglove.LocationFix`.
+pub const LOCATION_FIX: &str = include_str!("../schemas/foxglove/LocationFix.json");
+/// `foxglove.PoseInFrame`.
+pub const POSE_IN_FRAME: &str = include_str!("../schemas/foxglove/PoseInFrame.json");
+/// `foxglove.Log`.
+pub const LOG: &str = include_str!("../schemas/foxglove/Log.json");
+
+/// All schemas by name.
+pub const ALL: [(&str, &str); 9] = [
+    ("dgkf.Heading", HEADING),
+    ("dgkf.ErrorState", ERROR_STATE),
+    ("dgkf.Innovation", INNOVATION),
+    ("dgkf.DirectionalGyro", DIRECTIONAL_GYRO),
+    ("dgkf.GnssVelocity", GNSS_VELOCITY),
+    ("dgkf.Truth", TRUTH),
+    ("foxglove.LocationFix", LOCATION_FIX),
+    ("foxglove.PoseInFrame", POSE_IN_FRAME),
+    ("foxglove.Log", LOG),
+];
+
+/// The schema text for `name`.
+pub fn by_name(name: &str) -> Option<&'static str> {
+    ALL.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_schema_parses_and_is_titled_by_its_name() {
+        for (name, text) in super::ALL {
+            let v: serde_json::Value = serde_json::from_str(text).unwrap();
+            assert_eq!(v["title"], name);
+        }
+    }
+}
