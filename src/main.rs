@@ -1,1 +1,262 @@
-fn main() {}
+//! The `dgkf` command line: flags → validated settings → the library.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use dgkf::config::{Config, Settings};
+use dgkf::{process, ProcessOptions};
+
+/// Post-process directional-gyro / IMU and GNSS logs (MCAP) into corrected heading tracks.
+#[derive(Debug, Parser)]
+#[command(name = "dgkf", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Estimate the DG errors and write corrected headings to an output MCAP.
+    Process {
+        /// Input MCAP log.
+        input: PathBuf,
+        /// Output MCAP (default: INPUT.corrected.mcap beside the input).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// TOML configuration (every key optional; see docs/usage.md).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Also run the RTS smoother over the whole log (/dgkf/smoothed/*).
+        #[arg(long)]
+        smooth: bool,
+        /// Write the run report (JSON) here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Do not copy the input channels into the output.
+        #[arg(long)]
+        no_passthrough: bool,
+        /// Fail on the first bad record instead of skipping it.
+        #[arg(long)]
+        strict: bool,
+    },
+    /// Write a synthetic log with /truth.
+    Simulate {
+        /// Built-in scenario name or a scenario TOML file.
+        #[arg(long, default_value = "reference")]
+        scenario: String,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output MCAP.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// List channels, message counts, rates, time span and detected roles.
+    Info {
+        /// Input MCAP.
+        input: PathBuf,
+        /// TOML configuration (for [topics] overrides).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Observability of the model at one operating point.
+    Observability {
+        /// TOML configuration.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Latitude, deg.
+        #[arg(long, default_value_t = 50.0, allow_negative_numbers = true)]
+        latitude_deg: f64,
+        /// Speed, m/s.
+        #[arg(long, default_value_t = 20.0)]
+        speed_mps: f64,
+        /// Heading, deg clockwise from north.
+        #[arg(long, default_value_t = 45.0, allow_negative_numbers = true)]
+        heading_deg: f64,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Exit codes (docs/usage.md): 0 success, 1 the input or a run failed, 2 usage or config error.
+enum Failure {
+    Input(anyhow::Error),
+    Usage(anyhow::Error),
+}
+
+fn settings(config: Option<&Path>) -> Result<Settings, Failure> {
+    let (cfg, name) = match config {
+        Some(p) => (
+            Config::load(p).map_err(|e| Failure::Usage(e.into()))?,
+            p.display().to_string(),
+        ),
+        None => (Config::default(), "default configuration".to_string()),
+    };
+    cfg.settings(&name).map_err(|e| Failure::Usage(e.into()))
+}
+
+fn default_output(input: &Path) -> PathBuf {
+    let stem = input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    input.with_file_name(format!("{stem}.corrected.mcap"))
+}
+
+fn run(cli: Cli) -> Result<(), Failure> {
+    let input_err = |e: anyhow::Error| Failure::Input(e);
+    match cli.command {
+        Command::Process {
+            input,
+            output,
+            config,
+            smooth,
+            report,
+            no_passthrough,
+            strict,
+        } => {
+            let settings = settings(config.as_deref())?;
+            let output = output.unwrap_or_else(|| default_output(&input));
+            if output == input {
+                return Err(Failure::Usage(anyhow::anyhow!(
+                    "the output {} would overwrite the input",
+                    output.display()
+                )));
+            }
+            let options = ProcessOptions {
+                smooth,
+                no_passthrough,
+                strict,
+            };
+            let rep = process(&input, &output, &settings, &options).map_err(|e| input_err(e.into()))?;
+            if let Some(path) = report {
+                let text = serde_json::to_vec_pretty(&rep).map_err(|e| input_err(e.into()))?;
+                dgkf_writer::atomic::write_all(&path, &text).map_err(|e| input_err(e.into()))?;
+            }
+            eprintln!(
+                "dgkf: {} epochs ({} rejected by the gate), final gamma {:.2} ± {:.2} arcmin, wrote {}",
+                rep.epochs,
+                rep.gnss.rejected,
+                rep.final_estimate.gamma_arcmin,
+                rep.final_estimate.gamma_sigma_arcmin,
+                output.display()
+            );
+            Ok(())
+        }
+        Command::Simulate {
+            scenario,
+            seed,
+            output,
+        } => {
+            let sc = dgkf_sim::Scenario::resolve(&scenario).map_err(|e| Failure::Usage(e.into()))?;
+            let stats = dgkf_sim::simulate(&sc, seed, &output).map_err(|e| input_err(e.into()))?;
+            eprintln!(
+                "dgkf: simulated {:.0} s ({} DG, {} GNSS records), wrote {}",
+                stats.duration_s,
+                stats.dg_records,
+                stats.gnss_records,
+                output.display()
+            );
+            Ok(())
+        }
+        Command::Info { input, config } => {
+            let settings = settings(config.as_deref())?;
+            let channels =
+                dgkf_reader::info::summarize(&input, &settings.topics).map_err(|e| input_err(e.into()))?;
+            let mut out = std::io::stdout().lock();
+            let (first, last) = channels.iter().fold((u64::MAX, 0), |(a, b), c| {
+                (a.min(c.first_ns), b.max(c.last_ns))
+            });
+            let _ = writeln!(out, "{}", input.display());
+            if channels.is_empty() {
+                let _ = writeln!(out, "no messages");
+                return Ok(());
+            }
+            let _ = writeln!(
+                out,
+                "time span: {:.3} s ({:.3} .. {:.3} s log time)",
+                (last - first) as f64 * 1e-9,
+                first as f64 * 1e-9,
+                last as f64 * 1e-9
+            );
+            let _ = writeln!(
+                out,
+                "{:<28} {:<46} {:>9} {:>9} {:>8}  role",
+                "topic", "schema (encoding)", "messages", "rate Hz", "span s"
+            );
+            for c in &channels {
+                let _ = writeln!(
+                    out,
+                    "{:<28} {:<46} {:>9} {:>9.2} {:>8.1}  {}",
+                    c.topic,
+                    format!("{} ({})", c.schema, c.encoding),
+                    c.messages,
+                    c.rate_hz(),
+                    (c.last_ns - c.first_ns) as f64 * 1e-9,
+                    c.role.map(|r| r.name()).unwrap_or("-")
+                );
+            }
+            Ok(())
+        }
+        Command::Observability {
+            config,
+            latitude_deg,
+            speed_mps,
+            heading_deg,
+            json,
+        } => {
+            let settings = settings(config.as_deref())?;
+            let text = dgkf::pipeline::observability_text(&settings, latitude_deg, speed_mps, heading_deg, json);
+            print!("{text}");
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(e)) => {
+            eprintln!("dgkf: error: {e:#}");
+            ExitCode::from(1)
+        }
+        Err(Failure::Usage(e)) => {
+            eprintln!("dgkf: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_process_flags() {
+        let cli = Cli::try_parse_from(["dgkf", "process", "in.mcap", "--smooth", "-o", "o.mcap"]).unwrap();
+        match cli.command {
+            Command::Process { smooth, output, .. } => {
+                assert!(smooth);
+                assert_eq!(output, Some(PathBuf::from("o.mcap")));
+            }
+            _ => panic!(),
+        }
+        assert!(Cli::try_parse_from(["dgkf", "process"]).is_err());
+        assert!(Cli::try_parse_from(["dgkf", "observability", "--latitude-deg", "-30"]).is_ok());
+        assert_eq!(default_output(Path::new("a/b.mcap")), PathBuf::from("a/b.corrected.mcap"));
+    }
+}

@@ -63,8 +63,8 @@ pub const fn record_len(n: usize, a: usize) -> usize {
 /// One smoothed epoch.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Smoothed<const N: usize, const A: usize> {
-    /// Epoch time (s, as given to [`RtsSmoother::push`]).
-    pub time_s: f64,
+    /// Epoch time, ns (as given to [`RtsSmoother::push`]).
+    pub time_ns: i64,
     /// Smoothed estimate `x^s`, `P^s`.
     pub estimate: Estimate<N>,
     /// The caller's numbers pushed with this epoch.
@@ -74,7 +74,7 @@ pub struct Smoothed<const N: usize, const A: usize> {
 /// The forward half of the smoother: collects epochs.
 pub struct RtsSmoother<T: Tape, const N: usize, const A: usize> {
     tape: T,
-    pending: Option<(f64, Estimate<N>, [f64; A])>,
+    pending: Option<(i64, Estimate<N>, [f64; A])>,
     record: Vec<f64>,
     epochs: usize,
 }
@@ -99,7 +99,7 @@ impl<T: Tape, const N: usize, const A: usize> RtsSmoother<T, N, A> {
     /// from the previous epoch (`phi` and the prior it produced).
     pub fn push(
         &mut self,
-        time_s: f64,
+        time_ns: i64,
         transition: Option<(&SMatrix<f64, N, N>, &Estimate<N>)>,
         posterior: &Estimate<N>,
         aux: [f64; A],
@@ -117,14 +117,14 @@ impl<T: Tape, const N: usize, const A: usize> RtsSmoother<T, N, A> {
                 None => self.write(t_prev, &post_prev, None, &aux_prev)?,
             }
         }
-        self.pending = Some((time_s, *posterior, aux));
+        self.pending = Some((time_ns, *posterior, aux));
         self.epochs += 1;
         Ok(())
     }
 
     fn write(
         &mut self,
-        t: f64,
+        time_ns: i64,
         post: &Estimate<N>,
         link: Option<(&SMatrix<f64, N, N>, &Estimate<N>)>,
         aux: &[f64; A],
@@ -135,7 +135,8 @@ impl<T: Tape, const N: usize, const A: usize> RtsSmoother<T, N, A> {
             r[i] = v;
             i += 1;
         };
-        put(t);
+        // The time travels bit-exact (an i64 in an f64's bits).
+        put(f64::from_bits(time_ns as u64));
         post.x.iter().for_each(|&v| put(v));
         for col in 0..N {
             for row in 0..=col {
@@ -203,7 +204,7 @@ impl<T: Tape, const N: usize, const A: usize> Iterator for Backward<T, N, A> {
             i += 1;
             r[i - 1]
         };
-        let time_s = take();
+        let time_ns = take().to_bits() as i64;
         let x = SVector::<f64, N>::from_fn(|_, _| take());
         let p = read_upper::<N>(&mut take);
         let linked = take() != 0.0;
@@ -224,7 +225,7 @@ impl<T: Tape, const N: usize, const A: usize> Iterator for Backward<T, N, A> {
         };
         self.next = Some(estimate);
         Some(Ok(Smoothed {
-            time_s,
+            time_ns,
             estimate,
             aux,
         }))
@@ -275,7 +276,7 @@ mod tests {
             };
             est.update(&SVector::<f64, 1>::new(y), &h, &r, None)
                 .unwrap();
-            sm.push(i as f64, prior.as_ref().map(|p| (&d.phi, p)), &est, [y])
+            sm.push(i as i64, prior.as_ref().map(|p| (&d.phi, p)), &est, [y])
                 .unwrap();
         }
         let mut smoothed: Vec<_> = sm.finish().unwrap().map(|s| s.unwrap()).collect();

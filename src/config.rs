@@ -1,0 +1,343 @@
+//! The TOML configuration (INTERFACES.md): every key optional, unknown keys rejected by name.
+
+use std::path::Path;
+
+use dgkf_filter::dg9::DgParams;
+use serde::{Deserialize, Serialize};
+
+/// The whole configuration file.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// `[model]`.
+    pub model: ModelSection,
+    /// `[gyro]`, deg/h and s.
+    pub gyro: GyroSection,
+    /// `[accel]`, m/s² and s.
+    pub accel: AccelSection,
+    /// `[gnss]`.
+    pub gnss: GnssSection,
+    /// `[initial]`.
+    pub initial: InitialSection,
+    /// `[topics]`: overrides of role detection by schema name.
+    pub topics: TopicsSection,
+}
+
+/// `[model]`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelSection {
+    /// Model name: `dg9` (the seed paper's 9-state model).
+    pub kind: String,
+    /// Gravity, m/s².
+    pub gravity_mps2: f64,
+    /// Earth radius, m.
+    pub earth_radius_m: f64,
+    /// Earth rotation rate, rad/s.
+    pub earth_rate_radps: f64,
+}
+
+impl Default for ModelSection {
+    fn default() -> Self {
+        let p = DgParams::default();
+        ModelSection {
+            kind: "dg9".into(),
+            gravity_mps2: p.gravity_mps2,
+            earth_radius_m: p.earth_radius_m,
+            earth_rate_radps: p.earth_rate_radps,
+        }
+    }
+}
+
+/// `[gyro]`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GyroSection {
+    /// Steady-state sigma of the random x drift, deg/h.
+    pub x_random_sigma_deg_h: f64,
+    /// Its correlation time, s.
+    pub x_random_tau_s: f64,
+    /// Steady-state sigma of the random z drift, deg/h.
+    pub z_random_sigma_deg_h: f64,
+    /// Its correlation time, s.
+    pub z_random_tau_s: f64,
+    /// Prior sigma of the systematic x drift, deg/h.
+    pub x_systematic_sigma0_deg_h: f64,
+    /// Prior sigma of the systematic z drift, deg/h.
+    pub z_systematic_sigma0_deg_h: f64,
+}
+
+impl Default for GyroSection {
+    fn default() -> Self {
+        GyroSection {
+            x_random_sigma_deg_h: 0.5,
+            x_random_tau_s: 300.0,
+            z_random_sigma_deg_h: 0.5,
+            z_random_tau_s: 300.0,
+            x_systematic_sigma0_deg_h: 2.0,
+            z_systematic_sigma0_deg_h: 2.0,
+        }
+    }
+}
+
+/// `[accel]`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AccelSection {
+    /// Steady-state sigma of the random accelerometer error, m/s².
+    pub random_sigma_mps2: f64,
+    /// Its correlation time, s.
+    pub random_tau_s: f64,
+    /// Prior sigma of the systematic accelerometer error, m/s².
+    pub systematic_sigma0_mps2: f64,
+    /// y1 measurement noise, m/s².
+    pub noise_sigma_mps2: f64,
+}
+
+impl Default for AccelSection {
+    fn default() -> Self {
+        AccelSection {
+            random_sigma_mps2: 0.002,
+            random_tau_s: 100.0,
+            systematic_sigma0_mps2: 0.01,
+            noise_sigma_mps2: 0.01,
+        }
+    }
+}
+
+/// `[gnss]`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GnssSection {
+    /// Velocity sigma used when a record carries none, m/s.
+    pub velocity_sigma_mps: f64,
+    /// Innovation gate in sigma (chi-square equivalent for the update's dimension); 0 = off.
+    pub gate_sigma: f64,
+}
+
+impl Default for GnssSection {
+    fn default() -> Self {
+        GnssSection {
+            velocity_sigma_mps: 0.1,
+            gate_sigma: 5.0,
+        }
+    }
+}
+
+/// `[initial]`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitialSection {
+    /// Prior sigma of beta, arcmin.
+    pub beta_sigma_arcmin: f64,
+    /// Prior sigma of gamma, arcmin.
+    pub gamma_sigma_arcmin: f64,
+    /// Prior sigma of dv_n, m/s.
+    pub velocity_sigma_mps: f64,
+}
+
+impl Default for InitialSection {
+    fn default() -> Self {
+        InitialSection {
+            beta_sigma_arcmin: 10.0,
+            gamma_sigma_arcmin: 120.0,
+            velocity_sigma_mps: 0.1,
+        }
+    }
+}
+
+/// `[topics]`: a key that is set makes that topic the role's channel; unset keys find the
+/// role by schema name (`dgkf.DirectionalGyro`, `dgkf.GnssVelocity`, `dgkf.Imu`, `dgkf.Truth`).
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TopicsSection {
+    /// DG topic.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dg: Option<String>,
+    /// GNSS velocity topic.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gnss: Option<String>,
+    /// IMU topic.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub imu: Option<String>,
+    /// Truth topic.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<String>,
+}
+
+/// The model kinds this build implements.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelKind {
+    /// The seed's 9-state model, paper form.
+    Dg9,
+}
+
+/// A validated configuration, in SI units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    /// The model.
+    pub kind: ModelKind,
+    /// Its parameters.
+    pub params: DgParams,
+    /// GNSS velocity sigma used when a record has none, m/s.
+    pub default_velocity_sigma_mps: f64,
+    /// Gate in sigma (0 = off).
+    pub gate_sigma: f64,
+    /// Topic overrides.
+    pub topics: dgkf_reader::Topics,
+    /// The configuration these settings came from (written into the output's metadata).
+    pub source: Config,
+}
+
+/// A configuration problem, naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML is invalid or has an unknown key.
+    #[error("{path}: {message}")]
+    Parse {
+        /// File.
+        path: String,
+        /// What toml said (names the key and line).
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// File.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+const DEG_H: f64 = std::f64::consts::PI / 180.0 / 3600.0;
+const ARCMIN: f64 = std::f64::consts::PI / 180.0 / 60.0;
+
+impl Config {
+    /// Reads and parses a TOML file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        Config::parse(&text, &name)
+    }
+
+    /// Parses TOML text; `name` is used in messages.
+    pub fn parse(text: &str, name: &str) -> Result<Config, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: name.to_string(),
+            message: e.to_string().trim().replace('\n', " "),
+        })
+    }
+
+    /// Validates and converts to SI; `name` is used in messages.
+    pub fn settings(&self, name: &str) -> Result<Settings, ConfigError> {
+        let invalid = |message: String| ConfigError::Invalid {
+            path: name.to_string(),
+            message,
+        };
+        let kind = match self.model.kind.as_str() {
+            "dg9" => ModelKind::Dg9,
+            other => {
+                return Err(invalid(format!(
+                    "[model] kind = \"{other}\" is not known (available: \"dg9\")"
+                )))
+            }
+        };
+        let params = DgParams {
+            gravity_mps2: self.model.gravity_mps2,
+            earth_radius_m: self.model.earth_radius_m,
+            earth_rate_radps: self.model.earth_rate_radps,
+            gyro_x_random_sigma_radps: self.gyro.x_random_sigma_deg_h * DEG_H,
+            gyro_x_random_tau_s: self.gyro.x_random_tau_s,
+            gyro_z_random_sigma_radps: self.gyro.z_random_sigma_deg_h * DEG_H,
+            gyro_z_random_tau_s: self.gyro.z_random_tau_s,
+            gyro_x_systematic_sigma0_radps: self.gyro.x_systematic_sigma0_deg_h * DEG_H,
+            gyro_z_systematic_sigma0_radps: self.gyro.z_systematic_sigma0_deg_h * DEG_H,
+            accel_random_sigma_mps2: self.accel.random_sigma_mps2,
+            accel_random_tau_s: self.accel.random_tau_s,
+            accel_systematic_sigma0_mps2: self.accel.systematic_sigma0_mps2,
+            accel_noise_sigma_mps2: self.accel.noise_sigma_mps2,
+            initial_beta_sigma_rad: self.initial.beta_sigma_arcmin * ARCMIN,
+            initial_gamma_sigma_rad: self.initial.gamma_sigma_arcmin * ARCMIN,
+            initial_velocity_sigma_mps: self.initial.velocity_sigma_mps,
+        };
+        params.validate().map_err(invalid)?;
+        let sv = self.gnss.velocity_sigma_mps;
+        if !(sv.is_finite() && sv > 0.0) {
+            return Err(invalid(format!(
+                "[gnss] velocity_sigma_mps must be positive, got {sv}"
+            )));
+        }
+        let gate = self.gnss.gate_sigma;
+        if !(gate.is_finite() && gate >= 0.0) {
+            return Err(invalid(format!(
+                "[gnss] gate_sigma must be 0 (off) or positive, got {gate}"
+            )));
+        }
+        Ok(Settings {
+            kind,
+            params,
+            default_velocity_sigma_mps: sv,
+            gate_sigma: gate,
+            topics: dgkf_reader::Topics {
+                dg: self.topics.dg.clone(),
+                gnss: self.topics.gnss.clone(),
+                imu: self.topics.imu.clone(),
+                truth: self.topics.truth.clone(),
+            },
+            source: self.clone(),
+        })
+    }
+
+    /// The configuration as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = Config::parse("[gyro]\nx_random_sigma_deg = 1.0\n", "c.toml").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("x_random_sigma_deg") && msg.contains("c.toml"), "{msg}");
+        let e = Config::parse("[gyros]\n", "c.toml").unwrap_err();
+        assert!(e.to_string().contains("gyros"));
+    }
+
+    #[test]
+    fn defaults_and_units() {
+        let c = Config::parse("[gyro]\nx_random_sigma_deg_h = 0.7\n", "c").unwrap();
+        let s = c.settings("c").unwrap();
+        assert!((s.params.gyro_x_random_sigma_radps - 0.7 * DEG_H).abs() < 1e-20);
+        assert_eq!(s.gate_sigma, 5.0);
+        assert_eq!(Config::parse("", "c").unwrap(), Config::default());
+        let round = Config::parse(&c.to_toml(), "c").unwrap();
+        assert_eq!(round, c);
+    }
+
+    #[test]
+    fn bad_values_are_errors() {
+        let c = Config::parse("[model]\nkind = \"dg99\"\n", "c").unwrap();
+        assert!(c.settings("c").unwrap_err().to_string().contains("dg99"));
+        let c = Config::parse("[accel]\nrandom_tau_s = 0.0\n", "c").unwrap();
+        assert!(c.settings("c").is_err());
+        let c = Config::parse("[initial]\ngamma_sigma_arcmin = 0.0\n", "c").unwrap();
+        assert!(c.settings("c").is_err());
+    }
+}

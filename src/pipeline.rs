@@ -1,0 +1,800 @@
+//! `dgkf process`: MCAP in → forward filter (+ RTS smoother) → MCAP out, streaming.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use dgkf_filter::dg9::Dg9;
+use dgkf_filter::gate::nis_threshold;
+use dgkf_filter::kalman::Estimate;
+use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
+use dgkf_filter::observability::{analyse, Observability};
+use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
+use dgkf_filter::FilterError;
+use dgkf_reader::epochs::Dropped;
+use dgkf_reader::samples::{ChannelStats, Role, Skipped};
+use dgkf_reader::{Epoch, EpochAssembler, McapSource, ReadError, SampleStream, StreamOptions};
+use dgkf_writer::messages::{self, Heading, Time};
+use dgkf_writer::{AtomicFile, McapOut, WriteError};
+use serde::Serialize;
+
+use crate::config::{ModelKind, Settings};
+use crate::tape::FileTape;
+
+/// How `process` runs.
+#[derive(Clone, Debug, Default)]
+pub struct ProcessOptions {
+    /// Run the RTS smoother and write `/dgkf/smoothed/*`.
+    pub smooth: bool,
+    /// Do not copy input channels to the output.
+    pub no_passthrough: bool,
+    /// Turn the first bad record into an error.
+    pub strict: bool,
+}
+
+/// Why `process` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// Reading the input failed.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// Writing the output failed.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// A numerical failure at an epoch.
+    #[error("{path}: at epoch t = {time_s:.3} s: {source}")]
+    Filter {
+        /// Input file.
+        path: PathBuf,
+        /// Epoch time, s.
+        time_s: f64,
+        /// Cause.
+        #[source]
+        source: FilterError,
+    },
+    /// A role the model needs has no channel.
+    #[error("{path}: no {missing} channel (looked for schema {schema}{topic}); channels in the file: {channels}")]
+    MissingRole {
+        /// Input file.
+        path: PathBuf,
+        /// Role name.
+        missing: &'static str,
+        /// Schema looked for.
+        schema: &'static str,
+        /// ", or topic X" when configured.
+        topic: String,
+        /// What the file has.
+        channels: String,
+    },
+    /// Both roles exist but no GNSS epoch could be paired with DG records.
+    #[error("{path}: no usable epoch: {reason}")]
+    NoEpochs {
+        /// Input file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Per-state observability in the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct StateObservability {
+    /// State name.
+    pub name: &'static str,
+    /// Whether its direction is observable.
+    pub observable: bool,
+}
+
+/// The report's observability section.
+#[derive(Clone, Debug, Serialize)]
+pub struct ObservabilityReport {
+    /// Lowest scaled rank over the evaluated epochs (the log's worst case).
+    pub rank: usize,
+    /// Highest scaled rank over the evaluated epochs.
+    pub rank_max: usize,
+    /// Number of states.
+    pub states_total: usize,
+    /// Relative singular-value tolerance.
+    pub tolerance: f64,
+    /// How states were scaled.
+    pub scaling: &'static str,
+    /// Epochs evaluated (every `OBS_EVERY`-th).
+    pub evaluated_epochs: usize,
+    /// Time of the worst epoch, s since the first epoch.
+    pub worst_at_s: f64,
+    /// States at the worst epoch.
+    pub states: Vec<StateObservability>,
+    /// Unobservable directions at the worst epoch, as (state, component) pairs in scaled units
+    /// (components below 1e-6 omitted).
+    pub unobservable_directions: Vec<BTreeMap<&'static str, f64>>,
+}
+
+/// GNSS epoch accounting.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct GnssReport {
+    /// Epochs used (paired with a DG record).
+    pub epochs: usize,
+    /// Updates rejected by the gate.
+    pub rejected: usize,
+    /// NIS threshold of the gate (None = off).
+    pub gate_nis: Option<f64>,
+    /// Mean NIS over accepted updates.
+    pub nis_mean: f64,
+    /// Longest interval between consecutive epochs, s.
+    pub longest_gap_s: f64,
+    /// GNSS records without a DG record before them.
+    pub dropped_before_first_dg: usize,
+    /// GNSS records after the last DG record.
+    pub dropped_after_last_dg: usize,
+    /// GNSS records inside a DG gap.
+    pub dropped_in_dg_gap: usize,
+}
+
+/// Per-channel counts in the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct ChannelReport {
+    /// Role, if any.
+    pub role: Option<&'static str>,
+    /// Messages read.
+    pub messages: u64,
+    /// Messages decoded and used.
+    pub used: u64,
+    /// Skipped messages by reason.
+    pub skipped: BTreeMap<String, u64>,
+}
+
+/// The final estimate.
+#[derive(Clone, Debug, Serialize)]
+pub struct FinalReport {
+    /// Forward gamma at the last epoch, arcmin.
+    pub gamma_arcmin: f64,
+    /// Its sigma, arcmin.
+    pub gamma_sigma_arcmin: f64,
+    /// Forward state at the last epoch (SI).
+    pub x: Vec<f64>,
+    /// Its sigma (SI).
+    pub sigma: Vec<f64>,
+}
+
+/// The report JSON of one run (INTERFACES.md: `epochs`, `observability.rank`,
+/// `observability.states`, …).
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// Tool version.
+    pub version: &'static str,
+    /// Input file.
+    pub input: String,
+    /// Output file.
+    pub output: String,
+    /// Model kind.
+    pub model: &'static str,
+    /// State names.
+    pub state_names: Vec<&'static str>,
+    /// Epochs processed.
+    pub epochs: usize,
+    /// Whether smoothing ran.
+    pub smoothed: bool,
+    /// First and last epoch time, s (sensor time).
+    pub time_span_s: [f64; 2],
+    /// Observability.
+    pub observability: ObservabilityReport,
+    /// GNSS accounting.
+    pub gnss: GnssReport,
+    /// Per input topic.
+    pub channels: BTreeMap<String, ChannelReport>,
+    /// Final forward estimate.
+    #[serde(rename = "final")]
+    pub final_estimate: FinalReport,
+}
+
+/// Evaluate observability every this many epochs.
+pub const OBS_EVERY: usize = 100;
+/// Relative tolerance of the observability rank.
+pub const OBS_TOLERANCE: f64 = 1e-9;
+/// DG records further apart than this are not interpolated across, ns.
+pub const MAX_DG_GAP_NS: i64 = 1_000_000_000;
+
+const RAD2DEG: f64 = 180.0 / std::f64::consts::PI;
+const RAD2ARCMIN: f64 = RAD2DEG * 60.0;
+const EARTH_RADIUS_FOR_POSE_M: f64 = 6_371_000.0;
+
+/// Numbers carried through the smoother with each epoch.
+const AUX: usize = 7;
+const AUX_RAW_HEADING: usize = 0;
+const AUX_LAT: usize = 1;
+const AUX_LON: usize = 2;
+const AUX_ALT: usize = 3;
+const AUX_VE: usize = 4;
+const AUX_VN: usize = 5;
+const AUX_VU: usize = 6;
+
+struct Channels {
+    fwd_heading: u16,
+    fwd_state: u16,
+    innovation: u16,
+    location: u16,
+    pose: u16,
+    log: u16,
+    smoothed: Option<(u16, u16)>,
+}
+
+/// Writes the output channels of one epoch.
+struct Out<'p> {
+    mcap: McapOut<AtomicFile>,
+    ch: Channels,
+    origin: Option<[f64; 3]>,
+    input_name: &'p str,
+}
+
+impl Out<'_> {
+    fn heading_and_state<const N: usize>(
+        &mut self,
+        channels: (u16, u16),
+        time_ns: i64,
+        est_x: &[f64; N],
+        est_sigma: &[f64; N],
+        gamma_index: usize,
+        raw_heading_deg: f64,
+    ) -> Result<f64, WriteError> {
+        let t = Time::from_ns(time_ns);
+        let log_ns = time_ns.max(0) as u64;
+        let gamma = est_x[gamma_index];
+        let heading_deg = (raw_heading_deg - gamma * RAD2DEG).rem_euclid(360.0);
+        self.mcap.json(
+            channels.0,
+            log_ns,
+            &Heading {
+                timestamp: t,
+                heading_deg,
+                heading_sigma_deg: est_sigma[gamma_index] * RAD2DEG,
+                raw_heading_deg,
+                gamma_arcmin: gamma * RAD2ARCMIN,
+            },
+        )?;
+        self.mcap.json(
+            channels.1,
+            log_ns,
+            &messages::ErrorState {
+                timestamp: t,
+                x: est_x,
+                sigma: est_sigma,
+            },
+        )?;
+        Ok(heading_deg)
+    }
+
+    fn location_and_pose(
+        &mut self,
+        time_ns: i64,
+        heading_deg: f64,
+        aux: &[f64; AUX],
+    ) -> Result<(), WriteError> {
+        let t = Time::from_ns(time_ns);
+        let log_ns = time_ns.max(0) as u64;
+        let heading = heading_deg.to_radians();
+        let (lat, lon, alt) = (aux[AUX_LAT], aux[AUX_LON], aux[AUX_ALT]);
+        let fix = messages::LocationFix {
+            timestamp: t,
+            frame_id: "gnss",
+            latitude: lat,
+            longitude: lon,
+            altitude: alt,
+            position_covariance: [0.0; 9],
+            position_covariance_type: 0,
+            heading,
+            velocity: messages::Vector3 {
+                x: aux[AUX_VE],
+                y: aux[AUX_VN],
+                z: aux[AUX_VU],
+            },
+        };
+        self.mcap.json(self.ch.location, log_ns, &fix)?;
+        let o = *self.origin.get_or_insert([lat, lon, alt]);
+        // Local ENU about the first fix (flat-Earth, metres).
+        let position = messages::Vector3 {
+            x: (lon - o[1]).to_radians() * o[0].to_radians().cos() * EARTH_RADIUS_FOR_POSE_M,
+            y: (lat - o[0]).to_radians() * EARTH_RADIUS_FOR_POSE_M,
+            z: alt - o[2],
+        };
+        let pose = messages::PoseInFrame {
+            timestamp: t,
+            frame_id: "enu",
+            pose: messages::Pose {
+                position,
+                orientation: messages::enu_orientation(heading),
+            },
+        };
+        self.mcap.json(self.ch.pose, log_ns, &pose)
+    }
+
+    fn log_skipped(&mut self, s: &Skipped) -> Result<(), WriteError> {
+        let text = format!("skipped a record on {}: {}", s.topic, s.reason);
+        self.mcap.json(
+            self.ch.log,
+            s.log_time_ns,
+            &messages::Log {
+                timestamp: Time::from_ns(s.log_time_ns.min(i64::MAX as u64) as i64),
+                level: 3,
+                message: &text,
+                name: "dgkf",
+                file: self.input_name,
+                line: 0,
+            },
+        )
+    }
+}
+
+/// Runs `process` on `input`, writing `output` (atomically) and returning the report.
+pub fn process(
+    input: &Path,
+    output: &Path,
+    settings: &Settings,
+    options: &ProcessOptions,
+) -> Result<Report, ProcessError> {
+    match settings.kind {
+        ModelKind::Dg9 => {
+            let model = Dg9 {
+                params: settings.params,
+            };
+            run(&model, "dg9", input, output, settings, options)
+        }
+    }
+}
+
+fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
+    EpochInput {
+        time_ns: e.gnss.time_ns,
+        latitude_rad: e.gnss.latitude_deg.to_radians(),
+        gnss_velocity_north_mps: e.gnss.velocity_north_mps,
+        gnss_velocity_east_mps: e.gnss.velocity_east_mps,
+        gnss_velocity_sigma_mps: e.gnss.velocity_sigma_mps.unwrap_or(default_sigma),
+        dg_accel_mps2: e.dg.accel_mps2,
+        dg_velocity_mps: e.dg.velocity_mps,
+        control: e.dg.control,
+    }
+}
+
+fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
+    model: &Mo,
+    kind_name: &'static str,
+    input: &Path,
+    output: &Path,
+    settings: &Settings,
+    options: &ProcessOptions,
+) -> Result<Report, ProcessError> {
+    let path = input.to_path_buf();
+    let filter_err = |time_ns: i64| {
+        let path = path.clone();
+        move |source| ProcessError::Filter {
+            path,
+            time_s: time_ns as f64 * 1e-9,
+            source,
+        }
+    };
+    let mut stream = SampleStream::new(
+        McapSource::open(input)?,
+        StreamOptions {
+            topics: settings.topics.clone(),
+            strict: options.strict,
+            ..Default::default()
+        },
+    );
+    let input_name = input
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
+    let ch = Channels {
+        fwd_heading: mcap.channel("/dgkf/forward/heading", "dgkf.Heading")?,
+        fwd_state: mcap.channel("/dgkf/forward/state", "dgkf.ErrorState")?,
+        innovation: mcap.channel("/dgkf/innovation", "dgkf.Innovation")?,
+        location: mcap.channel("/dgkf/location", "foxglove.LocationFix")?,
+        pose: mcap.channel("/dgkf/pose", "foxglove.PoseInFrame")?,
+        log: mcap.channel("/dgkf/log", "foxglove.Log")?,
+        smoothed: if options.smooth {
+            Some((
+                mcap.channel("/dgkf/smoothed/heading", "dgkf.Heading")?,
+                mcap.channel("/dgkf/smoothed/state", "dgkf.ErrorState")?,
+            ))
+        } else {
+            None
+        },
+    };
+    let mut out = Out {
+        mcap,
+        ch,
+        origin: None,
+        input_name: &input_name,
+    };
+
+    let gate_nis = nis_threshold(settings.gate_sigma, M);
+    let mut kf = ForwardFilter::new(model, gate_nis);
+    let mut smoother = if options.smooth {
+        let tape = FileTape::new(record_len(N, AUX)).map_err(|source| WriteError::Io {
+            path: std::env::temp_dir(),
+            source,
+        })?;
+        Some(RtsSmoother::<_, N, AUX>::new(tape))
+    } else {
+        None
+    };
+    let mut assembler = EpochAssembler::new(MAX_DG_GAP_NS);
+    let scale = model.initial_covariance().diagonal().map(f64::sqrt);
+    let names = model.state_names();
+
+    let mut gnss = GnssReport {
+        gate_nis,
+        ..Default::default()
+    };
+    let mut nis_sum = 0.0;
+    let mut first_last: Option<(i64, i64)> = None;
+    let mut worst: Option<(Observability<N>, i64)> = None;
+    let mut rank_max = 0;
+    let mut evaluated = 0;
+    let mut last_estimate: Option<Estimate<N>> = None;
+
+    let mut handle_epoch = |e: &Epoch, out: &mut Out| -> Result<(), ProcessError> {
+        let ei = epoch_input(e, settings.default_velocity_sigma_mps);
+        let step = kf.step(&ei).map_err(filter_err(ei.time_ns))?;
+        if gnss.epochs % OBS_EVERY == 0 {
+            let o = analyse(&model.system_matrix(&ei), &model.measurement(&ei).h, &scale, OBS_TOLERANCE);
+            rank_max = rank_max.max(o.rank);
+            evaluated += 1;
+            if worst.as_ref().is_none_or(|(w, _)| o.rank < w.rank) {
+                worst = Some((o, ei.time_ns));
+            }
+        }
+        let first = match first_last {
+            Some((first, previous)) => {
+                let gap_s = (ei.time_ns - previous) as f64 * 1e-9;
+                gnss.longest_gap_s = gnss.longest_gap_s.max(gap_s);
+                first
+            }
+            None => ei.time_ns,
+        };
+        first_last = Some((first, ei.time_ns));
+        gnss.epochs += 1;
+        if step.update.rejected {
+            gnss.rejected += 1;
+        } else {
+            nis_sum += step.update.nis;
+        }
+        let post = step.posterior;
+        let x: [f64; N] = post.x.into();
+        let sigma: [f64; N] = post.sigma().into();
+        let heading = out
+            .heading_and_state(
+                (out.ch.fwd_heading, out.ch.fwd_state),
+                ei.time_ns,
+                &x,
+                &sigma,
+                model.gamma_index(),
+                e.dg.heading_deg,
+            )
+            .map_err(ProcessError::Write)?;
+        let innov: [f64; M] = step.update.innovation.into();
+        out.mcap
+            .json(
+                out.ch.innovation,
+                ei.time_ns.max(0) as u64,
+                &messages::Innovation {
+                    timestamp: Time::from_ns(ei.time_ns),
+                    innovation: &innov,
+                    nis: step.update.nis,
+                    rejected: step.update.rejected,
+                },
+            )
+            .map_err(ProcessError::Write)?;
+        let aux = [
+            e.dg.heading_deg,
+            e.gnss.latitude_deg,
+            e.gnss.longitude_deg,
+            e.gnss.altitude_m,
+            e.gnss.velocity_east_mps,
+            e.gnss.velocity_north_mps,
+            e.gnss.velocity_up_mps,
+        ];
+        match smoother.as_mut() {
+            Some(s) => s
+                .push(
+                    ei.time_ns,
+                    step.transition.as_ref().map(|(phi, prior)| (phi, prior)),
+                    &post,
+                    aux,
+                )
+                .map_err(filter_err(ei.time_ns))?,
+            None => out
+                .location_and_pose(ei.time_ns, heading, &aux)
+                .map_err(ProcessError::Write)?,
+        }
+        last_estimate = Some(post);
+        Ok(())
+    };
+
+    while let Some(raw) = stream.next_raw() {
+        let raw = raw?;
+        if !options.no_passthrough {
+            out.mcap
+                .copy(&raw.channel, raw.log_time_ns, raw.publish_time_ns, &raw.data)?;
+        }
+        for s in stream.take_skipped() {
+            out.log_skipped(&s)?;
+        }
+        while let Some(sample) = stream.pop_ready() {
+            assembler.push(&sample);
+            while let Some(e) = assembler.pop() {
+                handle_epoch(&e, &mut out)?;
+            }
+        }
+    }
+    while let Some(sample) = stream.pop_ready() {
+        assembler.push(&sample);
+        while let Some(e) = assembler.pop() {
+            handle_epoch(&e, &mut out)?;
+        }
+    }
+    assembler.finish();
+    for (_, why) in assembler.take_dropped() {
+        match why {
+            Dropped::BeforeFirstDg => gnss.dropped_before_first_dg += 1,
+            Dropped::AfterLastDg => gnss.dropped_after_last_dg += 1,
+            Dropped::DgGap => gnss.dropped_in_dg_gap += 1,
+        }
+    }
+    drop(handle_epoch);
+
+    let channels_seen = || {
+        let list: Vec<String> = stream
+            .stats()
+            .keys()
+            .map(|t| t.to_string())
+            .collect();
+        if list.is_empty() {
+            "none".to_string()
+        } else {
+            list.join(", ")
+        }
+    };
+    for role in [Role::Gnss, Role::Dg] {
+        if !stream.claimed().contains_key(&role) {
+            let topic = match role {
+                Role::Gnss => settings.topics.gnss.clone(),
+                _ => settings.topics.dg.clone(),
+            };
+            return Err(ProcessError::MissingRole {
+                path: path.clone(),
+                missing: match role {
+                    Role::Gnss => "GNSS velocity",
+                    _ => "heading source (directional gyro)",
+                },
+                schema: role.schema(),
+                topic: topic.map(|t| format!(", or topic {t}")).unwrap_or_default(),
+                channels: channels_seen(),
+            });
+        }
+    }
+    let (Some((t_first, t_last)), Some(last), Some((worst_obs, worst_t))) =
+        (first_last, last_estimate, worst)
+    else {
+        return Err(ProcessError::NoEpochs {
+            path: path.clone(),
+            reason: format!(
+                "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",
+                gnss.dropped_before_first_dg,
+                gnss.dropped_after_last_dg,
+                gnss.dropped_in_dg_gap,
+                MAX_DG_GAP_NS as f64 * 1e-9
+            ),
+        });
+    };
+    let accepted = gnss.epochs - gnss.rejected;
+    gnss.nis_mean = if accepted > 0 {
+        nis_sum / accepted as f64
+    } else {
+        0.0
+    };
+
+    if let Some(sm) = smoother {
+        smooth_out::<_, N>(sm, &mut out, model.gamma_index(), &path)?;
+    }
+
+    let mut meta = BTreeMap::new();
+    meta.insert("version".to_string(), crate::VERSION.to_string());
+    meta.insert("model".to_string(), kind_name.to_string());
+    meta.insert("state_names".to_string(), names.join(","));
+    meta.insert("config".to_string(), settings.source.to_toml());
+    meta.insert("input".to_string(), input_name.clone());
+    meta.insert("smooth".to_string(), options.smooth.to_string());
+    out.mcap.metadata("dgkf", meta)?;
+    out.mcap.finish()?.commit()?;
+
+    let channels = stream
+        .stats()
+        .iter()
+        .map(|(topic, st): (&String, &ChannelStats)| {
+            (
+                topic.clone(),
+                ChannelReport {
+                    role: st.role.map(Role::name),
+                    messages: st.messages,
+                    used: st.used,
+                    skipped: st.skipped.clone(),
+                },
+            )
+        })
+        .collect();
+    let gi = model.gamma_index();
+    let sigma = last.sigma();
+    Ok(Report {
+        version: crate::VERSION,
+        input: input.display().to_string(),
+        output: output.display().to_string(),
+        model: kind_name,
+        state_names: names.to_vec(),
+        epochs: gnss.epochs,
+        smoothed: options.smooth,
+        time_span_s: [t_first as f64 * 1e-9, t_last as f64 * 1e-9],
+        observability: ObservabilityReport {
+            rank: worst_obs.rank,
+            rank_max,
+            states_total: N,
+            tolerance: OBS_TOLERANCE,
+            scaling: "states scaled by their prior sigmas",
+            evaluated_epochs: evaluated,
+            worst_at_s: (worst_t - t_first) as f64 * 1e-9,
+            states: names
+                .iter()
+                .zip(worst_obs.state_observable)
+                .map(|(&name, observable)| StateObservability { name, observable })
+                .collect(),
+            unobservable_directions: worst_obs
+                .unobservable_directions
+                .iter()
+                .map(|d| {
+                    names
+                        .iter()
+                        .zip(d.iter())
+                        .filter(|(_, v)| v.abs() >= 1e-6)
+                        .map(|(&n, &v)| (n, v))
+                        .collect()
+                })
+                .collect(),
+        },
+        gnss,
+        channels,
+        final_estimate: FinalReport {
+            gamma_arcmin: last.x[gi] * RAD2ARCMIN,
+            gamma_sigma_arcmin: sigma[gi] * RAD2ARCMIN,
+            x: last.x.iter().copied().collect(),
+            sigma: sigma.iter().copied().collect(),
+        },
+    })
+}
+
+/// Backward pass: smoothed epochs come out last-to-first; they are reversed through a second
+/// tape so the output is written in time order.
+fn smooth_out<T: Tape, const N: usize>(
+    smoother: RtsSmoother<T, N, AUX>,
+    out: &mut Out,
+    gamma_index: usize,
+    path: &Path,
+) -> Result<(), ProcessError> {
+    let filter_err = |source| ProcessError::Filter {
+        path: path.to_path_buf(),
+        time_s: f64::NAN,
+        source,
+    };
+    let rec = 1 + 2 * N + AUX;
+    let mut reversed = FileTape::new(rec).map_err(|source| WriteError::Io {
+        path: std::env::temp_dir(),
+        source,
+    })?;
+    let mut buf = vec![0.0; rec];
+    for s in smoother.finish().map_err(filter_err)? {
+        let s = s.map_err(filter_err)?;
+        buf[0] = f64::from_bits(s.time_ns as u64);
+        buf[1..1 + N].copy_from_slice(s.estimate.x.as_slice());
+        buf[1 + N..1 + 2 * N].copy_from_slice(s.estimate.sigma().as_slice());
+        buf[1 + 2 * N..].copy_from_slice(&s.aux);
+        reversed
+            .push(&buf)
+            .map_err(|e| filter_err(FilterError::Tape(e)))?;
+    }
+    let (ch_heading, ch_state) = out.ch.smoothed.expect("smoothed channels registered");
+    while reversed
+        .pop(&mut buf)
+        .map_err(|e| filter_err(FilterError::Tape(e)))?
+    {
+        let time_ns = buf[0].to_bits() as i64;
+        let x: [f64; N] = buf[1..1 + N].try_into().expect("N values");
+        let sigma: [f64; N] = buf[1 + N..1 + 2 * N].try_into().expect("N values");
+        let aux: [f64; AUX] = buf[1 + 2 * N..].try_into().expect("AUX values");
+        let heading = out.heading_and_state(
+            (ch_heading, ch_state),
+            time_ns,
+            &x,
+            &sigma,
+            gamma_index,
+            aux[AUX_RAW_HEADING],
+        )?;
+        out.location_and_pose(time_ns, heading, &aux)?;
+    }
+    Ok(())
+}
+
+/// `dgkf observability`: the model's observability at one operating point, as text or JSON.
+pub fn observability_text(
+    settings: &Settings,
+    latitude_deg: f64,
+    speed_mps: f64,
+    heading_deg: f64,
+    json: bool,
+) -> String {
+    let psi = heading_deg.to_radians();
+    let e = EpochInput {
+        latitude_rad: latitude_deg.to_radians(),
+        gnss_velocity_north_mps: speed_mps * psi.cos(),
+        gnss_velocity_east_mps: speed_mps * psi.sin(),
+        gnss_velocity_sigma_mps: settings.default_velocity_sigma_mps,
+        ..Default::default()
+    };
+    let (name, o, names) = match settings.kind {
+        ModelKind::Dg9 => {
+            let m = Dg9 {
+                params: settings.params,
+            };
+            let scale = m.initial_covariance().diagonal().map(f64::sqrt);
+            (
+                "dg9",
+                analyse(&m.system_matrix(&e), &m.measurement(&e).h, &scale, OBS_TOLERANCE),
+                m.state_names(),
+            )
+        }
+    };
+    let dirs: Vec<BTreeMap<&str, f64>> = o
+        .unobservable_directions
+        .iter()
+        .map(|d| {
+            names
+                .iter()
+                .zip(d.iter())
+                .filter(|(_, v)| v.abs() >= 1e-6)
+                .map(|(&n, &v)| (n, v))
+                .collect()
+        })
+        .collect();
+    if json {
+        let v = serde_json::json!({
+            "model": name,
+            "latitude_deg": latitude_deg, "speed_mps": speed_mps, "heading_deg": heading_deg,
+            "rank": o.rank, "states_total": names.len(), "tolerance": o.tolerance,
+            "scaling": "states scaled by their prior sigmas",
+            "singular_values": o.singular_values,
+            "states": names.iter().zip(o.state_observable).map(|(n, ob)| serde_json::json!({"name": n, "observable": ob})).collect::<Vec<_>>(),
+            "unobservable_directions": dirs,
+        });
+        return format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default());
+    }
+    let mut s = format!(
+        "model {name} at latitude {latitude_deg} deg, speed {speed_mps} m/s, heading {heading_deg} deg\n\
+         rank {} of {} (states scaled by prior sigmas, singular values <= {:e} x largest are zero)\n",
+        o.rank,
+        names.len(),
+        o.tolerance
+    );
+    s.push_str("singular values:");
+    for v in &o.singular_values {
+        s.push_str(&format!(" {v:.3e}"));
+    }
+    s.push('\n');
+    for (n, ob) in names.iter().zip(o.state_observable) {
+        s.push_str(&format!(
+            "  {n:<8} {}\n",
+            if ob { "observable" } else { "NOT observable alone" }
+        ));
+    }
+    for (i, d) in dirs.iter().enumerate() {
+        let parts: Vec<String> = d.iter().map(|(n, v)| format!("{v:+.4} {n}")).collect();
+        s.push_str(&format!("unobservable direction {}: {}\n", i + 1, parts.join(" ")));
+    }
+    s
+}
