@@ -315,7 +315,10 @@ mod tests {
     fn unknown_key_is_named() {
         let e = Config::parse("[gyro]\nx_random_sigma_deg = 1.0\n", "c.toml").unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("x_random_sigma_deg") && msg.contains("c.toml"), "{msg}");
+        assert!(
+            msg.contains("x_random_sigma_deg") && msg.contains("c.toml"),
+            "{msg}"
+        );
         let e = Config::parse("[gyros]\n", "c.toml").unwrap_err();
         assert!(e.to_string().contains("gyros"));
     }

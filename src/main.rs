@@ -131,7 +131,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 no_passthrough,
                 strict,
             };
-            let rep = process(&input, &output, &settings, &options).map_err(|e| input_err(e.into()))?;
+            let rep =
+                process(&input, &output, &settings, &options).map_err(|e| input_err(e.into()))?;
             if let Some(path) = report {
                 let text = serde_json::to_vec_pretty(&rep).map_err(|e| input_err(e.into()))?;
                 dgkf_writer::atomic::write_all(&path, &text).map_err(|e| input_err(e.into()))?;
@@ -151,7 +152,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             seed,
             output,
         } => {
-            let sc = dgkf_sim::Scenario::resolve(&scenario).map_err(|e| Failure::Usage(e.into()))?;
+            let sc =
+                dgkf_sim::Scenario::resolve(&scenario).map_err(|e| Failure::Usage(e.into()))?;
             let stats = dgkf_sim::simulate(&sc, seed, &output).map_err(|e| input_err(e.into()))?;
             eprintln!(
                 "dgkf: simulated {:.0} s ({} DG, {} GNSS records), wrote {}",
@@ -164,8 +166,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Info { input, config } => {
             let settings = settings(config.as_deref())?;
-            let channels =
-                dgkf_reader::info::summarize(&input, &settings.topics).map_err(|e| input_err(e.into()))?;
+            let channels = dgkf_reader::info::summarize(&input, &settings.topics)
+                .map_err(|e| input_err(e.into()))?;
             let mut out = std::io::stdout().lock();
             let (first, last) = channels.iter().fold((u64::MAX, 0), |(a, b), c| {
                 (a.min(c.first_ns), b.max(c.last_ns))
@@ -209,7 +211,13 @@ fn run(cli: Cli) -> Result<(), Failure> {
             json,
         } => {
             let settings = settings(config.as_deref())?;
-            let text = dgkf::pipeline::observability_text(&settings, latitude_deg, speed_mps, heading_deg, json);
+            let text = dgkf::pipeline::observability_text(
+                &settings,
+                latitude_deg,
+                speed_mps,
+                heading_deg,
+                json,
+            );
             print!("{text}");
             Ok(())
         }
@@ -247,7 +255,8 @@ mod tests {
 
     #[test]
     fn parses_process_flags() {
-        let cli = Cli::try_parse_from(["dgkf", "process", "in.mcap", "--smooth", "-o", "o.mcap"]).unwrap();
+        let cli = Cli::try_parse_from(["dgkf", "process", "in.mcap", "--smooth", "-o", "o.mcap"])
+            .unwrap();
         match cli.command {
             Command::Process { smooth, output, .. } => {
                 assert!(smooth);
@@ -257,6 +266,9 @@ mod tests {
         }
         assert!(Cli::try_parse_from(["dgkf", "process"]).is_err());
         assert!(Cli::try_parse_from(["dgkf", "observability", "--latitude-deg", "-30"]).is_ok());
-        assert_eq!(default_output(Path::new("a/b.mcap")), PathBuf::from("a/b.corrected.mcap"));
+        assert_eq!(
+            default_output(Path::new("a/b.mcap")),
+            PathBuf::from("a/b.corrected.mcap")
+        );
     }
 }

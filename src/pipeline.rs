@@ -343,6 +343,7 @@ pub fn process(
 fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
     EpochInput {
         time_ns: e.gnss.time_ns,
+        time_s: dgkf_reader::epochs::seconds(e.gnss.time_ns),
         latitude_rad: e.gnss.latitude_deg.to_radians(),
         gnss_velocity_north_mps: e.gnss.velocity_north_mps,
         gnss_velocity_east_mps: e.gnss.velocity_east_mps,
@@ -436,7 +437,12 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
         let ei = epoch_input(e, settings.default_velocity_sigma_mps);
         let step = kf.step(&ei).map_err(filter_err(ei.time_ns))?;
         if gnss.epochs % OBS_EVERY == 0 {
-            let o = analyse(&model.system_matrix(&ei), &model.measurement(&ei).h, &scale, OBS_TOLERANCE);
+            let o = analyse(
+                &model.system_matrix(&ei),
+                &model.measurement(&ei).h,
+                &scale,
+                OBS_TOLERANCE,
+            );
             rank_max = rank_max.max(o.rank);
             evaluated += 1;
             if worst.as_ref().is_none_or(|(w, _)| o.rank < w.rank) {
@@ -513,8 +519,12 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     while let Some(raw) = stream.next_raw() {
         let raw = raw?;
         if !options.no_passthrough {
-            out.mcap
-                .copy(&raw.channel, raw.log_time_ns, raw.publish_time_ns, &raw.data)?;
+            out.mcap.copy(
+                &raw.channel,
+                raw.log_time_ns,
+                raw.publish_time_ns,
+                &raw.data,
+            )?;
         }
         for s in stream.take_skipped() {
             out.log_skipped(&s)?;
@@ -540,14 +550,9 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             Dropped::DgGap => gnss.dropped_in_dg_gap += 1,
         }
     }
-    drop(handle_epoch);
 
     let channels_seen = || {
-        let list: Vec<String> = stream
-            .stats()
-            .keys()
-            .map(|t| t.to_string())
-            .collect();
+        let list: Vec<String> = stream.stats().keys().map(|t| t.to_string()).collect();
         if list.is_empty() {
             "none".to_string()
         } else {
@@ -745,7 +750,12 @@ pub fn observability_text(
             let scale = m.initial_covariance().diagonal().map(f64::sqrt);
             (
                 "dg9",
-                analyse(&m.system_matrix(&e), &m.measurement(&e).h, &scale, OBS_TOLERANCE),
+                analyse(
+                    &m.system_matrix(&e),
+                    &m.measurement(&e).h,
+                    &scale,
+                    OBS_TOLERANCE,
+                ),
                 m.state_names(),
             )
         }
@@ -789,12 +799,20 @@ pub fn observability_text(
     for (n, ob) in names.iter().zip(o.state_observable) {
         s.push_str(&format!(
             "  {n:<8} {}\n",
-            if ob { "observable" } else { "NOT observable alone" }
+            if ob {
+                "observable"
+            } else {
+                "NOT observable alone"
+            }
         ));
     }
     for (i, d) in dirs.iter().enumerate() {
         let parts: Vec<String> = d.iter().map(|(n, v)| format!("{v:+.4} {n}")).collect();
-        s.push_str(&format!("unobservable direction {}: {}\n", i + 1, parts.join(" ")));
+        s.push_str(&format!(
+            "unobservable direction {}: {}\n",
+            i + 1,
+            parts.join(" ")
+        ));
     }
     s
 }

@@ -11,6 +11,7 @@
 //! let mut e = EpochInput { gnss_velocity_sigma_mps: 0.1, ..Default::default() };
 //! for k in 0..10 {
 //!     e.time_ns = k * 100_000_000;
+//!     e.time_s = k as f64 * 0.1;
 //!     kf.step(&e).unwrap();
 //! }
 //! assert!(kf.estimate().sigma()[1] < DgParams::default().initial_gamma_sigma_rad * 1.01);

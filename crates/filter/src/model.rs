@@ -10,8 +10,10 @@ use crate::{FilterError, Result};
 /// assembled by the caller. SI units; angles in radians.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EpochInput {
-    /// Epoch time, ns (sensor time of the GNSS message).
+    /// Epoch time, ns (sensor time of the GNSS message); identifies the epoch.
     pub time_ns: i64,
+    /// The same time in seconds as the model computes intervals with (`sec + nsec·1e-9`).
+    pub time_s: f64,
     /// Geodetic latitude, rad.
     pub latitude_rad: f64,
     /// GNSS north velocity, m/s.
@@ -105,14 +107,14 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
         let transition = match self.previous {
             None => None,
             Some(prev) => {
-                let dt_ns = e.time_ns - prev.time_ns;
-                if dt_ns <= 0 {
+                // dt = t_k - t_(k-1)
+                let dt_s = e.time_s - prev.time_s;
+                if e.time_ns <= prev.time_ns || dt_s.is_nan() || dt_s <= 0.0 {
                     return Err(FilterError::TimeNotIncreasing {
                         previous_ns: prev.time_ns,
                         time_ns: e.time_ns,
                     });
                 }
-                let dt_s = dt_ns as f64 * 1e-9;
                 let a = self.model.system_matrix(&prev);
                 let d = discretize(&a, &self.w, dt_s)?;
                 // x⁻ = Phi x⁺ + Gamma u,  Gamma u = (∫ expm(As) ds) (B u)

@@ -37,14 +37,19 @@ pub enum Dropped {
     DgGap,
 }
 
+/// A sensor time in seconds as the model uses it: `sec + nsec·1e-9` in f64, exactly as
+/// the reference implementation computes it, so that interpolation weights and intervals
+/// agree to the last bit (MODEL.md "Discretisation"; the f64 rounding, ~2e-7 s at today's
+/// Unix times, is far below any effect on the estimate, but not below the 1e-4 arcmin bar of
+/// a state-by-state comparison).
+pub fn seconds(time_ns: i64) -> f64 {
+    time_ns.div_euclid(1_000_000_000) as f64 + time_ns.rem_euclid(1_000_000_000) as f64 * 1e-9
+}
+
 /// Linear interpolation of two DG records at `t_ns` (`a.time_ns ≤ t_ns ≤ b.time_ns`).
 pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
-    let span = (b.time_ns - a.time_ns) as f64;
-    let w = if span > 0.0 {
-        (t_ns - a.time_ns) as f64 / span
-    } else {
-        1.0
-    };
+    let (ta, tb, t) = (seconds(a.time_ns), seconds(b.time_ns), seconds(t_ns));
+    let w = if tb > ta { (t - ta) / (tb - ta) } else { 1.0 };
     let lerp = |x: f64, y: f64| x + w * (y - x);
     let dh = (b.heading_deg - a.heading_deg + 180.0).rem_euclid(360.0) - 180.0;
     DgAt {

@@ -45,7 +45,11 @@ pub fn summarize(path: &Path, topics: &Topics) -> Result<Vec<ChannelInfo>> {
         let m = m?;
         let ch = &m.channel;
         let entry = by_id.entry(ch.id).or_insert_with(|| {
-            let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+            let schema = ch
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default();
             let role = finder.assign(&ch.topic, &schema);
             ChannelInfo {
                 topic: ch.topic.clone(),

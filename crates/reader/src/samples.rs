@@ -511,7 +511,10 @@ impl SampleStream {
             }
             Some(Ok(m)) => m,
         };
-        self.stats.entry(m.channel.topic.clone()).or_default().messages += 1;
+        self.stats
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .messages += 1;
         if let Some(role) = self.role_of(&m.channel) {
             if let Err(e) = self.accept(role, &m) {
                 self.done = true;
@@ -529,10 +532,16 @@ impl SampleStream {
         let t = sample.time_ns();
         if let Some(&last) = self.last_per_role.get(&role) {
             if t == last {
-                return self.skip(m, format!("duplicate timestamp: {t} ns repeats the previous record"));
+                return self.skip(
+                    m,
+                    format!("duplicate timestamp: {t} ns repeats the previous record"),
+                );
             }
             if t < last {
-                return self.skip(m, format!("timestamp going backwards: {t} ns after {last} ns"));
+                return self.skip(
+                    m,
+                    format!("timestamp going backwards: {t} ns after {last} ns"),
+                );
             }
         }
         if self.emitted_ns.is_some_and(|e| t < e) {
@@ -554,7 +563,11 @@ impl SampleStream {
     /// or any sample once the file has been read to the end).
     pub fn pop_ready(&mut self) -> Option<Sample> {
         let t = self.heap.peek()?.0.time_ns;
-        if !self.done && t > self.newest_ns.saturating_sub(self.options.reorder_window_ns) {
+        if !self.done
+            && t > self
+                .newest_ns
+                .saturating_sub(self.options.reorder_window_ns)
+        {
             return None;
         }
         let Reverse(q) = self.heap.pop()?;
@@ -588,9 +601,13 @@ mod tests {
         let ok = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":50,"longitude_deg":30,"altitude_m":0,"velocity_north_mps":1,"velocity_east_mps":2,"velocity_up_mps":0}"#;
         assert!(decode(Role::Gnss, "json", ok).is_ok());
         let fast = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":50,"velocity_north_mps":400,"velocity_east_mps":2}"#;
-        assert!(decode(Role::Gnss, "json", fast).unwrap_err().contains("speed"));
+        assert!(decode(Role::Gnss, "json", fast)
+            .unwrap_err()
+            .contains("speed"));
         let lat = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":91,"velocity_north_mps":4,"velocity_east_mps":2}"#;
-        assert!(decode(Role::Gnss, "json", lat).unwrap_err().contains("latitude"));
+        assert!(decode(Role::Gnss, "json", lat)
+            .unwrap_err()
+            .contains("latitude"));
         let wrong = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":"x","velocity_north_mps":4,"velocity_east_mps":2}"#;
         assert!(decode(Role::Gnss, "json", wrong).is_err());
         assert!(decode(Role::Gnss, "cdr", ok).is_err());

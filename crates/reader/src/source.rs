@@ -62,8 +62,10 @@ impl McapSource {
         let options = LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(RECORD_LENGTH_LIMIT);
-        let reader =
-            mcap::io::MessageReader::new_with_options(BufReader::with_capacity(1 << 16, file), options);
+        let reader = mcap::io::MessageReader::new_with_options(
+            BufReader::with_capacity(1 << 16, file),
+            options,
+        );
         Ok(McapSource {
             path,
             reader,

@@ -189,7 +189,10 @@ impl Scenario {
             ("dg_period_s", self.dg_period_s),
             ("gnss_period_s", self.gnss_period_s),
             ("heading_period_s", self.heading_period_s),
-            ("gyro_random_tau_s", self.gyro_random_tau_s[0].min(self.gyro_random_tau_s[1])),
+            (
+                "gyro_random_tau_s",
+                self.gyro_random_tau_s[0].min(self.gyro_random_tau_s[1]),
+            ),
             ("accel_random_tau_s", self.accel_random_tau_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
@@ -226,7 +229,8 @@ impl Scenario {
 
     fn heading_deg(&self, t: f64) -> f64 {
         (self.heading_base_deg
-            + self.heading_amplitude_deg * (2.0 * std::f64::consts::PI * t / self.heading_period_s).sin())
+            + self.heading_amplitude_deg
+                * (2.0 * std::f64::consts::PI * t / self.heading_period_s).sin())
         .rem_euclid(360.0)
     }
 }
@@ -265,8 +269,11 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
 
     let sigma0 = params.prior_sigmas();
     let mut x = SVector::<f64, 9>::from_fn(|i, _| sigma0[i] * rng.normal());
-    let n_dg = ((scenario.duration_s - scenario.dg_start_s) / scenario.dg_period_s).floor() as usize + 40;
-    let n_gnss = ((scenario.duration_s - scenario.gnss_start_s) / scenario.gnss_period_s).ceil().max(0.0) as usize;
+    let n_dg =
+        ((scenario.duration_s - scenario.dg_start_s) / scenario.dg_period_s).floor() as usize + 40;
+    let n_gnss = ((scenario.duration_s - scenario.gnss_start_s) / scenario.gnss_period_s)
+        .ceil()
+        .max(0.0) as usize;
     let mut next_gnss = 0usize;
     let k = scenario.control_gains;
     let (mut dg_records, mut gnss_records) = (0, 0);
@@ -301,7 +308,10 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         }
         let heading = scenario.heading_deg(t);
         let psi = heading.to_radians();
-        let (vn, ve) = (scenario.speed_mps * psi.cos(), scenario.speed_mps * psi.sin());
+        let (vn, ve) = (
+            scenario.speed_mps * psi.cos(),
+            scenario.speed_mps * psi.sin(),
+        );
         let u = [k[0] * x[0], k[1] * x[1], k[2] * x[2]];
         let mut rec = serde_json::json!({
             "timestamp": Time::from_ns(to_ns(t)),
@@ -310,7 +320,8 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             "velocity_mps": vn - ve * x[1] + x[2],
         });
         if k != [0.0; 3] {
-            rec["control"] = serde_json::json!({"beta_radps": u[0], "gamma_radps": u[1], "velocity_mps2": u[2]});
+            rec["control"] =
+                serde_json::json!({"beta_radps": u[0], "gamma_radps": u[1], "velocity_mps2": u[2]});
         }
         mcap.json(ch_dg, to_ns(t) as u64, &rec)?;
         let truth = serde_json::json!({

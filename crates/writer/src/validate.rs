@@ -69,7 +69,11 @@ fn check(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
             "minItems" | "maxItems" => {
                 if let Some(a) = value.as_array() {
                     let n = s.as_u64().ok_or("minItems/maxItems must be integers")? as usize;
-                    let bad = if k == "minItems" { a.len() < n } else { a.len() > n };
+                    let bad = if k == "minItems" {
+                        a.len() < n
+                    } else {
+                        a.len() > n
+                    };
                     if bad {
                         return Err(format!("{path}: {} items violates {k} {n}", a.len()));
                     }
@@ -90,7 +94,9 @@ fn check(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
                     .filter(|a| check(a, value, path).is_ok())
                     .count();
                 if n != 1 {
-                    return Err(format!("{path}: {value} matches {n} of the oneOf alternatives"));
+                    return Err(format!(
+                        "{path}: {value} matches {n} of the oneOf alternatives"
+                    ));
                 }
             }
             "const" => {
@@ -130,7 +136,11 @@ mod tests {
             position_covariance: [0.0; 9],
             position_covariance_type: 0,
             heading: 1.0,
-            velocity: Vector3 { x: 1.0, y: 2.0, z: 0.0 },
+            velocity: Vector3 {
+                x: 1.0,
+                y: 2.0,
+                z: 0.0,
+            },
         };
         let v = serde_json::to_value(&loc).unwrap();
         validate(&schema(schemas::LOCATION_FIX), &v).unwrap();
@@ -138,11 +148,19 @@ mod tests {
             timestamp: t,
             frame_id: "enu",
             pose: Pose {
-                position: Vector3 { x: 0.0, y: 0.0, z: 0.0 },
+                position: Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                },
                 orientation: enu_orientation(0.3),
             },
         };
-        validate(&schema(schemas::POSE_IN_FRAME), &serde_json::to_value(&pose).unwrap()).unwrap();
+        validate(
+            &schema(schemas::POSE_IN_FRAME),
+            &serde_json::to_value(&pose).unwrap(),
+        )
+        .unwrap();
         let log = Log {
             timestamp: t,
             level: 3,
@@ -166,7 +184,11 @@ mod tests {
             position_covariance: [0.0; 9],
             position_covariance_type: 0,
             heading: 1.0,
-            velocity: Vector3 { x: 1.0, y: 2.0, z: 0.0 },
+            velocity: Vector3 {
+                x: 1.0,
+                y: 2.0,
+                z: 0.0,
+            },
         })
         .unwrap();
         v["position_covariance_type"] = 7.into();
