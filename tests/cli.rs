@@ -1,0 +1,245 @@
+//! End-to-end tests of the binary: files in, files and exit codes out.
+
+mod common;
+use common::*;
+
+use std::path::Path;
+
+fn simulate(dir: &Path, scenario: &str, seed: u64) -> std::path::PathBuf {
+    let p = dir.join(format!("{scenario}-{seed}.mcap"));
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        scenario,
+        "--seed",
+        &seed.to_string(),
+        "-o",
+        p.to_str().unwrap(),
+    ]);
+    p
+}
+
+const DGKF_CHANNELS: [(&str, &str); 6] = [
+    ("/dgkf/forward/heading", "dgkf.Heading"),
+    ("/dgkf/forward/state", "dgkf.ErrorState"),
+    ("/dgkf/innovation", "dgkf.Innovation"),
+    ("/dgkf/location", "foxglove.LocationFix"),
+    ("/dgkf/pose", "foxglove.PoseInFrame"),
+    ("/dgkf/smoothed/heading", "dgkf.Heading"),
+];
+
+#[test]
+fn process_writes_every_channel_with_valid_messages_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "sample", 3);
+    let out = dir.path().join("out.mcap");
+    let rep = dir.path().join("report.json");
+    dgkf_ok(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--smooth",
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    let (inp, _) = read_mcap(&input);
+    let (ch, metas) = read_mcap(&out);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let epochs = report["epochs"].as_u64().unwrap() as usize;
+    // 120 s of 10 Hz GNSS, all inside the DG span.
+    assert_eq!(epochs, inp["/gnss"].messages.len());
+    assert_eq!(epochs, 1200);
+    for (topic, schema) in DGKF_CHANNELS
+        .iter()
+        .chain([("/dgkf/smoothed/state", "dgkf.ErrorState")].iter())
+    {
+        let c = ch.get(*topic).unwrap_or_else(|| panic!("missing {topic}"));
+        assert_eq!(c.schema, *schema, "{topic}");
+        assert_eq!(c.encoding, "json");
+        assert_eq!(c.messages.len(), epochs, "{topic}");
+        let s: serde_json::Value = serde_json::from_str(&c.schema_text).unwrap();
+        assert_eq!(s["title"], *schema);
+        for (log_time, m) in &c.messages {
+            dgkf_writer::validate::validate(&s, m)
+                .unwrap_or_else(|e| panic!("{topic}: {e}\n{m}"));
+            assert_eq!(*log_time as i64, time_ns(m), "{topic}: log time = sensor time");
+        }
+    }
+    // Heading = raw - gamma, wrapped.
+    for (_, m) in &ch["/dgkf/forward/heading"].messages {
+        let h = m["heading_deg"].as_f64().unwrap();
+        let expect = (m["raw_heading_deg"].as_f64().unwrap() - m["gamma_arcmin"].as_f64().unwrap() / 60.0)
+            .rem_euclid(360.0);
+        assert!((0.0..360.0).contains(&h) && (h - expect).abs() < 1e-9);
+    }
+    // Pass-through: the input channels with the same counts and bytes-equal JSON.
+    for topic in ["/dg", "/gnss", "/truth"] {
+        assert_eq!(ch[topic].messages.len(), inp[topic].messages.len(), "{topic}");
+        assert_eq!(ch[topic].schema, inp[topic].schema);
+    }
+    // The dgkf metadata record carries the version and the effective config.
+    let meta = metas.iter().find(|m| m.name == "dgkf").expect("dgkf metadata");
+    assert_eq!(meta.metadata["version"], env!("CARGO_PKG_VERSION"));
+    assert!(meta.metadata["config"].contains("kind = \"dg9\""));
+    assert_eq!(meta.metadata["model"], "dg9");
+    // Report fields of INTERFACES.md.
+    assert!(report["observability"]["rank"].as_u64().unwrap() >= 5);
+    let states = report["observability"]["states"].as_array().unwrap();
+    assert_eq!(states.len(), 9);
+    assert_eq!(states[1]["name"], "gamma");
+    assert_eq!(report["gnss"]["epochs"], 1200);
+    assert_eq!(report["channels"]["/dg"]["role"], "dg");
+    assert_eq!(report["smoothed"], true);
+}
+
+#[test]
+fn forward_only_and_no_passthrough() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "sample", 4);
+    let out = dir.path().join("fw.mcap");
+    dgkf_ok(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--no-passthrough",
+    ]);
+    let (ch, _) = read_mcap(&out);
+    let topics: Vec<&str> = ch.keys().map(|s| s.as_str()).collect();
+    assert_eq!(
+        topics,
+        [
+            "/dgkf/forward/heading",
+            "/dgkf/forward/state",
+            "/dgkf/innovation",
+            "/dgkf/location",
+            "/dgkf/pose"
+        ]
+    );
+    assert_eq!(ch["/dgkf/pose"].messages.len(), 1200);
+}
+
+#[test]
+fn default_output_name_and_determinism() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "sample", 5);
+    dgkf_ok(&["process", input.to_str().unwrap(), "--smooth"]);
+    let default_out = dir.path().join("sample-5.corrected.mcap");
+    let first = std::fs::read(&default_out).expect("default output beside the input");
+    let again = dir.path().join("again.mcap");
+    dgkf_ok(&["process", input.to_str().unwrap(), "--smooth", "-o", again.to_str().unwrap()]);
+    assert!(first == std::fs::read(&again).unwrap(), "same input, same bytes");
+}
+
+/// The forward and smoothed gamma errors against the simulator's truth stay inside the
+/// filter's own ±3σ for ≥ 98% of epochs, and the smoothed error is smaller overall.
+#[test]
+fn errors_are_consistent_with_the_filters_sigma() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "reference-control", 21);
+    let out = dir.path().join("o.mcap");
+    dgkf_ok(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap(), "--smooth", "--no-passthrough"]);
+    let (inp, _) = read_mcap(&input);
+    let (ch, _) = read_mcap(&out);
+    let truth: Vec<(i64, f64)> = inp["/truth"]
+        .messages
+        .iter()
+        .map(|(_, m)| (time_ns(m), f64s(&m["x"])[1]))
+        .collect();
+    let truth_at = |t: i64| -> f64 {
+        let i = truth.partition_point(|p| p.0 < t).clamp(1, truth.len() - 1);
+        let (a, b) = (truth[i - 1], truth[i]);
+        a.1 + (b.1 - a.1) * (t - a.0) as f64 / (b.0 - a.0) as f64
+    };
+    for topic in ["/dgkf/forward/state", "/dgkf/smoothed/state"] {
+        let msgs = &ch[topic].messages;
+        let (mut inside, mut sq, mut nees) = (0usize, 0.0, 0.0);
+        for (_, m) in msgs {
+            let (x, s) = (f64s(&m["x"]), f64s(&m["sigma"]));
+            let err = x[1] - truth_at(time_ns(m));
+            if err.abs() <= 3.0 * s[1] {
+                inside += 1;
+            }
+            sq += err * err;
+            nees += (err / s[1]).powi(2);
+        }
+        // Two-sided: the sigma must not be so large that the 3-sigma count is trivial.
+        let nees = nees / msgs.len() as f64;
+        let frac = inside as f64 / msgs.len() as f64;
+        let rms = (sq / msgs.len() as f64).sqrt() / ARCMIN;
+        eprintln!("{topic}: {:.1}% inside 3 sigma, mean (err/sigma)^2 {nees:.2}, rms {rms:.2} arcmin", frac * 100.0);
+        assert!((0.2..3.0).contains(&nees), "{topic}: mean normalised error squared {nees}");
+        assert!(frac >= 0.98, "{topic}: only {:.1}% inside 3 sigma", frac * 100.0);
+    }
+}
+
+#[test]
+fn info_lists_ros2_and_native_channels() {
+    let drive = shared().join("data/drive_0708.mcap");
+    let out = dgkf(&["info", drive.to_str().unwrap()]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for (topic, schema) in [
+        ("/imu/data", "sensor_msgs/msg/Imu"),
+        ("/gnss/fix", "sensor_msgs/msg/NavSatFix"),
+        ("/gnss/fix_velocity", "geometry_msgs/msg/TwistWithCovarianceStamped"),
+        ("/tf_static", "tf2_msgs/msg/TFMessage"),
+    ] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(topic) && l.contains(schema))
+            .unwrap_or_else(|| panic!("{topic} not listed:\n{text}"));
+        assert!(line.contains("(cdr)"), "{line}");
+    }
+    assert!(text.contains("time span: 5"), "{text}");
+    let dir = tempfile::tempdir().unwrap();
+    let input = simulate(dir.path(), "sample", 1);
+    let text = String::from_utf8_lossy(&dgkf(&["info", input.to_str().unwrap()]).stdout).into_owned();
+    let dg = text.lines().find(|l| l.starts_with("/dg ")).unwrap();
+    assert!(dg.contains("2450") && dg.contains("20.00") && dg.trim_end().ends_with("dg"), "{dg}");
+}
+
+#[test]
+fn observability_command() {
+    let out = dgkf(&["observability"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("rank 7 of 9"), "{text}");
+    let out = dgkf(&["observability", "--heading-deg", "0", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["rank"], 5);
+    assert_eq!(v["states"][1]["observable"], false);
+}
+
+#[test]
+fn exit_codes_and_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.mcap");
+    let out = dgkf(&["process", missing.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("nope.mcap"), "{err}");
+    assert!(!dir.path().join("nope.corrected.mcap").exists());
+
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(&cfg, "[gnss]\ngate_sigmas = 3.0\n").unwrap();
+    let input = simulate(dir.path(), "sample", 2);
+    let out = dgkf(&["process", input.to_str().unwrap(), "--config", cfg.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("gate_sigmas") && err.contains("bad.toml"), "{err}");
+
+    assert_eq!(dgkf(&["process", "--frobnicate"]).status.code(), Some(2));
+
+    // A file with GNSS but no heading source: names the roles looked for and what exists.
+    let drive = shared().join("data/drive_0708.mcap");
+    let o = dir.path().join("drive.out.mcap");
+    let out = dgkf(&["process", drive.to_str().unwrap(), "-o", o.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("dgkf.GnssVelocity") && err.contains("/imu/data"), "{err}");
+    assert!(!o.exists());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".tmp")).count(), 0);
+}
