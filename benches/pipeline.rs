@@ -1,1 +1,52 @@
-fn main() {}
+//! Throughput of `process` (reader + filter + smoother + writer) against the bare decode of
+//! the same log (read every record, decode every DG/GNSS/truth JSON message, in time order).
+//! `cargo bench --bench pipeline`; docs/performance.md quotes the results.
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use dgkf::{process, Config, ProcessOptions};
+use dgkf_reader::{McapSource, SampleStream, StreamOptions};
+
+fn decode_all(path: &Path) -> usize {
+    let mut s = SampleStream::new(McapSource::open(path).unwrap(), StreamOptions::default());
+    let mut n = 0;
+    while let Some(m) = s.next_raw() {
+        m.unwrap();
+        while s.pop_ready().is_some() {
+            n += 1;
+        }
+    }
+    while s.pop_ready().is_some() {
+        n += 1;
+    }
+    n
+}
+
+fn bench(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("reference.mcap");
+    let scenario = dgkf_sim::Scenario::built_in("reference").unwrap();
+    dgkf_sim::simulate(&scenario, 1, &log).unwrap();
+    let messages = decode_all(&log) as u64;
+    let settings = Config::default().settings("default").unwrap();
+    let out = dir.path().join("out.mcap");
+
+    let mut g = c.benchmark_group("reference_400s");
+    g.sample_size(20);
+    g.throughput(Throughput::Elements(messages));
+    g.bench_function("decode", |b| b.iter(|| decode_all(&log)));
+    for (name, smooth) in [("process", false), ("process_smooth", true)] {
+        let options = ProcessOptions {
+            smooth,
+            ..Default::default()
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| process(&log, &out, &settings, &options).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

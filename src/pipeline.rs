@@ -65,6 +65,9 @@ pub enum ProcessError {
         /// What the file has.
         channels: String,
     },
+    /// The writer thread ended early (its error is reported in its place).
+    #[error("the output writer stopped")]
+    WriterStopped,
     /// Both roles exist but no GNSS epoch could be paired with DG records.
     #[error("{path}: no usable epoch: {reason}")]
     NoEpochs {
@@ -363,14 +366,6 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     options: &ProcessOptions,
 ) -> Result<Report, ProcessError> {
     let path = input.to_path_buf();
-    let filter_err = |time_ns: i64| {
-        let path = path.clone();
-        move |source| ProcessError::Filter {
-            path,
-            time_s: time_ns as f64 * 1e-9,
-            source,
-        }
-    };
     let mut stream = SampleStream::new(
         McapSource::open(input)?,
         StreamOptions {
@@ -400,13 +395,289 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             None
         },
     };
-    let mut out = Out {
+    let out = Out {
         mcap,
         ch,
         origin: None,
         input_name: &input_name,
     };
+    let gamma_index = model.gamma_index();
+    let names = model.state_names();
 
+    // Two stages on two cores: this thread reads, decodes and filters; a writer thread
+    // serialises, compresses and writes. Records cross in batches over a bounded channel,
+    // so memory stays bounded whatever the log's length.
+    let (produced, written) = std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRecord<N, M>>>(BATCHES_IN_FLIGHT);
+        let writer = std::thread::Builder::new()
+            .name("dgkf-writer".into())
+            .spawn_scoped(scope, move || write_loop(out, rx, gamma_index))
+            .map_err(|source| WriteError::Io {
+                path: output.to_path_buf(),
+                source,
+            })?;
+        let mut sink = Batcher {
+            tx,
+            batch: Vec::with_capacity(BATCH),
+        };
+        let produced = produce(model, &mut stream, &mut sink, settings, options, &path);
+        let flushed = sink.flush();
+        drop(sink);
+        let written = writer.join().unwrap_or_else(|_| {
+            Err(WriteError::Io {
+                path: output.to_path_buf(),
+                source: std::io::Error::other("the writer thread panicked"),
+            })
+        });
+        Ok::<_, WriteError>((produced.and_then(|p| flushed.map(|_| p)), written))
+    })?;
+    // A writer failure explains a producer's "writer stopped" error, so it comes first.
+    let mut out = written?;
+    let summary = produced?;
+
+    let mut meta = BTreeMap::new();
+    meta.insert("version".to_string(), crate::VERSION.to_string());
+    meta.insert("model".to_string(), kind_name.to_string());
+    meta.insert("state_names".to_string(), names.join(","));
+    meta.insert("config".to_string(), settings.source.to_toml());
+    meta.insert("input".to_string(), input_name.clone());
+    meta.insert("smooth".to_string(), options.smooth.to_string());
+    out.mcap.metadata("dgkf", meta)?;
+    out.mcap.finish()?.commit()?;
+
+    let channels = stream
+        .stats()
+        .iter()
+        .map(|(topic, st): (&String, &ChannelStats)| {
+            (
+                topic.clone(),
+                ChannelReport {
+                    role: st.role.map(Role::name),
+                    messages: st.messages,
+                    used: st.used,
+                    skipped: st.skipped.clone(),
+                },
+            )
+        })
+        .collect();
+    let Summary {
+        gnss,
+        first_ns: t_first,
+        last_ns: t_last,
+        last,
+        worst: (worst_obs, worst_t),
+        rank_max,
+        evaluated,
+    } = summary;
+    let gi = gamma_index;
+    let sigma = last.sigma();
+    Ok(Report {
+        version: crate::VERSION,
+        input: input.display().to_string(),
+        output: output.display().to_string(),
+        model: kind_name,
+        state_names: names.to_vec(),
+        epochs: gnss.epochs,
+        smoothed: options.smooth,
+        time_span_s: [t_first as f64 * 1e-9, t_last as f64 * 1e-9],
+        observability: ObservabilityReport {
+            rank: worst_obs.rank,
+            rank_max,
+            states_total: N,
+            tolerance: OBS_TOLERANCE,
+            scaling: "states scaled by their prior sigmas",
+            evaluated_epochs: evaluated,
+            worst_at_s: (worst_t - t_first) as f64 * 1e-9,
+            states: names
+                .iter()
+                .zip(worst_obs.state_observable)
+                .map(|(&name, observable)| StateObservability { name, observable })
+                .collect(),
+            unobservable_directions: worst_obs
+                .unobservable_directions
+                .iter()
+                .map(|d| named_components(&names, d.as_slice()))
+                .collect(),
+        },
+        gnss,
+        channels,
+        final_estimate: FinalReport {
+            gamma_arcmin: last.x[gi] * RAD2ARCMIN,
+            gamma_sigma_arcmin: sigma[gi] * RAD2ARCMIN,
+            x: last.x.iter().copied().collect(),
+            sigma: sigma.iter().copied().collect(),
+        },
+    })
+}
+
+/// Records per batch sent to the writer thread.
+const BATCH: usize = 256;
+/// Batches queued at most between the two threads.
+const BATCHES_IN_FLIGHT: usize = 16;
+
+/// What the writer thread is asked to write.
+enum OutRecord<const N: usize, const M: usize> {
+    /// An input message to copy through.
+    Copy(dgkf_reader::RawMessage),
+    /// A skipped input record, for /dgkf/log.
+    Skipped(Skipped),
+    /// A forward epoch (heading, state, innovation, and location/pose when it is the best).
+    Forward {
+        time_ns: i64,
+        x: [f64; N],
+        sigma: [f64; N],
+        innovation: [f64; M],
+        nis: f64,
+        rejected: bool,
+        aux: [f64; AUX],
+        best: bool,
+    },
+    /// A smoothed epoch (heading, state, location, pose).
+    Smoothed {
+        time_ns: i64,
+        x: [f64; N],
+        sigma: [f64; N],
+        aux: [f64; AUX],
+    },
+}
+
+/// The producer's end of the channel.
+struct Batcher<const N: usize, const M: usize> {
+    tx: std::sync::mpsc::SyncSender<Vec<OutRecord<N, M>>>,
+    batch: Vec<OutRecord<N, M>>,
+}
+
+/// The writer thread stopped (its own error is reported instead).
+fn writer_stopped() -> ProcessError {
+    ProcessError::WriterStopped
+}
+
+impl<const N: usize, const M: usize> Batcher<N, M> {
+    fn send(&mut self, r: OutRecord<N, M>) -> Result<(), ProcessError> {
+        self.batch.push(r);
+        if self.batch.len() >= BATCH {
+            self.flush()?;
+        }
+        Ok(())
+    }
+    fn flush(&mut self) -> Result<(), ProcessError> {
+        if self.batch.is_empty() {
+            return Ok(());
+        }
+        let b = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        self.tx.send(b).map_err(|_| writer_stopped())
+    }
+}
+
+fn write_loop<const N: usize, const M: usize>(
+    mut out: Out<'_>,
+    rx: std::sync::mpsc::Receiver<Vec<OutRecord<N, M>>>,
+    gamma_index: usize,
+) -> Result<Out<'_>, WriteError> {
+    for batch in rx {
+        for r in batch {
+            match r {
+                OutRecord::Copy(m) => {
+                    out.mcap
+                        .copy(&m.channel, m.log_time_ns, m.publish_time_ns, &m.data)?
+                }
+                OutRecord::Skipped(s) => out.log_skipped(&s)?,
+                OutRecord::Forward {
+                    time_ns,
+                    x,
+                    sigma,
+                    innovation,
+                    nis,
+                    rejected,
+                    aux,
+                    best,
+                } => {
+                    let channels = (out.ch.fwd_heading, out.ch.fwd_state);
+                    let heading = out.heading_and_state(
+                        channels,
+                        time_ns,
+                        &x,
+                        &sigma,
+                        gamma_index,
+                        aux[AUX_RAW_HEADING],
+                    )?;
+                    out.mcap.json(
+                        out.ch.innovation,
+                        time_ns.max(0) as u64,
+                        &messages::Innovation {
+                            timestamp: Time::from_ns(time_ns),
+                            innovation: &innovation,
+                            nis,
+                            rejected,
+                        },
+                    )?;
+                    if best {
+                        out.location_and_pose(time_ns, heading, &aux)?;
+                    }
+                }
+                OutRecord::Smoothed {
+                    time_ns,
+                    x,
+                    sigma,
+                    aux,
+                } => {
+                    let channels = out
+                        .ch
+                        .smoothed
+                        .expect("smoothed records only when smoothing");
+                    let heading = out.heading_and_state(
+                        channels,
+                        time_ns,
+                        &x,
+                        &sigma,
+                        gamma_index,
+                        aux[AUX_RAW_HEADING],
+                    )?;
+                    out.location_and_pose(time_ns, heading, &aux)?;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// What the forward pass found, for the report.
+struct Summary<const N: usize> {
+    gnss: GnssReport,
+    first_ns: i64,
+    last_ns: i64,
+    last: Estimate<N>,
+    worst: (Observability<N>, i64),
+    rank_max: usize,
+    evaluated: usize,
+}
+
+/// Names the non-negligible components of a direction.
+fn named_components(names: &[&'static str], d: &[f64]) -> BTreeMap<&'static str, f64> {
+    names
+        .iter()
+        .zip(d.iter())
+        .filter(|(_, v)| v.abs() >= 1e-6)
+        .map(|(&n, &v)| (n, v))
+        .collect()
+}
+
+/// Reads, filters and (optionally) smooths, sending everything to be written to `sink`.
+fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
+    model: &Mo,
+    stream: &mut SampleStream,
+    sink: &mut Batcher<N, M>,
+    settings: &Settings,
+    options: &ProcessOptions,
+    path: &Path,
+) -> Result<Summary<N>, ProcessError> {
+    let filter_err = |time_ns: i64| {
+        move |source| ProcessError::Filter {
+            path: path.to_path_buf(),
+            time_s: time_ns as f64 * 1e-9,
+            source,
+        }
+    };
     let gate_nis = nis_threshold(settings.gate_sigma, M);
     let mut kf = ForwardFilter::new(model, gate_nis);
     let mut smoother = if options.smooth {
@@ -420,7 +691,6 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     };
     let mut assembler = EpochAssembler::new(MAX_DG_GAP_NS);
     let scale = model.initial_covariance().diagonal().map(f64::sqrt);
-    let names = model.state_names();
 
     let mut gnss = GnssReport {
         gate_nis,
@@ -433,7 +703,7 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     let mut evaluated = 0;
     let mut last_estimate: Option<Estimate<N>> = None;
 
-    let mut handle_epoch = |e: &Epoch, out: &mut Out| -> Result<(), ProcessError> {
+    let mut handle_epoch = |e: &Epoch, sink: &mut Batcher<N, M>| -> Result<(), ProcessError> {
         let ei = epoch_input(e, settings.default_velocity_sigma_mps);
         let step = kf.step(&ei).map_err(filter_err(ei.time_ns))?;
         if gnss.epochs % OBS_EVERY == 0 {
@@ -465,31 +735,6 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             nis_sum += step.update.nis;
         }
         let post = step.posterior;
-        let x: [f64; N] = post.x.into();
-        let sigma: [f64; N] = post.sigma().into();
-        let heading = out
-            .heading_and_state(
-                (out.ch.fwd_heading, out.ch.fwd_state),
-                ei.time_ns,
-                &x,
-                &sigma,
-                model.gamma_index(),
-                e.dg.heading_deg,
-            )
-            .map_err(ProcessError::Write)?;
-        let innov: [f64; M] = step.update.innovation.into();
-        out.mcap
-            .json(
-                out.ch.innovation,
-                ei.time_ns.max(0) as u64,
-                &messages::Innovation {
-                    timestamp: Time::from_ns(ei.time_ns),
-                    innovation: &innov,
-                    nis: step.update.nis,
-                    rejected: step.update.rejected,
-                },
-            )
-            .map_err(ProcessError::Write)?;
         let aux = [
             e.dg.heading_deg,
             e.gnss.latitude_deg,
@@ -499,47 +744,48 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             e.gnss.velocity_north_mps,
             e.gnss.velocity_up_mps,
         ];
-        match smoother.as_mut() {
-            Some(s) => s
-                .push(
-                    ei.time_ns,
-                    step.transition.as_ref().map(|(phi, prior)| (phi, prior)),
-                    &post,
-                    aux,
-                )
-                .map_err(filter_err(ei.time_ns))?,
-            None => out
-                .location_and_pose(ei.time_ns, heading, &aux)
-                .map_err(ProcessError::Write)?,
+        if let Some(s) = smoother.as_mut() {
+            s.push(
+                ei.time_ns,
+                step.transition.as_ref().map(|(phi, prior)| (phi, prior)),
+                &post,
+                aux,
+            )
+            .map_err(filter_err(ei.time_ns))?;
         }
+        sink.send(OutRecord::Forward {
+            time_ns: ei.time_ns,
+            x: post.x.into(),
+            sigma: post.sigma().into(),
+            innovation: step.update.innovation.into(),
+            nis: step.update.nis,
+            rejected: step.update.rejected,
+            aux,
+            best: !options.smooth,
+        })?;
         last_estimate = Some(post);
         Ok(())
     };
 
     while let Some(raw) = stream.next_raw() {
         let raw = raw?;
-        if !options.no_passthrough {
-            out.mcap.copy(
-                &raw.channel,
-                raw.log_time_ns,
-                raw.publish_time_ns,
-                &raw.data,
-            )?;
-        }
         for s in stream.take_skipped() {
-            out.log_skipped(&s)?;
+            sink.send(OutRecord::Skipped(s))?;
+        }
+        if !options.no_passthrough {
+            sink.send(OutRecord::Copy(raw))?;
         }
         while let Some(sample) = stream.pop_ready() {
             assembler.push(&sample);
             while let Some(e) = assembler.pop() {
-                handle_epoch(&e, &mut out)?;
+                handle_epoch(&e, sink)?;
             }
         }
     }
     while let Some(sample) = stream.pop_ready() {
         assembler.push(&sample);
         while let Some(e) = assembler.pop() {
-            handle_epoch(&e, &mut out)?;
+            handle_epoch(&e, sink)?;
         }
     }
     assembler.finish();
@@ -566,7 +812,7 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
                 _ => settings.topics.dg.clone(),
             };
             return Err(ProcessError::MissingRole {
-                path: path.clone(),
+                path: path.to_path_buf(),
                 missing: match role {
                     Role::Gnss => "GNSS velocity",
                     _ => "heading source (directional gyro)",
@@ -577,11 +823,10 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             });
         }
     }
-    let (Some((t_first, t_last)), Some(last), Some((worst_obs, worst_t))) =
-        (first_last, last_estimate, worst)
+    let (Some((first_ns, last_ns)), Some(last), Some(worst)) = (first_last, last_estimate, worst)
     else {
         return Err(ProcessError::NoEpochs {
-            path: path.clone(),
+            path: path.to_path_buf(),
             reason: format!(
                 "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",
                 gnss.dropped_before_first_dg,
@@ -597,90 +842,25 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     } else {
         0.0
     };
-
     if let Some(sm) = smoother {
-        smooth_out::<_, N>(sm, &mut out, model.gamma_index(), &path)?;
+        smooth_out::<_, N, M>(sm, sink, path)?;
     }
-
-    let mut meta = BTreeMap::new();
-    meta.insert("version".to_string(), crate::VERSION.to_string());
-    meta.insert("model".to_string(), kind_name.to_string());
-    meta.insert("state_names".to_string(), names.join(","));
-    meta.insert("config".to_string(), settings.source.to_toml());
-    meta.insert("input".to_string(), input_name.clone());
-    meta.insert("smooth".to_string(), options.smooth.to_string());
-    out.mcap.metadata("dgkf", meta)?;
-    out.mcap.finish()?.commit()?;
-
-    let channels = stream
-        .stats()
-        .iter()
-        .map(|(topic, st): (&String, &ChannelStats)| {
-            (
-                topic.clone(),
-                ChannelReport {
-                    role: st.role.map(Role::name),
-                    messages: st.messages,
-                    used: st.used,
-                    skipped: st.skipped.clone(),
-                },
-            )
-        })
-        .collect();
-    let gi = model.gamma_index();
-    let sigma = last.sigma();
-    Ok(Report {
-        version: crate::VERSION,
-        input: input.display().to_string(),
-        output: output.display().to_string(),
-        model: kind_name,
-        state_names: names.to_vec(),
-        epochs: gnss.epochs,
-        smoothed: options.smooth,
-        time_span_s: [t_first as f64 * 1e-9, t_last as f64 * 1e-9],
-        observability: ObservabilityReport {
-            rank: worst_obs.rank,
-            rank_max,
-            states_total: N,
-            tolerance: OBS_TOLERANCE,
-            scaling: "states scaled by their prior sigmas",
-            evaluated_epochs: evaluated,
-            worst_at_s: (worst_t - t_first) as f64 * 1e-9,
-            states: names
-                .iter()
-                .zip(worst_obs.state_observable)
-                .map(|(&name, observable)| StateObservability { name, observable })
-                .collect(),
-            unobservable_directions: worst_obs
-                .unobservable_directions
-                .iter()
-                .map(|d| {
-                    names
-                        .iter()
-                        .zip(d.iter())
-                        .filter(|(_, v)| v.abs() >= 1e-6)
-                        .map(|(&n, &v)| (n, v))
-                        .collect()
-                })
-                .collect(),
-        },
+    Ok(Summary {
         gnss,
-        channels,
-        final_estimate: FinalReport {
-            gamma_arcmin: last.x[gi] * RAD2ARCMIN,
-            gamma_sigma_arcmin: sigma[gi] * RAD2ARCMIN,
-            x: last.x.iter().copied().collect(),
-            sigma: sigma.iter().copied().collect(),
-        },
+        first_ns,
+        last_ns,
+        last,
+        worst,
+        rank_max,
+        evaluated,
     })
 }
 
 /// Backward pass: smoothed epochs come out last-to-first; they are reversed through a second
 /// tape so the output is written in time order.
-fn smooth_out<T: Tape, const N: usize>(
+fn smooth_out<T: Tape, const N: usize, const M: usize>(
     smoother: RtsSmoother<T, N, AUX>,
-    out: &mut Out,
-    gamma_index: usize,
+    sink: &mut Batcher<N, M>,
     path: &Path,
 ) -> Result<(), ProcessError> {
     let filter_err = |source| ProcessError::Filter {
@@ -704,24 +884,16 @@ fn smooth_out<T: Tape, const N: usize>(
             .push(&buf)
             .map_err(|e| filter_err(FilterError::Tape(e)))?;
     }
-    let (ch_heading, ch_state) = out.ch.smoothed.expect("smoothed channels registered");
     while reversed
         .pop(&mut buf)
         .map_err(|e| filter_err(FilterError::Tape(e)))?
     {
-        let time_ns = buf[0].to_bits() as i64;
-        let x: [f64; N] = buf[1..1 + N].try_into().expect("N values");
-        let sigma: [f64; N] = buf[1 + N..1 + 2 * N].try_into().expect("N values");
-        let aux: [f64; AUX] = buf[1 + 2 * N..].try_into().expect("AUX values");
-        let heading = out.heading_and_state(
-            (ch_heading, ch_state),
-            time_ns,
-            &x,
-            &sigma,
-            gamma_index,
-            aux[AUX_RAW_HEADING],
-        )?;
-        out.location_and_pose(time_ns, heading, &aux)?;
+        sink.send(OutRecord::Smoothed {
+            time_ns: buf[0].to_bits() as i64,
+            x: buf[1..1 + N].try_into().expect("N values"),
+            sigma: buf[1 + N..1 + 2 * N].try_into().expect("N values"),
+            aux: buf[1 + 2 * N..].try_into().expect("AUX values"),
+        })?;
     }
     Ok(())
 }
@@ -763,14 +935,7 @@ pub fn observability_text(
     let dirs: Vec<BTreeMap<&str, f64>> = o
         .unobservable_directions
         .iter()
-        .map(|d| {
-            names
-                .iter()
-                .zip(d.iter())
-                .filter(|(_, v)| v.abs() >= 1e-6)
-                .map(|(&n, &v)| (n, v))
-                .collect()
-        })
+        .map(|d| named_components(&names, d.as_slice()))
         .collect();
     if json {
         let v = serde_json::json!({

@@ -45,8 +45,7 @@ fn process_writes_every_channel_with_valid_messages_and_report() {
     ]);
     let (inp, _) = read_mcap(&input);
     let (ch, metas) = read_mcap(&out);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
     let epochs = report["epochs"].as_u64().unwrap() as usize;
     // 120 s of 10 Hz GNSS, all inside the DG span.
     assert_eq!(epochs, inp["/gnss"].messages.len());
@@ -62,25 +61,36 @@ fn process_writes_every_channel_with_valid_messages_and_report() {
         let s: serde_json::Value = serde_json::from_str(&c.schema_text).unwrap();
         assert_eq!(s["title"], *schema);
         for (log_time, m) in &c.messages {
-            dgkf_writer::validate::validate(&s, m)
-                .unwrap_or_else(|e| panic!("{topic}: {e}\n{m}"));
-            assert_eq!(*log_time as i64, time_ns(m), "{topic}: log time = sensor time");
+            dgkf_writer::validate::validate(&s, m).unwrap_or_else(|e| panic!("{topic}: {e}\n{m}"));
+            assert_eq!(
+                *log_time as i64,
+                time_ns(m),
+                "{topic}: log time = sensor time"
+            );
         }
     }
     // Heading = raw - gamma, wrapped.
     for (_, m) in &ch["/dgkf/forward/heading"].messages {
         let h = m["heading_deg"].as_f64().unwrap();
-        let expect = (m["raw_heading_deg"].as_f64().unwrap() - m["gamma_arcmin"].as_f64().unwrap() / 60.0)
+        let expect = (m["raw_heading_deg"].as_f64().unwrap()
+            - m["gamma_arcmin"].as_f64().unwrap() / 60.0)
             .rem_euclid(360.0);
         assert!((0.0..360.0).contains(&h) && (h - expect).abs() < 1e-9);
     }
     // Pass-through: the input channels with the same counts and bytes-equal JSON.
     for topic in ["/dg", "/gnss", "/truth"] {
-        assert_eq!(ch[topic].messages.len(), inp[topic].messages.len(), "{topic}");
+        assert_eq!(
+            ch[topic].messages.len(),
+            inp[topic].messages.len(),
+            "{topic}"
+        );
         assert_eq!(ch[topic].schema, inp[topic].schema);
     }
     // The dgkf metadata record carries the version and the effective config.
-    let meta = metas.iter().find(|m| m.name == "dgkf").expect("dgkf metadata");
+    let meta = metas
+        .iter()
+        .find(|m| m.name == "dgkf")
+        .expect("dgkf metadata");
     assert_eq!(meta.metadata["version"], env!("CARGO_PKG_VERSION"));
     assert!(meta.metadata["config"].contains("kind = \"dg9\""));
     assert_eq!(meta.metadata["model"], "dg9");
@@ -129,8 +139,17 @@ fn default_output_name_and_determinism() {
     let default_out = dir.path().join("sample-5.corrected.mcap");
     let first = std::fs::read(&default_out).expect("default output beside the input");
     let again = dir.path().join("again.mcap");
-    dgkf_ok(&["process", input.to_str().unwrap(), "--smooth", "-o", again.to_str().unwrap()]);
-    assert!(first == std::fs::read(&again).unwrap(), "same input, same bytes");
+    dgkf_ok(&[
+        "process",
+        input.to_str().unwrap(),
+        "--smooth",
+        "-o",
+        again.to_str().unwrap(),
+    ]);
+    assert!(
+        first == std::fs::read(&again).unwrap(),
+        "same input, same bytes"
+    );
 }
 
 /// The forward and smoothed gamma errors against the simulator's truth stay inside the
@@ -140,7 +159,14 @@ fn errors_are_consistent_with_the_filters_sigma() {
     let dir = tempfile::tempdir().unwrap();
     let input = simulate(dir.path(), "reference-control", 21);
     let out = dir.path().join("o.mcap");
-    dgkf_ok(&["process", input.to_str().unwrap(), "-o", out.to_str().unwrap(), "--smooth", "--no-passthrough"]);
+    dgkf_ok(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--smooth",
+        "--no-passthrough",
+    ]);
     let (inp, _) = read_mcap(&input);
     let (ch, _) = read_mcap(&out);
     let truth: Vec<(i64, f64)> = inp["/truth"]
@@ -169,9 +195,19 @@ fn errors_are_consistent_with_the_filters_sigma() {
         let nees = nees / msgs.len() as f64;
         let frac = inside as f64 / msgs.len() as f64;
         let rms = (sq / msgs.len() as f64).sqrt() / ARCMIN;
-        eprintln!("{topic}: {:.1}% inside 3 sigma, mean (err/sigma)^2 {nees:.2}, rms {rms:.2} arcmin", frac * 100.0);
-        assert!((0.2..3.0).contains(&nees), "{topic}: mean normalised error squared {nees}");
-        assert!(frac >= 0.98, "{topic}: only {:.1}% inside 3 sigma", frac * 100.0);
+        eprintln!(
+            "{topic}: {:.1}% inside 3 sigma, mean (err/sigma)^2 {nees:.2}, rms {rms:.2} arcmin",
+            frac * 100.0
+        );
+        assert!(
+            (0.2..3.0).contains(&nees),
+            "{topic}: mean normalised error squared {nees}"
+        );
+        assert!(
+            frac >= 0.98,
+            "{topic}: only {:.1}% inside 3 sigma",
+            frac * 100.0
+        );
     }
 }
 
@@ -184,7 +220,10 @@ fn info_lists_ros2_and_native_channels() {
     for (topic, schema) in [
         ("/imu/data", "sensor_msgs/msg/Imu"),
         ("/gnss/fix", "sensor_msgs/msg/NavSatFix"),
-        ("/gnss/fix_velocity", "geometry_msgs/msg/TwistWithCovarianceStamped"),
+        (
+            "/gnss/fix_velocity",
+            "geometry_msgs/msg/TwistWithCovarianceStamped",
+        ),
         ("/tf_static", "tf2_msgs/msg/TFMessage"),
     ] {
         let line = text
@@ -196,9 +235,13 @@ fn info_lists_ros2_and_native_channels() {
     assert!(text.contains("time span: 5"), "{text}");
     let dir = tempfile::tempdir().unwrap();
     let input = simulate(dir.path(), "sample", 1);
-    let text = String::from_utf8_lossy(&dgkf(&["info", input.to_str().unwrap()]).stdout).into_owned();
+    let text =
+        String::from_utf8_lossy(&dgkf(&["info", input.to_str().unwrap()]).stdout).into_owned();
     let dg = text.lines().find(|l| l.starts_with("/dg ")).unwrap();
-    assert!(dg.contains("2450") && dg.contains("20.00") && dg.trim_end().ends_with("dg"), "{dg}");
+    assert!(
+        dg.contains("2450") && dg.contains("20.00") && dg.trim_end().ends_with("dg"),
+        "{dg}"
+    );
 }
 
 #[test]
@@ -226,20 +269,47 @@ fn exit_codes_and_one_line_errors() {
     let cfg = dir.path().join("bad.toml");
     std::fs::write(&cfg, "[gnss]\ngate_sigmas = 3.0\n").unwrap();
     let input = simulate(dir.path(), "sample", 2);
-    let out = dgkf(&["process", input.to_str().unwrap(), "--config", cfg.to_str().unwrap()]);
+    let out = dgkf(&[
+        "process",
+        input.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("gate_sigmas") && err.contains("bad.toml"), "{err}");
+    assert!(
+        err.contains("gate_sigmas") && err.contains("bad.toml"),
+        "{err}"
+    );
 
     assert_eq!(dgkf(&["process", "--frobnicate"]).status.code(), Some(2));
 
     // A file with GNSS but no heading source: names the roles looked for and what exists.
     let drive = shared().join("data/drive_0708.mcap");
     let o = dir.path().join("drive.out.mcap");
-    let out = dgkf(&["process", drive.to_str().unwrap(), "-o", o.to_str().unwrap()]);
+    let out = dgkf(&[
+        "process",
+        drive.to_str().unwrap(),
+        "-o",
+        o.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("dgkf.GnssVelocity") && err.contains("/imu/data"), "{err}");
+    assert!(
+        err.contains("dgkf.GnssVelocity") && err.contains("/imu/data"),
+        "{err}"
+    );
     assert!(!o.exists());
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".tmp")).count(), 0);
+    assert_eq!(
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| e
+                .as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .ends_with(".tmp"))
+            .count(),
+        0
+    );
 }

@@ -12,7 +12,7 @@
 //! These are the blocks Van Loan's method reads off `expm` of the 2N × 2N matrices
 //! `[[-A, G Gᵀ], [0, Aᵀ]]` and `[[A, I], [0, 0]]`. We compute the same blocks without forming
 //! the 2N matrices (so every size stays static): scale `dt` down by `2^s` until
-//! `‖A‖₁ h ≤ 1/4`, sum the Taylor series of the three blocks to round-off, then square back up
+//! `‖A‖₁ h ≤ 1`, sum the Taylor series of the three blocks to round-off, then square back up
 //! with the doubling identities
 //!
 //! ```text
@@ -39,8 +39,17 @@ pub struct Discrete<const N: usize> {
     pub qd: SMatrix<f64, N, N>,
 }
 
-/// Largest number of Taylor terms; the scaling makes ~20 enough for full precision.
-const MAX_TERMS: usize = 40;
+/// Largest number of Taylor terms; the scaling makes ~25 enough for full precision.
+const MAX_TERMS: usize = 60;
+
+/// Scaling target `‖A‖₁ h`. Squarings cost dense products while Taylor terms cost only
+/// sparse ones (A's non-zeros), so scale little: at 1 the Q series ratio `2‖A‖h` is ≤ 2 and
+/// converges to round-off in ~25 terms without cancellation for these (nearly nilpotent,
+/// weakly damped) systems.
+const MAX_SCALED_NORM: f64 = 1.0;
+
+/// A Taylor term smaller than this (relative) no longer changes a sum in f64.
+const TERM_TOLERANCE: f64 = f64::EPSILON * 1e-2;
 
 /// Discretise `x' = A x + G w` over `dt_s` seconds, with `w_intensity = G Gᵀ`.
 ///
@@ -58,15 +67,33 @@ pub fn discretize<const N: usize>(
             what: "system or noise matrix",
         });
     }
-    // Scaling: h = dt / 2^s with ‖A‖₁ h ≤ 1/4, so the Q series ratio 2‖A‖h ≤ 1/2.
+    // Scaling: h = dt / 2^s with ‖A‖₁ h ≤ MAX_SCALED_NORM.
     let norm = a.column_iter().map(|c| c.abs().sum()).fold(0.0, f64::max);
     let mut squarings = 0u32;
     let mut h = dt_s;
-    while norm * h > 0.25 && squarings < 60 {
+    while norm * h > MAX_SCALED_NORM && squarings < 60 {
         h *= 0.5;
         squarings += 1;
     }
 
+    // A is sparse in every model here (a dozen entries of 81): the series only ever
+    // multiplies by A from the left, so do that product over A's non-zeros.
+    // (Column-major: column j of A times row j of m adds into out.)
+    let a_times = |m: &SMatrix<f64, N, N>, scale: f64| {
+        let mut out = SMatrix::<f64, N, N>::zeros();
+        for j in 0..N {
+            for i in 0..N {
+                let v = a[(i, j)];
+                if v != 0.0 {
+                    let v = v * scale;
+                    for c in 0..N {
+                        out[(i, c)] += v * m[(j, c)];
+                    }
+                }
+            }
+        }
+        out
+    };
     let id = SMatrix::<f64, N, N>::identity();
     let mut phi = id;
     let mut integral = id * h;
@@ -74,17 +101,20 @@ pub fn discretize<const N: usize>(
     // term_a = A^k h^k / k!, term_m = M_k h^(k+1) / (k+1)!
     let mut term_a = id;
     let mut term_m = w_intensity * h;
+    // Stop when a term no longer changes the sums: Phi ≥ I in size, Q ≥ its first term W h.
+    let phi_size = 1.0;
+    let q_size = max_abs(&term_m).max(f64::MIN_POSITIVE);
     for k in 1..MAX_TERMS {
         let kf = k as f64;
-        term_a = (a * term_a) * (h / kf);
-        let am = a * term_m;
-        term_m = (am + am.transpose()) * (h / (kf + 1.0));
+        term_a = a_times(&term_a, h / kf);
+        let am = a_times(&term_m, h / (kf + 1.0));
+        term_m = am + am.transpose();
         phi += term_a;
         integral += term_a * (h / (kf + 1.0));
         qd += term_m;
-        let small_a = term_a.amax() <= f64::EPSILON * 1e-3 * phi.amax();
-        let small_m = term_m.amax() <= f64::EPSILON * 1e-3 * qd.amax().max(f64::MIN_POSITIVE);
-        if small_a && small_m {
+        if max_abs(&term_a) <= TERM_TOLERANCE * phi_size
+            && max_abs(&term_m) <= TERM_TOLERANCE * q_size
+        {
             break;
         }
     }
@@ -96,6 +126,19 @@ pub fn discretize<const N: usize>(
     // Qd is symmetric in exact arithmetic; remove round-off asymmetry.
     let qd = (qd + qd.transpose()) * 0.5;
     Ok(Discrete { phi, integral, qd })
+}
+
+/// `max |m_ij|` (nalgebra's `amax` also tracks the index and is several times slower).
+/// Inputs are checked finite, so a plain comparison (no NaN handling) is enough.
+fn max_abs<const N: usize>(m: &SMatrix<f64, N, N>) -> f64 {
+    let mut best = 0.0;
+    for v in m.as_slice() {
+        let a = v.abs();
+        if a > best {
+            best = a;
+        }
+    }
+    best
 }
 
 #[cfg(test)]

@@ -50,6 +50,7 @@ pub struct McapOut<W: Write + Seek> {
     /// Output channel id per input channel id.
     copied: BTreeMap<u16, u16>,
     sequence: u32,
+    scratch: Vec<u8>,
 }
 
 impl<W: Write + Seek> McapOut<W> {
@@ -59,12 +60,15 @@ impl<W: Write + Seek> McapOut<W> {
             .profile("")
             .library(concat!("dgkf ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .compression_threads(0)
             .create(w)?;
         Ok(McapOut {
             inner,
             own: BTreeMap::new(),
             copied: BTreeMap::new(),
             sequence: 0,
+            scratch: Vec::with_capacity(1024),
         })
     }
 
@@ -87,8 +91,12 @@ impl<W: Write + Seek> McapOut<W> {
 
     /// Writes `msg` as JSON on `channel` at sensor time `time_ns` (log and publish time).
     pub fn json<T: Serialize>(&mut self, channel: u16, time_ns: u64, msg: &T) -> Result<()> {
-        let data = serde_json::to_vec(msg)?;
-        self.raw(channel, time_ns, time_ns, &data)
+        let mut data = std::mem::take(&mut self.scratch);
+        data.clear();
+        serde_json::to_writer(&mut data, msg)?;
+        let result = self.raw(channel, time_ns, time_ns, &data);
+        self.scratch = data;
+        result
     }
 
     fn raw(&mut self, channel: u16, log_time: u64, publish_time: u64, data: &[u8]) -> Result<()> {
