@@ -41,7 +41,7 @@ pub enum ProcessError {
     #[error(transparent)]
     Write(#[from] WriteError),
     /// A numerical failure at an epoch.
-    #[error("{path}: at epoch t = {time_s:.3} s: {source}")]
+    #[error("{path}: at epoch t = {time_s:.3} s")]
     Filter {
         /// Input file.
         path: PathBuf,

@@ -313,3 +313,15 @@ fn exit_codes_and_one_line_errors() {
         0
     );
 }
+
+/// The shipped sample is exactly what its documented command writes.
+#[test]
+fn shipped_sample_regenerates() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = simulate(dir.path(), "sample", 1);
+    let shipped = std::fs::read(root().join("data/sample.mcap")).unwrap();
+    assert!(
+        std::fs::read(p).unwrap() == shipped,
+        "data/sample.mcap differs from `dgkf simulate --scenario sample --seed 1`"
+    );
+}

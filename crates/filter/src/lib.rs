@@ -56,7 +56,7 @@ pub enum FilterError {
         what: &'static str,
     },
     /// The smoother's record storage failed.
-    #[error("smoother storage: {0}")]
+    #[error("smoother storage")]
     Tape(#[source] smoother::TapeError),
 }
 

@@ -22,7 +22,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     /// The file could not be opened or read.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -31,7 +31,7 @@ pub enum ReadError {
         source: std::io::Error,
     },
     /// The file is not a readable MCAP (bad magic, truncated, bad CRC, …).
-    #[error("{path}: not a readable MCAP file: {source}")]
+    #[error("{path}: not a readable MCAP file")]
     Mcap {
         /// The file.
         path: PathBuf,

@@ -59,6 +59,25 @@ impl McapSource {
                 source: std::io::Error::other("file is empty"),
             });
         }
+        // A clear message for files that are not MCAP at all (before the parser's own).
+        let mut magic = [0u8; 8];
+        let n = std::io::Read::read(&mut (&file), &mut magic).map_err(|source| ReadError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        if magic[..n] != mcap::MAGIC[..n] || n < mcap::MAGIC.len() {
+            return Err(ReadError::Io {
+                path,
+                source: std::io::Error::other(
+                    "not an MCAP file (it does not start with the MCAP magic bytes)",
+                ),
+            });
+        }
+        let mut file = file;
+        std::io::Seek::rewind(&mut file).map_err(|source| ReadError::Io {
+            path: path.clone(),
+            source,
+        })?;
         let options = LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(RECORD_LENGTH_LIMIT);

@@ -174,7 +174,11 @@ impl Scenario {
         })?;
         let s: Scenario = toml::from_str(&text).map_err(|e| SimError::BadScenario {
             path: name_or_file.to_string(),
-            message: e.to_string().trim().replace('\n', " "),
+            message: e
+                .to_string()
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" "),
         })?;
         s.validate().map_err(|message| SimError::BadScenario {
             path: name_or_file.to_string(),

@@ -20,7 +20,7 @@ use serde::Serialize;
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
     /// File system error.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: std::path::PathBuf,
@@ -29,13 +29,13 @@ pub enum WriteError {
         source: std::io::Error,
     },
     /// The MCAP writer failed.
-    #[error("writing MCAP: {0}")]
+    #[error("writing MCAP")]
     Mcap(#[from] mcap::McapError),
     /// A channel asked for a schema this crate does not carry.
     #[error("no JSON schema named {0}")]
     UnknownSchema(String),
     /// A message could not be serialised.
-    #[error("serialising a message: {0}")]
+    #[error("serialising a message")]
     Json(#[from] serde_json::Error),
 }
 
