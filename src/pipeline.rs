@@ -52,17 +52,13 @@ pub enum ProcessError {
         source: FilterError,
     },
     /// A role the model needs has no channel.
-    #[error("{path}: no {missing} channel (looked for schema {schema}{topic}); channels in the file: {channels}")]
+    #[error("{path}: {missing}; channels in the file: {channels}")]
     MissingRole {
         /// Input file.
         path: PathBuf,
-        /// Role name.
-        missing: &'static str,
-        /// Schema looked for.
-        schema: &'static str,
-        /// ", or topic X" when configured.
-        topic: String,
-        /// What the file has.
+        /// The roles not found and what was looked for.
+        missing: String,
+        /// What the file has (topic and schema).
         channels: String,
     },
     /// The writer thread ended early (its error is reported in its place).
@@ -797,31 +793,55 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         }
     }
 
-    let channels_seen = || {
-        let list: Vec<String> = stream.stats().keys().map(|t| t.to_string()).collect();
-        if list.is_empty() {
-            "none".to_string()
-        } else {
-            list.join(", ")
-        }
+    let claimed = stream.claimed();
+    let looked_for = |what: &str, schemas: &str, topic: &Option<String>| {
+        let by_topic = topic
+            .as_ref()
+            .map(|t| format!(" or topic {t}"))
+            .unwrap_or_default();
+        format!("no {what} channel (looked for schema {schemas}{by_topic})")
     };
-    for role in [Role::Gnss, Role::Dg] {
-        if !stream.claimed().contains_key(&role) {
-            let topic = match role {
-                Role::Gnss => settings.topics.gnss.clone(),
-                _ => settings.topics.dg.clone(),
-            };
-            return Err(ProcessError::MissingRole {
-                path: path.to_path_buf(),
-                missing: match role {
-                    Role::Gnss => "GNSS velocity",
-                    _ => "heading source (directional gyro)",
-                },
-                schema: role.schema(),
-                topic: topic.map(|t| format!(", or topic {t}")).unwrap_or_default(),
-                channels: channels_seen(),
-            });
-        }
+    let mut missing = Vec::new();
+    if !claimed.contains_key(&Role::Gnss) {
+        missing.push(looked_for(
+            "GNSS velocity",
+            Role::Gnss.schema(),
+            &settings.topics.gnss,
+        ));
+    }
+    if !claimed.contains_key(&Role::Dg) {
+        let what = if claimed.contains_key(&Role::Imu) {
+            "directional-gyro (IMU input is recognised but its strapdown processing is not built yet)"
+        } else {
+            "heading source"
+        };
+        let schemas = format!("{} or {}", Role::Dg.schema(), Role::Imu.schema());
+        missing.push(looked_for(what, &schemas, &settings.topics.dg));
+    }
+    if !missing.is_empty() {
+        let channels: Vec<String> = stream
+            .stats()
+            .iter()
+            .map(|(t, st)| {
+                format!(
+                    "{t} ({})",
+                    if st.schema.is_empty() {
+                        "no schema"
+                    } else {
+                        &st.schema
+                    }
+                )
+            })
+            .collect();
+        return Err(ProcessError::MissingRole {
+            path: path.to_path_buf(),
+            missing: missing.join(" and "),
+            channels: if channels.is_empty() {
+                "none".into()
+            } else {
+                channels.join(", ")
+            },
+        });
     }
     let (Some((first_ns, last_ns)), Some(last), Some(worst)) = (first_last, last_estimate, worst)
     else {

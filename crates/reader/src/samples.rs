@@ -182,6 +182,31 @@ impl Sample {
     }
 }
 
+/// Why a record is unusable: a kind (counted in reports) and the detail (logged).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Bad {
+    /// Short kind: `invalid json`, `not finite`, `out of range`, `unsupported encoding`,
+    /// `not processed`, `duplicate timestamp`, `timestamp backwards`, `out of order`.
+    pub kind: &'static str,
+    /// What exactly was wrong.
+    pub detail: String,
+}
+
+impl Bad {
+    fn new(kind: &'static str, detail: impl Into<String>) -> Bad {
+        Bad {
+            kind,
+            detail: detail.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for Bad {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.kind, self.detail)
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Time {
@@ -190,14 +215,17 @@ struct Time {
 }
 
 impl Time {
-    fn ns(&self) -> std::result::Result<i64, String> {
+    fn ns(&self) -> std::result::Result<i64, Bad> {
         if !(0..1_000_000_000).contains(&self.nsec) {
-            return Err(format!("timestamp nsec {} outside 0..1e9", self.nsec));
+            return Err(Bad::new(
+                "out of range",
+                format!("timestamp nsec {} outside 0..1e9", self.nsec),
+            ));
         }
         self.sec
             .checked_mul(1_000_000_000)
             .and_then(|s| s.checked_add(self.nsec))
-            .ok_or_else(|| format!("timestamp sec {} out of range", self.sec))
+            .ok_or_else(|| Bad::new("out of range", format!("timestamp sec {}", self.sec)))
     }
 }
 
@@ -247,23 +275,26 @@ struct TruthJson {
 /// Largest plausible vehicle speed, m/s: faster GNSS records are rejected.
 pub const MAX_SPEED_MPS: f64 = 300.0;
 
-fn finite(values: &[f64]) -> std::result::Result<(), String> {
+fn finite(values: &[f64]) -> std::result::Result<(), Bad> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err("a value is NaN or infinite".into())
+        Err(Bad::new("not finite", "a value is NaN or infinite"))
     }
 }
 
 /// Decodes one message of a known role.
-pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sample, String> {
+pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sample, Bad> {
     if encoding != "json" {
-        return Err(format!(
-            "message encoding `{encoding}` is not supported for {} (expected json)",
-            role.schema()
+        return Err(Bad::new(
+            "unsupported encoding",
+            format!(
+                "message encoding `{encoding}` is not supported for {} (expected json)",
+                role.schema()
+            ),
         ));
     }
-    let bad = |e: serde_json::Error| format!("invalid {} JSON: {e}", role.schema());
+    let bad = |e: serde_json::Error| Bad::new("invalid json", format!("{}: {e}", role.schema()));
     match role {
         Role::Dg => {
             let m: DgJson = serde_json::from_slice(data).map_err(bad)?;
@@ -296,18 +327,27 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                 m.velocity_sigma_mps.unwrap_or(1.0),
             ])?;
             if m.latitude_deg.abs() > 90.0 || m.longitude_deg.abs() > 360.0 {
-                return Err(format!(
-                    "position out of range (latitude {} deg, longitude {} deg)",
-                    m.latitude_deg, m.longitude_deg
+                return Err(Bad::new(
+                    "out of range",
+                    format!(
+                        "latitude {} deg, longitude {} deg",
+                        m.latitude_deg, m.longitude_deg
+                    ),
                 ));
             }
             let speed = m.velocity_north_mps.hypot(m.velocity_east_mps);
             if speed > MAX_SPEED_MPS {
-                return Err(format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"));
+                return Err(Bad::new(
+                    "out of range",
+                    format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
+                ));
             }
             if let Some(s) = m.velocity_sigma_mps {
                 if s <= 0.0 {
-                    return Err(format!("velocity_sigma_mps {s} is not positive"));
+                    return Err(Bad::new(
+                        "out of range",
+                        format!("velocity_sigma_mps {s} is not positive"),
+                    ));
                 }
             }
             Ok(Sample::Gnss(GnssSample {
@@ -331,13 +371,15 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                 x: m.x,
             }))
         }
-        Role::Imu => Err("IMU input is not processed yet".into()),
+        Role::Imu => Err(Bad::new("not processed", "IMU input is not processed yet")),
     }
 }
 
 /// Per-channel counts kept while streaming.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct ChannelStats {
+    /// Schema name ("" when none).
+    pub schema: String,
     /// Role of the channel, if it has one.
     pub role: Option<Role>,
     /// Messages seen.
@@ -469,11 +511,14 @@ impl SampleStream {
         let schema_name = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
         let role = self.finder.assign(&ch.topic, schema_name);
         self.roles.insert(ch.id, role);
-        self.stats.entry(ch.topic.clone()).or_default().role = role;
+        let st = self.stats.entry(ch.topic.clone()).or_default();
+        st.role = role;
+        st.schema = schema_name.to_string();
         role
     }
 
-    fn skip(&mut self, m: &RawMessage, reason: String) -> Result<()> {
+    fn skip(&mut self, m: &RawMessage, bad: Bad) -> Result<()> {
+        let reason = bad.to_string();
         if self.options.strict {
             return Err(ReadError::BadRecord {
                 path: self.path(),
@@ -483,9 +528,8 @@ impl SampleStream {
             });
         }
         let st = self.stats.entry(m.channel.topic.clone()).or_default();
-        // Count by the reason's kind (text before the first ':'), keep the detail in the log.
-        let kind = reason.split(':').next().unwrap_or(&reason).to_string();
-        *st.skipped.entry(kind).or_default() += 1;
+        // Count by kind, keep the detail in the log.
+        *st.skipped.entry(bad.kind.to_string()).or_default() += 1;
         self.skipped_log.push(Skipped {
             topic: m.channel.topic.clone(),
             log_time_ns: m.log_time_ns,
@@ -534,18 +578,27 @@ impl SampleStream {
             if t == last {
                 return self.skip(
                     m,
-                    format!("duplicate timestamp: {t} ns repeats the previous record"),
+                    Bad::new(
+                        "duplicate timestamp",
+                        format!("{t} ns repeats the previous record"),
+                    ),
                 );
             }
             if t < last {
                 return self.skip(
                     m,
-                    format!("timestamp going backwards: {t} ns after {last} ns"),
+                    Bad::new("timestamp backwards", format!("{t} ns after {last} ns")),
                 );
             }
         }
         if self.emitted_ns.is_some_and(|e| t < e) {
-            return self.skip(m, format!("out of order: {t} ns arrived after later samples were processed (beyond the reorder window)"));
+            return self.skip(
+                m,
+                Bad::new(
+                    "out of order",
+                    format!("{t} ns arrived after later samples were processed (beyond the reorder window)"),
+                ),
+            );
         }
         self.last_per_role.insert(role, t);
         self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
@@ -603,13 +656,14 @@ mod tests {
         let fast = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":50,"velocity_north_mps":400,"velocity_east_mps":2}"#;
         assert!(decode(Role::Gnss, "json", fast)
             .unwrap_err()
+            .detail
             .contains("speed"));
         let lat = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":91,"velocity_north_mps":4,"velocity_east_mps":2}"#;
-        assert!(decode(Role::Gnss, "json", lat)
-            .unwrap_err()
-            .contains("latitude"));
+        assert_eq!(decode(Role::Gnss, "json", lat).unwrap_err().kind, "out of range");
         let wrong = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":"x","velocity_north_mps":4,"velocity_east_mps":2}"#;
-        assert!(decode(Role::Gnss, "json", wrong).is_err());
-        assert!(decode(Role::Gnss, "cdr", ok).is_err());
+        assert_eq!(decode(Role::Gnss, "json", wrong).unwrap_err().kind, "invalid json");
+        let huge = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":1e999,"velocity_north_mps":4,"velocity_east_mps":2}"#;
+        assert!(decode(Role::Gnss, "json", huge).is_err());
+        assert_eq!(decode(Role::Gnss, "cdr", ok).unwrap_err().kind, "unsupported encoding");
     }
 }

@@ -54,15 +54,16 @@ impl AtomicFile {
         &self.path
     }
 
-    /// Flushes, syncs and renames the file into place.
+    /// Flushes and renames the file into place. (No fsync: the rename is atomic against a
+    /// failing or killed process, which is the promise; durability across power loss is the
+    /// file system's, and an fsync per output cost more than the whole filter in benches.)
     pub fn commit(mut self) -> Result<()> {
         let io = |source| WriteError::Io {
             path: self.path.clone(),
             source,
         };
         if let Some(buf) = self.buf.take() {
-            let file = buf.into_inner().map_err(|e| io(e.into_error()))?;
-            file.sync_all().map_err(io)?;
+            buf.into_inner().map_err(|e| io(e.into_error()))?;
         }
         self.temp.persist(&self.path).map_err(|e| WriteError::Io {
             path: self.path.clone(),
