@@ -156,10 +156,11 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 dgkf_sim::Scenario::resolve(&scenario).map_err(|e| Failure::Usage(e.into()))?;
             let stats = dgkf_sim::simulate(&sc, seed, &output).map_err(|e| input_err(e.into()))?;
             eprintln!(
-                "dgkf: simulated {:.0} s ({} DG, {} GNSS records), wrote {}",
+                "dgkf: simulated {:.0} s ({} DG, {} GNSS records, {} GNSS outliers), wrote {}",
                 stats.duration_s,
                 stats.dg_records,
                 stats.gnss_records,
+                stats.gnss_outliers,
                 output.display()
             );
             Ok(())

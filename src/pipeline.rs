@@ -110,8 +110,10 @@ pub struct ObservabilityReport {
 /// GNSS epoch accounting.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct GnssReport {
-    /// Epochs used (paired with a DG record).
+    /// Measured epochs (a GNSS record paired with the DG).
     pub epochs: usize,
+    /// Coast epochs written inside GNSS outages (prediction only).
+    pub coast_epochs: usize,
     /// Updates rejected by the gate.
     pub rejected: usize,
     /// NIS threshold of the gate (None = off).
@@ -168,7 +170,7 @@ pub struct Report {
     pub model: &'static str,
     /// State names.
     pub state_names: Vec<&'static str>,
-    /// Epochs processed.
+    /// Epochs written: measured plus coast.
     pub epochs: usize,
     /// Whether smoothing ran.
     pub smoothed: bool,
@@ -183,6 +185,15 @@ pub struct Report {
     /// Final forward estimate.
     #[serde(rename = "final")]
     pub final_estimate: FinalReport,
+    /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
+    pub peak_rss_kb: Option<u64>,
+}
+
+/// The process's peak resident set size, kB, from `/proc/self/status` (Linux only).
+pub fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Evaluate observability every this many epochs.
@@ -191,13 +202,16 @@ pub const OBS_EVERY: usize = 100;
 pub const OBS_TOLERANCE: f64 = 1e-9;
 /// DG records further apart than this are not interpolated across, ns.
 pub const MAX_DG_GAP_NS: i64 = 1_000_000_000;
+/// With no GNSS record for this long, coast (predict-only) epochs are written at this
+/// interval at DG record times, ns.
+pub const COAST_INTERVAL_NS: i64 = 1_000_000_000;
 
 const RAD2DEG: f64 = 180.0 / std::f64::consts::PI;
 const RAD2ARCMIN: f64 = RAD2DEG * 60.0;
 const EARTH_RADIUS_FOR_POSE_M: f64 = 6_371_000.0;
 
 /// Numbers carried through the smoother with each epoch.
-const AUX: usize = 7;
+const AUX: usize = 8;
 const AUX_RAW_HEADING: usize = 0;
 const AUX_LAT: usize = 1;
 const AUX_LON: usize = 2;
@@ -205,6 +219,8 @@ const AUX_ALT: usize = 3;
 const AUX_VE: usize = 4;
 const AUX_VN: usize = 5;
 const AUX_VU: usize = 6;
+/// 1.0 for a measured epoch, 0.0 for a coast epoch.
+const AUX_MEASURED: usize = 7;
 
 struct Channels {
     fwd_heading: u16,
@@ -261,12 +277,16 @@ impl Out<'_> {
         Ok(heading_deg)
     }
 
+    /// Location and pose of a measured epoch (a coast epoch has no GNSS fix: none written).
     fn location_and_pose(
         &mut self,
         time_ns: i64,
         heading_deg: f64,
         aux: &[f64; AUX],
     ) -> Result<(), WriteError> {
+        if aux[AUX_MEASURED] == 0.0 {
+            return Ok(());
+        }
         let t = Time::from_ns(time_ns);
         let log_ns = time_ns.max(0) as u64;
         let heading = heading_deg.to_radians();
@@ -341,8 +361,8 @@ pub fn process(
 
 fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
     EpochInput {
-        time_ns: e.gnss.time_ns,
-        time_s: dgkf_reader::epochs::seconds(e.gnss.time_ns),
+        time_ns: e.time_ns,
+        time_s: dgkf_reader::epochs::seconds(e.time_ns),
         latitude_rad: e.gnss.latitude_deg.to_radians(),
         gnss_velocity_north_mps: e.gnss.velocity_north_mps,
         gnss_velocity_east_mps: e.gnss.velocity_east_mps,
@@ -457,6 +477,7 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
         })
         .collect();
     let Summary {
+        epochs,
         gnss,
         first_ns: t_first,
         last_ns: t_last,
@@ -473,7 +494,7 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
         output: output.display().to_string(),
         model: kind_name,
         state_names: names.to_vec(),
-        epochs: gnss.epochs,
+        epochs,
         smoothed: options.smooth,
         time_span_s: [t_first as f64 * 1e-9, t_last as f64 * 1e-9],
         observability: ObservabilityReport {
@@ -503,6 +524,7 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             x: last.x.iter().copied().collect(),
             sigma: sigma.iter().copied().collect(),
         },
+        peak_rss_kb: peak_rss_kb(),
     })
 }
 
@@ -522,9 +544,8 @@ enum OutRecord<const N: usize, const M: usize> {
         time_ns: i64,
         x: [f64; N],
         sigma: [f64; N],
-        innovation: [f64; M],
-        nis: f64,
-        rejected: bool,
+        /// Innovation, NIS, rejected (None for a coast epoch).
+        update: Option<([f64; M], f64, bool)>,
         aux: [f64; AUX],
         best: bool,
     },
@@ -582,9 +603,7 @@ fn write_loop<const N: usize, const M: usize>(
                     time_ns,
                     x,
                     sigma,
-                    innovation,
-                    nis,
-                    rejected,
+                    update,
                     aux,
                     best,
                 } => {
@@ -597,16 +616,18 @@ fn write_loop<const N: usize, const M: usize>(
                         gamma_index,
                         aux[AUX_RAW_HEADING],
                     )?;
-                    out.mcap.json(
-                        out.ch.innovation,
-                        time_ns.max(0) as u64,
-                        &messages::Innovation {
-                            timestamp: Time::from_ns(time_ns),
-                            innovation: &innovation,
-                            nis,
-                            rejected,
-                        },
-                    )?;
+                    if let Some((innovation, nis, rejected)) = update {
+                        out.mcap.json(
+                            out.ch.innovation,
+                            time_ns.max(0) as u64,
+                            &messages::Innovation {
+                                timestamp: Time::from_ns(time_ns),
+                                innovation: &innovation,
+                                nis,
+                                rejected,
+                            },
+                        )?;
+                    }
                     if best {
                         out.location_and_pose(time_ns, heading, &aux)?;
                     }
@@ -639,6 +660,7 @@ fn write_loop<const N: usize, const M: usize>(
 
 /// What the forward pass found, for the report.
 struct Summary<const N: usize> {
+    epochs: usize,
     gnss: GnssReport,
     first_ns: i64,
     last_ns: i64,
@@ -685,7 +707,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     } else {
         None
     };
-    let mut assembler = EpochAssembler::new(MAX_DG_GAP_NS);
+    let mut assembler = EpochAssembler::new(MAX_DG_GAP_NS, COAST_INTERVAL_NS);
     let scale = model.initial_covariance().diagonal().map(f64::sqrt);
 
     let mut gnss = GnssReport {
@@ -693,6 +715,8 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         ..Default::default()
     };
     let mut nis_sum = 0.0;
+    let mut epochs = 0usize;
+    let mut last_measured: Option<i64> = None;
     let mut first_last: Option<(i64, i64)> = None;
     let mut worst: Option<(Observability<N>, i64)> = None;
     let mut rank_max = 0;
@@ -701,8 +725,13 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
 
     let mut handle_epoch = |e: &Epoch, sink: &mut Batcher<N, M>| -> Result<(), ProcessError> {
         let ei = epoch_input(e, settings.default_velocity_sigma_mps);
-        let step = kf.step(&ei).map_err(filter_err(ei.time_ns))?;
-        if gnss.epochs % OBS_EVERY == 0 {
+        let step = kf
+            .step_with(&ei, e.measured)
+            .map_err(filter_err(ei.time_ns))?;
+        epochs += 1;
+        first_last =
+            Some(first_last.map_or((ei.time_ns, ei.time_ns), |(first, _)| (first, ei.time_ns)));
+        if e.measured && gnss.epochs % OBS_EVERY == 0 {
             let o = analyse(
                 &model.system_matrix(&ei),
                 &model.measurement(&ei).h,
@@ -715,20 +744,21 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
                 worst = Some((o, ei.time_ns));
             }
         }
-        let first = match first_last {
-            Some((first, previous)) => {
-                let gap_s = (ei.time_ns - previous) as f64 * 1e-9;
-                gnss.longest_gap_s = gnss.longest_gap_s.max(gap_s);
-                first
+        match &step.update {
+            Some(u) => {
+                if let Some(previous) = last_measured {
+                    let gap_s = (ei.time_ns - previous) as f64 * 1e-9;
+                    gnss.longest_gap_s = gnss.longest_gap_s.max(gap_s);
+                }
+                last_measured = Some(ei.time_ns);
+                gnss.epochs += 1;
+                if u.rejected {
+                    gnss.rejected += 1;
+                } else {
+                    nis_sum += u.nis;
+                }
             }
-            None => ei.time_ns,
-        };
-        first_last = Some((first, ei.time_ns));
-        gnss.epochs += 1;
-        if step.update.rejected {
-            gnss.rejected += 1;
-        } else {
-            nis_sum += step.update.nis;
+            None => gnss.coast_epochs += 1,
         }
         let post = step.posterior;
         let aux = [
@@ -739,6 +769,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             e.gnss.velocity_east_mps,
             e.gnss.velocity_north_mps,
             e.gnss.velocity_up_mps,
+            if e.measured { 1.0 } else { 0.0 },
         ];
         if let Some(s) = smoother.as_mut() {
             s.push(
@@ -753,9 +784,9 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             time_ns: ei.time_ns,
             x: post.x.into(),
             sigma: post.sigma().into(),
-            innovation: step.update.innovation.into(),
-            nis: step.update.nis,
-            rejected: step.update.rejected,
+            update: step
+                .update
+                .map(|u| (u.innovation.into(), u.nis, u.rejected)),
             aux,
             best: !options.smooth,
         })?;
@@ -866,6 +897,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         smooth_out::<_, N, M>(sm, sink, path)?;
     }
     Ok(Summary {
+        epochs,
         gnss,
         first_ns,
         last_ns,

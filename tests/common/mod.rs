@@ -51,8 +51,9 @@ pub fn read_mcap(path: &Path) -> (BTreeMap<String, ChannelData>, Vec<mcap::recor
             c.schema_text = String::from_utf8_lossy(&s.data).into_owned();
         }
         c.encoding = m.channel.message_encoding.clone();
+        // Invalid JSON can only be a passed-through bad input record: kept as Null.
         let v = if c.encoding == "json" {
-            serde_json::from_slice(&m.data).expect("json message")
+            serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null)
         } else {
             serde_json::Value::Null
         };

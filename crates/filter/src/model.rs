@@ -70,8 +70,8 @@ pub struct Step<const N: usize, const M: usize> {
     pub transition: Option<(SMatrix<f64, N, N>, Estimate<N>)>,
     /// Posterior `x⁺, P⁺`.
     pub posterior: Estimate<N>,
-    /// The measurement update.
-    pub update: UpdateOutcome<M>,
+    /// The measurement update (None for a coast epoch: prediction only).
+    pub update: Option<UpdateOutcome<M>>,
 }
 
 /// Forward Kalman filter over a sequence of epochs (MODEL.md "Discretisation"):
@@ -104,6 +104,12 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
 
     /// Processes one epoch: prediction (except at the first) and measurement update.
     pub fn step(&mut self, e: &EpochInput) -> Result<Step<N, M>> {
+        self.step_with(e, true)
+    }
+
+    /// Like [`Self::step`]; with `measure = false` the epoch only predicts (a coast epoch
+    /// inside a GNSS outage: the uncertainty grows, nothing is observed).
+    pub fn step_with(&mut self, e: &EpochInput, measure: bool) -> Result<Step<N, M>> {
         let transition = match self.previous {
             None => None,
             Some(prev) => {
@@ -123,8 +129,12 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
                 Some((d.phi, self.estimate))
             }
         };
-        let m = self.model.measurement(e);
-        let update = self.estimate.update(&m.y, &m.h, &m.r, self.gate_nis)?;
+        let update = if measure {
+            let m = self.model.measurement(e);
+            Some(self.estimate.update(&m.y, &m.h, &m.r, self.gate_nis)?)
+        } else {
+            None
+        };
         self.previous = Some(*e);
         Ok(Step {
             time_ns: e.time_ns,

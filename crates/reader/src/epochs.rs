@@ -20,10 +20,14 @@ pub struct DgAt {
 /// A GNSS epoch with the DG interpolated at its time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Epoch {
-    /// The GNSS record (its time is the epoch time).
+    /// Epoch time, ns.
+    pub time_ns: i64,
+    /// The GNSS record at the epoch; for a coast epoch the last one before it.
     pub gnss: GnssSample,
     /// The DG at that time.
     pub dg: DgAt,
+    /// False for a coast epoch (no GNSS record: predict only).
+    pub measured: bool,
 }
 
 /// Why a GNSS record produced no epoch.
@@ -69,6 +73,11 @@ pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
 #[derive(Debug)]
 pub struct EpochAssembler {
     max_dg_gap_ns: i64,
+    coast_interval_ns: i64,
+    last_epoch: Option<(i64, GnssSample)>,
+    /// Coast epochs wait for the next GNSS epoch: only gaps *between* GNSS records are
+    /// coasted (after the last record nothing is written).
+    coasting: VecDeque<Epoch>,
     previous_dg: Option<DgSample>,
     waiting: VecDeque<GnssSample>,
     ready: VecDeque<Epoch>,
@@ -76,10 +85,15 @@ pub struct EpochAssembler {
 }
 
 impl EpochAssembler {
-    /// An assembler that refuses to interpolate across DG gaps longer than `max_dg_gap_ns`.
-    pub fn new(max_dg_gap_ns: i64) -> Self {
+    /// An assembler that refuses to interpolate across DG gaps longer than `max_dg_gap_ns`
+    /// and, when no GNSS record comes for `coast_interval_ns`, emits a coast epoch at the next
+    /// DG record (and every `coast_interval_ns` after), so outages are coasted through.
+    pub fn new(max_dg_gap_ns: i64, coast_interval_ns: i64) -> Self {
         EpochAssembler {
             max_dg_gap_ns,
+            coast_interval_ns,
+            last_epoch: None,
+            coasting: VecDeque::new(),
             previous_dg: None,
             waiting: VecDeque::new(),
             ready: VecDeque::new(),
@@ -107,10 +121,31 @@ impl EpochAssembler {
                     if d.time_ns - a.time_ns > self.max_dg_gap_ns {
                         self.dropped.push((g, Dropped::DgGap));
                     } else {
+                        self.ready.append(&mut self.coasting);
                         self.ready.push_back(Epoch {
+                            time_ns: g.time_ns,
                             gnss: g,
                             dg: interpolate(&a, d, g.time_ns),
+                            measured: true,
                         });
+                        self.last_epoch = Some((g.time_ns, g));
+                    }
+                }
+                // Samples arrive in time order, so no GNSS record before d is still to come.
+                if let Some((t_last, g)) = self.last_epoch {
+                    if self.waiting.is_empty() && d.time_ns - t_last >= self.coast_interval_ns {
+                        self.coasting.push_back(Epoch {
+                            time_ns: d.time_ns,
+                            gnss: g,
+                            dg: DgAt {
+                                heading_deg: d.heading_deg,
+                                accel_mps2: d.accel_mps2,
+                                velocity_mps: d.velocity_mps,
+                                control: d.control,
+                            },
+                            measured: false,
+                        });
+                        self.last_epoch = Some((d.time_ns, g));
                     }
                 }
                 self.previous_dg = Some(*d);
@@ -119,8 +154,10 @@ impl EpochAssembler {
         }
     }
 
-    /// Marks the end of input: GNSS records still waiting have no DG after them.
+    /// Marks the end of input: GNSS records still waiting have no DG after them, and coast
+    /// epochs after the last GNSS record are dropped.
     pub fn finish(&mut self) {
+        self.coasting.clear();
         while let Some(g) = self.waiting.pop_front() {
             self.dropped.push((g, Dropped::AfterLastDg));
         }
@@ -173,8 +210,38 @@ mod tests {
     }
 
     #[test]
+    fn coasts_through_gnss_outages() {
+        let mut a = EpochAssembler::new(100, 30);
+        a.push(&Sample::Dg(dg(0, 10.0)));
+        a.push(&Sample::Gnss(gnss(5)));
+        for t in (10..=100).step_by(10) {
+            a.push(&Sample::Dg(dg(t, 10.0)));
+        }
+        a.push(&Sample::Gnss(gnss(105)));
+        a.push(&Sample::Dg(dg(110, 10.0)));
+        for t in (120..=200).step_by(10) {
+            a.push(&Sample::Dg(dg(t, 10.0)));
+        }
+        a.finish();
+        let times: Vec<(i64, bool)> = std::iter::from_fn(|| a.pop())
+            .map(|e| (e.time_ns, e.measured))
+            .collect();
+        // Coasted inside the gap; nothing after the last GNSS record.
+        assert_eq!(
+            times,
+            [
+                (5, true),
+                (40, false),
+                (70, false),
+                (100, false),
+                (105, true)
+            ]
+        );
+    }
+
+    #[test]
     fn pairs_and_drops() {
-        let mut a = EpochAssembler::new(100);
+        let mut a = EpochAssembler::new(100, i64::MAX);
         a.push(&Sample::Gnss(gnss(0)));
         a.push(&Sample::Dg(dg(1, 10.0)));
         a.push(&Sample::Gnss(gnss(5)));

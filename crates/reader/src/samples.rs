@@ -659,11 +659,20 @@ mod tests {
             .detail
             .contains("speed"));
         let lat = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":91,"velocity_north_mps":4,"velocity_east_mps":2}"#;
-        assert_eq!(decode(Role::Gnss, "json", lat).unwrap_err().kind, "out of range");
+        assert_eq!(
+            decode(Role::Gnss, "json", lat).unwrap_err().kind,
+            "out of range"
+        );
         let wrong = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":"x","velocity_north_mps":4,"velocity_east_mps":2}"#;
-        assert_eq!(decode(Role::Gnss, "json", wrong).unwrap_err().kind, "invalid json");
+        assert_eq!(
+            decode(Role::Gnss, "json", wrong).unwrap_err().kind,
+            "invalid json"
+        );
         let huge = br#"{"timestamp":{"sec":1,"nsec":0},"latitude_deg":1e999,"velocity_north_mps":4,"velocity_east_mps":2}"#;
         assert!(decode(Role::Gnss, "json", huge).is_err());
-        assert_eq!(decode(Role::Gnss, "cdr", ok).unwrap_err().kind, "unsupported encoding");
+        assert_eq!(
+            decode(Role::Gnss, "cdr", ok).unwrap_err().kind,
+            "unsupported encoding"
+        );
     }
 }

@@ -78,6 +78,12 @@ pub struct Scenario {
     pub gnss_sigma_max_mps: f64,
     /// Write the sigma into records whose index is not a multiple of 3 (exercises the default).
     pub gnss_sigma_in_records: bool,
+    /// Every this-many GNSS records gets a velocity outlier (0 = none).
+    pub gnss_outlier_every: usize,
+    /// Size of the outlier added to the north velocity, m/s.
+    pub gnss_outlier_mps: f64,
+    /// GNSS outages: `[start_s, duration_s]` windows with no GNSS record.
+    pub gnss_outages: Vec<[f64; 2]>,
     /// Feedback gains on the true [beta, gamma, dv_n] (1/s), applied and recorded as control.
     pub control_gains: [f64; 3],
     /// Start time of the log, Unix s.
@@ -124,6 +130,9 @@ impl Default for Scenario {
             gnss_sigma_min_mps: 0.08,
             gnss_sigma_max_mps: 0.14,
             gnss_sigma_in_records: true,
+            gnss_outlier_every: 0,
+            gnss_outlier_mps: 5.0,
+            gnss_outages: Vec::new(),
             control_gains: [0.0; 3],
             start_unix_s: 1_750_000_000.0,
             gyro_random_sigma_deg_h: [0.7, 0.6],
@@ -141,7 +150,7 @@ impl Default for Scenario {
 }
 
 /// Names of the built-in scenarios.
-pub const BUILT_IN: [&str; 3] = ["reference", "reference-control", "sample"];
+pub const BUILT_IN: [&str; 4] = ["reference", "reference-control", "sample", "bad-gnss"];
 
 impl Scenario {
     /// A built-in scenario by name.
@@ -157,6 +166,13 @@ impl Scenario {
             "sample" => Some(Scenario {
                 duration_s: 120.0,
                 heading_period_s: 120.0,
+                ..base
+            }),
+            // GNSS velocity outliers (every 97th record, +5 m/s north) and two outages.
+            "bad-gnss" => Some(Scenario {
+                duration_s: 200.0,
+                gnss_outlier_every: 97,
+                gnss_outages: vec![[60.0, 20.0], [140.0, 5.0]],
                 ..base
             }),
             _ => None,
@@ -248,6 +264,8 @@ pub struct SimStats {
     pub dg_records: usize,
     /// GNSS records.
     pub gnss_records: usize,
+    /// GNSS records with an injected outlier.
+    pub gnss_outliers: usize,
 }
 
 /// `x = L n` with `L Lᵀ = Q` for a PSD (possibly singular) Q, via its eigen-decomposition.
@@ -280,7 +298,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         .max(0.0) as usize;
     let mut next_gnss = 0usize;
     let k = scenario.control_gains;
-    let (mut dg_records, mut gnss_records) = (0, 0);
+    let (mut dg_records, mut gnss_records, mut gnss_outliers) = (0, 0, 0);
     for i in 0..n_dg {
         let t = scenario.dg_start_s + i as f64 * scenario.dg_period_s;
         // GNSS records up to this DG time come first (time order in the file).
@@ -289,13 +307,28 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             if tg > t {
                 break;
             }
+            let index = next_gnss;
+            next_gnss += 1;
+            if scenario
+                .gnss_outages
+                .iter()
+                .any(|w| tg >= w[0] && tg < w[0] + w[1])
+            {
+                continue;
+            }
             let psi = scenario.heading_deg(tg).to_radians();
             let sig = scenario.gnss_sigma_min_mps
                 + (scenario.gnss_sigma_max_mps - scenario.gnss_sigma_min_mps) * rng.uniform();
-            let (vn, ve) = (
+            let (mut vn, ve) = (
                 scenario.speed_mps * psi.cos() + rng.normal() * sig,
                 scenario.speed_mps * psi.sin() + rng.normal() * sig,
             );
+            if scenario.gnss_outlier_every > 0
+                && index % scenario.gnss_outlier_every == scenario.gnss_outlier_every - 1
+            {
+                vn += scenario.gnss_outlier_mps;
+                gnss_outliers += 1;
+            }
             let mut rec = serde_json::json!({
                 "timestamp": Time::from_ns(to_ns(tg)),
                 "latitude_deg": scenario.latitude_deg + scenario.latitude_rate_deg_s * tg,
@@ -303,12 +336,11 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 "altitude_m": 150.0,
                 "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": 0.0,
             });
-            if scenario.gnss_sigma_in_records && next_gnss % 3 != 0 {
+            if scenario.gnss_sigma_in_records && index % 3 != 0 {
                 rec["velocity_sigma_mps"] = sig.into();
             }
             mcap.json(ch_gnss, to_ns(tg) as u64, &rec)?;
             gnss_records += 1;
-            next_gnss += 1;
         }
         let heading = scenario.heading_deg(t);
         let psi = heading.to_radians();
@@ -351,5 +383,6 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         duration_s: scenario.duration_s,
         dg_records,
         gnss_records,
+        gnss_outliers,
     })
 }

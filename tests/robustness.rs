@@ -1,0 +1,323 @@
+//! Robustness (issue 3): unusable files, bad records, bad GNSS, corruption — clean errors,
+//! nothing lost, no panics.
+
+mod common;
+use common::*;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Copies `input` to `output`, letting `edit` replace each message by any number of messages
+/// (same channel). `compress` picks zstd chunks or uncompressed ones.
+fn rewrite(
+    input: &Path,
+    output: &Path,
+    compress: bool,
+    mut edit: impl FnMut(&str, usize, u64, &[u8]) -> Vec<(u64, Vec<u8>)>,
+) {
+    let buf = std::fs::read(input).unwrap();
+    let f = std::io::BufWriter::new(std::fs::File::create(output).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .compression(if compress {
+            Some(mcap::Compression::Zstd)
+        } else {
+            None
+        })
+        .create(f)
+        .unwrap();
+    let mut ids: BTreeMap<String, u16> = BTreeMap::new();
+    let mut index: BTreeMap<String, usize> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let topic = m.channel.topic.clone();
+        let id = *ids.entry(topic.clone()).or_insert_with(|| {
+            let s = m.channel.schema.as_ref().unwrap();
+            let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
+            w.add_channel(sid, &topic, &m.channel.message_encoding, &BTreeMap::new())
+                .unwrap()
+        });
+        let i = index.entry(topic.clone()).or_default();
+        for (t, data) in edit(&topic, *i, m.log_time, &m.data) {
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: 0,
+                log_time: t,
+                publish_time: t,
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+        *i += 1;
+    }
+    w.finish().unwrap();
+}
+
+fn sample() -> PathBuf {
+    root().join("data/sample.mcap")
+}
+
+fn report(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+#[test]
+fn bad_records_are_skipped_counted_logged_and_strict_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad_records.mcap");
+    let mut previous_dg: Vec<Vec<u8>> = Vec::new();
+    rewrite(&sample(), &bad, true, |topic, i, t, data| {
+        let mut out = vec![(t, data.to_vec())];
+        match (topic, i) {
+            ("/dg", 100) => out.push((t + 1, b"{not json".to_vec())),
+            ("/dg", 200) => {
+                let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+                v["heading_deg"] = "north".into();
+                out.push((t + 1, serde_json::to_vec(&v).unwrap()));
+            }
+            ("/dg", 300) => out.push((t, data.to_vec())), // duplicate timestamp
+            ("/dg", 400) => out.push((t + 1, previous_dg[350].clone())), // backwards
+            ("/gnss", 50) | ("/gnss", 60) | ("/gnss", 70) => {
+                let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+                v["timestamp"]["nsec"] =
+                    (v["timestamp"]["nsec"].as_u64().unwrap() + 1_000_000).into();
+                let text = match i {
+                    50 => {
+                        v["velocity_north_mps"] = 400.0.into();
+                        serde_json::to_string(&v).unwrap()
+                    }
+                    60 => {
+                        v["latitude_deg"] = 95.0.into();
+                        serde_json::to_string(&v).unwrap()
+                    }
+                    _ => serde_json::to_string(&v).unwrap().replacen(
+                        "\"velocity_east_mps\":",
+                        "\"velocity_east_mps\":1e999,\"x\":",
+                        1,
+                    ),
+                };
+                out.push((t + 1_000_000, text.into_bytes()));
+            }
+            _ => {}
+        }
+        if topic == "/dg" {
+            previous_dg.push(data.to_vec());
+        }
+        out
+    });
+    let out = dir.path().join("o.mcap");
+    let rep = dir.path().join("r.json");
+    dgkf_ok(&[
+        "process",
+        bad.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    let r = report(&rep);
+    assert_eq!(
+        r["epochs"], 1200,
+        "bad GNSS records dropped, good ones all used"
+    );
+    let dg = &r["channels"]["/dg"]["skipped"];
+    assert_eq!(dg["invalid json"], 2, "{dg}");
+    assert_eq!(dg["duplicate timestamp"], 1, "{dg}");
+    assert_eq!(dg["timestamp backwards"], 1, "{dg}");
+    let gn = &r["channels"]["/gnss"]["skipped"];
+    assert_eq!(gn["out of range"], 2, "{gn}");
+    assert_eq!(gn["invalid json"], 1, "{gn}");
+    let (ch, _) = read_mcap(&out);
+    let log = &ch["/dgkf/log"];
+    assert_eq!(log.schema, "foxglove.Log");
+    assert_eq!(log.messages.len(), 7);
+    let text: Vec<String> = log
+        .messages
+        .iter()
+        .map(|(_, m)| m["message"].as_str().unwrap().to_string())
+        .collect();
+    assert!(
+        text.iter()
+            .any(|t| t.contains("/gnss") && t.contains("speed 400.0 m/s")),
+        "{text:?}"
+    );
+
+    // --strict: the first bad record (the /dg one at 4.5 s) is an error naming file, topic,
+    // time and reason.
+    let o2 = dir.path().join("strict.mcap");
+    let res = dgkf(&[
+        "process",
+        bad.to_str().unwrap(),
+        "-o",
+        o2.to_str().unwrap(),
+        "--strict",
+    ]);
+    assert_eq!(res.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(err.trim().lines().count(), 1);
+    assert!(
+        err.contains("bad_records.mcap")
+            && err.contains("topic /dg")
+            && err.contains("invalid json"),
+        "{err}"
+    );
+    assert!(!o2.exists());
+}
+
+#[test]
+fn gnss_outliers_are_gated_and_outages_coasted() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("bad-gnss.mcap");
+    let sc = dgkf_sim::Scenario::built_in("bad-gnss").unwrap();
+    let stats = dgkf_sim::simulate(&sc, 2, &input).unwrap();
+    assert!(stats.gnss_outliers >= 15);
+    let out = dir.path().join("o.mcap");
+    let rep = dir.path().join("r.json");
+    dgkf_ok(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    let r = report(&rep);
+    assert_eq!(
+        r["gnss"]["rejected"].as_u64().unwrap() as usize,
+        stats.gnss_outliers
+    );
+    let gap = r["gnss"]["longest_gap_s"].as_f64().unwrap();
+    assert!((gap - 20.1).abs() < 0.05, "longest gap {gap}");
+    let (ch, _) = read_mcap(&out);
+    let innov = &ch["/dgkf/innovation"].messages;
+    let rejected: Vec<&serde_json::Value> = innov
+        .iter()
+        .map(|m| &m.1)
+        .filter(|m| m["rejected"] == true)
+        .collect();
+    assert_eq!(rejected.len(), stats.gnss_outliers);
+    for m in &rejected {
+        // y2 = integrator − GNSS north velocity: the +5 m/s outlier shows as ≈ −5 m/s.
+        let nu = f64s(&m["innovation"])[1];
+        assert!((nu + sc.gnss_outlier_mps).abs() < 1.0, "{nu}");
+    }
+    // The 20 s outage (60..80 s) is coasted: predict-only epochs every second with a
+    // growing sigma, no innovation for them; the 5 s one (140..145 s) likewise.
+    let coast = r["gnss"]["coast_epochs"].as_u64().unwrap();
+    // 60.9, 61.9, …, 79.9 s and 140.9 … 144.9 s.
+    assert_eq!(coast, 25, "coast epochs");
+    assert_eq!(
+        r["epochs"].as_u64().unwrap(),
+        r["gnss"]["epochs"].as_u64().unwrap() + coast
+    );
+    assert_eq!(innov.len() as u64, r["gnss"]["epochs"].as_u64().unwrap());
+    let heading = &ch["/dgkf/forward/heading"].messages;
+    let t0 = time_ns(&heading[0].1);
+    let rel = |m: &serde_json::Value| (time_ns(m) - t0) as f64 * 1e-9;
+    let sigmas: Vec<f64> = heading
+        .iter()
+        .map(|m| &m.1)
+        .filter(|m| (60.0..80.0).contains(&rel(m)))
+        .map(|m| m["heading_sigma_deg"].as_f64().unwrap())
+        .collect();
+    assert!(sigmas.len() >= 19, "{} epochs in the outage", sigmas.len());
+    assert!(
+        sigmas.windows(2).all(|w| w[1] > w[0]),
+        "sigma grows while coasting: {sigmas:?}"
+    );
+    assert_eq!(
+        ch["/dgkf/location"].messages.len() as u64,
+        r["gnss"]["epochs"].as_u64().unwrap(),
+        "no fix while coasting"
+    );
+
+    // With the gate off, the outliers are taken in and the heading suffers.
+    let cfg = dir.path().join("nogate.toml");
+    std::fs::write(&cfg, "[gnss]\ngate_sigma = 0.0\n").unwrap();
+    let rep2 = dir.path().join("r2.json");
+    dgkf_ok(&[
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        dir.path().join("o2.mcap").to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--report",
+        rep2.to_str().unwrap(),
+    ]);
+    let r2 = report(&rep2);
+    assert_eq!(r2["gnss"]["rejected"], 0);
+    assert!(
+        r2["gnss"]["nis_mean"].as_f64().unwrap() > 2.0 * r["gnss"]["nis_mean"].as_f64().unwrap()
+    );
+}
+
+#[test]
+fn unusable_files_fail_with_one_line_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bytes = std::fs::read(sample()).unwrap();
+    std::fs::write(d.join("empty.mcap"), b"").unwrap();
+    std::fs::write(d.join("text.mcap"), b"this is not an mcap file at all\n").unwrap();
+    std::fs::write(d.join("trunc.mcap"), &bytes[..bytes.len() / 2]).unwrap();
+    // Bad chunk CRC: an uncompressed copy with one payload byte changed.
+    let plain = d.join("plain.mcap");
+    rewrite(&sample(), &plain, false, |_, _, t, data| {
+        vec![(t, data.to_vec())]
+    });
+    let mut p = std::fs::read(&plain).unwrap();
+    let at = p.windows(12).position(|w| w == b"\"heading_deg").unwrap() + 40;
+    p[at] ^= 0x01;
+    std::fs::write(d.join("crc.mcap"), &p).unwrap();
+    // No GNSS: only the DG channel.
+    rewrite(
+        &sample(),
+        &d.join("nognss.mcap"),
+        true,
+        |topic, _, t, data| {
+            if topic == "/gnss" {
+                vec![]
+            } else {
+                vec![(t, data.to_vec())]
+            }
+        },
+    );
+    let cases: [(&str, &str); 7] = [
+        ("missing.mcap", "No such file"),
+        ("empty.mcap", "file is empty"),
+        ("text.mcap", "not an MCAP file"),
+        ("trunc.mcap", "ended in the middle of a record"),
+        ("crc.mcap", "CRC"),
+        ("nognss.mcap", "no GNSS velocity channel (looked for schema dgkf.GnssVelocity); channels in the file: /dg (dgkf.DirectionalGyro), /truth (dgkf.Truth)"),
+        ("../sample-as-dir", "directory"),
+    ];
+    std::fs::create_dir(
+        d.join("../sample-as-dir")
+            .canonicalize()
+            .unwrap_or(d.join("sample-as-dir")),
+    )
+    .ok();
+    for (name, expect) in cases {
+        let input = if name.starts_with("..") {
+            d.to_path_buf()
+        } else {
+            d.join(name)
+        };
+        let out = d.join(format!("{name}.out.mcap").replace("../", ""));
+        let res = dgkf(&[
+            "process",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(res.status.code(), Some(1), "{name}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{name}: {err}");
+        assert!(err.contains(expect), "{name}: {err}");
+        assert!(!out.exists(), "{name}: output left behind");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
