@@ -31,13 +31,14 @@ pub enum ReadError {
         source: std::io::Error,
     },
     /// The file is not a readable MCAP (bad magic, truncated, bad CRC, …).
-    #[error("{path}: not a readable MCAP file")]
+    #[error("{path}: not a readable MCAP file: {detail}")]
     Mcap {
         /// The file.
         path: PathBuf,
+        /// The parser's error chain on one line (its parse errors carry multi-line traces).
+        detail: String,
         /// What the MCAP parser found.
-        #[source]
-        source: mcap::McapError,
+        cause: mcap::McapError,
     },
     /// A record that could not be used (only an error in strict mode).
     #[error("{path}: topic {topic}, message at log time {log_time_ns} ns: {reason}")]
@@ -51,6 +52,25 @@ pub enum ReadError {
         /// What was wrong.
         reason: String,
     },
+}
+
+/// An error and its causes on one line: the first line of each, joined by ": ".
+pub fn one_line(e: &dyn std::error::Error) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut cur: Option<&dyn std::error::Error> = Some(e);
+    while let Some(c) = cur {
+        let text = c.to_string();
+        let first = text
+            .lines()
+            .map(str::trim)
+            .find(|l| !l.is_empty())
+            .unwrap_or("");
+        if !first.is_empty() && parts.last().map(String::as_str) != Some(first) {
+            parts.push(first.to_string());
+        }
+        cur = c.source();
+    }
+    parts.join(": ")
 }
 
 /// Result type of this crate.

@@ -113,11 +113,12 @@ impl Iterator for McapSource {
                 publish_time_ns: m.publish_time,
                 data: m.data.into_owned(),
             })),
-            Err(source) => {
+            Err(cause) => {
                 self.failed = true;
                 Some(Err(ReadError::Mcap {
                     path: self.path.clone(),
-                    source,
+                    detail: crate::one_line(&cause),
+                    cause,
                 }))
             }
         }

@@ -1,0 +1,189 @@
+//! Randomised corruption (issue 3): thousands of seeded variants of real and simulated MCAPs —
+//! bytes flipped, truncated, spliced, zeroed — fed to the reader and to `process`. Every run
+//! must end (bounded time) in success or a clean error; a panic anywhere fails the test.
+
+mod common;
+use common::*;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// xorshift64*: a tiny, fully specified generator for reproducible variants.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+fn mutate(base: &[u8], other: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut v = base.to_vec();
+    match rng.below(5) {
+        0 => {
+            for _ in 0..1 + rng.below(8) {
+                let i = rng.below(v.len());
+                v[i] ^= 1 << rng.below(8);
+            }
+        }
+        1 => v.truncate(rng.below(v.len())),
+        2 => {
+            // Splice a piece of another file over a random place.
+            let len = 1 + rng.below(4096);
+            let from = rng.below(other.len().saturating_sub(len));
+            let to = rng.below(v.len());
+            let end = (to + len).min(v.len());
+            let piece = &other[from..from + (end - to)];
+            v[to..end].copy_from_slice(piece);
+        }
+        3 => {
+            // Insert or remove a run of bytes.
+            let at = rng.below(v.len());
+            if rng.below(2) == 0 {
+                let n = 1 + rng.below(64);
+                v.splice(at..at, std::iter::repeat_n(rng.next() as u8, n));
+            } else {
+                let end = (at + 1 + rng.below(256)).min(v.len());
+                v.drain(at..end);
+            }
+        }
+        _ => {
+            let at = rng.below(v.len());
+            let end = (at + 1 + rng.below(512)).min(v.len());
+            v[at..end].fill(0);
+        }
+    }
+    v
+}
+
+fn read_all(path: &Path) -> Result<usize, String> {
+    let src = dgkf_reader::McapSource::open(path).map_err(|e| e.to_string())?;
+    let mut s = dgkf_reader::SampleStream::new(src, dgkf_reader::StreamOptions::default());
+    let mut n = 0;
+    while let Some(m) = s.next_raw() {
+        m.map_err(|e| e.to_string())?;
+        while s.pop_ready().is_some() {
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+#[test]
+fn corrupted_inputs_never_panic_or_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("small.mcap");
+    let sc = dgkf_sim::Scenario {
+        duration_s: 8.0,
+        ..dgkf_sim::Scenario::built_in("bad-gnss").unwrap()
+    };
+    dgkf_sim::simulate(&sc, 9, &sim).unwrap();
+    let sim_bytes = std::fs::read(&sim).unwrap();
+    let drive_bytes = std::fs::read(shared().join("data/drive_0708.mcap")).unwrap();
+    // The real drive is large: use its first 400 kB plus its summary-bearing tail as the base
+    // for reader-only variants, and the whole file for a few.
+    let settings = dgkf::Config::default().settings("default").unwrap();
+    let variant = dir.path().join("variant.mcap");
+    let out = dir.path().join("out.mcap");
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let (mut ok, mut failed, mut slowest) = (0usize, 0usize, Duration::ZERO);
+    const SIM_VARIANTS: usize = 2000;
+    const DRIVE_VARIANTS: usize = 200;
+    for i in 0..SIM_VARIANTS + DRIVE_VARIANTS {
+        let on_drive = i >= SIM_VARIANTS;
+        let (base, other) = if on_drive {
+            (&drive_bytes, &sim_bytes)
+        } else {
+            (&sim_bytes, &drive_bytes)
+        };
+        let bytes = mutate(base, other, &mut rng);
+        std::fs::write(&variant, &bytes).unwrap();
+        let start = Instant::now();
+        let result = std::panic::catch_unwind(|| {
+            let read = read_all(&variant);
+            let processed = if on_drive {
+                Err("no roles".to_string())
+            } else {
+                dgkf::process(
+                    &variant,
+                    &out,
+                    &settings,
+                    &dgkf::ProcessOptions {
+                        smooth: i % 2 == 0,
+                        ..Default::default()
+                    },
+                )
+                .map(|r| r.epochs)
+                .map_err(|e| format!("{:#}", anyhow_like(&e)))
+            };
+            (read, processed)
+        });
+        let took = start.elapsed();
+        slowest = slowest.max(took);
+        assert!(took < Duration::from_secs(20), "variant {i} took {took:?}");
+        let (read, processed) = result.unwrap_or_else(|_| {
+            let keep = dir.path().join(format!("panic-{i}.mcap"));
+            std::fs::copy(&variant, &keep).unwrap();
+            panic!("variant {i} panicked (kept as {})", keep.display())
+        });
+        match processed {
+            Ok(_) => ok += 1,
+            Err(e) => {
+                assert!(
+                    !e.is_empty() && !e.contains('\n'),
+                    "variant {i}: error is not one line: {e}"
+                );
+                failed += 1;
+            }
+        }
+        if let Err(e) = read {
+            assert!(!e.contains('\n'), "{e}");
+        }
+        // A failed run leaves no output under the final name.
+        if out.exists() {
+            std::fs::remove_file(&out).unwrap();
+        }
+        // Every 100th variant also goes through the binary: exit 0 or 1, one stderr line.
+        if i % 100 == 0 {
+            let res = dgkf(&[
+                "process",
+                variant.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ]);
+            let code = res.status.code();
+            assert!(
+                matches!(code, Some(0) | Some(1)),
+                "variant {i}: exit {code:?}"
+            );
+            let err = String::from_utf8_lossy(&res.stderr);
+            assert_eq!(err.trim().lines().count(), 1, "variant {i}: {err}");
+            if code == Some(1) {
+                assert!(!out.exists());
+            }
+            let _ = std::fs::remove_file(&out);
+        }
+    }
+    eprintln!("{ok} variants processed, {failed} failed cleanly; slowest {slowest:?}");
+    assert!(
+        ok > 0 && failed > 0,
+        "the mutations should produce both outcomes"
+    );
+}
+
+/// The error chain on one line, as the binary prints it.
+fn anyhow_like(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        src = c.source();
+    }
+    s
+}
