@@ -841,13 +841,17 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         ));
     }
     if !claimed.contains_key(&Role::Dg) {
-        let what = if claimed.contains_key(&Role::Imu) {
-            "directional-gyro (IMU input is recognised but its strapdown processing is not built yet)"
-        } else {
-            "heading source"
-        };
-        let schemas = format!("{} or {}", Role::Dg.schema(), Role::Imu.schema());
-        missing.push(looked_for(what, &schemas, &settings.topics.dg));
+        missing.push(match claimed.get(&Role::Imu) {
+            Some(imu) => format!(
+                "no directional-gyro channel (schema {}): the IMU channel {imu} is recognised, but strapdown IMU processing is not built yet",
+                Role::Dg.schema()
+            ),
+            None => looked_for(
+                "heading source",
+                &format!("{} or {}", Role::Dg.schema(), Role::Imu.schemas().join(" or ")),
+                &settings.topics.dg,
+            ),
+        });
     }
     if !missing.is_empty() {
         let channels: Vec<String> = stream

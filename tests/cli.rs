@@ -284,7 +284,7 @@ fn exit_codes_and_one_line_errors() {
 
     assert_eq!(dgkf(&["process", "--frobnicate"]).status.code(), Some(2));
 
-    // A file with GNSS but no heading source: names the roles looked for and what exists.
+    // The real drive has ROS GNSS and an IMU but no DG: says so, and lists what exists.
     let drive = shared().join("data/drive_0708.mcap");
     let o = dir.path().join("drive.out.mcap");
     let out = dgkf(&[
@@ -296,7 +296,8 @@ fn exit_codes_and_one_line_errors() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("dgkf.GnssVelocity") && err.contains("/imu/data"),
+        err.contains("strapdown IMU processing is not built yet")
+            && err.contains("/imu/data (sensor_msgs/msg/Imu)"),
         "{err}"
     );
     assert!(!o.exists());

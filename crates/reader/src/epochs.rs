@@ -150,7 +150,7 @@ impl EpochAssembler {
                 }
                 self.previous_dg = Some(*d);
             }
-            Sample::Truth(_) => {}
+            Sample::Truth(_) | Sample::Imu(_) => {}
         }
     }
 

@@ -4,6 +4,7 @@
 //! directional-gyro record interpolated at their time.
 #![deny(missing_docs)]
 
+pub mod cdr;
 pub mod epochs;
 pub mod info;
 pub mod samples;

@@ -19,6 +19,14 @@ pub mod schema {
     pub const IMU: &str = "dgkf.Imu";
     /// Simulator truth.
     pub const TRUTH: &str = "dgkf.Truth";
+    /// ROS 2 GNSS velocity (ENU).
+    pub const ROS_TWIST: &str = "geometry_msgs/msg/TwistWithCovarianceStamped";
+    /// ROS 2 GNSS fix.
+    pub const ROS_FIX: &str = "sensor_msgs/msg/NavSatFix";
+    /// ROS 2 IMU.
+    pub const ROS_IMU: &str = "sensor_msgs/msg/Imu";
+    /// ROS 2 transforms (`/tf_static`).
+    pub const ROS_TF: &str = "tf2_msgs/msg/TFMessage";
 }
 
 /// What a channel is used for.
@@ -32,7 +40,21 @@ pub enum Role {
     Imu,
     /// Simulator truth.
     Truth,
+    /// GNSS position (ROS NavSatFix): gives GNSS velocity records their position.
+    GnssFix,
+    /// Static transforms (ROS `/tf_static`).
+    Tf,
 }
+
+/// Every role, in the order channels are matched against them.
+pub const ROLES: [Role; 6] = [
+    Role::Dg,
+    Role::Gnss,
+    Role::Imu,
+    Role::Truth,
+    Role::GnssFix,
+    Role::Tf,
+];
 
 impl Role {
     /// Lower-case name used in messages and reports.
@@ -42,15 +64,23 @@ impl Role {
             Role::Gnss => "gnss",
             Role::Imu => "imu",
             Role::Truth => "truth",
+            Role::GnssFix => "gnss_fix",
+            Role::Tf => "tf",
         }
     }
-    /// The schema name that identifies the role.
+    /// The schema name that identifies the role (the native one where there are two).
     pub fn schema(self) -> &'static str {
+        self.schemas()[0]
+    }
+    /// Every schema name that identifies the role.
+    pub fn schemas(self) -> &'static [&'static str] {
         match self {
-            Role::Dg => schema::DG,
-            Role::Gnss => schema::GNSS,
-            Role::Imu => schema::IMU,
-            Role::Truth => schema::TRUTH,
+            Role::Dg => &[schema::DG],
+            Role::Gnss => &[schema::GNSS, schema::ROS_TWIST],
+            Role::Imu => &[schema::IMU, schema::ROS_IMU],
+            Role::Truth => &[schema::TRUTH],
+            Role::GnssFix => &[schema::ROS_FIX],
+            Role::Tf => &[schema::ROS_TF],
         }
     }
 }
@@ -86,12 +116,10 @@ impl RoleFinder {
 
     /// The role of a newly seen channel (call once per channel).
     pub fn assign(&mut self, topic: &str, schema_name: &str) -> Option<Role> {
-        let role = [Role::Dg, Role::Gnss, Role::Imu, Role::Truth]
-            .into_iter()
-            .find(|&r| match self.topics.get(r) {
-                Some(t) => t == topic,
-                None => schema_name == r.schema() && !self.claimed.contains_key(&r),
-            })?;
+        let role = ROLES.into_iter().find(|&r| match self.topics.get(r) {
+            Some(t) => t == topic,
+            None => r.schemas().contains(&schema_name) && !self.claimed.contains_key(&r),
+        })?;
         self.claimed.insert(role, topic.to_string());
         Some(role)
     }
@@ -109,6 +137,7 @@ impl Topics {
             Role::Gnss => self.gnss.as_deref(),
             Role::Imu => self.imu.as_deref(),
             Role::Truth => self.truth.as_deref(),
+            Role::GnssFix | Role::Tf => None,
         }
     }
 }
@@ -160,9 +189,22 @@ pub struct TruthSample {
     pub x: [f64; 9],
 }
 
+/// A strapdown IMU sample (sensor frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImuSample {
+    /// Sensor time, ns.
+    pub time_ns: i64,
+    /// Angular velocity, rad/s.
+    pub angular_velocity_radps: [f64; 3],
+    /// Specific force including gravity, m/s².
+    pub linear_acceleration_mps2: [f64; 3],
+}
+
 /// A decoded sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Sample {
+    /// Strapdown IMU.
+    Imu(ImuSample),
     /// Directional gyro.
     Dg(DgSample),
     /// GNSS velocity.
@@ -178,6 +220,7 @@ impl Sample {
             Sample::Dg(s) => s.time_ns,
             Sample::Gnss(s) => s.time_ns,
             Sample::Truth(s) => s.time_ns,
+            Sample::Imu(s) => s.time_ns,
         }
     }
 }
@@ -283,7 +326,101 @@ fn finite(values: &[f64]) -> std::result::Result<(), Bad> {
     }
 }
 
-/// Decodes one message of a known role.
+#[derive(Deserialize)]
+struct Xyz {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Deserialize)]
+struct ImuJson {
+    timestamp: Time,
+    angular_velocity: Xyz,
+    linear_acceleration: Xyz,
+}
+
+/// What a ROS 2 CDR message decodes to.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Ros {
+    /// A sample of its own.
+    Sample(Sample),
+    /// GNSS velocity that still needs a position from the latest fix.
+    Velocity(GnssSample),
+    /// A GNSS fix.
+    Fix(crate::cdr::RosFix),
+    /// Static transforms.
+    Tf(Vec<crate::cdr::RosTransform>),
+}
+
+fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
+    match e {
+        crate::cdr::CdrError::Truncated { .. } => Bad::new("truncated cdr", e.to_string()),
+        _ => Bad::new("invalid cdr", e.to_string()),
+    }
+}
+
+/// Decodes one ROS 2 CDR message of a known role.
+pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
+    use crate::cdr;
+    match role {
+        Role::Gnss => {
+            let t = cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?;
+            finite(&t.linear)?;
+            let (ve, vn) = (t.linear[0], t.linear[1]);
+            let speed = ve.hypot(vn);
+            if speed > MAX_SPEED_MPS {
+                return Err(Bad::new(
+                    "out of range",
+                    format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
+                ));
+            }
+            // The north variance sets the y2 noise; non-positive means "unknown".
+            let var_n = t.covariance[7];
+            Ok(Ros::Velocity(GnssSample {
+                time_ns: t.stamp_ns,
+                latitude_deg: f64::NAN,
+                longitude_deg: f64::NAN,
+                altitude_m: f64::NAN,
+                velocity_north_mps: vn,
+                velocity_east_mps: ve,
+                velocity_up_mps: t.linear[2],
+                velocity_sigma_mps: (var_n.is_finite() && var_n > 0.0).then(|| var_n.sqrt()),
+            }))
+        }
+        Role::GnssFix => {
+            let f = cdr::nav_sat_fix(data).map_err(cdr_bad)?;
+            finite(&[f.latitude_deg, f.longitude_deg, f.altitude_m])?;
+            if f.status < 0 {
+                return Err(Bad::new("no fix", format!("NavSatFix status {}", f.status)));
+            }
+            if f.latitude_deg.abs() > 90.0 {
+                return Err(Bad::new(
+                    "out of range",
+                    format!("latitude {} deg", f.latitude_deg),
+                ));
+            }
+            Ok(Ros::Fix(f))
+        }
+        Role::Imu => {
+            let m = cdr::imu(data).map_err(cdr_bad)?;
+            finite(&m.angular_velocity)?;
+            finite(&m.linear_acceleration)?;
+            Ok(Ros::Sample(Sample::Imu(ImuSample {
+                time_ns: m.stamp_ns,
+                angular_velocity_radps: m.angular_velocity,
+                linear_acceleration_mps2: m.linear_acceleration,
+            })))
+        }
+        Role::Tf => Ok(Ros::Tf(cdr::tf_message(data).map_err(cdr_bad)?)),
+        Role::Dg | Role::Truth => Err(Bad::new(
+            "unsupported encoding",
+            format!("{} has no ROS 2 form", role.schema()),
+        )),
+    }
+}
+
+/// Decodes one native JSON message of a known role.
 pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sample, Bad> {
     if encoding != "json" {
         return Err(Bad::new(
@@ -371,7 +508,30 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                 x: m.x,
             }))
         }
-        Role::Imu => Err(Bad::new("not processed", "IMU input is not processed yet")),
+        Role::Imu => {
+            let m: ImuJson = serde_json::from_slice(data).map_err(bad)?;
+            let w = [
+                m.angular_velocity.x,
+                m.angular_velocity.y,
+                m.angular_velocity.z,
+            ];
+            let f = [
+                m.linear_acceleration.x,
+                m.linear_acceleration.y,
+                m.linear_acceleration.z,
+            ];
+            finite(&w)?;
+            finite(&f)?;
+            Ok(Sample::Imu(ImuSample {
+                time_ns: m.timestamp.ns()?,
+                angular_velocity_radps: w,
+                linear_acceleration_mps2: f,
+            }))
+        }
+        Role::GnssFix | Role::Tf => Err(Bad::new(
+            "unsupported encoding",
+            format!("{} is read from ROS 2 CDR only", role.schema()),
+        )),
     }
 }
 
@@ -437,6 +597,8 @@ pub struct SampleStream {
     emitted_ns: Option<i64>,
     last_per_role: BTreeMap<Role, i64>,
     skipped_log: Vec<Skipped>,
+    last_fix: Option<crate::cdr::RosFix>,
+    transforms: Vec<crate::cdr::RosTransform>,
     done: bool,
 }
 
@@ -479,6 +641,8 @@ impl SampleStream {
             emitted_ns: None,
             last_per_role: BTreeMap::new(),
             skipped_log: Vec::new(),
+            last_fix: None,
+            transforms: Vec::new(),
             done: false,
             options,
         }
@@ -492,6 +656,11 @@ impl SampleStream {
     /// The topic that has each role.
     pub fn claimed(&self) -> &BTreeMap<Role, String> {
         self.finder.claimed()
+    }
+
+    /// Static transforms read so far (`/tf_static`).
+    pub fn transforms(&self) -> &[crate::cdr::RosTransform] {
+        &self.transforms
     }
 
     /// Takes the records skipped since the last call.
@@ -569,8 +738,40 @@ impl SampleStream {
     }
 
     fn accept(&mut self, role: Role, m: &RawMessage) -> Result<()> {
-        let sample = match decode(role, &m.channel.message_encoding, &m.data) {
-            Ok(s) => s,
+        let decoded = if m.channel.message_encoding == "cdr" {
+            decode_ros(role, &m.data)
+        } else {
+            decode(role, &m.channel.message_encoding, &m.data).map(Ros::Sample)
+        };
+        let sample = match decoded {
+            Ok(Ros::Sample(s)) => s,
+            Ok(Ros::Velocity(mut g)) => match &self.last_fix {
+                Some(f) => {
+                    g.latitude_deg = f.latitude_deg;
+                    g.longitude_deg = f.longitude_deg;
+                    g.altitude_m = f.altitude_m;
+                    Sample::Gnss(g)
+                }
+                None => {
+                    return self.skip(
+                        m,
+                        Bad::new(
+                            "no position yet",
+                            "GNSS velocity before the first valid NavSatFix",
+                        ),
+                    )
+                }
+            },
+            Ok(Ros::Fix(f)) => {
+                self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+                self.last_fix = Some(f);
+                return Ok(());
+            }
+            Ok(Ros::Tf(t)) => {
+                self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+                self.transforms.extend(t);
+                return Ok(());
+            }
             Err(reason) => return self.skip(m, reason),
         };
         let t = sample.time_ns();

@@ -1,0 +1,406 @@
+//! ROS 2 CDR (XCDR1) decoding of the message types dgkf reads, with every read bounds-checked:
+//! a message shorter than its type is an error, never a panic.
+//!
+//! Layout: a 4-byte encapsulation header (`00 01` little-endian, `00 00` big-endian, then two
+//! option bytes), then the fields, each aligned to its own size relative to the end of the
+//! header. Strings are a u32 length (including the terminating NUL) and the bytes.
+
+/// Why a CDR message could not be decoded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CdrError {
+    /// The message ended before its type did.
+    Truncated {
+        /// Bytes needed at least.
+        needed: usize,
+        /// Bytes there are.
+        len: usize,
+    },
+    /// An encapsulation other than plain CDR.
+    Encapsulation(u8, u8),
+    /// A length or count that cannot be right.
+    BadLength(u32),
+}
+
+impl std::fmt::Display for CdrError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CdrError::Truncated { needed, len } => {
+                write!(
+                    f,
+                    "message of {len} bytes is shorter than its type ({needed}+ bytes)"
+                )
+            }
+            CdrError::Encapsulation(a, b) => {
+                write!(f, "unsupported CDR encapsulation {a:#04x} {b:#04x}")
+            }
+            CdrError::BadLength(n) => write!(f, "implausible length {n}"),
+        }
+    }
+}
+
+/// A bounds-checked CDR reader.
+pub struct Cdr<'a> {
+    data: &'a [u8],
+    pos: usize,
+    little: bool,
+}
+
+impl<'a> Cdr<'a> {
+    /// Reads the encapsulation header.
+    pub fn new(data: &'a [u8]) -> Result<Self, CdrError> {
+        if data.len() < 4 {
+            return Err(CdrError::Truncated {
+                needed: 4,
+                len: data.len(),
+            });
+        }
+        let little = match (data[0], data[1]) {
+            (0x00, 0x01) => true,
+            (0x00, 0x00) => false,
+            (a, b) => return Err(CdrError::Encapsulation(a, b)),
+        };
+        Ok(Cdr {
+            data: &data[4..],
+            pos: 0,
+            little,
+        })
+    }
+
+    fn take<const K: usize>(&mut self) -> Result<[u8; K], CdrError> {
+        let start = self.pos.next_multiple_of(K.max(1));
+        let end = start + K;
+        let bytes = self.data.get(start..end).ok_or(CdrError::Truncated {
+            needed: end + 4,
+            len: self.data.len() + 4,
+        })?;
+        self.pos = end;
+        let mut out = [0u8; K];
+        out.copy_from_slice(bytes);
+        if !self.little {
+            out.reverse();
+        }
+        Ok(out)
+    }
+
+    /// f64.
+    pub fn f64(&mut self) -> Result<f64, CdrError> {
+        Ok(f64::from_le_bytes(self.take::<8>()?))
+    }
+    /// u32.
+    pub fn u32(&mut self) -> Result<u32, CdrError> {
+        Ok(u32::from_le_bytes(self.take::<4>()?))
+    }
+    /// i32.
+    pub fn i32(&mut self) -> Result<i32, CdrError> {
+        Ok(i32::from_le_bytes(self.take::<4>()?))
+    }
+    /// u16.
+    pub fn u16(&mut self) -> Result<u16, CdrError> {
+        Ok(u16::from_le_bytes(self.take::<2>()?))
+    }
+    /// i8.
+    pub fn i8(&mut self) -> Result<i8, CdrError> {
+        Ok(self.take::<1>()?[0] as i8)
+    }
+    /// u8.
+    pub fn u8(&mut self) -> Result<u8, CdrError> {
+        Ok(self.take::<1>()?[0])
+    }
+    /// A string (lossy UTF-8, without the NUL).
+    pub fn string(&mut self) -> Result<String, CdrError> {
+        let n = self.u32()?;
+        if n as usize > self.data.len() {
+            return Err(CdrError::BadLength(n));
+        }
+        let start = self.pos;
+        let end = start + n as usize;
+        let bytes = self.data.get(start..end).ok_or(CdrError::Truncated {
+            needed: end + 4,
+            len: self.data.len() + 4,
+        })?;
+        self.pos = end;
+        let bytes = bytes.strip_suffix(&[0]).unwrap_or(bytes);
+        Ok(String::from_utf8_lossy(bytes).into_owned())
+    }
+    /// `K` consecutive f64.
+    pub fn f64s<const K: usize>(&mut self) -> Result<[f64; K], CdrError> {
+        let mut out = [0.0; K];
+        for v in &mut out {
+            *v = self.f64()?;
+        }
+        Ok(out)
+    }
+    /// `std_msgs/Header`: stamp (ns) and frame id.
+    pub fn header(&mut self) -> Result<(i64, String), CdrError> {
+        let sec = self.i32()? as i64;
+        let nsec = self.u32()? as i64;
+        let frame = self.string()?;
+        Ok((sec * 1_000_000_000 + nsec, frame))
+    }
+}
+
+/// `sensor_msgs/msg/Imu` (the parts dgkf uses).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RosImu {
+    /// Header stamp, ns.
+    pub stamp_ns: i64,
+    /// Frame id.
+    pub frame_id: String,
+    /// Angular velocity, rad/s (sensor frame).
+    pub angular_velocity: [f64; 3],
+    /// Linear acceleration including gravity, m/s² (sensor frame).
+    pub linear_acceleration: [f64; 3],
+}
+
+/// Decodes `sensor_msgs/msg/Imu`.
+pub fn imu(data: &[u8]) -> Result<RosImu, CdrError> {
+    let mut c = Cdr::new(data)?;
+    let (stamp_ns, frame_id) = c.header()?;
+    let _orientation = c.f64s::<4>()?;
+    let _orientation_cov = c.f64s::<9>()?;
+    let angular_velocity = c.f64s::<3>()?;
+    let _gyro_cov = c.f64s::<9>()?;
+    let linear_acceleration = c.f64s::<3>()?;
+    let _accel_cov = c.f64s::<9>()?;
+    Ok(RosImu {
+        stamp_ns,
+        frame_id,
+        angular_velocity,
+        linear_acceleration,
+    })
+}
+
+/// `sensor_msgs/msg/NavSatFix`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RosFix {
+    /// Header stamp, ns.
+    pub stamp_ns: i64,
+    /// Fix status (< 0: no fix).
+    pub status: i8,
+    /// Latitude, deg.
+    pub latitude_deg: f64,
+    /// Longitude, deg.
+    pub longitude_deg: f64,
+    /// Altitude, m.
+    pub altitude_m: f64,
+    /// Position covariance (ENU, m², row-major).
+    pub position_covariance: [f64; 9],
+    /// Covariance type (0 unknown … 3 known).
+    pub position_covariance_type: u8,
+}
+
+/// Decodes `sensor_msgs/msg/NavSatFix`.
+pub fn nav_sat_fix(data: &[u8]) -> Result<RosFix, CdrError> {
+    let mut c = Cdr::new(data)?;
+    let (stamp_ns, _) = c.header()?;
+    let status = c.i8()?;
+    let _service = c.u16()?;
+    let latitude_deg = c.f64()?;
+    let longitude_deg = c.f64()?;
+    let altitude_m = c.f64()?;
+    let position_covariance = c.f64s::<9>()?;
+    let position_covariance_type = c.u8()?;
+    Ok(RosFix {
+        stamp_ns,
+        status,
+        latitude_deg,
+        longitude_deg,
+        altitude_m,
+        position_covariance,
+        position_covariance_type,
+    })
+}
+
+/// `geometry_msgs/msg/TwistWithCovarianceStamped` (GNSS velocity, ENU).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RosTwist {
+    /// Header stamp, ns.
+    pub stamp_ns: i64,
+    /// Linear velocity: x east, y north, z up, m/s.
+    pub linear: [f64; 3],
+    /// 6×6 covariance, row-major (linear x, y, z, angular x, y, z).
+    pub covariance: [f64; 36],
+}
+
+/// Decodes `geometry_msgs/msg/TwistWithCovarianceStamped`.
+pub fn twist_with_covariance_stamped(data: &[u8]) -> Result<RosTwist, CdrError> {
+    let mut c = Cdr::new(data)?;
+    let (stamp_ns, _) = c.header()?;
+    let linear = c.f64s::<3>()?;
+    let _angular = c.f64s::<3>()?;
+    let covariance = c.f64s::<36>()?;
+    Ok(RosTwist {
+        stamp_ns,
+        linear,
+        covariance,
+    })
+}
+
+/// One `geometry_msgs/TransformStamped`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RosTransform {
+    /// Parent frame.
+    pub frame_id: String,
+    /// Child frame.
+    pub child_frame_id: String,
+    /// Translation, m.
+    pub translation: [f64; 3],
+    /// Rotation quaternion `[x, y, z, w]`.
+    pub rotation: [f64; 4],
+}
+
+/// Decodes `tf2_msgs/msg/TFMessage`.
+pub fn tf_message(data: &[u8]) -> Result<Vec<RosTransform>, CdrError> {
+    let mut c = Cdr::new(data)?;
+    let n = c.u32()?;
+    // Each transform takes at least 60 bytes: a count beyond that is corruption.
+    if n as usize > data.len() / 60 + 1 {
+        return Err(CdrError::BadLength(n));
+    }
+    let mut out = Vec::with_capacity(n as usize);
+    for _ in 0..n {
+        let (_, frame_id) = c.header()?;
+        let child_frame_id = c.string()?;
+        let translation = c.f64s::<3>()?;
+        let rotation = c.f64s::<4>()?;
+        out.push(RosTransform {
+            frame_id,
+            child_frame_id,
+            translation,
+            rotation,
+        });
+    }
+    Ok(out)
+}
+
+/// Little-endian CDR encoder for tests and the simulator.
+#[derive(Debug)]
+pub struct CdrWriter {
+    buf: Vec<u8>,
+}
+
+impl Default for CdrWriter {
+    fn default() -> Self {
+        CdrWriter {
+            buf: vec![0x00, 0x01, 0x00, 0x00],
+        }
+    }
+}
+
+impl CdrWriter {
+    fn align(&mut self, k: usize) {
+        while !(self.buf.len() - 4).is_multiple_of(k) {
+            self.buf.push(0);
+        }
+    }
+    /// f64.
+    pub fn f64(&mut self, v: f64) -> &mut Self {
+        self.align(8);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    /// u32.
+    pub fn u32(&mut self, v: u32) -> &mut Self {
+        self.align(4);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    /// i32.
+    pub fn i32(&mut self, v: i32) -> &mut Self {
+        self.align(4);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    /// u16.
+    pub fn u16(&mut self, v: u16) -> &mut Self {
+        self.align(2);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    /// u8 / i8.
+    pub fn u8(&mut self, v: u8) -> &mut Self {
+        self.buf.push(v);
+        self
+    }
+    /// String with NUL.
+    pub fn string(&mut self, s: &str) -> &mut Self {
+        self.u32(s.len() as u32 + 1);
+        self.buf.extend_from_slice(s.as_bytes());
+        self.buf.push(0);
+        self
+    }
+    /// Header.
+    pub fn header(&mut self, stamp_ns: i64, frame: &str) -> &mut Self {
+        self.i32(stamp_ns.div_euclid(1_000_000_000) as i32)
+            .u32(stamp_ns.rem_euclid(1_000_000_000) as u32)
+            .string(frame)
+    }
+    /// The bytes.
+    pub fn finish(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.buf)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn twist_bytes() -> Vec<u8> {
+        let mut w = CdrWriter::default();
+        w.header(1_700_000_000_250_000_000, "gnss");
+        for v in [1.5, -2.0, 0.1, 0.0, 0.0, 0.0] {
+            w.f64(v);
+        }
+        for i in 0..36 {
+            w.f64(if i == 0 || i == 7 { 0.0025 } else { 0.0 });
+        }
+        w.finish()
+    }
+
+    #[test]
+    fn twist_round_trip_and_truncation() {
+        let b = twist_bytes();
+        let t = twist_with_covariance_stamped(&b).unwrap();
+        assert_eq!(t.stamp_ns, 1_700_000_000_250_000_000);
+        assert_eq!(t.linear, [1.5, -2.0, 0.1]);
+        assert_eq!(t.covariance[7], 0.0025);
+        for cut in 0..b.len() {
+            assert!(
+                twist_with_covariance_stamped(&b[..cut]).is_err(),
+                "cut {cut}"
+            );
+        }
+    }
+
+    #[test]
+    fn navsatfix_and_bad_lengths() {
+        let mut w = CdrWriter::default();
+        w.header(5, "gps")
+            .u8(2)
+            .u16(1)
+            .f64(40.1)
+            .f64(-105.1)
+            .f64(1600.0);
+        for _ in 0..9 {
+            w.f64(0.01);
+        }
+        w.u8(2);
+        let f = nav_sat_fix(&w.finish()).unwrap();
+        assert_eq!(
+            (f.status, f.latitude_deg, f.position_covariance_type),
+            (2, 40.1, 2)
+        );
+        // A string length far beyond the message.
+        let mut w = CdrWriter::default();
+        w.i32(0).u32(0).u32(1 << 30);
+        assert!(matches!(
+            nav_sat_fix(&w.finish()),
+            Err(CdrError::BadLength(_))
+        ));
+        assert!(tf_message(&[0, 1, 0, 0, 255, 255, 255, 255]).is_err());
+        assert!(matches!(
+            imu(&[9, 9, 0, 0]),
+            Err(CdrError::Encapsulation(9, 9))
+        ));
+    }
+}

@@ -1,0 +1,187 @@
+//! ROS 2 CDR input: the real drive decodes (checked against its README), and a DG log whose
+//! GNSS comes as ROS messages processes end to end, with a truncated CDR record skipped.
+
+mod common;
+use common::*;
+
+use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
+use std::collections::BTreeMap;
+
+#[test]
+fn real_drive_decodes_every_ros_channel() {
+    let path = shared().join("data/drive_0708.mcap");
+    let mut s = SampleStream::new(McapSource::open(&path).unwrap(), StreamOptions::default());
+    let (mut imu, mut gnss) = (Vec::new(), Vec::new());
+    while let Some(m) = s.next_raw() {
+        m.unwrap();
+        while let Some(x) = s.pop_ready() {
+            match x {
+                Sample::Imu(i) => imu.push(i),
+                Sample::Gnss(g) => gnss.push(g),
+                _ => {}
+            }
+        }
+    }
+    while let Some(x) = s.pop_ready() {
+        match x {
+            Sample::Imu(i) => imu.push(i),
+            Sample::Gnss(g) => gnss.push(g),
+            _ => {}
+        }
+    }
+    let stats = s.stats();
+    assert_eq!(stats["/imu/data"].used, 54858, "{:?}", stats["/imu/data"]);
+    assert_eq!(imu.len(), 54858);
+    assert_eq!(stats["/gnss/fix"].used, 2197);
+    assert!(gnss.len() >= 2190, "{}", gnss.len());
+    // Near 40.097 N, 105.147 W; sigma from the covariance ≈ 0.05–0.06 m/s.
+    let g = gnss[gnss.len() / 2];
+    assert!(
+        (g.latitude_deg - 40.097).abs() < 0.01 && (g.longitude_deg + 105.147).abs() < 0.01,
+        "{g:?}"
+    );
+    let sig = g.velocity_sigma_mps.unwrap();
+    assert!((0.03..0.1).contains(&sig), "{sig}");
+    // At rest at the start the accelerometer reads ≈ g, mostly on its z axis (the mount is
+    // turned ~180° about z: R_base_from_imu[2][2] = 0.993), and the rotated reading on
+    // base_link z is ≈ +9.8 as the README says.
+    let a = imu[10].linear_acceleration_mps2;
+    let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    assert!((norm - 9.8).abs() < 0.3 && a[2] > 9.0, "{a:?}");
+    let base_z = 0.117716 * a[0] + 0.011024 * a[1] + 0.992986 * a[2];
+    assert!((base_z - 9.8).abs() < 0.3, "{base_z}");
+    // /tf_static: base_link → imu_link with the README's rotation (R[0][0] = −0.98866).
+    let t = s.transforms();
+    assert_eq!(t.len(), 1);
+    assert_eq!(
+        (t[0].frame_id.as_str(), t[0].child_frame_id.as_str()),
+        ("base_link", "imu_link")
+    );
+    let [x, y, z, w] = t[0].rotation;
+    let r00 = 1.0 - 2.0 * (y * y + z * z);
+    let r10 = 2.0 * (x * y + z * w);
+    assert!(
+        (r00 + 0.98866).abs() < 1e-4 && (r10 - 0.093239).abs() < 1e-4,
+        "{:?}",
+        t[0].rotation
+    );
+}
+
+fn twist(stamp_ns: i64, ve: f64, vn: f64, var: f64) -> Vec<u8> {
+    let mut w = dgkf_reader::cdr::CdrWriter::default();
+    w.header(stamp_ns, "gnss");
+    for v in [ve, vn, 0.0, 0.0, 0.0, 0.0] {
+        w.f64(v);
+    }
+    for i in 0..36 {
+        w.f64(if i == 0 || i == 7 { var } else { 0.0 });
+    }
+    w.finish()
+}
+
+fn fix(stamp_ns: i64, lat: f64, lon: f64) -> Vec<u8> {
+    let mut w = dgkf_reader::cdr::CdrWriter::default();
+    w.header(stamp_ns, "gnss")
+        .u8(2)
+        .u16(1)
+        .f64(lat)
+        .f64(lon)
+        .f64(150.0);
+    for _ in 0..9 {
+        w.f64(0.0004);
+    }
+    w.u8(2);
+    w.finish()
+}
+
+#[test]
+fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
+    let dir = tempfile::tempdir().unwrap();
+    let native = root().join("data/sample.mcap");
+    let buf = std::fs::read(&native).unwrap();
+    let mixed = dir.path().join("mixed.mcap");
+    {
+        let f = std::io::BufWriter::new(std::fs::File::create(&mixed).unwrap());
+        let mut w = mcap::Writer::new(f).unwrap();
+        let dg_schema = w
+            .add_schema("dgkf.DirectionalGyro", "jsonschema", b"{}")
+            .unwrap();
+        let dg = w
+            .add_channel(dg_schema, "/dg", "json", &BTreeMap::new())
+            .unwrap();
+        let tw_schema = w
+            .add_schema(
+                "geometry_msgs/msg/TwistWithCovarianceStamped",
+                "ros2msg",
+                b"",
+            )
+            .unwrap();
+        let tw = w
+            .add_channel(tw_schema, "/gnss/fix_velocity", "cdr", &BTreeMap::new())
+            .unwrap();
+        let fx_schema = w
+            .add_schema("sensor_msgs/msg/NavSatFix", "ros2msg", b"")
+            .unwrap();
+        let fx = w
+            .add_channel(fx_schema, "/gnss/fix", "cdr", &BTreeMap::new())
+            .unwrap();
+        let mut put = |ch: u16, t: u64, data: &[u8]| {
+            let h = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: 0,
+                log_time: t,
+                publish_time: t,
+            };
+            w.write_to_known_channel(&h, data).unwrap();
+        };
+        let mut n = 0;
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            let m = m.unwrap();
+            match m.channel.topic.as_str() {
+                "/dg" => put(dg, m.log_time, &m.data),
+                "/gnss" => {
+                    let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                    let t = time_ns(&v);
+                    let get = |k: &str| v[k].as_f64().unwrap();
+                    put(
+                        fx,
+                        m.log_time,
+                        &fix(t, get("latitude_deg"), get("longitude_deg")),
+                    );
+                    let bytes = twist(t, get("velocity_east_mps"), get("velocity_north_mps"), 0.01);
+                    if n == 500 {
+                        put(tw, m.log_time, &bytes[..bytes.len() - 9]); // truncated
+                    } else {
+                        put(tw, m.log_time, &bytes);
+                    }
+                    n += 1;
+                }
+                _ => {}
+            }
+        }
+        w.finish().unwrap();
+    }
+    let out = dir.path().join("o.mcap");
+    let rep = dir.path().join("r.json");
+    dgkf_ok(&[
+        "process",
+        mixed.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    assert_eq!(r["channels"]["/gnss/fix_velocity"]["role"], "gnss");
+    assert_eq!(
+        r["channels"]["/gnss/fix_velocity"]["skipped"]["truncated cdr"],
+        1
+    );
+    assert_eq!(r["gnss"]["epochs"], 1199);
+    let (ch, _) = read_mcap(&out);
+    assert_eq!(ch["/dgkf/log"].messages.len(), 1);
+    assert_eq!(
+        ch["/gnss/fix_velocity"].encoding, "cdr",
+        "ROS channels pass through"
+    );
+}
