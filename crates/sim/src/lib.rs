@@ -336,7 +336,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 "altitude_m": 150.0,
                 "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": 0.0,
             });
-            if scenario.gnss_sigma_in_records && index % 3 != 0 {
+            if scenario.gnss_sigma_in_records && !index.is_multiple_of(3) {
                 rec["velocity_sigma_mps"] = sig.into();
             }
             mcap.json(ch_gnss, to_ns(tg) as u64, &rec)?;
