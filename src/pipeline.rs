@@ -731,7 +731,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         epochs += 1;
         first_last =
             Some(first_last.map_or((ei.time_ns, ei.time_ns), |(first, _)| (first, ei.time_ns)));
-        if e.measured && gnss.epochs % OBS_EVERY == 0 {
+        if e.measured && gnss.epochs.is_multiple_of(OBS_EVERY) {
             let o = analyse(
                 &model.system_matrix(&ei),
                 &model.measurement(&ei).h,
