@@ -138,8 +138,10 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 dgkf_writer::atomic::write_all(&path, &text).map_err(|e| input_err(e.into()))?;
             }
             eprintln!(
-                "dgkf: {} epochs ({} rejected by the gate), final gamma {:.2} ± {:.2} arcmin, wrote {}",
+                "dgkf: {} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin, wrote {}",
                 rep.epochs,
+                rep.gnss.epochs,
+                rep.gnss.coast_epochs,
                 rep.gnss.rejected,
                 rep.final_estimate.gamma_arcmin,
                 rep.final_estimate.gamma_sigma_arcmin,

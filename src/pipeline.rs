@@ -836,7 +836,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     if !claimed.contains_key(&Role::Gnss) {
         missing.push(looked_for(
             "GNSS velocity",
-            Role::Gnss.schema(),
+            &Role::Gnss.schemas().join(" or "),
             &settings.topics.gnss,
         ));
     }

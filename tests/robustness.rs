@@ -286,7 +286,7 @@ fn unusable_files_fail_with_one_line_and_no_output() {
         ("text.mcap", "not an MCAP file"),
         ("trunc.mcap", "ended in the middle of a record"),
         ("crc.mcap", "CRC"),
-        ("nognss.mcap", "no GNSS velocity channel (looked for schema dgkf.GnssVelocity); channels in the file: /dg (dgkf.DirectionalGyro), /truth (dgkf.Truth)"),
+        ("nognss.mcap", "no GNSS velocity channel (looked for schema dgkf.GnssVelocity or geometry_msgs/msg/TwistWithCovarianceStamped); channels in the file: /dg (dgkf.DirectionalGyro), /truth (dgkf.Truth)"),
         ("../sample-as-dir", "directory"),
     ];
     std::fs::create_dir(
