@@ -280,7 +280,21 @@ fn unusable_files_fail_with_one_line_and_no_output() {
             }
         },
     );
-    let cases: [(&str, &str); 7] = [
+    // No heading source: GNSS and truth only.
+    rewrite(
+        &sample(),
+        &d.join("nodg.mcap"),
+        true,
+        |topic, _, t, data| {
+            if topic == "/dg" {
+                vec![]
+            } else {
+                vec![(t, data.to_vec())]
+            }
+        },
+    );
+    let cases: [(&str, &str); 8] = [
+        ("nodg.mcap", "no heading source channel (looked for schema dgkf.DirectionalGyro or dgkf.Imu or sensor_msgs/msg/Imu); channels in the file: /gnss (dgkf.GnssVelocity), /truth (dgkf.Truth)"),
         ("missing.mcap", "No such file"),
         ("empty.mcap", "file is empty"),
         ("text.mcap", "not an MCAP file"),

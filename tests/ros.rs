@@ -151,6 +151,8 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
                     let bytes = twist(t, get("velocity_east_mps"), get("velocity_north_mps"), 0.01);
                     if n == 500 {
                         put(tw, m.log_time, &bytes[..bytes.len() - 9]); // truncated
+                    } else if n == 600 {
+                        put(tw, m.log_time, &twist(t, f64::NAN, 1.0, 0.01)); // NaN velocity
                     } else {
                         put(tw, m.log_time, &bytes);
                     }
@@ -177,9 +179,13 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
         r["channels"]["/gnss/fix_velocity"]["skipped"]["truncated cdr"],
         1
     );
-    assert_eq!(r["gnss"]["epochs"], 1199);
+    assert_eq!(
+        r["channels"]["/gnss/fix_velocity"]["skipped"]["not finite"],
+        1
+    );
+    assert_eq!(r["gnss"]["epochs"], 1198);
     let (ch, _) = read_mcap(&out);
-    assert_eq!(ch["/dgkf/log"].messages.len(), 1);
+    assert_eq!(ch["/dgkf/log"].messages.len(), 2);
     assert_eq!(
         ch["/gnss/fix_velocity"].encoding, "cdr",
         "ROS channels pass through"
