@@ -113,6 +113,9 @@ pub struct GnssSection {
     pub velocity_sigma_mps: f64,
     /// Innovation gate in sigma (chi-square equivalent for the update's dimension); 0 = off.
     pub gate_sigma: f64,
+    /// Time constant of the low-pass on GNSS velocity differences that gives the vehicle
+    /// acceleration to the consistent-form models, s.
+    pub accel_filter_tau_s: f64,
 }
 
 impl Default for GnssSection {
@@ -120,6 +123,7 @@ impl Default for GnssSection {
         GnssSection {
             velocity_sigma_mps: 0.1,
             gate_sigma: 5.0,
+            accel_filter_tau_s: 1.0,
         }
     }
 }
@@ -170,6 +174,8 @@ pub struct TopicsSection {
 pub enum ModelKind {
     /// The seed's 9-state model, paper form.
     Dg9,
+    /// The same states in the consistent form (acceleration coupling, no γ in y2).
+    Dg9Consistent,
 }
 
 /// A validated configuration, in SI units.
@@ -183,6 +189,8 @@ pub struct Settings {
     pub default_velocity_sigma_mps: f64,
     /// Gate in sigma (0 = off).
     pub gate_sigma: f64,
+    /// Low-pass time constant for GNSS-derived acceleration, s.
+    pub accel_filter_tau_s: f64,
     /// Topic overrides.
     pub topics: dgkf_reader::Topics,
     /// The configuration these settings came from (written into the output's metadata).
@@ -253,10 +261,11 @@ impl Config {
         };
         let kind = match self.model.kind.as_str() {
             "dg9" => ModelKind::Dg9,
+            "dg9-consistent" => ModelKind::Dg9Consistent,
             other => {
                 return Err(invalid(format!(
-                    "[model] kind = \"{other}\" is not known (available: \"dg9\")"
-                )))
+                "[model] kind = \"{other}\" is not known (available: \"dg9\", \"dg9-consistent\")"
+            )))
             }
         };
         let params = DgParams {
@@ -290,8 +299,15 @@ impl Config {
                 "[gnss] gate_sigma must be 0 (off) or positive, got {gate}"
             )));
         }
+        let tau = self.gnss.accel_filter_tau_s;
+        if !(tau.is_finite() && tau >= 0.0) {
+            return Err(invalid(format!(
+                "[gnss] accel_filter_tau_s must be 0 or positive, got {tau}"
+            )));
+        }
         Ok(Settings {
             kind,
+            accel_filter_tau_s: tau,
             params,
             default_velocity_sigma_mps: sv,
             gate_sigma: gate,

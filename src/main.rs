@@ -75,6 +75,9 @@ enum Command {
         /// Heading, deg clockwise from north.
         #[arg(long, default_value_t = 45.0, allow_negative_numbers = true)]
         heading_deg: f64,
+        /// Vehicle east acceleration, m/s² (matters for the consistent-form model).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        accel_east_mps2: f64,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -211,6 +214,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             latitude_deg,
             speed_mps,
             heading_deg,
+            accel_east_mps2,
             json,
         } => {
             let settings = settings(config.as_deref())?;
@@ -219,6 +223,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 latitude_deg,
                 speed_mps,
                 heading_deg,
+                accel_east_mps2,
                 json,
             );
             print!("{text}");

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use dgkf_filter::dg9::Dg9;
+use dgkf_filter::dg9::{Dg9, Dg9Consistent};
 use dgkf_filter::gate::nis_threshold;
 use dgkf_filter::kalman::Estimate;
 use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
@@ -349,13 +349,41 @@ pub fn process(
     settings: &Settings,
     options: &ProcessOptions,
 ) -> Result<Report, ProcessError> {
+    let params = settings.params;
     match settings.kind {
-        ModelKind::Dg9 => {
-            let model = Dg9 {
-                params: settings.params,
-            };
-            run(&model, "dg9", input, output, settings, options)
+        ModelKind::Dg9 => run(&Dg9 { params }, "dg9", input, output, settings, options),
+        ModelKind::Dg9Consistent => run(
+            &Dg9Consistent { params },
+            "dg9-consistent",
+            input,
+            output,
+            settings,
+            options,
+        ),
+    }
+}
+
+/// East acceleration from GNSS velocity differences, low-passed (first order, time constant
+/// `tau_s`): `a ← a + dt/(tau + dt) · ((v_E,k − v_E,k−1)/dt − a)`. Causal, so it lags by about
+/// `tau + dt/2`; only measured epochs update it.
+#[derive(Clone, Copy, Debug)]
+struct AccelFromGnss {
+    tau_s: f64,
+    previous: Option<(f64, f64)>,
+    accel_east_mps2: f64,
+}
+
+impl AccelFromGnss {
+    fn update(&mut self, time_s: f64, velocity_east_mps: f64) -> f64 {
+        if let Some((t0, v0)) = self.previous {
+            let dt = time_s - t0;
+            if dt > 0.0 {
+                let raw = (velocity_east_mps - v0) / dt;
+                self.accel_east_mps2 += dt / (self.tau_s + dt) * (raw - self.accel_east_mps2);
+            }
         }
+        self.previous = Some((time_s, velocity_east_mps));
+        self.accel_east_mps2
     }
 }
 
@@ -370,6 +398,7 @@ fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
         dg_accel_mps2: e.dg.accel_mps2,
         dg_velocity_mps: e.dg.velocity_mps,
         control: e.dg.control,
+        accel_east_mps2: 0.0,
     }
 }
 
@@ -715,6 +744,11 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         ..Default::default()
     };
     let mut nis_sum = 0.0;
+    let mut accel = AccelFromGnss {
+        tau_s: settings.accel_filter_tau_s,
+        previous: None,
+        accel_east_mps2: 0.0,
+    };
     let mut epochs = 0usize;
     let mut last_measured: Option<i64> = None;
     let mut first_last: Option<(i64, i64)> = None;
@@ -724,7 +758,12 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     let mut last_estimate: Option<Estimate<N>> = None;
 
     let mut handle_epoch = |e: &Epoch, sink: &mut Batcher<N, M>| -> Result<(), ProcessError> {
-        let ei = epoch_input(e, settings.default_velocity_sigma_mps);
+        let mut ei = epoch_input(e, settings.default_velocity_sigma_mps);
+        ei.accel_east_mps2 = if e.measured {
+            accel.update(ei.time_s, ei.gnss_velocity_east_mps)
+        } else {
+            accel.accel_east_mps2
+        };
         let step = kf
             .step_with(&ei, e.measured)
             .map_err(filter_err(ei.time_ns))?;
@@ -960,6 +999,7 @@ pub fn observability_text(
     latitude_deg: f64,
     speed_mps: f64,
     heading_deg: f64,
+    accel_east_mps2: f64,
     json: bool,
 ) -> String {
     let psi = heading_deg.to_radians();
@@ -968,25 +1008,24 @@ pub fn observability_text(
         gnss_velocity_north_mps: speed_mps * psi.cos(),
         gnss_velocity_east_mps: speed_mps * psi.sin(),
         gnss_velocity_sigma_mps: settings.default_velocity_sigma_mps,
+        accel_east_mps2,
         ..Default::default()
     };
-    let (name, o, names) = match settings.kind {
-        ModelKind::Dg9 => {
-            let m = Dg9 {
-                params: settings.params,
-            };
-            let scale = m.initial_covariance().diagonal().map(f64::sqrt);
-            (
-                "dg9",
-                analyse(
-                    &m.system_matrix(&e),
-                    &m.measurement(&e).h,
-                    &scale,
-                    OBS_TOLERANCE,
-                ),
-                m.state_names(),
-            )
-        }
+    fn at<Mo: Model<N, M>, const N: usize, const M: usize>(
+        m: &Mo,
+        e: &EpochInput,
+    ) -> (Observability<N>, [&'static str; N]) {
+        let scale = m.initial_covariance().diagonal().map(f64::sqrt);
+        let h = m.measurement(e).h;
+        (
+            analyse(&m.system_matrix(e), &h, &scale, OBS_TOLERANCE),
+            m.state_names(),
+        )
+    }
+    let params = settings.params;
+    let (name, (o, names)) = match settings.kind {
+        ModelKind::Dg9 => ("dg9", at(&Dg9 { params }, &e)),
+        ModelKind::Dg9Consistent => ("dg9-consistent", at(&Dg9Consistent { params }, &e)),
     };
     let dirs: Vec<BTreeMap<&str, f64>> = o
         .unobservable_directions
@@ -997,6 +1036,7 @@ pub fn observability_text(
         let v = serde_json::json!({
             "model": name,
             "latitude_deg": latitude_deg, "speed_mps": speed_mps, "heading_deg": heading_deg,
+            "accel_east_mps2": accel_east_mps2,
             "rank": o.rank, "states_total": names.len(), "tolerance": o.tolerance,
             "scaling": "states scaled by their prior sigmas",
             "singular_values": o.singular_values,

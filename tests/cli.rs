@@ -253,6 +253,34 @@ fn observability_command() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["rank"], 5);
     assert_eq!(v["states"][1]["observable"], false);
+
+    // The consistent form learns heading from east acceleration only (MODEL.md: 5 and 8).
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(&cfg, "[model]\nkind = \"dg9-consistent\"\n").unwrap();
+    let rank = |extra: &[&str]| {
+        let mut args = vec!["observability", "--json", "--config", cfg.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let v: serde_json::Value = serde_json::from_slice(&dgkf(&args).stdout).unwrap();
+        assert_eq!(v["model"], "dg9-consistent");
+        v["rank"].as_u64().unwrap()
+    };
+    assert_eq!(rank(&[]), 5);
+    assert_eq!(rank(&["--accel-east-mps2", "0.5"]), 8);
+    // And `process` runs it, recording the model in the metadata.
+    let out = dir.path().join("o.mcap");
+    let sample = root().join("data/sample.mcap");
+    dgkf_ok(&[
+        "process",
+        sample.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--no-passthrough",
+    ]);
+    let (_, metas) = read_mcap(&out);
+    assert_eq!(metas[0].metadata["model"], "dg9-consistent");
 }
 
 #[test]

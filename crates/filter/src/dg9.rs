@@ -260,6 +260,54 @@ impl Model<N, M> for Dg9 {
     }
 }
 
+/// The consistent form (`kind = "dg9-consistent"`, MODEL.md "The paper's idealisation of the
+/// integrator"): the integrator integrates the specific force along the turned H axis, so
+/// `dv_n' = g β − a_E γ + dan_c + dan_r + u_v` and `y2 = dv_n − dv_gnss` has no γ term. Heading
+/// is then learnt from horizontal (east) acceleration, as in a strapdown INS.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dg9Consistent {
+    /// Parameters.
+    pub params: DgParams,
+}
+
+impl Model<N, M> for Dg9Consistent {
+    fn state_names(&self) -> [&'static str; N] {
+        STATE_NAMES
+    }
+    fn gamma_index(&self) -> usize {
+        idx::GAMMA
+    }
+    fn initial_covariance(&self) -> SMatrix<f64, N, N> {
+        Dg9 {
+            params: self.params,
+        }
+        .initial_covariance()
+    }
+    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+        let mut a = self
+            .params
+            .base_system_matrix(e.latitude_rad, e.gnss_velocity_east_mps);
+        // dv_n' = … − a_E γ
+        a[(idx::DV_N, idx::GAMMA)] = -e.accel_east_mps2;
+        a
+    }
+    fn noise_intensity(&self) -> SMatrix<f64, N, N> {
+        self.params.noise_intensity()
+    }
+    fn control(&self, e: &EpochInput) -> SVector<f64, N> {
+        self.params.control(e)
+    }
+    fn measurement(&self, e: &EpochInput) -> Measurement<N, M> {
+        let mut m = Dg9 {
+            params: self.params,
+        }
+        .measurement(e);
+        // y2 = dv_n − dv_gnss: no −v_E γ.
+        m.h[(1, idx::GAMMA)] = 0.0;
+        m
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,6 +368,33 @@ mod tests {
             let expect_obs = matches!(*name, "wdx_r" | "wdz_r" | "dan_r");
             assert_eq!(o.state_observable[i], expect_obs, "{name}");
         }
+    }
+
+    #[test]
+    fn consistent_form_learns_heading_only_from_acceleration() {
+        // MODEL.md: rank 5 on a straight constant-velocity leg, 8 accelerating east at 0.5 m/s².
+        let m = Dg9Consistent {
+            params: DgParams::default(),
+        };
+        let scale = m.params.prior_sigmas();
+        let mut e = epoch(45.0, 20.0);
+        let o = analyse(&m.system_matrix(&e), &m.measurement(&e).h, &scale, 1e-9);
+        assert_eq!(o.rank, 5, "{:?}", o.singular_values);
+        assert!(!o.state_observable[idx::GAMMA]);
+        e.accel_east_mps2 = 0.5;
+        let o = analyse(&m.system_matrix(&e), &m.measurement(&e).h, &scale, 1e-9);
+        assert_eq!(o.rank, 8, "{:?}", o.singular_values);
+        assert!(o.state_observable[idx::GAMMA]);
+    }
+
+    #[test]
+    fn consistent_form_equals_paper_form_at_rest_in_east() {
+        // With v_E = 0 and a_E = 0 both forms are the same model.
+        let p = DgParams::default();
+        let e = epoch(0.0, 20.0);
+        let (a, b) = (Dg9 { params: p }, Dg9Consistent { params: p });
+        assert_eq!(a.system_matrix(&e), b.system_matrix(&e));
+        assert_eq!(a.measurement(&e).h, b.measurement(&e).h);
     }
 
     #[test]

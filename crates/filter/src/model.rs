@@ -28,6 +28,9 @@ pub struct EpochInput {
     pub dg_velocity_mps: f64,
     /// Control applied by the device at the epoch: `[beta rad/s, gamma rad/s, velocity m/s²]`.
     pub control: [f64; 3],
+    /// Vehicle east acceleration, m/s² (consistent-form models; from filtered GNSS velocity
+    /// differences for DG logs).
+    pub accel_east_mps2: f64,
 }
 
 /// A measurement `y = H x + v`, `v ~ N(0, R)`.
