@@ -143,6 +143,95 @@ pub struct ChannelReport {
     pub skipped: BTreeMap<String, u64>,
 }
 
+/// Heading error against `/truth` of one track.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TruthMetric {
+    /// RMS over all epochs with truth, arcmin.
+    pub rms_arcmin: f64,
+    /// Mean |error| over the last 50 s of epochs, arcmin (the paper's figure).
+    pub mean_abs_last_50s_arcmin: f64,
+    /// Epochs compared.
+    pub epochs: usize,
+}
+
+/// `truth` in the report (present when the input has `/truth`).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TruthReport {
+    /// The DG's own reading.
+    pub raw: TruthMetric,
+    /// The forward-corrected heading.
+    pub forward: TruthMetric,
+    /// The smoothed heading (with `--smooth`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub smoothed: Option<TruthMetric>,
+}
+
+/// Accumulates heading errors (epochs in time order) for a [`TruthMetric`].
+#[derive(Clone, Debug, Default)]
+struct ErrorStats {
+    sum_sq: f64,
+    n: usize,
+    last: std::collections::VecDeque<(i64, f64)>,
+}
+
+impl ErrorStats {
+    const WINDOW_NS: i64 = 50_000_000_000;
+
+    /// Adds `estimate − truth` (deg, wrapped) at `time_ns`; NaN truth is skipped.
+    fn add(&mut self, time_ns: i64, estimate_deg: f64, truth_deg: f64) {
+        if !truth_deg.is_finite() {
+            return;
+        }
+        let err_arcmin = ((estimate_deg - truth_deg + 180.0).rem_euclid(360.0) - 180.0) * 60.0;
+        self.sum_sq += err_arcmin * err_arcmin;
+        self.n += 1;
+        self.last.push_back((time_ns, err_arcmin.abs()));
+        while self
+            .last
+            .front()
+            .is_some_and(|&(t, _)| t < time_ns - Self::WINDOW_NS)
+        {
+            self.last.pop_front();
+        }
+    }
+
+    fn metric(&self) -> Option<TruthMetric> {
+        (self.n > 0).then(|| TruthMetric {
+            rms_arcmin: (self.sum_sq / self.n as f64).sqrt(),
+            mean_abs_last_50s_arcmin: self.last.iter().map(|e| e.1).sum::<f64>()
+                / self.last.len() as f64,
+            epochs: self.n,
+        })
+    }
+}
+
+/// The true heading at epoch times, interpolated between the last two `/truth` records.
+#[derive(Clone, Debug, Default)]
+struct TruthTrack {
+    previous: Option<(i64, f64)>,
+    latest: Option<(i64, f64)>,
+}
+
+impl TruthTrack {
+    fn push(&mut self, time_ns: i64, heading_deg: f64) {
+        self.previous = self.latest;
+        self.latest = Some((time_ns, heading_deg));
+    }
+
+    /// The heading at `t`, or NaN when `t` is not between the two records.
+    fn at(&self, t: i64) -> f64 {
+        match (self.previous, self.latest) {
+            (_, Some((t1, h1))) if t1 == t => h1,
+            (Some((t0, h0)), Some((t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
+                let w = (t - t0) as f64 / (t1 - t0) as f64;
+                let d = (h1 - h0 + 180.0).rem_euclid(360.0) - 180.0;
+                (h0 + w * d).rem_euclid(360.0)
+            }
+            _ => f64::NAN,
+        }
+    }
+}
+
 /// The final estimate.
 #[derive(Clone, Debug, Serialize)]
 pub struct FinalReport {
@@ -185,6 +274,9 @@ pub struct Report {
     /// Final forward estimate.
     #[serde(rename = "final")]
     pub final_estimate: FinalReport,
+    /// Heading errors against `/truth` (simulated logs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<TruthReport>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
 }
@@ -211,7 +303,7 @@ const RAD2ARCMIN: f64 = RAD2DEG * 60.0;
 const EARTH_RADIUS_FOR_POSE_M: f64 = 6_371_000.0;
 
 /// Numbers carried through the smoother with each epoch.
-const AUX: usize = 8;
+const AUX: usize = 9;
 const AUX_RAW_HEADING: usize = 0;
 const AUX_LAT: usize = 1;
 const AUX_LON: usize = 2;
@@ -221,6 +313,8 @@ const AUX_VN: usize = 5;
 const AUX_VU: usize = 6;
 /// 1.0 for a measured epoch, 0.0 for a coast epoch.
 const AUX_MEASURED: usize = 7;
+/// True heading at the epoch from `/truth`, deg (NaN without truth).
+const AUX_TRUTH_HEADING: usize = 8;
 
 struct Channels {
     fwd_heading: u16,
@@ -507,6 +601,7 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
         .collect();
     let Summary {
         epochs,
+        truth,
         gnss,
         first_ns: t_first,
         last_ns: t_last,
@@ -553,6 +648,7 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             x: last.x.iter().copied().collect(),
             sigma: sigma.iter().copied().collect(),
         },
+        truth,
         peak_rss_kb: peak_rss_kb(),
     })
 }
@@ -690,6 +786,7 @@ fn write_loop<const N: usize, const M: usize>(
 /// What the forward pass found, for the report.
 struct Summary<const N: usize> {
     epochs: usize,
+    truth: Option<TruthReport>,
     gnss: GnssReport,
     first_ns: i64,
     last_ns: i64,
@@ -750,6 +847,8 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         accel_east_mps2: 0.0,
     };
     let mut epochs = 0usize;
+    let mut truth_track = TruthTrack::default();
+    let (mut raw_err, mut fwd_err) = (ErrorStats::default(), ErrorStats::default());
     let mut last_measured: Option<i64> = None;
     let mut first_last: Option<(i64, i64)> = None;
     let mut worst: Option<(Observability<N>, i64)> = None;
@@ -757,7 +856,10 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     let mut evaluated = 0;
     let mut last_estimate: Option<Estimate<N>> = None;
 
-    let mut handle_epoch = |e: &Epoch, sink: &mut Batcher<N, M>| -> Result<(), ProcessError> {
+    let mut handle_epoch = |e: &Epoch,
+                            sink: &mut Batcher<N, M>,
+                            truth_track: &TruthTrack|
+     -> Result<(), ProcessError> {
         let mut ei = epoch_input(e, settings.default_velocity_sigma_mps);
         ei.accel_east_mps2 = if e.measured {
             accel.update(ei.time_s, ei.gnss_velocity_east_mps)
@@ -800,6 +902,11 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             None => gnss.coast_epochs += 1,
         }
         let post = step.posterior;
+        let truth_heading = truth_track.at(ei.time_ns);
+        let gi = model.gamma_index();
+        raw_err.add(ei.time_ns, e.dg.heading_deg, truth_heading);
+        let corrected = (e.dg.heading_deg - post.x[gi].to_degrees()).rem_euclid(360.0);
+        fwd_err.add(ei.time_ns, corrected, truth_heading);
         let aux = [
             e.dg.heading_deg,
             e.gnss.latitude_deg,
@@ -809,6 +916,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             e.gnss.velocity_north_mps,
             e.gnss.velocity_up_mps,
             if e.measured { 1.0 } else { 0.0 },
+            truth_heading,
         ];
         if let Some(s) = smoother.as_mut() {
             s.push(
@@ -842,16 +950,22 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             sink.send(OutRecord::Copy(raw))?;
         }
         while let Some(sample) = stream.pop_ready() {
+            if let dgkf_reader::Sample::Truth(t) = &sample {
+                truth_track.push(t.time_ns, t.heading_deg);
+            }
             assembler.push(&sample);
             while let Some(e) = assembler.pop() {
-                handle_epoch(&e, sink)?;
+                handle_epoch(&e, sink, &truth_track)?;
             }
         }
     }
     while let Some(sample) = stream.pop_ready() {
+        if let dgkf_reader::Sample::Truth(t) = &sample {
+            truth_track.push(t.time_ns, t.heading_deg);
+        }
         assembler.push(&sample);
         while let Some(e) = assembler.pop() {
-            handle_epoch(&e, sink)?;
+            handle_epoch(&e, sink, &truth_track)?;
         }
     }
     assembler.finish();
@@ -936,11 +1050,21 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     } else {
         0.0
     };
-    if let Some(sm) = smoother {
-        smooth_out::<_, N, M>(sm, sink, path)?;
-    }
+    let smoothed_err = match smoother {
+        Some(sm) => Some(smooth_out::<_, N, M>(sm, sink, path, model.gamma_index())?),
+        None => None,
+    };
+    let truth = match (raw_err.metric(), fwd_err.metric()) {
+        (Some(raw), Some(forward)) => Some(TruthReport {
+            raw,
+            forward,
+            smoothed: smoothed_err.and_then(|s| s.metric()),
+        }),
+        _ => None,
+    };
     Ok(Summary {
         epochs,
+        truth,
         gnss,
         first_ns,
         last_ns,
@@ -957,7 +1081,9 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
     smoother: RtsSmoother<T, N, AUX>,
     sink: &mut Batcher<N, M>,
     path: &Path,
-) -> Result<(), ProcessError> {
+    gamma_index: usize,
+) -> Result<ErrorStats, ProcessError> {
+    let mut errors = ErrorStats::default();
     let filter_err = |source| ProcessError::Filter {
         path: path.to_path_buf(),
         time_s: f64::NAN,
@@ -983,14 +1109,19 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
         .pop(&mut buf)
         .map_err(|e| filter_err(FilterError::Tape(e)))?
     {
+        let time_ns = buf[0].to_bits() as i64;
+        let x: [f64; N] = buf[1..1 + N].try_into().expect("N values");
+        let aux: [f64; AUX] = buf[1 + 2 * N..].try_into().expect("AUX values");
+        let corrected = (aux[AUX_RAW_HEADING] - x[gamma_index].to_degrees()).rem_euclid(360.0);
+        errors.add(time_ns, corrected, aux[AUX_TRUTH_HEADING]);
         sink.send(OutRecord::Smoothed {
-            time_ns: buf[0].to_bits() as i64,
-            x: buf[1..1 + N].try_into().expect("N values"),
+            time_ns,
+            x,
             sigma: buf[1 + N..1 + 2 * N].try_into().expect("N values"),
-            aux: buf[1 + 2 * N..].try_into().expect("AUX values"),
+            aux,
         })?;
     }
-    Ok(())
+    Ok(errors)
 }
 
 /// `dgkf observability`: the model's observability at one operating point, as text or JSON.

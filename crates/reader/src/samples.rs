@@ -621,9 +621,19 @@ impl PartialOrd for Queued {
         Some(self.cmp(other))
     }
 }
+impl Queued {
+    /// At equal times truth comes first, so it is known when the epoch at that time is formed.
+    fn rank(&self) -> u8 {
+        match self.sample {
+            Sample::Truth(_) => 0,
+            _ => 1,
+        }
+    }
+}
+
 impl Ord for Queued {
     fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        (self.time_ns, self.arrival).cmp(&(other.time_ns, other.arrival))
+        (self.time_ns, self.rank(), self.arrival).cmp(&(other.time_ns, other.rank(), other.arrival))
     }
 }
 
