@@ -11,13 +11,8 @@ use dgkf_reader::{McapSource, SampleStream, StreamOptions};
 fn decode_all(path: &Path) -> usize {
     let mut s = SampleStream::new(McapSource::open(path).unwrap(), StreamOptions::default());
     let mut n = 0;
-    while let Some(m) = s.next_raw() {
-        m.unwrap();
-        while s.pop_ready().is_some() {
-            n += 1;
-        }
-    }
-    while s.pop_ready().is_some() {
+    while let Some(sample) = s.next_sample() {
+        sample.unwrap();
         n += 1;
     }
     n

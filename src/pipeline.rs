@@ -941,31 +941,25 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         Ok(())
     };
 
-    while let Some(raw) = stream.next_raw() {
-        let raw = raw?;
-        for s in stream.take_skipped() {
-            sink.send(OutRecord::Skipped(s))?;
-        }
-        if !options.no_passthrough {
-            sink.send(OutRecord::Copy(raw))?;
-        }
-        while let Some(sample) = stream.pop_ready() {
-            if let dgkf_reader::Sample::Truth(t) = &sample {
-                truth_track.push(t.time_ns, t.heading_deg);
+    while let Some(item) = stream.next() {
+        match item? {
+            dgkf_reader::Item::Raw(raw) => {
+                for s in stream.take_skipped() {
+                    sink.send(OutRecord::Skipped(s))?;
+                }
+                if !options.no_passthrough {
+                    sink.send(OutRecord::Copy(raw))?;
+                }
             }
-            assembler.push(&sample);
-            while let Some(e) = assembler.pop() {
-                handle_epoch(&e, sink, &truth_track)?;
+            dgkf_reader::Item::Sample(sample) => {
+                if let dgkf_reader::Sample::Truth(t) = &sample {
+                    truth_track.push(t.time_ns, t.heading_deg);
+                }
+                assembler.push(&sample);
+                while let Some(e) = assembler.pop() {
+                    handle_epoch(&e, sink, &truth_track)?;
+                }
             }
-        }
-    }
-    while let Some(sample) = stream.pop_ready() {
-        if let dgkf_reader::Sample::Truth(t) = &sample {
-            truth_track.push(t.time_ns, t.heading_deg);
-        }
-        assembler.push(&sample);
-        while let Some(e) = assembler.pop() {
-            handle_epoch(&e, sink, &truth_track)?;
         }
     }
     assembler.finish();

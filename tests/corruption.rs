@@ -65,11 +65,9 @@ fn read_all(path: &Path) -> Result<usize, String> {
     let src = dgkf_reader::McapSource::open(path).map_err(|e| e.to_string())?;
     let mut s = dgkf_reader::SampleStream::new(src, dgkf_reader::StreamOptions::default());
     let mut n = 0;
-    while let Some(m) = s.next_raw() {
-        m.map_err(|e| e.to_string())?;
-        while s.pop_ready().is_some() {
-            n += 1;
-        }
+    while let Some(sample) = s.next_sample() {
+        sample.map_err(|e| e.to_string())?;
+        n += 1;
     }
     Ok(n)
 }

@@ -12,18 +12,8 @@ fn real_drive_decodes_every_ros_channel() {
     let path = shared().join("data/drive_0708.mcap");
     let mut s = SampleStream::new(McapSource::open(&path).unwrap(), StreamOptions::default());
     let (mut imu, mut gnss) = (Vec::new(), Vec::new());
-    while let Some(m) = s.next_raw() {
-        m.unwrap();
-        while let Some(x) = s.pop_ready() {
-            match x {
-                Sample::Imu(i) => imu.push(i),
-                Sample::Gnss(g) => gnss.push(g),
-                _ => {}
-            }
-        }
-    }
-    while let Some(x) = s.pop_ready() {
-        match x {
+    while let Some(x) = s.next_sample() {
+        match x.unwrap() {
             Sample::Imu(i) => imu.push(i),
             Sample::Gnss(g) => gnss.push(g),
             _ => {}

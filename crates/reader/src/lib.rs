@@ -12,8 +12,8 @@ pub mod source;
 
 pub use epochs::{DgAt, Epoch, EpochAssembler};
 pub use samples::{
-    ChannelStats, DgSample, GnssSample, Role, RoleFinder, Sample, SampleStream, StreamOptions,
-    Topics, TruthSample,
+    ChannelStats, DgSample, GnssSample, Item, Role, RoleFinder, Sample, SampleStream,
+    StreamOptions, Topics, TruthSample,
 };
 pub use source::{McapSource, RawMessage};
 

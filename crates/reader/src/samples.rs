@@ -823,6 +823,18 @@ impl SampleStream {
         Ok(())
     }
 
+    /// The next decoded sample in time order, reading as much of the file as that takes
+    /// (raw messages are not returned; use the iterator for those).
+    pub fn next_sample(&mut self) -> Option<Result<Sample>> {
+        loop {
+            match self.next()? {
+                Ok(Item::Sample(s)) => return Some(Ok(s)),
+                Ok(Item::Raw(_)) => {}
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+
     /// The next sample whose time is settled (older than the newest by the reorder window,
     /// or any sample once the file has been read to the end).
     pub fn pop_ready(&mut self) -> Option<Sample> {
@@ -837,6 +849,34 @@ impl SampleStream {
         let Reverse(q) = self.heap.pop()?;
         self.emitted_ns = Some(q.time_ns);
         Some(q.sample)
+    }
+}
+
+/// What [`SampleStream`] yields: every raw message as it is read (for pass-through) and every
+/// decoded sample once its time is settled, in sensor-time order.
+#[derive(Clone, Debug)]
+pub enum Item {
+    /// A message as stored in the file.
+    Raw(RawMessage),
+    /// A decoded sample.
+    Sample(Sample),
+}
+
+impl Iterator for SampleStream {
+    type Item = Result<Item>;
+
+    fn next(&mut self) -> Option<Result<Item>> {
+        if let Some(s) = self.pop_ready() {
+            return Some(Ok(Item::Sample(s)));
+        }
+        if self.done {
+            return None;
+        }
+        match self.next_raw() {
+            Some(r) => Some(r.map(Item::Raw)),
+            // End of file: the rest of the queue is settled now.
+            None => self.pop_ready().map(|s| Ok(Item::Sample(s))),
+        }
     }
 }
 
