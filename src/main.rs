@@ -52,6 +52,10 @@ enum Command {
         /// Output MCAP.
         #[arg(short, long)]
         output: PathBuf,
+        /// Also write the `process` configuration matching the scenario's error model and
+        /// its device filter (so a replay reproduces the device's estimates).
+        #[arg(long)]
+        config_out: Option<PathBuf>,
     },
     /// List channels, message counts, rates, time span and detected roles.
     Info {
@@ -156,9 +160,14 @@ fn run(cli: Cli) -> Result<(), Failure> {
             scenario,
             seed,
             output,
+            config_out,
         } => {
             let sc =
                 dgkf_sim::Scenario::resolve(&scenario).map_err(|e| Failure::Usage(e.into()))?;
+            if let Some(path) = config_out {
+                dgkf_writer::atomic::write_all(&path, sc.config_toml().as_bytes())
+                    .map_err(|e| input_err(e.into()))?;
+            }
             let stats = dgkf_sim::simulate(&sc, seed, &output).map_err(|e| input_err(e.into()))?;
             eprintln!(
                 "dgkf: simulated {:.0} s ({} DG, {} GNSS records, {} GNSS outliers), wrote {}",

@@ -105,6 +105,14 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
         &self.estimate
     }
 
+    /// Replaces the control recorded for the last epoch, which the next prediction holds
+    /// over its interval — for a device that computes its control from this epoch's estimate.
+    pub fn set_last_control(&mut self, control: [f64; 3]) {
+        if let Some(p) = self.previous.as_mut() {
+            p.control = control;
+        }
+    }
+
     /// Processes one epoch: prediction (except at the first) and measurement update.
     pub fn step(&mut self, e: &EpochInput) -> Result<Step<N, M>> {
         self.step_with(e, true)

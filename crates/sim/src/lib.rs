@@ -14,7 +14,9 @@ use std::path::Path;
 
 use dgkf_filter::dg9::{Dg9, DgParams};
 use dgkf_filter::disc::discretize;
-use dgkf_filter::model::{EpochInput, Model};
+use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
+use dgkf_reader::epochs::{interpolate, seconds};
+use dgkf_reader::{DgSample, GnssSample};
 use dgkf_writer::messages::Time;
 use dgkf_writer::{AtomicFile, McapOut};
 use nalgebra::{SMatrix, SVector};
@@ -78,6 +80,9 @@ pub struct Scenario {
     pub gnss_sigma_max_mps: f64,
     /// Write the sigma into records whose index is not a multiple of 3 (exercises the default).
     pub gnss_sigma_in_records: bool,
+    /// Scale of the GNSS velocity noise actually added (1 = as recorded in the sigma; 0 =
+    /// noiseless velocities with the same recorded sigma, for exactness tests).
+    pub gnss_noise_scale: f64,
     /// Every this-many GNSS records gets a velocity outlier (0 = none).
     pub gnss_outlier_every: usize,
     /// Size of the outlier added to the north velocity, m/s.
@@ -86,6 +91,15 @@ pub struct Scenario {
     pub gnss_outages: Vec<[f64; 2]>,
     /// Feedback gains on the true [beta, gamma, dv_n] (1/s), applied and recorded as control.
     pub control_gains: [f64; 3],
+    /// Closed-loop device (the paper's): gains on the device's own forward estimate
+    /// `u = k ∘ x̂⁺[beta, gamma, dv_n]` (1/s), computed at each GNSS epoch with the project's
+    /// filter and held to the next. Zero = open loop. Needs GNSS records at DG record times.
+    pub closed_loop_gains: [f64; 3],
+    /// With the closed loop, also compensate the systematic x drift: `u_beta −= x̂[wdx_c]`.
+    pub compensate_x_drift: bool,
+    /// The device filter's GNSS velocity sigma for records without one (and the replay
+    /// config's `[gnss] velocity_sigma_mps`), m/s.
+    pub device_velocity_sigma_mps: f64,
     /// Start time of the log, Unix s.
     pub start_unix_s: f64,
     /// Error model: steady-state sigma of the random gyro drifts, deg/h.
@@ -130,10 +144,14 @@ impl Default for Scenario {
             gnss_sigma_min_mps: 0.08,
             gnss_sigma_max_mps: 0.14,
             gnss_sigma_in_records: true,
+            gnss_noise_scale: 1.0,
             gnss_outlier_every: 0,
             gnss_outlier_mps: 5.0,
             gnss_outages: Vec::new(),
             control_gains: [0.0; 3],
+            closed_loop_gains: [0.0; 3],
+            compensate_x_drift: false,
+            device_velocity_sigma_mps: 0.12,
             start_unix_s: 1_750_000_000.0,
             gyro_random_sigma_deg_h: [0.7, 0.6],
             gyro_random_tau_s: [250.0, 350.0],
@@ -150,7 +168,14 @@ impl Default for Scenario {
 }
 
 /// Names of the built-in scenarios.
-pub const BUILT_IN: [&str; 4] = ["reference", "reference-control", "sample", "bad-gnss"];
+pub const BUILT_IN: [&str; 6] = [
+    "reference",
+    "reference-control",
+    "sample",
+    "bad-gnss",
+    "reference-open",
+    "reference-closed",
+];
 
 impl Scenario {
     /// A built-in scenario by name.
@@ -175,8 +200,54 @@ impl Scenario {
                 gnss_outages: vec![[60.0, 20.0], [140.0, 5.0]],
                 ..base
             }),
+            // The reference trajectory with GNSS on DG record times: open loop, and the same
+            // device closed on its own estimate (the paper's loop, gains −0.05).
+            "reference-open" => Some(Scenario {
+                gnss_start_s: 0.0,
+                ..base
+            }),
+            "reference-closed" => Some(Scenario {
+                gnss_start_s: 0.0,
+                closed_loop_gains: [-0.05; 3],
+                ..base
+            }),
             _ => None,
         }
+    }
+
+    /// The `dgkf process` configuration that matches this scenario's error model and the
+    /// closed-loop device's filter (gate off), so a replay reproduces the device's estimates.
+    pub fn config_toml(&self) -> String {
+        let p = DgParams::default();
+        format!(
+            "[model]\nkind = \"dg9\"\ngravity_mps2 = {g}\nearth_radius_m = {r}\nearth_rate_radps = {u}\n\
+             [gyro]\nx_random_sigma_deg_h = {xs}\nx_random_tau_s = {xt}\nz_random_sigma_deg_h = {zs}\nz_random_tau_s = {zt}\n\
+             x_systematic_sigma0_deg_h = {xc}\nz_systematic_sigma0_deg_h = {zc}\n\
+             [accel]\nrandom_sigma_mps2 = {as_}\nrandom_tau_s = {at}\nsystematic_sigma0_mps2 = {ac}\nnoise_sigma_mps2 = {an}\n\
+             [gnss]\nvelocity_sigma_mps = {vs}\ngate_sigma = 0.0\n\
+             [initial]\nbeta_sigma_arcmin = {b0}\ngamma_sigma_arcmin = {g0}\nvelocity_sigma_mps = {v0}\n",
+            g = p.gravity_mps2,
+            r = p.earth_radius_m,
+            u = p.earth_rate_radps,
+            xs = self.gyro_random_sigma_deg_h[0],
+            xt = self.gyro_random_tau_s[0],
+            zs = self.gyro_random_sigma_deg_h[1],
+            zt = self.gyro_random_tau_s[1],
+            xc = self.gyro_systematic_sigma_deg_h[0],
+            zc = self.gyro_systematic_sigma_deg_h[1],
+            as_ = self.accel_random_sigma_mps2,
+            at = self.accel_random_tau_s,
+            ac = self.accel_systematic_sigma_mps2,
+            an = self.accel_noise_sigma_mps2,
+            vs = self.device_velocity_sigma_mps,
+            b0 = self.initial_beta_sigma_arcmin,
+            g0 = self.initial_gamma_sigma_arcmin,
+            v0 = self.initial_velocity_sigma_mps,
+        )
+    }
+
+    fn closed_loop(&self) -> bool {
+        self.closed_loop_gains != [0.0; 3] || self.compensate_x_drift
     }
 
     /// A built-in name or a TOML file.
@@ -222,6 +293,12 @@ impl Scenario {
         if self.duration_s / self.dg_period_s.min(self.gnss_period_s) > 5e7 {
             return Err("too many records (duration / period > 5e7)".into());
         }
+        if self.closed_loop() && (self.control_gains != [0.0; 3]) {
+            return Err(
+                "closed_loop_gains and control_gains (feedback on the truth) exclude each other"
+                    .into(),
+            );
+        }
         Ok(())
     }
 
@@ -266,7 +343,12 @@ pub struct SimStats {
     pub gnss_records: usize,
     /// GNSS records with an injected outlier.
     pub gnss_outliers: usize,
+    /// Epochs at which the closed-loop device ran its filter.
+    pub device_epochs: usize,
 }
+
+/// GNSS and DG times this close are one instant, ns.
+const SAME_INSTANT_NS: i64 = 1000;
 
 /// `x = L n` with `L Lᵀ = Q` for a PSD (possibly singular) Q, via its eigen-decomposition.
 fn sqrt_psd(q: &SMatrix<f64, 9, 9>) -> SMatrix<f64, 9, 9> {
@@ -299,14 +381,37 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
     let mut next_gnss = 0usize;
     let k = scenario.control_gains;
     let (mut dg_records, mut gnss_records, mut gnss_outliers) = (0, 0, 0);
+
+    // The closed-loop device: its own forward filter on exactly what `process` will see, and
+    // the response of the truth to its control, x = x_free + x_ctrl, with x_ctrl propagated by
+    // the filter's own discrete model (so the estimation error cannot depend on the control).
+    let closed = scenario.closed_loop();
+    let mut device = ForwardFilter::new(&model, None);
+    let ch_device = if closed {
+        Some(mcap.channel("/sim/device_state", "dgkf.ErrorState")?)
+    } else {
+        None
+    };
+    let mut x_ctrl = SVector::<f64, 9>::zeros();
+    // (epoch time ns, x_ctrl at the epoch, the epoch's input, the control held from it)
+    let mut anchor: Option<(i64, SVector<f64, 9>, EpochInput)> = None;
+    let mut device_u = [0.0; 3];
+    let mut previous_dg: Option<DgSample> = None;
+    let mut gnss_now: Option<GnssSample> = None;
+    let mut device_epochs = 0usize;
     for i in 0..n_dg {
         let t = scenario.dg_start_s + i as f64 * scenario.dg_period_s;
+        let t_ns = to_ns(t);
         // GNSS records up to this DG time come first (time order in the file).
         while next_gnss < n_gnss {
             let tg = scenario.gnss_start_s + next_gnss as f64 * scenario.gnss_period_s;
-            if tg > t {
-                break;
-            }
+            // Within 1 µs of this DG record counts as the same instant (f64 grids of the two
+            // periods round differently); the GNSS record then takes the DG record's time.
+            let tg_ns = match to_ns(tg) - t_ns {
+                d if d > SAME_INSTANT_NS => break,
+                d if d.abs() <= SAME_INSTANT_NS => t_ns,
+                _ => to_ns(tg),
+            };
             let index = next_gnss;
             next_gnss += 1;
             if scenario
@@ -319,9 +424,10 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             let psi = scenario.heading_deg(tg).to_radians();
             let sig = scenario.gnss_sigma_min_mps
                 + (scenario.gnss_sigma_max_mps - scenario.gnss_sigma_min_mps) * rng.uniform();
+            let noise = sig * scenario.gnss_noise_scale;
             let (mut vn, ve) = (
-                scenario.speed_mps * psi.cos() + rng.normal() * sig,
-                scenario.speed_mps * psi.sin() + rng.normal() * sig,
+                scenario.speed_mps * psi.cos() + rng.normal() * noise,
+                scenario.speed_mps * psi.sin() + rng.normal() * noise,
             );
             if scenario.gnss_outlier_every > 0
                 && index % scenario.gnss_outlier_every == scenario.gnss_outlier_every - 1
@@ -330,7 +436,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 gnss_outliers += 1;
             }
             let mut rec = serde_json::json!({
-                "timestamp": Time::from_ns(to_ns(tg)),
+                "timestamp": Time::from_ns(tg_ns),
                 "latitude_deg": scenario.latitude_deg + scenario.latitude_rate_deg_s * tg,
                 "longitude_deg": scenario.longitude_deg,
                 "altitude_m": 150.0,
@@ -339,9 +445,30 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             if scenario.gnss_sigma_in_records && !index.is_multiple_of(3) {
                 rec["velocity_sigma_mps"] = sig.into();
             }
-            mcap.json(ch_gnss, to_ns(tg) as u64, &rec)?;
+            mcap.json(ch_gnss, tg_ns as u64, &rec)?;
             gnss_records += 1;
+            if closed && tg_ns == t_ns {
+                gnss_now = Some(GnssSample {
+                    time_ns: t_ns,
+                    latitude_deg: rec["latitude_deg"].as_f64().unwrap_or_default(),
+                    longitude_deg: scenario.longitude_deg,
+                    altitude_m: 150.0,
+                    velocity_north_mps: vn,
+                    velocity_east_mps: ve,
+                    velocity_up_mps: 0.0,
+                    velocity_sigma_mps: rec["velocity_sigma_mps"].as_f64(),
+                });
+            }
         }
+        if closed {
+            if let Some((t_k, x_k, e_k)) = &anchor {
+                // x_ctrl(t) = Phi(τ) x_ctrl(t_k) + (∫expm) B u_k, τ as the filter computes it.
+                let tau = seconds(t_ns) - seconds(*t_k);
+                let d = discretize(&model.system_matrix(e_k), &w, tau)?;
+                x_ctrl = d.phi * x_k + d.integral * model.control(e_k);
+            }
+        }
+        let xt = x + x_ctrl;
         let heading = scenario.heading_deg(t);
         let psi = heading.to_radians();
         let (vn, ve) = (
@@ -349,21 +476,78 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             scenario.speed_mps * psi.sin(),
         );
         let u = [k[0] * x[0], k[1] * x[1], k[2] * x[2]];
+        let mut dg = DgSample {
+            time_ns: t_ns,
+            heading_deg: (heading + xt[1].to_degrees()).rem_euclid(360.0),
+            accel_mps2: params.gravity_mps2 * xt[0]
+                + xt[7]
+                + xt[8]
+                + rng.normal() * params.accel_noise_sigma_mps2,
+            velocity_mps: vn - ve * xt[1] + xt[2],
+            control: if closed { device_u } else { u },
+        };
+        if let (Some(g), Some(prev)) = (gnss_now.take(), previous_dg) {
+            // A device epoch: the DG as `process` interpolates it, the filter step, the new
+            // control from the posterior, then the control `process` will read back.
+            let at = interpolate(&prev, &dg, t_ns);
+            let e = EpochInput {
+                time_ns: t_ns,
+                time_s: seconds(t_ns),
+                latitude_rad: g.latitude_deg.to_radians(),
+                gnss_velocity_north_mps: g.velocity_north_mps,
+                gnss_velocity_east_mps: g.velocity_east_mps,
+                gnss_velocity_sigma_mps: g
+                    .velocity_sigma_mps
+                    .unwrap_or(scenario.device_velocity_sigma_mps),
+                dg_accel_mps2: at.accel_mps2,
+                dg_velocity_mps: at.velocity_mps,
+                control: at.control,
+                accel_east_mps2: 0.0,
+            };
+            let step = device.step(&e)?;
+            let xh = step.posterior.x;
+            let kc = scenario.closed_loop_gains;
+            let comp = if scenario.compensate_x_drift {
+                xh[3]
+            } else {
+                0.0
+            };
+            device_u = [kc[0] * xh[0] - comp, kc[1] * xh[1], kc[2] * xh[2]];
+            dg.control = device_u;
+            let held = interpolate(&prev, &dg, t_ns).control;
+            device.set_last_control(held);
+            anchor = Some((t_ns, x_ctrl, EpochInput { control: held, ..e }));
+            if let Some(ch) = ch_device {
+                let sigma = step.posterior.sigma();
+                mcap.json(
+                    ch,
+                    t_ns as u64,
+                    &dgkf_writer::messages::ErrorState {
+                        timestamp: Time::from_ns(t_ns),
+                        x: xh.as_slice(),
+                        sigma: sigma.as_slice(),
+                    },
+                )?;
+            }
+            device_epochs += 1;
+        }
+        previous_dg = Some(dg);
         let mut rec = serde_json::json!({
-            "timestamp": Time::from_ns(to_ns(t)),
-            "heading_deg": (heading + x[1].to_degrees()).rem_euclid(360.0),
-            "accel_mps2": params.gravity_mps2 * x[0] + x[7] + x[8] + rng.normal() * params.accel_noise_sigma_mps2,
-            "velocity_mps": vn - ve * x[1] + x[2],
+            "timestamp": Time::from_ns(t_ns),
+            "heading_deg": dg.heading_deg,
+            "accel_mps2": dg.accel_mps2,
+            "velocity_mps": dg.velocity_mps,
         });
-        if k != [0.0; 3] {
+        if k != [0.0; 3] || closed {
+            let c = dg.control;
             rec["control"] =
-                serde_json::json!({"beta_radps": u[0], "gamma_radps": u[1], "velocity_mps2": u[2]});
+                serde_json::json!({"beta_radps": c[0], "gamma_radps": c[1], "velocity_mps2": c[2]});
         }
         mcap.json(ch_dg, to_ns(t) as u64, &rec)?;
         let truth = serde_json::json!({
             "timestamp": Time::from_ns(to_ns(t)),
             "heading_deg": heading,
-            "x": x.as_slice(),
+            "x": xt.as_slice(),
         });
         mcap.json(ch_truth, to_ns(t) as u64, &truth)?;
         dg_records += 1;
@@ -384,5 +568,6 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         dg_records,
         gnss_records,
         gnss_outliers,
+        device_epochs,
     })
 }
