@@ -457,30 +457,6 @@ pub fn process(
     }
 }
 
-/// East acceleration from GNSS velocity differences, low-passed (first order, time constant
-/// `tau_s`): `a ← a + dt/(tau + dt) · ((v_E,k − v_E,k−1)/dt − a)`. Causal, so it lags by about
-/// `tau + dt/2`; only measured epochs update it.
-#[derive(Clone, Copy, Debug)]
-struct AccelFromGnss {
-    tau_s: f64,
-    previous: Option<(f64, f64)>,
-    accel_east_mps2: f64,
-}
-
-impl AccelFromGnss {
-    fn update(&mut self, time_s: f64, velocity_east_mps: f64) -> f64 {
-        if let Some((t0, v0)) = self.previous {
-            let dt = time_s - t0;
-            if dt > 0.0 {
-                let raw = (velocity_east_mps - v0) / dt;
-                self.accel_east_mps2 += dt / (self.tau_s + dt) * (raw - self.accel_east_mps2);
-            }
-        }
-        self.previous = Some((time_s, velocity_east_mps));
-        self.accel_east_mps2
-    }
-}
-
 fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
     EpochInput {
         time_ns: e.time_ns,
@@ -841,11 +817,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         ..Default::default()
     };
     let mut nis_sum = 0.0;
-    let mut accel = AccelFromGnss {
-        tau_s: settings.accel_filter_tau_s,
-        previous: None,
-        accel_east_mps2: 0.0,
-    };
+    let mut accel = dgkf_filter::accel::AccelFromGnss::new(settings.accel_filter_tau_s);
     let mut epochs = 0usize;
     let mut truth_track = TruthTrack::default();
     let (mut raw_err, mut fwd_err) = (ErrorStats::default(), ErrorStats::default());
@@ -864,7 +836,7 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         ei.accel_east_mps2 = if e.measured {
             accel.update(ei.time_s, ei.gnss_velocity_east_mps)
         } else {
-            accel.accel_east_mps2
+            accel.current()
         };
         let step = kf
             .step_with(&ei, e.measured)

@@ -18,6 +18,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod accel;
 pub mod dg9;
 pub mod disc;
 pub mod gate;

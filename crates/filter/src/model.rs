@@ -100,6 +100,11 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
         }
     }
 
+    /// The model.
+    pub fn model(&self) -> &'m Mo {
+        self.model
+    }
+
     /// The current estimate.
     pub fn estimate(&self) -> &Estimate<N> {
         &self.estimate

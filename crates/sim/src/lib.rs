@@ -12,7 +12,8 @@ pub mod rng;
 
 use std::path::Path;
 
-use dgkf_filter::dg9::{Dg9, DgParams};
+use dgkf_filter::accel::AccelFromGnss;
+use dgkf_filter::dg9::{Dg9, Dg9Consistent, DgParams};
 use dgkf_filter::disc::discretize;
 use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
 use dgkf_reader::epochs::{interpolate, seconds};
@@ -66,6 +67,21 @@ pub struct Scenario {
     pub heading_amplitude_deg: f64,
     /// Heading oscillation period, s.
     pub heading_period_s: f64,
+    /// Speed oscillation `speed + amplitude·sin(2π t / period)`, m/s (0 = constant speed).
+    pub speed_amplitude_mps: f64,
+    /// Speed oscillation period, s.
+    pub speed_period_s: f64,
+    /// What the DG's horizontal-correction integrator outputs (MODEL.md): `projection` — the
+    /// seed's idealisation `v_N cos γ − v_E sin γ + dv_n` (linearised `v_N − v_E γ + dv_n`), its
+    /// error state following the dg9 model; `physical` — `∫ f·h dt`, whose error follows the
+    /// consistent form (`dv_n' = g β − a_E γ + …`), output `v_N + dv_n`.
+    pub integrator: Integrator,
+    /// Truth propagation steps per DG record (exact discretisation each; 3 at 20 Hz = 60 Hz).
+    pub internal_substeps: usize,
+    /// The closed-loop device's model: `dg9` or `dg9-consistent`.
+    pub device_model: String,
+    /// The device's `[gnss] accel_filter_tau_s` (consistent device), s.
+    pub device_accel_tau_s: f64,
     /// DG record period, s.
     pub dg_period_s: f64,
     /// First DG record, s (relative to the scenario start).
@@ -137,6 +153,12 @@ impl Default for Scenario {
             heading_base_deg: 350.0,
             heading_amplitude_deg: 60.0,
             heading_period_s: 300.0,
+            speed_amplitude_mps: 0.0,
+            speed_period_s: 120.0,
+            integrator: Integrator::Projection,
+            internal_substeps: 1,
+            device_model: "dg9".into(),
+            device_accel_tau_s: 1.0,
             dg_period_s: 0.05,
             dg_start_s: -0.5,
             gnss_period_s: 0.1,
@@ -165,6 +187,17 @@ impl Default for Scenario {
             initial_velocity_sigma_mps: 0.2,
         }
     }
+}
+
+/// The integrator truth (see [`Scenario::integrator`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// The seed's projection idealisation.
+    #[default]
+    Projection,
+    /// A real integrator of the specific force along H.
+    Physical,
 }
 
 /// Names of the built-in scenarios.
@@ -220,12 +253,14 @@ impl Scenario {
     pub fn config_toml(&self) -> String {
         let p = DgParams::default();
         format!(
-            "[model]\nkind = \"dg9\"\ngravity_mps2 = {g}\nearth_radius_m = {r}\nearth_rate_radps = {u}\n\
+            "[model]\nkind = \"{kind}\"\ngravity_mps2 = {g}\nearth_radius_m = {r}\nearth_rate_radps = {u}\n\
              [gyro]\nx_random_sigma_deg_h = {xs}\nx_random_tau_s = {xt}\nz_random_sigma_deg_h = {zs}\nz_random_tau_s = {zt}\n\
              x_systematic_sigma0_deg_h = {xc}\nz_systematic_sigma0_deg_h = {zc}\n\
              [accel]\nrandom_sigma_mps2 = {as_}\nrandom_tau_s = {at}\nsystematic_sigma0_mps2 = {ac}\nnoise_sigma_mps2 = {an}\n\
-             [gnss]\nvelocity_sigma_mps = {vs}\ngate_sigma = 0.0\n\
+             [gnss]\nvelocity_sigma_mps = {vs}\ngate_sigma = 0.0\naccel_filter_tau_s = {tau}\n\
              [initial]\nbeta_sigma_arcmin = {b0}\ngamma_sigma_arcmin = {g0}\nvelocity_sigma_mps = {v0}\n",
+            kind = self.device_model,
+            tau = self.device_accel_tau_s,
             g = p.gravity_mps2,
             r = p.earth_radius_m,
             u = p.earth_rate_radps,
@@ -293,6 +328,18 @@ impl Scenario {
         if self.duration_s / self.dg_period_s.min(self.gnss_period_s) > 5e7 {
             return Err("too many records (duration / period > 5e7)".into());
         }
+        if self.internal_substeps == 0 || self.internal_substeps > 1000 {
+            return Err(format!(
+                "internal_substeps must be 1..=1000, got {}",
+                self.internal_substeps
+            ));
+        }
+        if !matches!(self.device_model.as_str(), "dg9" | "dg9-consistent") {
+            return Err(format!(
+                "device_model must be \"dg9\" or \"dg9-consistent\", got {:?}",
+                self.device_model
+            ));
+        }
         if self.closed_loop() && (self.control_gains != [0.0; 3]) {
             return Err(
                 "closed_loop_gains and control_gains (feedback on the truth) exclude each other"
@@ -324,6 +371,28 @@ impl Scenario {
         }
     }
 
+    /// True motion at `t`: heading (deg), velocity north/east (m/s), acceleration north/east
+    /// (m/s²).
+    fn motion(&self, t: f64) -> (f64, [f64; 2], [f64; 2]) {
+        use std::f64::consts::PI;
+        let heading = self.heading_deg(t);
+        let psi = heading.to_radians();
+        let wh = 2.0 * PI / self.heading_period_s;
+        let psi_rate = self.heading_amplitude_deg.to_radians() * wh * (wh * t).cos();
+        let ws = 2.0 * PI / self.speed_period_s;
+        let speed = self.speed_mps + self.speed_amplitude_mps * (ws * t).sin();
+        let speed_rate = self.speed_amplitude_mps * ws * (ws * t).cos();
+        let (s, c) = psi.sin_cos();
+        (
+            heading,
+            [speed * c, speed * s],
+            [
+                speed_rate * c - speed * s * psi_rate,
+                speed_rate * s + speed * c * psi_rate,
+            ],
+        )
+    }
+
     fn heading_deg(&self, t: f64) -> f64 {
         (self.heading_base_deg
             + self.heading_amplitude_deg
@@ -345,6 +414,33 @@ pub struct SimStats {
     pub gnss_outliers: usize,
     /// Epochs at which the closed-loop device ran its filter.
     pub device_epochs: usize,
+}
+
+/// The closed-loop device's filter, in either form.
+enum Device<'m> {
+    Paper(ForwardFilter<'m, Dg9, 9, 2>),
+    Consistent(ForwardFilter<'m, Dg9Consistent, 9, 2>),
+}
+
+impl Device<'_> {
+    fn step(&mut self, e: &EpochInput) -> Result<dgkf_filter::kalman::Estimate<9>, SimError> {
+        Ok(match self {
+            Device::Paper(f) => f.step(e)?.posterior,
+            Device::Consistent(f) => f.step(e)?.posterior,
+        })
+    }
+    fn set_last_control(&mut self, u: [f64; 3]) {
+        match self {
+            Device::Paper(f) => f.set_last_control(u),
+            Device::Consistent(f) => f.set_last_control(u),
+        }
+    }
+    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, 9, 9> {
+        match self {
+            Device::Paper(f) => f.model().system_matrix(e),
+            Device::Consistent(f) => f.model().system_matrix(e),
+        }
+    }
 }
 
 /// GNSS and DG times this close are one instant, ns.
@@ -386,7 +482,12 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
     // the response of the truth to its control, x = x_free + x_ctrl, with x_ctrl propagated by
     // the filter's own discrete model (so the estimation error cannot depend on the control).
     let closed = scenario.closed_loop();
-    let mut device = ForwardFilter::new(&model, None);
+    let consistent = Dg9Consistent { params };
+    let mut device = match scenario.device_model.as_str() {
+        "dg9-consistent" => Device::Consistent(ForwardFilter::new(&consistent, None)),
+        _ => Device::Paper(ForwardFilter::new(&model, None)),
+    };
+    let mut device_accel = AccelFromGnss::new(scenario.device_accel_tau_s);
     let ch_device = if closed {
         Some(mcap.channel("/sim/device_state", "dgkf.ErrorState")?)
     } else {
@@ -421,13 +522,13 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             {
                 continue;
             }
-            let psi = scenario.heading_deg(tg).to_radians();
+            let (_, v_true, _) = scenario.motion(tg);
             let sig = scenario.gnss_sigma_min_mps
                 + (scenario.gnss_sigma_max_mps - scenario.gnss_sigma_min_mps) * rng.uniform();
             let noise = sig * scenario.gnss_noise_scale;
             let (mut vn, ve) = (
-                scenario.speed_mps * psi.cos() + rng.normal() * noise,
-                scenario.speed_mps * psi.sin() + rng.normal() * noise,
+                v_true[0] + rng.normal() * noise,
+                v_true[1] + rng.normal() * noise,
             );
             if scenario.gnss_outlier_every > 0
                 && index % scenario.gnss_outlier_every == scenario.gnss_outlier_every - 1
@@ -460,21 +561,16 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 });
             }
         }
-        if closed {
+        if closed && scenario.integrator == Integrator::Projection {
             if let Some((t_k, x_k, e_k)) = &anchor {
                 // x_ctrl(t) = Phi(τ) x_ctrl(t_k) + (∫expm) B u_k, τ as the filter computes it.
                 let tau = seconds(t_ns) - seconds(*t_k);
-                let d = discretize(&model.system_matrix(e_k), &w, tau)?;
+                let d = discretize(&device.system_matrix(e_k), &w, tau)?;
                 x_ctrl = d.phi * x_k + d.integral * model.control(e_k);
             }
         }
         let xt = x + x_ctrl;
-        let heading = scenario.heading_deg(t);
-        let psi = heading.to_radians();
-        let (vn, ve) = (
-            scenario.speed_mps * psi.cos(),
-            scenario.speed_mps * psi.sin(),
-        );
+        let (heading, [vn, ve], _) = scenario.motion(t);
         let u = [k[0] * x[0], k[1] * x[1], k[2] * x[2]];
         let mut dg = DgSample {
             time_ns: t_ns,
@@ -483,7 +579,10 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 + xt[7]
                 + xt[8]
                 + rng.normal() * params.accel_noise_sigma_mps2,
-            velocity_mps: vn - ve * xt[1] + xt[2],
+            velocity_mps: match scenario.integrator {
+                Integrator::Projection => vn - ve * xt[1] + xt[2],
+                Integrator::Physical => vn + xt[2],
+            },
             control: if closed { device_u } else { u },
         };
         if let (Some(g), Some(prev)) = (gnss_now.take(), previous_dg) {
@@ -504,8 +603,12 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 control: at.control,
                 accel_east_mps2: 0.0,
             };
-            let step = device.step(&e)?;
-            let xh = step.posterior.x;
+            let e = EpochInput {
+                accel_east_mps2: device_accel.update(seconds(t_ns), g.velocity_east_mps),
+                ..e
+            };
+            let posterior = device.step(&e)?;
+            let xh = posterior.x;
             let kc = scenario.closed_loop_gains;
             let comp = if scenario.compensate_x_drift {
                 xh[3]
@@ -518,7 +621,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             device.set_last_control(held);
             anchor = Some((t_ns, x_ctrl, EpochInput { control: held, ..e }));
             if let Some(ch) = ch_device {
-                let sigma = step.posterior.sigma();
+                let sigma = posterior.sigma();
                 mcap.json(
                     ch,
                     t_ns as u64,
@@ -551,16 +654,30 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         });
         mcap.json(ch_truth, to_ns(t) as u64, &truth)?;
         dg_records += 1;
-        // Propagate the truth to the next DG time with the exact discretisation.
-        let e = EpochInput {
-            latitude_rad: lat,
-            gnss_velocity_east_mps: ve,
-            control: u,
-            ..Default::default()
-        };
-        let d = discretize(&model.system_matrix(&e), &w, scenario.dg_period_s)?;
-        let noise = SVector::<f64, 9>::from_fn(|_, _| rng.normal());
-        x = d.phi * x + d.integral * model.control(&e) + sqrt_psd(&d.qd) * noise;
+        // Propagate the truth to the next DG time, in substeps, each with the exact
+        // discretisation. A projection truth follows dg9 (the device's control enters through
+        // x_ctrl above); a physical one follows the consistent form with the true east
+        // acceleration, and the device's control acts on it directly.
+        let physical = scenario.integrator == Integrator::Physical;
+        let h = scenario.dg_period_s / scenario.internal_substeps as f64;
+        for j in 0..scenario.internal_substeps {
+            let (_, [_, ve_j], [_, ae_j]) = scenario.motion(t + j as f64 * h);
+            let e = EpochInput {
+                latitude_rad: lat,
+                gnss_velocity_east_mps: ve_j,
+                accel_east_mps2: ae_j,
+                control: if physical && closed { device_u } else { u },
+                ..Default::default()
+            };
+            let a = if physical {
+                consistent.system_matrix(&e)
+            } else {
+                model.system_matrix(&e)
+            };
+            let d = discretize(&a, &w, h)?;
+            let noise = SVector::<f64, 9>::from_fn(|_, _| rng.normal());
+            x = d.phi * x + d.integral * model.control(&e) + sqrt_psd(&d.qd) * noise;
+        }
     }
     mcap.finish()?.commit()?;
     Ok(SimStats {
