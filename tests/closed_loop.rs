@@ -108,3 +108,89 @@ fn open_and_closed_loop_give_the_same_corrected_heading() {
     );
     assert!(raw > 10.0, "raw headings differ by only {raw} arcmin");
 }
+
+/// MODEL.md's finding: with a physical integrator the seed's closed loop breaks, the consistent
+/// form holds — measured over five seeds on a leg with turns and speed changes.
+#[test]
+fn physical_integrator_breaks_the_paper_form_not_the_consistent_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = Scenario {
+        gnss_start_s: 0.0,
+        closed_loop_gains: [-0.05; 3],
+        integrator: dgkf_sim::Integrator::Physical,
+        internal_substeps: 3,
+        heading_base_deg: 45.0,
+        heading_amplitude_deg: 30.0,
+        speed_mps: 20.0,
+        speed_amplitude_mps: 5.0,
+        speed_period_s: 60.0,
+        duration_s: 400.0,
+        latitude_deg: 50.0,
+        ..Scenario::built_in("reference").unwrap()
+    };
+    let run = |name: &str, sc: &Scenario, seed: u64| {
+        let log = dir.path().join(format!("{name}-{seed}.mcap"));
+        dgkf_sim::simulate(sc, seed, &log).unwrap();
+        let cfg = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&cfg, sc.config_toml()).unwrap();
+        let out = dir.path().join(format!("{name}-{seed}.out.mcap"));
+        let rep = dir.path().join(format!("{name}-{seed}.json"));
+        dgkf_ok(&[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--report",
+            rep.to_str().unwrap(),
+        ]);
+        let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+        (log, out, r)
+    };
+    let consistent_sc = Scenario {
+        device_model: "dg9-consistent".into(),
+        ..base.clone()
+    };
+    let metric =
+        |r: &serde_json::Value, track: &str, m: &str| r["truth"][track][m].as_f64().unwrap();
+    let (mut paper_fwd, mut cons_fwd, mut paper_raw, mut cons_raw) = (0.0, 0.0, 0.0, 0.0);
+    let (mut inside, mut nees, mut n) = (0usize, 0.0, 0usize);
+    for seed in 1..=5 {
+        let (_, _, p) = run("paper", &base, seed);
+        let (log, out, c) = run("consistent", &consistent_sc, seed);
+        paper_fwd += metric(&p, "forward", "rms_arcmin") / 5.0;
+        cons_fwd += metric(&c, "forward", "rms_arcmin") / 5.0;
+        paper_raw += metric(&p, "raw", "mean_abs_last_50s_arcmin") / 5.0;
+        cons_raw += metric(&c, "raw", "mean_abs_last_50s_arcmin") / 5.0;
+        // Consistency of the consistent form with its own sigma (truth x is in its states).
+        let (inp, _) = read_mcap(&log);
+        let (o, _) = read_mcap(&out);
+        let truth: Vec<(i64, f64)> = inp["/truth"]
+            .messages
+            .iter()
+            .map(|(_, m)| (time_ns(m), f64s(&m["x"])[1]))
+            .collect();
+        for (_, m) in &o["/dgkf/forward/state"].messages {
+            let Ok(i) = truth.binary_search_by_key(&time_ns(m), |p| p.0) else {
+                continue;
+            };
+            let (x, s) = (f64s(&m["x"]), f64s(&m["sigma"]));
+            let e = x[1] - truth[i].1;
+            inside += usize::from(e.abs() <= 3.0 * s[1]);
+            nees += (e / s[1]).powi(2);
+            n += 1;
+        }
+    }
+    eprintln!("mean over 5 seeds — forward corrected RMS: paper form {paper_fwd:.1}, consistent {cons_fwd:.1} arcmin; DG's own error, last 50 s: {paper_raw:.1} vs {cons_raw:.1} arcmin");
+    assert!(paper_fwd > 2.0 * cons_fwd);
+    assert!(paper_raw > 2.0 * cons_raw);
+    let (frac, nees) = (inside as f64 / n as f64, nees / n as f64);
+    eprintln!(
+        "consistent form: {:.1}% of {n} epochs inside 3 sigma, mean (err/sigma)^2 {nees:.2}",
+        frac * 100.0
+    );
+    assert!(n >= 5 * 3900);
+    assert!(frac >= 0.98, "{frac}");
+    assert!((0.2..3.0).contains(&nees), "{nees}");
+}
