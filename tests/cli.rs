@@ -159,6 +159,7 @@ fn errors_are_consistent_with_the_filters_sigma() {
     let dir = tempfile::tempdir().unwrap();
     let input = simulate(dir.path(), "reference-control", 21);
     let out = dir.path().join("o.mcap");
+    let rep = dir.path().join("r.json");
     dgkf_ok(&[
         "process",
         input.to_str().unwrap(),
@@ -166,7 +167,10 @@ fn errors_are_consistent_with_the_filters_sigma() {
         out.to_str().unwrap(),
         "--smooth",
         "--no-passthrough",
+        "--report",
+        rep.to_str().unwrap(),
     ]);
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
     let (inp, _) = read_mcap(&input);
     let (ch, _) = read_mcap(&out);
     let truth: Vec<(i64, f64)> = inp["/truth"]
@@ -202,6 +206,18 @@ fn errors_are_consistent_with_the_filters_sigma() {
         assert!(
             (0.2..3.0).contains(&nees),
             "{topic}: mean normalised error squared {nees}"
+        );
+        // The report's truth metric is the same error seen through the heading
+        // (raw − γ̂ − true heading = γ_true − γ̂).
+        let key = if topic.contains("forward") {
+            "forward"
+        } else {
+            "smoothed"
+        };
+        let reported = report["truth"][key]["rms_arcmin"].as_f64().unwrap();
+        assert!(
+            (reported / rms - 1.0).abs() < 1e-3,
+            "{key}: report {reported} vs {rms}"
         );
         assert!(
             frac >= 0.98,
