@@ -630,9 +630,9 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
 }
 
 /// Records per batch sent to the writer thread.
-const BATCH: usize = 256;
+const BATCH: usize = 2048;
 /// Batches queued at most between the two threads.
-const BATCHES_IN_FLIGHT: usize = 16;
+const BATCHES_IN_FLIGHT: usize = 4;
 
 /// What the writer thread is asked to write.
 enum OutRecord<const N: usize, const M: usize> {
