@@ -33,19 +33,9 @@ fn process_writes_every_channel_with_valid_messages_and_report() {
     let dir = tempfile::tempdir().unwrap();
     let input = simulate(dir.path(), "sample", 3);
     let out = dir.path().join("out.mcap");
-    let rep = dir.path().join("report.json");
-    dgkf_ok(&[
-        "process",
-        input.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--smooth",
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
+    let report = process(&input, &out, &["--smooth"]);
     let (inp, _) = read_mcap(&input);
     let (ch, metas) = read_mcap(&out);
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
     let epochs = report["epochs"].as_u64().unwrap() as usize;
     // 120 s of 10 Hz GNSS, all inside the DG span.
     assert_eq!(epochs, inp["/gnss"].messages.len());
@@ -159,18 +149,7 @@ fn errors_are_consistent_with_the_filters_sigma() {
     let dir = tempfile::tempdir().unwrap();
     let input = simulate(dir.path(), "reference-control", 21);
     let out = dir.path().join("o.mcap");
-    let rep = dir.path().join("r.json");
-    dgkf_ok(&[
-        "process",
-        input.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--smooth",
-        "--no-passthrough",
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let report = process(&input, &out, &["--smooth", "--no-passthrough"]);
     let (inp, _) = read_mcap(&input);
     let (ch, _) = read_mcap(&out);
     let truth: Vec<(i64, f64)> = inp["/truth"]

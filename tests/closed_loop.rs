@@ -8,22 +8,16 @@ use common::*;
 use dgkf_sim::Scenario;
 use std::path::{Path, PathBuf};
 
-fn sim(dir: &Path, name: &str, sc: &Scenario) -> (PathBuf, PathBuf) {
-    let log = dir.join(format!("{name}.mcap"));
-    dgkf_sim::simulate(sc, 4, &log).unwrap();
+/// Simulates `sc` with `seed` and replays it with the scenario's own config (`--smooth`):
+/// (log, output, report).
+fn sim(dir: &Path, name: &str, sc: &Scenario, seed: u64) -> (PathBuf, PathBuf, serde_json::Value) {
+    let log = dir.join(format!("{name}-{seed}.mcap"));
+    dgkf_sim::simulate(sc, seed, &log).unwrap();
     let cfg = dir.join(format!("{name}.toml"));
     std::fs::write(&cfg, sc.config_toml()).unwrap();
-    let out = dir.join(format!("{name}.out.mcap"));
-    dgkf_ok(&[
-        "process",
-        log.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--config",
-        cfg.to_str().unwrap(),
-        "--smooth",
-    ]);
-    (log, out)
+    let out = dir.join(format!("{name}-{seed}.out.mcap"));
+    let report = process(&log, &out, &["--config", cfg.to_str().unwrap(), "--smooth"]);
+    (log, out, report)
 }
 
 fn headings(out: &Path, topic: &str, field: &str) -> Vec<f64> {
@@ -50,7 +44,7 @@ fn replay_reproduces_the_devices_own_estimates() {
         duration_s: 120.0,
         ..Scenario::built_in("reference-closed").unwrap()
     };
-    let (log, out) = sim(dir.path(), "closed", &sc);
+    let (log, out, _) = sim(dir.path(), "closed", &sc, 4);
     let (inp, _) = read_mcap(&log);
     let (o, _) = read_mcap(&out);
     let device = &inp["/sim/device_state"].messages;
@@ -92,8 +86,8 @@ fn open_and_closed_loop_give_the_same_corrected_heading() {
         closed_loop_gains: [-0.05; 3],
         ..exact.clone()
     };
-    let (_, out_open) = sim(dir.path(), "open", &exact);
-    let (_, out_closed) = sim(dir.path(), "closed", &closed);
+    let (_, out_open, _) = sim(dir.path(), "open", &exact, 4);
+    let (_, out_closed, _) = sim(dir.path(), "closed", &closed, 4);
     for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
         let d = max_diff_arcmin(
             &headings(&out_open, topic, "heading_deg"),
@@ -128,26 +122,6 @@ fn physical_integrator_breaks_the_paper_form_not_the_consistent_one() {
         latitude_deg: 50.0,
         ..Scenario::built_in("reference").unwrap()
     };
-    let run = |name: &str, sc: &Scenario, seed: u64| {
-        let log = dir.path().join(format!("{name}-{seed}.mcap"));
-        dgkf_sim::simulate(sc, seed, &log).unwrap();
-        let cfg = dir.path().join(format!("{name}.toml"));
-        std::fs::write(&cfg, sc.config_toml()).unwrap();
-        let out = dir.path().join(format!("{name}-{seed}.out.mcap"));
-        let rep = dir.path().join(format!("{name}-{seed}.json"));
-        dgkf_ok(&[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--config",
-            cfg.to_str().unwrap(),
-            "--report",
-            rep.to_str().unwrap(),
-        ]);
-        let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
-        (log, out, r)
-    };
     let consistent_sc = Scenario {
         device_model: "dg9-consistent".into(),
         ..base.clone()
@@ -157,8 +131,8 @@ fn physical_integrator_breaks_the_paper_form_not_the_consistent_one() {
     let (mut paper_fwd, mut cons_fwd, mut paper_raw, mut cons_raw) = (0.0, 0.0, 0.0, 0.0);
     let (mut inside, mut nees, mut n) = (0usize, 0.0, 0usize);
     for seed in 1..=5 {
-        let (_, _, p) = run("paper", &base, seed);
-        let (log, out, c) = run("consistent", &consistent_sc, seed);
+        let (_, _, p) = sim(dir.path(), "paper", &base, seed);
+        let (log, out, c) = sim(dir.path(), "consistent", &consistent_sc, seed);
         paper_fwd += metric(&p, "forward", "rms_arcmin") / 5.0;
         cons_fwd += metric(&c, "forward", "rms_arcmin") / 5.0;
         paper_raw += metric(&p, "raw", "mean_abs_last_50s_arcmin") / 5.0;

@@ -20,17 +20,7 @@ fn run(dir: &std::path::Path, minutes: f64) -> (u64, u64) {
     };
     dgkf_sim::simulate(&sc, 5, &input).unwrap();
     let out = dir.join(format!("long-{minutes}.out.mcap"));
-    let rep = dir.join(format!("long-{minutes}.json"));
-    dgkf_ok(&[
-        "process",
-        input.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--smooth",
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
-    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let r = process(&input, &out, &["--smooth"]);
     let epochs = r["epochs"].as_u64().unwrap();
     let rss = r["peak_rss_kb"].as_u64().expect("peak_rss_kb (Linux)");
     std::fs::remove_file(&input).unwrap();

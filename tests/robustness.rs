@@ -55,10 +55,6 @@ fn sample() -> PathBuf {
     root().join("data/sample.mcap")
 }
 
-fn report(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
-}
-
 #[test]
 fn bad_records_are_skipped_counted_logged_and_strict_fails() {
     let dir = tempfile::tempdir().unwrap();
@@ -104,16 +100,7 @@ fn bad_records_are_skipped_counted_logged_and_strict_fails() {
         out
     });
     let out = dir.path().join("o.mcap");
-    let rep = dir.path().join("r.json");
-    dgkf_ok(&[
-        "process",
-        bad.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
-    let r = report(&rep);
+    let r = process(&bad, &out, &[]);
     assert_eq!(
         r["epochs"], 1200,
         "bad GNSS records dropped, good ones all used"
@@ -170,16 +157,7 @@ fn gnss_outliers_are_gated_and_outages_coasted() {
     let stats = dgkf_sim::simulate(&sc, 2, &input).unwrap();
     assert!(stats.gnss_outliers >= 15);
     let out = dir.path().join("o.mcap");
-    let rep = dir.path().join("r.json");
-    dgkf_ok(&[
-        "process",
-        input.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
-    let r = report(&rep);
+    let r = process(&input, &out, &[]);
     assert_eq!(
         r["gnss"]["rejected"].as_u64().unwrap() as usize,
         stats.gnss_outliers
@@ -229,21 +207,15 @@ fn gnss_outliers_are_gated_and_outages_coasted() {
         "no fix while coasting"
     );
 
-    // With the gate off, the outliers are taken in and the heading suffers.
+    // With the gate off the outliers are taken in: nothing rejected, the NIS mean more than
+    // doubles.
     let cfg = dir.path().join("nogate.toml");
     std::fs::write(&cfg, "[gnss]\ngate_sigma = 0.0\n").unwrap();
-    let rep2 = dir.path().join("r2.json");
-    dgkf_ok(&[
-        "process",
-        input.to_str().unwrap(),
-        "-o",
-        dir.path().join("o2.mcap").to_str().unwrap(),
-        "--config",
-        cfg.to_str().unwrap(),
-        "--report",
-        rep2.to_str().unwrap(),
-    ]);
-    let r2 = report(&rep2);
+    let r2 = process(
+        &input,
+        &dir.path().join("o2.mcap"),
+        &["--config", cfg.to_str().unwrap()],
+    );
     assert_eq!(r2["gnss"]["rejected"], 0);
     assert!(
         r2["gnss"]["nis_mean"].as_f64().unwrap() > 2.0 * r["gnss"]["nis_mean"].as_f64().unwrap()

@@ -154,16 +154,7 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
         w.finish().unwrap();
     }
     let out = dir.path().join("o.mcap");
-    let rep = dir.path().join("r.json");
-    dgkf_ok(&[
-        "process",
-        mixed.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
-    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let r = process(&mixed, &out, &[]);
     assert_eq!(r["channels"]["/gnss/fix_velocity"]["role"], "gnss");
     assert_eq!(
         r["channels"]["/gnss/fix_velocity"]["skipped"]["truncated cdr"],

@@ -85,3 +85,19 @@ pub fn time_ns(v: &serde_json::Value) -> i64 {
     v["timestamp"]["sec"].as_i64().unwrap() * 1_000_000_000
         + v["timestamp"]["nsec"].as_i64().unwrap()
 }
+
+/// `dgkf process INPUT -o OUT --report OUT.json EXTRA…`; asserts success, returns the report.
+pub fn process(input: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let rep = out.with_extension("report.json");
+    let mut args = vec![
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    dgkf_ok(&args);
+    serde_json::from_slice(&std::fs::read(&rep).expect("report")).expect("report JSON")
+}

@@ -120,15 +120,9 @@ mod tests {
     use crate::messages::*;
     use crate::schemas;
 
-    fn schema(text: &str) -> Value {
-        serde_json::from_str(text).unwrap()
-    }
-
-    #[test]
-    fn our_foxglove_messages_satisfy_foxglove_schemas() {
-        let t = Time { sec: 1, nsec: 2 };
-        let loc = LocationFix {
-            timestamp: t,
+    fn location_fix() -> Value {
+        serde_json::to_value(LocationFix {
+            timestamp: Time { sec: 1, nsec: 2 },
             frame_id: "gnss",
             latitude: 50.0,
             longitude: 30.0,
@@ -141,8 +135,18 @@ mod tests {
                 y: 2.0,
                 z: 0.0,
             },
-        };
-        let v = serde_json::to_value(&loc).unwrap();
+        })
+        .unwrap()
+    }
+
+    fn schema(text: &str) -> Value {
+        serde_json::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn our_foxglove_messages_satisfy_foxglove_schemas() {
+        let t = Time { sec: 1, nsec: 2 };
+        let v = location_fix();
         validate(&schema(schemas::LOCATION_FIX), &v).unwrap();
         let pose = PoseInFrame {
             timestamp: t,
@@ -175,22 +179,7 @@ mod tests {
     #[test]
     fn checker_fails_on_wrong_messages() {
         let s = schema(schemas::LOCATION_FIX);
-        let mut v = serde_json::to_value(LocationFix {
-            timestamp: Time { sec: 1, nsec: 2 },
-            frame_id: "gnss",
-            latitude: 50.0,
-            longitude: 30.0,
-            altitude: 1.0,
-            position_covariance: [0.0; 9],
-            position_covariance_type: 0,
-            heading: 1.0,
-            velocity: Vector3 {
-                x: 1.0,
-                y: 2.0,
-                z: 0.0,
-            },
-        })
-        .unwrap();
+        let mut v = location_fix();
         v["position_covariance_type"] = 7.into();
         assert!(validate(&s, &v).is_err());
         v["position_covariance_type"] = 2.into();
