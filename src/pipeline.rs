@@ -10,7 +10,7 @@ use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
 use dgkf_filter::observability::{analyse, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
-use dgkf_reader::epochs::Dropped;
+use dgkf_reader::epochs::{heading_difference_deg, lerp_heading_deg, Dropped};
 use dgkf_reader::samples::{ChannelStats, Role, Skipped};
 use dgkf_reader::{Epoch, EpochAssembler, McapSource, ReadError, SampleStream, StreamOptions};
 use dgkf_writer::messages::{self, Heading, Time};
@@ -182,7 +182,7 @@ impl ErrorStats {
         if !truth_deg.is_finite() {
             return;
         }
-        let err_arcmin = ((estimate_deg - truth_deg + 180.0).rem_euclid(360.0) - 180.0) * 60.0;
+        let err_arcmin = heading_difference_deg(estimate_deg, truth_deg) * 60.0;
         self.sum_sq += err_arcmin * err_arcmin;
         self.n += 1;
         self.last.push_back((time_ns, err_arcmin.abs()));
@@ -223,9 +223,7 @@ impl TruthTrack {
         match (self.previous, self.latest) {
             (_, Some((t1, h1))) if t1 == t => h1,
             (Some((t0, h0)), Some((t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
-                let w = (t - t0) as f64 / (t1 - t0) as f64;
-                let d = (h1 - h0 + 180.0).rem_euclid(360.0) - 180.0;
-                (h0 + w * d).rem_euclid(360.0)
+                lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64)
             }
             _ => f64::NAN,
         }
@@ -302,6 +300,12 @@ const RAD2DEG: f64 = 180.0 / std::f64::consts::PI;
 const RAD2ARCMIN: f64 = RAD2DEG * 60.0;
 const EARTH_RADIUS_FOR_POSE_M: f64 = 6_371_000.0;
 
+/// The corrected heading `raw − γ̂` (deg, in [0, 360)) — the one formula behind the heading
+/// channels and the truth metrics.
+fn corrected_heading_deg(raw_heading_deg: f64, gamma_rad: f64) -> f64 {
+    (raw_heading_deg - gamma_rad * RAD2DEG).rem_euclid(360.0)
+}
+
 /// Numbers carried through the smoother with each epoch.
 const AUX: usize = 9;
 const AUX_RAW_HEADING: usize = 0;
@@ -347,7 +351,7 @@ impl Out<'_> {
         let t = Time::from_ns(time_ns);
         let log_ns = time_ns.max(0) as u64;
         let gamma = est_x[gamma_index];
-        let heading_deg = (raw_heading_deg - gamma * RAD2DEG).rem_euclid(360.0);
+        let heading_deg = corrected_heading_deg(raw_heading_deg, gamma);
         self.mcap.json(
             channels.0,
             log_ns,
@@ -877,8 +881,11 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         let truth_heading = truth_track.at(ei.time_ns);
         let gi = model.gamma_index();
         raw_err.add(ei.time_ns, e.dg.heading_deg, truth_heading);
-        let corrected = (e.dg.heading_deg - post.x[gi].to_degrees()).rem_euclid(360.0);
-        fwd_err.add(ei.time_ns, corrected, truth_heading);
+        fwd_err.add(
+            ei.time_ns,
+            corrected_heading_deg(e.dg.heading_deg, post.x[gi]),
+            truth_heading,
+        );
         let aux = [
             e.dg.heading_deg,
             e.gnss.latitude_deg,
@@ -1078,8 +1085,11 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
         let time_ns = buf[0].to_bits() as i64;
         let x: [f64; N] = buf[1..1 + N].try_into().expect("N values");
         let aux: [f64; AUX] = buf[1 + 2 * N..].try_into().expect("AUX values");
-        let corrected = (aux[AUX_RAW_HEADING] - x[gamma_index].to_degrees()).rem_euclid(360.0);
-        errors.add(time_ns, corrected, aux[AUX_TRUTH_HEADING]);
+        errors.add(
+            time_ns,
+            corrected_heading_deg(aux[AUX_RAW_HEADING], x[gamma_index]),
+            aux[AUX_TRUTH_HEADING],
+        );
         sink.send(OutRecord::Smoothed {
             time_ns,
             x,

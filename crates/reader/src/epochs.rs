@@ -50,14 +50,23 @@ pub fn seconds(time_ns: i64) -> f64 {
     time_ns.div_euclid(1_000_000_000) as f64 + time_ns.rem_euclid(1_000_000_000) as f64 * 1e-9
 }
 
+/// `a − b` in degrees, wrapped to [−180, 180).
+pub fn heading_difference_deg(a: f64, b: f64) -> f64 {
+    (a - b + 180.0).rem_euclid(360.0) - 180.0
+}
+
+/// The heading a fraction `w` of the way from `a` to `b` (deg) the short way round, in [0, 360).
+pub fn lerp_heading_deg(a: f64, b: f64, w: f64) -> f64 {
+    (a + w * heading_difference_deg(b, a)).rem_euclid(360.0)
+}
+
 /// Linear interpolation of two DG records at `t_ns` (`a.time_ns ≤ t_ns ≤ b.time_ns`).
 pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
     let (ta, tb, t) = (seconds(a.time_ns), seconds(b.time_ns), seconds(t_ns));
     let w = if tb > ta { (t - ta) / (tb - ta) } else { 1.0 };
     let lerp = |x: f64, y: f64| x + w * (y - x);
-    let dh = (b.heading_deg - a.heading_deg + 180.0).rem_euclid(360.0) - 180.0;
     DgAt {
-        heading_deg: (a.heading_deg + w * dh).rem_euclid(360.0),
+        heading_deg: lerp_heading_deg(a.heading_deg, b.heading_deg, w),
         accel_mps2: lerp(a.accel_mps2, b.accel_mps2),
         velocity_mps: lerp(a.velocity_mps, b.velocity_mps),
         control: [
