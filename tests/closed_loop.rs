@@ -6,19 +6,7 @@ mod common;
 use common::*;
 
 use dgkf_sim::Scenario;
-use std::path::{Path, PathBuf};
-
-/// Simulates `sc` with `seed` and replays it with the scenario's own config (`--smooth`):
-/// (log, output, report).
-fn sim(dir: &Path, name: &str, sc: &Scenario, seed: u64) -> (PathBuf, PathBuf, serde_json::Value) {
-    let log = dir.join(format!("{name}-{seed}.mcap"));
-    dgkf_sim::simulate(sc, seed, &log).unwrap();
-    let cfg = dir.join(format!("{name}.toml"));
-    std::fs::write(&cfg, sc.config_toml()).unwrap();
-    let out = dir.join(format!("{name}-{seed}.out.mcap"));
-    let report = process(&log, &out, &["--config", cfg.to_str().unwrap(), "--smooth"]);
-    (log, out, report)
-}
+use std::path::Path;
 
 fn headings(out: &Path, topic: &str, field: &str) -> Vec<f64> {
     let (ch, _) = read_mcap(out);
@@ -76,10 +64,12 @@ fn replay_reproduces_the_devices_own_estimates() {
 fn open_and_closed_loop_give_the_same_corrected_heading() {
     let dir = tempfile::tempdir().unwrap();
     // Exact measurement model: GNSS velocities without noise (their recorded sigma unchanged),
-    // so the filter's H (built from GNSS v_E) is the truth's.
+    // so the filter's H (built from GNSS v_E) is the truth's, and the integrator's output
+    // linearised in gamma as in dg9's H.
     let exact = Scenario {
         duration_s: 200.0,
         gnss_noise_scale: 0.0,
+        integrator: dgkf_sim::Integrator::Linearised,
         ..Scenario::built_in("reference-open").unwrap()
     };
     let closed = Scenario {
@@ -138,23 +128,10 @@ fn physical_integrator_breaks_the_paper_form_not_the_consistent_one() {
         paper_raw += metric(&p, "raw", "mean_abs_last_50s_arcmin") / 5.0;
         cons_raw += metric(&c, "raw", "mean_abs_last_50s_arcmin") / 5.0;
         // Consistency of the consistent form with its own sigma (truth x is in its states).
-        let (inp, _) = read_mcap(&log);
-        let (o, _) = read_mcap(&out);
-        let truth: Vec<(i64, f64)> = inp["/truth"]
-            .messages
-            .iter()
-            .map(|(_, m)| (time_ns(m), f64s(&m["x"])[1]))
-            .collect();
-        for (_, m) in &o["/dgkf/forward/state"].messages {
-            let Ok(i) = truth.binary_search_by_key(&time_ns(m), |p| p.0) else {
-                continue;
-            };
-            let (x, s) = (f64s(&m["x"]), f64s(&m["sigma"]));
-            let e = x[1] - truth[i].1;
-            inside += usize::from(e.abs() <= 3.0 * s[1]);
-            nees += (e / s[1]).powi(2);
-            n += 1;
-        }
+        let c = GammaConsistency::of(&log, &out, "/dgkf/forward/state");
+        inside += c.inside_3_sigma;
+        nees += c.nees_sum;
+        n += c.epochs;
     }
     eprintln!("mean over 5 seeds — forward corrected RMS: paper form {paper_fwd:.1}, consistent {cons_fwd:.1} arcmin; DG's own error, last 50 s: {paper_raw:.1} vs {cons_raw:.1} arcmin");
     assert!(paper_fwd > 2.0 * cons_fwd);

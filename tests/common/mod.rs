@@ -101,3 +101,56 @@ pub fn process(input: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     dgkf_ok(&args);
     serde_json::from_slice(&std::fs::read(&rep).expect("report")).expect("report JSON")
 }
+
+/// Simulates `sc` with `seed` and replays it with the scenario's own config (`--smooth`):
+/// (log, output, report).
+pub fn sim(
+    dir: &Path,
+    name: &str,
+    sc: &dgkf_sim::Scenario,
+    seed: u64,
+) -> (PathBuf, PathBuf, serde_json::Value) {
+    let log = dir.join(format!("{name}-{seed}.mcap"));
+    dgkf_sim::simulate(sc, seed, &log).unwrap();
+    let cfg = dir.join(format!("{name}.toml"));
+    std::fs::write(&cfg, sc.config_toml()).unwrap();
+    let out = dir.join(format!("{name}-{seed}.out.mcap"));
+    let report = process(&log, &out, &["--config", cfg.to_str().unwrap(), "--smooth"]);
+    (log, out, report)
+}
+
+/// The heading error state's consistency with the filter's own sigma, over the epochs of
+/// `topic` (an `dgkf.ErrorState` channel of `out`) that fall on a `/truth` record of `log`.
+#[derive(Default)]
+pub struct GammaConsistency {
+    /// Epochs compared.
+    pub epochs: usize,
+    /// Epochs with |x̂_γ − x_γ| ≤ 3σ_γ.
+    pub inside_3_sigma: usize,
+    /// Σ ((x̂_γ − x_γ)/σ_γ)².
+    pub nees_sum: f64,
+}
+
+impl GammaConsistency {
+    pub fn of(log: &Path, out: &Path, topic: &str) -> GammaConsistency {
+        let (inp, _) = read_mcap(log);
+        let (o, _) = read_mcap(out);
+        let truth: Vec<(i64, f64)> = inp["/truth"]
+            .messages
+            .iter()
+            .map(|(_, m)| (time_ns(m), f64s(&m["x"])[1]))
+            .collect();
+        let mut c = GammaConsistency::default();
+        for (_, m) in &o[topic].messages {
+            let Ok(i) = truth.binary_search_by_key(&time_ns(m), |p| p.0) else {
+                continue;
+            };
+            let (x, s) = (f64s(&m["x"]), f64s(&m["sigma"]));
+            let e = x[1] - truth[i].1;
+            c.inside_3_sigma += usize::from(e.abs() <= 3.0 * s[1]);
+            c.nees_sum += (e / s[1]).powi(2);
+            c.epochs += 1;
+        }
+        c
+    }
+}

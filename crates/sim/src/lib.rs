@@ -1,10 +1,12 @@
 //! Synthetic directional-gyro logs with known truth.
 //!
-//! The truth error state follows the dg9 model of MODEL.md exactly (same discretisation as
-//! the filter, at the DG record rate), started from a draw of the prior; the DG outputs are
+//! The truth error state follows the dg9 model of MODEL.md (or, with a physical integrator, its
+//! consistent form) with the exact discretisation, propagated at `internal_substeps` per DG
+//! record (60 Hz by default) and started from a draw of the prior; the DG outputs are
 //! `heading = true + gamma`, `accel = g·beta + dan_c + dan_r + noise`, and the integrator output
-//! is the seed's projection idealisation `v_N − v_E·gamma + dv_n`; the GNSS velocity is the
-//! true velocity plus white noise with a per-record sigma. An optional feedback
+//! is the seed's projection idealisation `v_N cos γ − v_E sin γ + dv_n` (or its linearisation,
+//! or a physical integrator's `v_N + dv_n`); the GNSS velocity is the true velocity plus white
+//! noise with a per-record sigma. An optional feedback
 //! `u = k ∘ x_true[beta, gamma, dv_n]` is applied and recorded in each `/dg` record's control.
 #![deny(missing_docs)]
 
@@ -71,12 +73,18 @@ pub struct Scenario {
     pub speed_amplitude_mps: f64,
     /// Speed oscillation period, s.
     pub speed_period_s: f64,
+    /// Start from rest: the speed profile is scaled by `(1 − cos(π t / T))/2` for `t < T`
+    /// (a smooth acceleration from standstill over T seconds), 0 = at speed from the start.
+    pub start_from_rest_s: f64,
     /// What the DG's horizontal-correction integrator outputs (MODEL.md): `projection` — the
-    /// seed's idealisation `v_N cos γ − v_E sin γ + dv_n` (linearised `v_N − v_E γ + dv_n`), its
-    /// error state following the dg9 model; `physical` — `∫ f·h dt`, whose error follows the
-    /// consistent form (`dv_n' = g β − a_E γ + …`), output `v_N + dv_n`.
+    /// seed's idealisation, the true velocity projected on the current H axis,
+    /// `v_N cos γ − v_E sin γ + dv_n`, its error state following the dg9 model; `linearised`
+    /// — the same linearised, `v_N − v_E γ + dv_n`, i.e. exactly the dg9 measurement (for
+    /// exactness tests); `physical` — `∫ f·h dt`, whose error follows the consistent form
+    /// (`dv_n' = g β − a_E γ + …`), output `v_N + dv_n`.
     pub integrator: Integrator,
-    /// Truth propagation steps per DG record (exact discretisation each; 3 at 20 Hz = 60 Hz).
+    /// Truth propagation steps per DG record (exact discretisation each; the default 3 at the
+    /// default 20 Hz DG rate propagates the truth at 60 Hz).
     pub internal_substeps: usize,
     /// The closed-loop device's model: `dg9` or `dg9-consistent`.
     pub device_model: String,
@@ -155,8 +163,9 @@ impl Default for Scenario {
             heading_period_s: 300.0,
             speed_amplitude_mps: 0.0,
             speed_period_s: 120.0,
+            start_from_rest_s: 0.0,
             integrator: Integrator::Projection,
-            internal_substeps: 1,
+            internal_substeps: 3,
             device_model: "dg9".into(),
             device_accel_tau_s: 1.0,
             dg_period_s: 0.05,
@@ -193,22 +202,52 @@ impl Default for Scenario {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Integrator {
-    /// The seed's projection idealisation.
+    /// The seed's projection idealisation, `v_N cos γ − v_E sin γ + dv_n`.
     #[default]
     Projection,
+    /// The same, linearised in γ: `v_N − v_E γ + dv_n` (the dg9 measurement exactly).
+    Linearised,
     /// A real integrator of the specific force along H.
     Physical,
 }
 
 /// Names of the built-in scenarios.
-pub const BUILT_IN: [&str; 6] = [
+pub const BUILT_IN: [&str; 11] = [
     "reference",
     "reference-control",
     "sample",
     "bad-gnss",
     "reference-open",
     "reference-closed",
+    "paper-basic",
+    "paper-compensated",
+    "paper-drift-2degh",
+    "paper-north",
+    "paper-turns",
 ];
+
+/// The seed paper's case as dgkf reads it (docs/results.md explains every choice): a car
+/// starting from rest, accelerating over 60 s to 20 m/s on a straight leg at 45°, 50° N, ten
+/// minutes; a rough gyro (systematic drifts drawn with σ 1 deg/h, random 0.7 / 0.6 deg/h);
+/// a mass-market receiver (velocity σ 0.08–0.14 m/s at 10 Hz, on the DG's record times); the
+/// DG set up at rest (integrator zeroed: σ 0.02 m/s; azimuth from a rough alignment: σ 60′);
+/// the paper's closed loop `u = k·x̂` with k = −0.05 1/s.
+fn paper_basic() -> Scenario {
+    Scenario {
+        duration_s: 600.0,
+        latitude_deg: 50.0,
+        speed_mps: 20.0,
+        heading_base_deg: 45.0,
+        heading_amplitude_deg: 0.0,
+        start_from_rest_s: 60.0,
+        gnss_start_s: 0.0,
+        closed_loop_gains: [-0.05; 3],
+        gyro_systematic_sigma_deg_h: [1.0, 1.0],
+        initial_gamma_sigma_arcmin: 60.0,
+        initial_velocity_sigma_mps: 0.02,
+        ..Scenario::default()
+    }
+}
 
 impl Scenario {
     /// A built-in scenario by name.
@@ -243,6 +282,31 @@ impl Scenario {
                 gnss_start_s: 0.0,
                 closed_loop_gains: [-0.05; 3],
                 ..base
+            }),
+            "paper-basic" => Some(paper_basic()),
+            // The seed's second case: the x drift's estimate also fed back (`u_beta −= ŵdx_c`).
+            "paper-compensated" => Some(Scenario {
+                compensate_x_drift: true,
+                ..paper_basic()
+            }),
+            // Its third: systematic drifts of 2 deg/h (with the compensation).
+            "paper-drift-2degh" => Some(Scenario {
+                compensate_x_drift: true,
+                gyro_systematic_sigma_deg_h: [2.0, 2.0],
+                ..paper_basic()
+            }),
+            // Its weakness: heading 0.5° from north, v_E ≈ 0.
+            "paper-north" => Some(Scenario {
+                heading_base_deg: 0.5,
+                ..paper_basic()
+            }),
+            // Beyond the paper: the same device on a leg with turns (45° ± 30°, period 300 s)
+            // and speed changes (20 ± 5 m/s, period 60 s).
+            "paper-turns" => Some(Scenario {
+                heading_amplitude_deg: 30.0,
+                speed_amplitude_mps: 5.0,
+                speed_period_s: 60.0,
+                ..paper_basic()
             }),
             _ => None,
         }
@@ -315,6 +379,7 @@ impl Scenario {
             ("dg_period_s", self.dg_period_s),
             ("gnss_period_s", self.gnss_period_s),
             ("heading_period_s", self.heading_period_s),
+            ("speed_period_s", self.speed_period_s),
             (
                 "gyro_random_tau_s",
                 self.gyro_random_tau_s[0].min(self.gyro_random_tau_s[1]),
@@ -323,6 +388,14 @@ impl Scenario {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{n} must be positive, got {v}"));
+            }
+        }
+        for (n, v) in [
+            ("start_from_rest_s", self.start_from_rest_s),
+            ("speed_amplitude_mps", self.speed_amplitude_mps),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{n} must be zero or positive, got {v}"));
             }
         }
         if self.duration_s / self.dg_period_s.min(self.gnss_period_s) > 5e7 {
@@ -380,8 +453,21 @@ impl Scenario {
         let wh = 2.0 * PI / self.heading_period_s;
         let psi_rate = self.heading_amplitude_deg.to_radians() * wh * (wh * t).cos();
         let ws = 2.0 * PI / self.speed_period_s;
-        let speed = self.speed_mps + self.speed_amplitude_mps * (ws * t).sin();
-        let speed_rate = self.speed_amplitude_mps * ws * (ws * t).cos();
+        let cruise = self.speed_mps + self.speed_amplitude_mps * (ws * t).sin();
+        let cruise_rate = self.speed_amplitude_mps * ws * (ws * t).cos();
+        // Start from rest: scale (1 − cos(π t/T))/2 on 0 ≤ t < T, 0 before, 1 after.
+        let ramp_s = self.start_from_rest_s;
+        let (scale, scale_rate) = if ramp_s > 0.0 && t < ramp_s {
+            let t = t.max(0.0);
+            (
+                0.5 * (1.0 - (PI * t / ramp_s).cos()),
+                0.5 * PI / ramp_s * (PI * t / ramp_s).sin(),
+            )
+        } else {
+            (1.0, 0.0)
+        };
+        let speed = scale * cruise;
+        let speed_rate = scale * cruise_rate + scale_rate * cruise;
         let (s, c) = psi.sin_cos();
         (
             heading,
@@ -561,7 +647,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 });
             }
         }
-        if closed && scenario.integrator == Integrator::Projection {
+        if closed && scenario.integrator != Integrator::Physical {
             if let Some((t_k, x_k, e_k)) = &anchor {
                 // x_ctrl(t) = Phi(τ) x_ctrl(t_k) + (∫expm) B u_k, τ as the filter computes it.
                 let tau = seconds(t_ns) - seconds(*t_k);
@@ -580,7 +666,8 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 + xt[8]
                 + rng.normal() * params.accel_noise_sigma_mps2,
             velocity_mps: match scenario.integrator {
-                Integrator::Projection => vn - ve * xt[1] + xt[2],
+                Integrator::Projection => vn * xt[1].cos() - ve * xt[1].sin() + xt[2],
+                Integrator::Linearised => vn - ve * xt[1] + xt[2],
                 Integrator::Physical => vn + xt[2],
             },
             control: if closed { device_u } else { u },
@@ -687,4 +774,44 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         gnss_outliers,
         device_epochs,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every scenario file in `data/scenarios/` named like a built-in is that built-in.
+    #[test]
+    fn scenario_files_equal_their_built_ins() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenarios");
+        let mut checked = 0;
+        for name in BUILT_IN {
+            let file = dir.join(format!("{name}.toml"));
+            if !file.exists() {
+                continue;
+            }
+            let from_file = Scenario::resolve(file.to_str().unwrap()).unwrap();
+            assert_eq!(from_file, Scenario::built_in(name).unwrap(), "{name}");
+            checked += 1;
+        }
+        assert!(checked >= 5, "only {checked} scenario files checked");
+    }
+
+    #[test]
+    fn start_from_rest_is_a_smooth_ramp() {
+        let sc = Scenario::built_in("paper-basic").unwrap();
+        let (_, v0, _) = sc.motion(-0.5);
+        assert_eq!(v0, [0.0, 0.0]);
+        // The acceleration is the derivative of the velocity (central difference).
+        for t in [1.0, 30.0, 59.0, 61.0] {
+            let (_, _, a) = sc.motion(t);
+            let (_, vp, _) = sc.motion(t + 1e-4);
+            let (_, vm, _) = sc.motion(t - 1e-4);
+            for i in 0..2 {
+                assert!((a[i] - (vp[i] - vm[i]) / 2e-4).abs() < 1e-6, "t {t}");
+            }
+        }
+        let (_, v, _) = sc.motion(100.0);
+        assert!((v[0].hypot(v[1]) - 20.0).abs() < 1e-12);
+    }
 }
