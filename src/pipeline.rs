@@ -473,6 +473,7 @@ fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
         dg_velocity_mps: e.dg.velocity_mps,
         control: e.dg.control,
         accel_east_mps2: 0.0,
+        ..Default::default()
     }
 }
 

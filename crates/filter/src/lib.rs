@@ -19,6 +19,7 @@
 #![deny(missing_docs)]
 
 pub mod accel;
+pub mod dg15;
 pub mod dg9;
 pub mod disc;
 pub mod gate;

@@ -31,6 +31,13 @@ pub struct EpochInput {
     /// Vehicle east acceleration, m/s² (consistent-form models; from filtered GNSS velocity
     /// differences for DG logs).
     pub accel_east_mps2: f64,
+    /// Vehicle north acceleration, m/s² (consistent form with the east channel).
+    pub accel_north_mps2: f64,
+    /// East-channel accelerometer output (along the horizontal axis orthogonal to H) at the
+    /// epoch, m/s² (east-channel models only).
+    pub dg_accel_east_mps2: f64,
+    /// East-channel integrator output (east velocity along that axis) at the epoch, m/s.
+    pub dg_velocity_east_mps: f64,
 }
 
 /// A measurement `y = H x + v`, `v ~ N(0, R)`.

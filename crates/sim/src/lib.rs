@@ -689,6 +689,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 dg_velocity_mps: at.velocity_mps,
                 control: at.control,
                 accel_east_mps2: 0.0,
+                ..Default::default()
             };
             let e = EpochInput {
                 accel_east_mps2: device_accel.update(seconds(t_ns), g.velocity_east_mps),
