@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use dgkf_filter::dg15::EastParams;
 use dgkf_filter::dg9::DgParams;
 use serde::{Deserialize, Serialize};
 
@@ -15,6 +16,9 @@ pub struct Config {
     pub gyro: GyroSection,
     /// `[accel]`, m/s² and s.
     pub accel: AccelSection,
+    /// `[accel_east]`: the east channel's accelerometer (east-channel models), m/s² and s;
+    /// unset keys take `[accel]`'s values.
+    pub accel_east: AccelEastSection,
     /// `[gnss]`.
     pub gnss: GnssSection,
     /// `[initial]`.
@@ -27,7 +31,8 @@ pub struct Config {
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelSection {
-    /// Model name: `dg9` (the seed paper's 9-state model).
+    /// Model name: `dg9` (the seed paper's 9-state model), `dg9-consistent`, `dg15` and
+    /// `dg15-consistent` (with the east channel).
     pub kind: String,
     /// Gravity, m/s².
     pub gravity_mps2: f64,
@@ -65,6 +70,16 @@ pub struct GyroSection {
     pub x_systematic_sigma0_deg_h: f64,
     /// Prior sigma of the systematic z drift, deg/h.
     pub z_systematic_sigma0_deg_h: f64,
+    /// East-channel models: steady-state sigma of the random drift about H, deg/h (unset:
+    /// `x_random_sigma_deg_h`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub y_random_sigma_deg_h: Option<f64>,
+    /// Its correlation time, s (unset: `x_random_tau_s`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub y_random_tau_s: Option<f64>,
+    /// Prior sigma of the systematic drift about H, deg/h (unset: `x_systematic_sigma0_deg_h`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub y_systematic_sigma0_deg_h: Option<f64>,
 }
 
 impl Default for GyroSection {
@@ -76,6 +91,9 @@ impl Default for GyroSection {
             z_random_tau_s: 300.0,
             x_systematic_sigma0_deg_h: 2.0,
             z_systematic_sigma0_deg_h: 2.0,
+            y_random_sigma_deg_h: None,
+            y_random_tau_s: None,
+            y_systematic_sigma0_deg_h: None,
         }
     }
 }
@@ -103,6 +121,24 @@ impl Default for AccelSection {
             noise_sigma_mps2: 0.01,
         }
     }
+}
+
+/// `[accel_east]`: every key optional, falling back to `[accel]`.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AccelEastSection {
+    /// Steady-state sigma of the random east accelerometer error, m/s².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub random_sigma_mps2: Option<f64>,
+    /// Its correlation time, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub random_tau_s: Option<f64>,
+    /// Prior sigma of the systematic east accelerometer error, m/s².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub systematic_sigma0_mps2: Option<f64>,
+    /// y3 measurement noise, m/s².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_sigma_mps2: Option<f64>,
 }
 
 /// `[gnss]`.
@@ -138,6 +174,12 @@ pub struct InitialSection {
     pub gamma_sigma_arcmin: f64,
     /// Prior sigma of dv_n, m/s.
     pub velocity_sigma_mps: f64,
+    /// East-channel models: prior sigma of alpha, arcmin (unset: `beta_sigma_arcmin`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alpha_sigma_arcmin: Option<f64>,
+    /// Prior sigma of dv_e, m/s (unset: `velocity_sigma_mps`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub east_velocity_sigma_mps: Option<f64>,
 }
 
 impl Default for InitialSection {
@@ -146,6 +188,8 @@ impl Default for InitialSection {
             beta_sigma_arcmin: 10.0,
             gamma_sigma_arcmin: 120.0,
             velocity_sigma_mps: 0.1,
+            alpha_sigma_arcmin: None,
+            east_velocity_sigma_mps: None,
         }
     }
 }
@@ -176,6 +220,22 @@ pub enum ModelKind {
     Dg9,
     /// The same states in the consistent form (acceleration coupling, no γ in y2).
     Dg9Consistent,
+    /// dg9 plus the east channel, paper form.
+    Dg15,
+    /// dg9 plus the east channel, consistent form.
+    Dg15Consistent,
+}
+
+impl ModelKind {
+    /// The `[model] kind` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Dg9 => "dg9",
+            ModelKind::Dg9Consistent => "dg9-consistent",
+            ModelKind::Dg15 => "dg15",
+            ModelKind::Dg15Consistent => "dg15-consistent",
+        }
+    }
 }
 
 /// A validated configuration, in SI units.
@@ -185,6 +245,8 @@ pub struct Settings {
     pub kind: ModelKind,
     /// Its parameters.
     pub params: DgParams,
+    /// The east channel's parameters (east-channel models).
+    pub east: EastParams,
     /// GNSS velocity sigma used when a record has none, m/s.
     pub default_velocity_sigma_mps: f64,
     /// Gate in sigma (0 = off).
@@ -262,9 +324,11 @@ impl Config {
         let kind = match self.model.kind.as_str() {
             "dg9" => ModelKind::Dg9,
             "dg9-consistent" => ModelKind::Dg9Consistent,
+            "dg15" => ModelKind::Dg15,
+            "dg15-consistent" => ModelKind::Dg15Consistent,
             other => {
                 return Err(invalid(format!(
-                "[model] kind = \"{other}\" is not known (available: \"dg9\", \"dg9-consistent\")"
+                "[model] kind = \"{other}\" is not known (available: \"dg9\", \"dg9-consistent\", \"dg15\", \"dg15-consistent\")"
             )))
             }
         };
@@ -287,6 +351,27 @@ impl Config {
             initial_velocity_sigma_mps: self.initial.velocity_sigma_mps,
         };
         params.validate().map_err(invalid)?;
+        let (g, a, i) = (&self.gyro, &self.accel_east, &self.initial);
+        let east = EastParams {
+            gyro_y_random_sigma_radps: g.y_random_sigma_deg_h.unwrap_or(g.x_random_sigma_deg_h)
+                * DEG_H,
+            gyro_y_random_tau_s: g.y_random_tau_s.unwrap_or(g.x_random_tau_s),
+            gyro_y_systematic_sigma0_radps: g
+                .y_systematic_sigma0_deg_h
+                .unwrap_or(g.x_systematic_sigma0_deg_h)
+                * DEG_H,
+            accel_random_sigma_mps2: a.random_sigma_mps2.unwrap_or(self.accel.random_sigma_mps2),
+            accel_random_tau_s: a.random_tau_s.unwrap_or(self.accel.random_tau_s),
+            accel_systematic_sigma0_mps2: a
+                .systematic_sigma0_mps2
+                .unwrap_or(self.accel.systematic_sigma0_mps2),
+            accel_noise_sigma_mps2: a.noise_sigma_mps2.unwrap_or(self.accel.noise_sigma_mps2),
+            initial_alpha_sigma_rad: i.alpha_sigma_arcmin.unwrap_or(i.beta_sigma_arcmin) * ARCMIN,
+            initial_velocity_sigma_mps: i.east_velocity_sigma_mps.unwrap_or(i.velocity_sigma_mps),
+        };
+        dgkf_filter::dg15::Dg15Params { dg: params, east }
+            .validate()
+            .map_err(invalid)?;
         let sv = self.gnss.velocity_sigma_mps;
         if !(sv.is_finite() && sv > 0.0) {
             return Err(invalid(format!(
@@ -309,6 +394,7 @@ impl Config {
             kind,
             accel_filter_tau_s: tau,
             params,
+            east,
             default_velocity_sigma_mps: sv,
             gate_sigma: gate,
             topics: dgkf_reader::Topics {

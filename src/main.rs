@@ -82,6 +82,10 @@ enum Command {
         /// Vehicle east acceleration, m/s² (matters for the consistent-form model).
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         accel_east_mps2: f64,
+        /// Vehicle north acceleration, m/s² (matters for the consistent form with the east
+        /// channel, `dg15-consistent`).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        accel_north_mps2: f64,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -224,6 +228,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             speed_mps,
             heading_deg,
             accel_east_mps2,
+            accel_north_mps2,
             json,
         } => {
             let settings = settings(config.as_deref())?;
@@ -233,6 +238,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 speed_mps,
                 heading_deg,
                 accel_east_mps2,
+                accel_north_mps2,
                 json,
             );
             print!("{text}");

@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use dgkf_filter::dg15::{Dg15, Dg15Consistent, Dg15Params};
 use dgkf_filter::dg9::{Dg9, Dg9Consistent};
 use dgkf_filter::gate::nis_threshold;
 use dgkf_filter::kalman::Estimate;
@@ -64,6 +65,16 @@ pub enum ProcessError {
     /// The writer thread ended early (its error is reported in its place).
     #[error("the output writer stopped")]
     WriterStopped,
+    /// The model needs the DG's east channel and a record has none.
+    #[error("{path}: model {model} needs the DG's east channel (accel_east_mps2 and velocity_east_mps in every dgkf.DirectionalGyro record), the records at t = {time_s:.3} s have none; use kind \"dg9\" or \"dg9-consistent\" for this log")]
+    NoEastChannel {
+        /// Input file.
+        path: PathBuf,
+        /// The model kind.
+        model: &'static str,
+        /// Epoch time, s (sensor time).
+        time_s: f64,
+    },
     /// Both roles exist but no GNSS epoch could be paired with DG records.
     #[error("{path}: no usable epoch: {reason}")]
     NoEpochs {
@@ -448,11 +459,32 @@ pub fn process(
     options: &ProcessOptions,
 ) -> Result<Report, ProcessError> {
     let params = settings.params;
+    let params15 = Dg15Params {
+        dg: params,
+        east: settings.east,
+    };
+    let name = settings.kind.name();
     match settings.kind {
-        ModelKind::Dg9 => run(&Dg9 { params }, "dg9", input, output, settings, options),
+        ModelKind::Dg9 => run(&Dg9 { params }, name, input, output, settings, options),
         ModelKind::Dg9Consistent => run(
             &Dg9Consistent { params },
-            "dg9-consistent",
+            name,
+            input,
+            output,
+            settings,
+            options,
+        ),
+        ModelKind::Dg15 => run(
+            &Dg15 { params: params15 },
+            name,
+            input,
+            output,
+            settings,
+            options,
+        ),
+        ModelKind::Dg15Consistent => run(
+            &Dg15Consistent { params: params15 },
+            name,
             input,
             output,
             settings,
@@ -473,6 +505,8 @@ fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
         dg_velocity_mps: e.dg.velocity_mps,
         control: e.dg.control,
         accel_east_mps2: 0.0,
+        dg_accel_east_mps2: e.dg.east.map_or(0.0, |a| a[0]),
+        dg_velocity_east_mps: e.dg.east.map_or(0.0, |a| a[1]),
         ..Default::default()
     }
 }
@@ -823,6 +857,8 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     };
     let mut nis_sum = 0.0;
     let mut accel = dgkf_filter::accel::AccelFromGnss::new(settings.accel_filter_tau_s);
+    let mut accel_north = dgkf_filter::accel::AccelFromGnss::new(settings.accel_filter_tau_s);
+    let needs_east = model.uses_east_channel();
     let mut epochs = 0usize;
     let mut truth_track = TruthTrack::default();
     let (mut raw_err, mut fwd_err) = (ErrorStats::default(), ErrorStats::default());
@@ -837,11 +873,21 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
                             sink: &mut Batcher<N, M>,
                             truth_track: &TruthTrack|
      -> Result<(), ProcessError> {
+        if needs_east && e.dg.east.is_none() {
+            return Err(ProcessError::NoEastChannel {
+                path: path.to_path_buf(),
+                model: settings.kind.name(),
+                time_s: e.time_ns as f64 * 1e-9,
+            });
+        }
         let mut ei = epoch_input(e, settings.default_velocity_sigma_mps);
-        ei.accel_east_mps2 = if e.measured {
-            accel.update(ei.time_s, ei.gnss_velocity_east_mps)
+        (ei.accel_east_mps2, ei.accel_north_mps2) = if e.measured {
+            (
+                accel.update(ei.time_s, ei.gnss_velocity_east_mps),
+                accel_north.update(ei.time_s, ei.gnss_velocity_north_mps),
+            )
         } else {
-            accel.current()
+            (accel.current(), accel_north.current())
         };
         let step = kf
             .step_with(&ei, e.measured)
@@ -1108,6 +1154,7 @@ pub fn observability_text(
     speed_mps: f64,
     heading_deg: f64,
     accel_east_mps2: f64,
+    accel_north_mps2: f64,
     json: bool,
 ) -> String {
     let psi = heading_deg.to_radians();
@@ -1117,6 +1164,7 @@ pub fn observability_text(
         gnss_velocity_east_mps: speed_mps * psi.sin(),
         gnss_velocity_sigma_mps: settings.default_velocity_sigma_mps,
         accel_east_mps2,
+        accel_north_mps2,
         ..Default::default()
     };
     fn at<Mo: Model<N, M>, const N: usize, const M: usize>(
@@ -1131,24 +1179,43 @@ pub fn observability_text(
         )
     }
     let params = settings.params;
-    let (name, (o, names)) = match settings.kind {
-        ModelKind::Dg9 => ("dg9", at(&Dg9 { params }, &e)),
-        ModelKind::Dg9Consistent => ("dg9-consistent", at(&Dg9Consistent { params }, &e)),
+    let params15 = Dg15Params {
+        dg: params,
+        east: settings.east,
     };
-    let dirs: Vec<BTreeMap<&str, f64>> = o
-        .unobservable_directions
-        .iter()
-        .map(|d| named_components(&names, d.as_slice()))
-        .collect();
+    let name = settings.kind.name();
+    // (rank, tolerance, singular values, per-state observability, named null directions)
+    fn summary<const N: usize>((o, names): (Observability<N>, [&'static str; N])) -> ObsSummary {
+        let dirs = o
+            .unobservable_directions
+            .iter()
+            .map(|d| named_components(&names, d.as_slice()))
+            .collect();
+        ObsSummary {
+            rank: o.rank,
+            tolerance: o.tolerance,
+            singular_values: o.singular_values,
+            states: names.iter().copied().zip(o.state_observable).collect(),
+            dirs,
+        }
+    }
+    let o = match settings.kind {
+        ModelKind::Dg9 => summary(at(&Dg9 { params }, &e)),
+        ModelKind::Dg9Consistent => summary(at(&Dg9Consistent { params }, &e)),
+        ModelKind::Dg15 => summary(at(&Dg15 { params: params15 }, &e)),
+        ModelKind::Dg15Consistent => summary(at(&Dg15Consistent { params: params15 }, &e)),
+    };
+    let dirs = &o.dirs;
+    let names: Vec<&str> = o.states.iter().map(|s| s.0).collect();
     if json {
         let v = serde_json::json!({
             "model": name,
             "latitude_deg": latitude_deg, "speed_mps": speed_mps, "heading_deg": heading_deg,
-            "accel_east_mps2": accel_east_mps2,
+            "accel_east_mps2": accel_east_mps2, "accel_north_mps2": accel_north_mps2,
             "rank": o.rank, "states_total": names.len(), "tolerance": o.tolerance,
             "scaling": "states scaled by their prior sigmas",
             "singular_values": o.singular_values,
-            "states": names.iter().zip(o.state_observable).map(|(n, ob)| serde_json::json!({"name": n, "observable": ob})).collect::<Vec<_>>(),
+            "states": o.states.iter().map(|(n, ob)| serde_json::json!({"name": n, "observable": ob})).collect::<Vec<_>>(),
             "unobservable_directions": dirs,
         });
         return format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default());
@@ -1165,7 +1232,7 @@ pub fn observability_text(
         s.push_str(&format!(" {v:.3e}"));
     }
     s.push('\n');
-    for (n, ob) in names.iter().zip(o.state_observable) {
+    for &(n, ob) in &o.states {
         s.push_str(&format!(
             "  {n:<8} {}\n",
             if ob {
@@ -1184,4 +1251,13 @@ pub fn observability_text(
         ));
     }
     s
+}
+
+/// What `dgkf observability` prints, for any model size.
+struct ObsSummary {
+    rank: usize,
+    tolerance: f64,
+    singular_values: Vec<f64>,
+    states: Vec<(&'static str, bool)>,
+    dirs: Vec<BTreeMap<&'static str, f64>>,
 }

@@ -1,6 +1,7 @@
 //! Vehicle acceleration for the consistent-form models from GNSS velocity alone.
 
-/// East acceleration from GNSS velocity differences, low-passed (first order, time constant
+/// One horizontal acceleration component (east, or north for the east-channel models) from GNSS
+/// velocity differences, low-passed (first order, time constant
 /// `tau_s`): `a ← a + dt/(tau + dt) · ((v_E,k − v_E,k−1)/dt − a)`. Causal, so it lags by
 /// about `tau + dt/2`. `process` and the simulator's device share it, so a replay of a
 /// consistent-form device reproduces it exactly.
@@ -21,7 +22,7 @@ impl AccelFromGnss {
         }
     }
 
-    /// Feeds the GNSS east velocity (m/s) at `time_s` (s); returns the estimate, m/s².
+    /// Feeds the GNSS velocity component (m/s) at `time_s` (s); returns the estimate, m/s².
     pub fn update(&mut self, time_s: f64, velocity_east_mps: f64) -> f64 {
         if let Some((t0, v0)) = self.previous {
             let dt = time_s - t0;

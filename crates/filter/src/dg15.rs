@@ -273,6 +273,9 @@ macro_rules! common_model_items {
         fn control(&self, e: &EpochInput) -> SVector<f64, N> {
             self.params.control(e)
         }
+        fn uses_east_channel(&self) -> bool {
+            true
+        }
     };
 }
 

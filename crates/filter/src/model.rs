@@ -69,6 +69,10 @@ pub trait Model<const N: usize, const M: usize> {
     fn control(&self, e: &EpochInput) -> SVector<f64, N>;
     /// The measurement at epoch `e`.
     fn measurement(&self, e: &EpochInput) -> Measurement<N, M>;
+    /// Does the model read the DG's east channel (`EpochInput::dg_*_east_*`)?
+    fn uses_east_channel(&self) -> bool {
+        false
+    }
 }
 
 /// One forward-filter epoch.

@@ -130,31 +130,26 @@ impl<T: Tape, const N: usize, const A: usize> RtsSmoother<T, N, A> {
         aux: &[f64; A],
     ) -> Result<()> {
         let r = &mut self.record;
-        let mut i = 0;
-        let mut put = |v: f64| {
-            r[i] = v;
-            i += 1;
-        };
         // The time travels bit-exact (an i64 in an f64's bits).
-        put(f64::from_bits(time_ns as u64));
-        post.x.iter().for_each(|&v| put(v));
-        for col in 0..N {
-            for row in 0..=col {
-                put(post.p[(row, col)]);
+        r[0] = f64::from_bits(time_ns as u64);
+        let mut i = 1;
+        i = put_slice(r, i, post.x.as_slice());
+        i = put_upper(r, i, &post.p);
+        r[i] = if link.is_some() { 1.0 } else { 0.0 };
+        i += 1;
+        match link {
+            Some((c, prior)) => {
+                i = put_slice(r, i, c.as_slice());
+                i = put_slice(r, i, prior.x.as_slice());
+                i = put_upper(r, i, &prior.p);
+            }
+            None => {
+                let n = N * N + N + N * (N + 1) / 2;
+                r[i..i + n].fill(0.0);
+                i += n;
             }
         }
-        put(if link.is_some() { 1.0 } else { 0.0 });
-        let zero = Estimate::new(SMatrix::zeros());
-        let zero_c = SMatrix::<f64, N, N>::zeros();
-        let (c, prior) = link.unwrap_or((&zero_c, &zero));
-        c.iter().for_each(|&v| put(v));
-        prior.x.iter().for_each(|&v| put(v));
-        for col in 0..N {
-            for row in 0..=col {
-                put(prior.p[(row, col)]);
-            }
-        }
-        aux.iter().for_each(|&v| put(v));
+        put_slice(r, i, aux);
         self.tape.push(&self.record).map_err(FilterError::Tape)
     }
 
@@ -199,20 +194,20 @@ impl<T: Tape, const N: usize, const A: usize> Iterator for Backward<T, N, A> {
         }
         self.remaining = self.remaining.saturating_sub(1);
         let r = &self.record;
-        let mut i = 0;
-        let mut take = || {
-            i += 1;
-            r[i - 1]
-        };
-        let time_ns = take().to_bits() as i64;
-        let x = SVector::<f64, N>::from_fn(|_, _| take());
-        let p = read_upper::<N>(&mut take);
-        let linked = take() != 0.0;
-        let c = SMatrix::<f64, N, N>::from_fn(|_, _| take());
-        let x_prior = SVector::<f64, N>::from_fn(|_, _| take());
-        let p_prior = read_upper::<N>(&mut take);
+        let time_ns = r[0].to_bits() as i64;
+        let mut i = 1;
+        let x = SVector::<f64, N>::from_column_slice(&r[i..i + N]);
+        i += N;
+        let p = read_upper::<N>(r, &mut i);
+        let linked = r[i] != 0.0;
+        i += 1;
+        let c = SMatrix::<f64, N, N>::from_column_slice(&r[i..i + N * N]);
+        i += N * N;
+        let x_prior = SVector::<f64, N>::from_column_slice(&r[i..i + N]);
+        i += N;
+        let p_prior = read_upper::<N>(r, &mut i);
         let mut aux = [0.0; A];
-        aux.iter_mut().for_each(|v| *v = take());
+        aux.copy_from_slice(&r[i..i + A]);
         let post = Estimate { x, p };
         let estimate = match (linked, self.next) {
             (true, Some(s)) => Estimate {
@@ -232,13 +227,29 @@ impl<T: Tape, const N: usize, const A: usize> Iterator for Backward<T, N, A> {
     }
 }
 
-fn read_upper<const N: usize>(take: &mut impl FnMut() -> f64) -> SMatrix<f64, N, N> {
+/// Copies `v` into `r` at `i`; returns the next offset.
+fn put_slice(r: &mut [f64], i: usize, v: &[f64]) -> usize {
+    r[i..i + v.len()].copy_from_slice(v);
+    i + v.len()
+}
+
+/// Writes the upper triangle of `p` column by column into `r` at `i`; returns the next offset.
+fn put_upper<const N: usize>(r: &mut [f64], mut i: usize, p: &SMatrix<f64, N, N>) -> usize {
+    for col in 0..N {
+        i = put_slice(r, i, &p.column(col).as_slice()[..=col]);
+    }
+    i
+}
+
+/// Reads an upper triangle written by [`put_upper`] at `*i` into a symmetric matrix.
+fn read_upper<const N: usize>(r: &[f64], i: &mut usize) -> SMatrix<f64, N, N> {
     let mut p = SMatrix::<f64, N, N>::zeros();
     for col in 0..N {
-        for row in 0..=col {
-            let v = take();
-            p[(row, col)] = v;
-            p[(col, row)] = v;
+        let v = &r[*i..*i + col + 1];
+        *i += col + 1;
+        for (row, &x) in v.iter().enumerate() {
+            p[(row, col)] = x;
+            p[(col, row)] = x;
         }
     }
     p

@@ -15,6 +15,8 @@ pub struct DgAt {
     pub velocity_mps: f64,
     /// Control `[beta rad/s, gamma rad/s, velocity m/s²]`.
     pub control: [f64; 3],
+    /// East channel `[accelerometer m/s², integrator m/s]` when both records have one.
+    pub east: Option<[f64; 2]>,
 }
 
 /// A GNSS epoch with the DG interpolated at its time.
@@ -74,6 +76,10 @@ pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
             lerp(a.control[1], b.control[1]),
             lerp(a.control[2], b.control[2]),
         ],
+        east: match (a.east, b.east) {
+            (Some(x), Some(y)) => Some([lerp(x[0], y[0]), lerp(x[1], y[1])]),
+            _ => None,
+        },
     }
 }
 
@@ -151,6 +157,7 @@ impl EpochAssembler {
                                 accel_mps2: d.accel_mps2,
                                 velocity_mps: d.velocity_mps,
                                 control: d.control,
+                                east: d.east,
                             },
                             measured: false,
                         });
@@ -194,6 +201,7 @@ mod tests {
             accel_mps2: t as f64,
             velocity_mps: 0.0,
             control: [0.0, 1.0, 0.0],
+            east: None,
         }
     }
     fn gnss(t: i64) -> GnssSample {

@@ -155,6 +155,9 @@ pub struct DgSample {
     pub velocity_mps: f64,
     /// Applied control `[beta rad/s, gamma rad/s, velocity m/s²]` (zero when absent).
     pub control: [f64; 3],
+    /// The east channel when the record has one: `[accelerometer m/s², integrator m/s]` along
+    /// the horizontal axis orthogonal to H (`accel_east_mps2`, `velocity_east_mps`).
+    pub east: Option<[f64; 2]>,
 }
 
 /// A GNSS velocity record.
@@ -185,8 +188,11 @@ pub struct TruthSample {
     pub time_ns: i64,
     /// True heading, deg.
     pub heading_deg: f64,
-    /// True error state (MODEL.md order, SI).
-    pub x: [f64; 9],
+    /// True error state (MODEL.md order, SI): dg9's nine states, then — for a DG with the
+    /// east channel — its six (zero when the record has only nine).
+    pub x: [f64; 15],
+    /// How many states the record carried (9 or 15).
+    pub states: usize,
 }
 
 /// A strapdown IMU sample (sensor frame).
@@ -280,6 +286,10 @@ struct DgJson {
     velocity_mps: f64,
     #[serde(default)]
     control: Option<ControlJson>,
+    #[serde(default)]
+    accel_east_mps2: Option<f64>,
+    #[serde(default)]
+    velocity_east_mps: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
@@ -312,7 +322,7 @@ struct GnssJson {
 struct TruthJson {
     timestamp: Time,
     heading_deg: f64,
-    x: [f64; 9],
+    x: Vec<f64>,
 }
 
 /// Largest plausible vehicle speed, m/s: faster GNSS records are rejected.
@@ -443,8 +453,21 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                 c.beta_radps,
                 c.gamma_radps,
                 c.velocity_mps2,
+                m.accel_east_mps2.unwrap_or(0.0),
+                m.velocity_east_mps.unwrap_or(0.0),
             ])?;
+            let east = match (m.accel_east_mps2, m.velocity_east_mps) {
+                (Some(a), Some(v)) => Some([a, v]),
+                (None, None) => None,
+                _ => {
+                    return Err(Bad::new(
+                        "incomplete east channel",
+                        "accel_east_mps2 and velocity_east_mps must come together".to_string(),
+                    ))
+                }
+            };
             Ok(Sample::Dg(DgSample {
+                east,
                 time_ns: m.timestamp.ns()?,
                 heading_deg: m.heading_deg.rem_euclid(360.0),
                 accel_mps2: m.accel_mps2,
@@ -500,12 +523,21 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
         }
         Role::Truth => {
             let m: TruthJson = serde_json::from_slice(data).map_err(bad)?;
+            if m.x.len() != 9 && m.x.len() != 15 {
+                return Err(Bad::new(
+                    "invalid json",
+                    format!("dgkf.Truth: x has {} numbers, expected 9 or 15", m.x.len()),
+                ));
+            }
             finite(&m.x)?;
             finite(&[m.heading_deg])?;
+            let mut x = [0.0; 15];
+            x[..m.x.len()].copy_from_slice(&m.x);
             Ok(Sample::Truth(TruthSample {
                 time_ns: m.timestamp.ns()?,
                 heading_deg: m.heading_deg,
-                x: m.x,
+                x,
+                states: m.x.len(),
             }))
         }
         Role::Imu => {

@@ -15,6 +15,7 @@ pub mod rng;
 use std::path::Path;
 
 use dgkf_filter::accel::AccelFromGnss;
+use dgkf_filter::dg15::{self, Dg15, Dg15Consistent, Dg15Params, EastParams};
 use dgkf_filter::dg9::{Dg9, Dg9Consistent, DgParams};
 use dgkf_filter::disc::discretize;
 use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
@@ -86,8 +87,13 @@ pub struct Scenario {
     /// Truth propagation steps per DG record (exact discretisation each; the default 3 at the
     /// default 20 Hz DG rate propagates the truth at 60 Hz).
     pub internal_substeps: usize,
-    /// The closed-loop device's model: `dg9` or `dg9-consistent`.
+    /// The closed-loop device's model (and the replay config's kind): `dg9`, `dg9-consistent`,
+    /// or with `east_channel`, `dg15` / `dg15-consistent`.
     pub device_model: String,
+    /// Give the DG a second horizontal-correction channel along the axis orthogonal to H: the
+    /// truth gets its six error states (docs/model.md, "The east channel"; same error class as
+    /// the H channel) and each `/dg` record `accel_east_mps2` and `velocity_east_mps`.
+    pub east_channel: bool,
     /// The device's `[gnss] accel_filter_tau_s` (consistent device), s.
     pub device_accel_tau_s: f64,
     /// DG record period, s.
@@ -167,6 +173,7 @@ impl Default for Scenario {
             integrator: Integrator::Projection,
             internal_substeps: 3,
             device_model: "dg9".into(),
+            east_channel: false,
             device_accel_tau_s: 1.0,
             dg_period_s: 0.05,
             dg_start_s: -0.5,
@@ -407,11 +414,19 @@ impl Scenario {
                 self.internal_substeps
             ));
         }
-        if !matches!(self.device_model.as_str(), "dg9" | "dg9-consistent") {
-            return Err(format!(
-                "device_model must be \"dg9\" or \"dg9-consistent\", got {:?}",
-                self.device_model
-            ));
+        match (self.device_model.as_str(), self.east_channel) {
+            ("dg9" | "dg9-consistent", _) | ("dg15" | "dg15-consistent", true) => {}
+            ("dg15" | "dg15-consistent", false) => {
+                return Err(format!(
+                    "device_model {:?} needs east_channel = true",
+                    self.device_model
+                ))
+            }
+            (other, _) => {
+                return Err(format!(
+                    "device_model must be \"dg9\", \"dg9-consistent\", \"dg15\" or \"dg15-consistent\", got {other:?}"
+                ))
+            }
         }
         if self.closed_loop() && (self.control_gains != [0.0; 3]) {
             return Err(
@@ -441,6 +456,15 @@ impl Scenario {
             initial_gamma_sigma_rad: self.initial_gamma_sigma_arcmin * ARCMIN,
             initial_velocity_sigma_mps: self.initial_velocity_sigma_mps,
             ..DgParams::default()
+        }
+    }
+
+    /// The error model with the east channel (same class as the H channel).
+    pub fn params15(&self) -> Dg15Params {
+        let dg = self.params();
+        Dg15Params {
+            dg,
+            east: EastParams::like(&dg),
         }
     }
 
@@ -502,29 +526,65 @@ pub struct SimStats {
     pub device_epochs: usize,
 }
 
-/// The closed-loop device's filter, in either form.
+/// The truth's state size: dg9's nine plus the east channel's six (zero without it).
+const NT: usize = dg15::N;
+
+/// A dg9-sized matrix in the top-left corner of a truth-sized one.
+fn embed_matrix(m: &SMatrix<f64, 9, 9>) -> SMatrix<f64, NT, NT> {
+    let mut out = SMatrix::<f64, NT, NT>::zeros();
+    out.fixed_view_mut::<9, 9>(0, 0).copy_from(m);
+    out
+}
+
+/// A dg9-sized vector in the first rows of a truth-sized one.
+fn embed_vector(v: &SVector<f64, 9>) -> SVector<f64, NT> {
+    let mut out = SVector::<f64, NT>::zeros();
+    out.fixed_rows_mut::<9>(0).copy_from(v);
+    out
+}
+
+/// The closed-loop device's filter, in any of the four forms.
 enum Device<'m> {
     Paper(ForwardFilter<'m, Dg9, 9, 2>),
     Consistent(ForwardFilter<'m, Dg9Consistent, 9, 2>),
+    East(ForwardFilter<'m, Dg15, 15, 4>),
+    EastConsistent(ForwardFilter<'m, Dg15Consistent, 15, 4>),
 }
 
 impl Device<'_> {
-    fn step(&mut self, e: &EpochInput) -> Result<dgkf_filter::kalman::Estimate<9>, SimError> {
+    /// One epoch: the posterior state and sigma (the device's own size).
+    fn step(&mut self, e: &EpochInput) -> Result<(Vec<f64>, Vec<f64>), SimError> {
+        fn out<const N: usize>(p: dgkf_filter::kalman::Estimate<N>) -> (Vec<f64>, Vec<f64>) {
+            (p.x.as_slice().to_vec(), p.sigma().as_slice().to_vec())
+        }
         Ok(match self {
-            Device::Paper(f) => f.step(e)?.posterior,
-            Device::Consistent(f) => f.step(e)?.posterior,
+            Device::Paper(f) => out(f.step(e)?.posterior),
+            Device::Consistent(f) => out(f.step(e)?.posterior),
+            Device::East(f) => out(f.step(e)?.posterior),
+            Device::EastConsistent(f) => out(f.step(e)?.posterior),
         })
     }
     fn set_last_control(&mut self, u: [f64; 3]) {
         match self {
             Device::Paper(f) => f.set_last_control(u),
             Device::Consistent(f) => f.set_last_control(u),
+            Device::East(f) => f.set_last_control(u),
+            Device::EastConsistent(f) => f.set_last_control(u),
         }
     }
-    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, 9, 9> {
+    /// The device model's A and B u, truth-sized.
+    fn system(&self, e: &EpochInput) -> (SMatrix<f64, NT, NT>, SVector<f64, NT>) {
         match self {
-            Device::Paper(f) => f.model().system_matrix(e),
-            Device::Consistent(f) => f.model().system_matrix(e),
+            Device::Paper(f) => (
+                embed_matrix(&f.model().system_matrix(e)),
+                embed_vector(&f.model().control(e)),
+            ),
+            Device::Consistent(f) => (
+                embed_matrix(&f.model().system_matrix(e)),
+                embed_vector(&f.model().control(e)),
+            ),
+            Device::East(f) => (f.model().system_matrix(e), f.model().control(e)),
+            Device::EastConsistent(f) => (f.model().system_matrix(e), f.model().control(e)),
         }
     }
 }
@@ -533,18 +593,28 @@ impl Device<'_> {
 const SAME_INSTANT_NS: i64 = 1000;
 
 /// `x = L n` with `L Lᵀ = Q` for a PSD (possibly singular) Q, via its eigen-decomposition.
-fn sqrt_psd(q: &SMatrix<f64, 9, 9>) -> SMatrix<f64, 9, 9> {
-    let e = q.symmetric_eigen();
-    let d = SMatrix::<f64, 9, 9>::from_diagonal(&e.eigenvalues.map(|l| l.max(0.0).sqrt()));
-    e.eigenvectors * d
+fn sqrt_psd<const K: usize>(q: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
+    let e = nalgebra::DMatrix::from_column_slice(K, K, q.as_slice()).symmetric_eigen();
+    let d = nalgebra::DMatrix::from_diagonal(&e.eigenvalues.map(|l| l.max(0.0).sqrt()));
+    SMatrix::<f64, K, K>::from_column_slice((e.eigenvectors * d).as_slice())
 }
 
 /// Simulates `scenario` with `seed` and writes `/dg`, `/gnss` and `/truth` to `output`.
 pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStats, SimError> {
     let mut rng = Rng::new(seed);
     let params = scenario.params();
+    let params15 = scenario.params15();
+    let east = scenario.east_channel;
     let model = Dg9 { params };
-    let w = model.noise_intensity();
+    let consistent = Dg9Consistent { params };
+    let model15 = Dg15 { params: params15 };
+    let consistent15 = Dg15Consistent { params: params15 };
+    // The truth's noise intensity (the east channel's states stay zero without it).
+    let w = if east {
+        model15.noise_intensity()
+    } else {
+        embed_matrix(&model.noise_intensity())
+    };
     let lat = scenario.latitude_deg.to_radians();
     let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
     let ch_dg = mcap.channel("/dg", "dgkf.DirectionalGyro")?;
@@ -553,8 +623,14 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
     let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
     let to_ns = |t: f64| t0_ns + (t * 1e9).round() as i64;
 
-    let sigma0 = params.prior_sigmas();
-    let mut x = SVector::<f64, 9>::from_fn(|i, _| sigma0[i] * rng.normal());
+    // The prior draw: dg9's nine states first (the same draws with or without the east
+    // channel), then the east channel's six.
+    let sigma0 = params15.prior_sigmas();
+    let n_truth = if east { NT } else { 9 };
+    let mut x = SVector::<f64, NT>::zeros();
+    for i in 0..n_truth {
+        x[i] = sigma0[i] * rng.normal();
+    }
     let n_dg =
         ((scenario.duration_s - scenario.dg_start_s) / scenario.dg_period_s).floor() as usize + 40;
     let n_gnss = ((scenario.duration_s - scenario.gnss_start_s) / scenario.gnss_period_s)
@@ -568,20 +644,22 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
     // the response of the truth to its control, x = x_free + x_ctrl, with x_ctrl propagated by
     // the filter's own discrete model (so the estimation error cannot depend on the control).
     let closed = scenario.closed_loop();
-    let consistent = Dg9Consistent { params };
     let mut device = match scenario.device_model.as_str() {
         "dg9-consistent" => Device::Consistent(ForwardFilter::new(&consistent, None)),
+        "dg15" => Device::East(ForwardFilter::new(&model15, None)),
+        "dg15-consistent" => Device::EastConsistent(ForwardFilter::new(&consistent15, None)),
         _ => Device::Paper(ForwardFilter::new(&model, None)),
     };
     let mut device_accel = AccelFromGnss::new(scenario.device_accel_tau_s);
+    let mut device_accel_north = AccelFromGnss::new(scenario.device_accel_tau_s);
     let ch_device = if closed {
         Some(mcap.channel("/sim/device_state", "dgkf.ErrorState")?)
     } else {
         None
     };
-    let mut x_ctrl = SVector::<f64, 9>::zeros();
+    let mut x_ctrl = SVector::<f64, NT>::zeros();
     // (epoch time ns, x_ctrl at the epoch, the epoch's input, the control held from it)
-    let mut anchor: Option<(i64, SVector<f64, 9>, EpochInput)> = None;
+    let mut anchor: Option<(i64, SVector<f64, NT>, EpochInput)> = None;
     let mut device_u = [0.0; 3];
     let mut previous_dg: Option<DgSample> = None;
     let mut gnss_now: Option<GnssSample> = None;
@@ -651,8 +729,9 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             if let Some((t_k, x_k, e_k)) = &anchor {
                 // x_ctrl(t) = Phi(τ) x_ctrl(t_k) + (∫expm) B u_k, τ as the filter computes it.
                 let tau = seconds(t_ns) - seconds(*t_k);
-                let d = discretize(&device.system_matrix(e_k), &w, tau)?;
-                x_ctrl = d.phi * x_k + d.integral * model.control(e_k);
+                let (a_k, bu_k) = device.system(e_k);
+                let d = discretize(&a_k, &w, tau)?;
+                x_ctrl = d.phi * x_k + d.integral * bu_k;
             }
         }
         let xt = x + x_ctrl;
@@ -671,6 +750,23 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 Integrator::Physical => vn + xt[2],
             },
             control: if closed { device_u } else { u },
+            // The east channel: accelerometer g·alpha + dae_c + dae_r + noise along the axis
+            // orthogonal to H, integrator v·e (+ dv_e) in the same three truths.
+            east: east.then(|| {
+                use dg15::idx::{ALPHA, DAE_C, DAE_R, DV_E};
+                let g = xt[1];
+                [
+                    params.gravity_mps2 * xt[ALPHA]
+                        + xt[DAE_C]
+                        + xt[DAE_R]
+                        + rng.normal() * params15.east.accel_noise_sigma_mps2,
+                    match scenario.integrator {
+                        Integrator::Projection => ve * g.cos() + vn * g.sin() + xt[DV_E],
+                        Integrator::Linearised => ve + vn * g + xt[DV_E],
+                        Integrator::Physical => ve + xt[DV_E],
+                    },
+                ]
+            }),
         };
         if let (Some(g), Some(prev)) = (gnss_now.take(), previous_dg) {
             // A device epoch: the DG as `process` interpolates it, the filter step, the new
@@ -691,12 +787,15 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 accel_east_mps2: 0.0,
                 ..Default::default()
             };
+            let [dg_accel_east_mps2, dg_velocity_east_mps] = at.east.unwrap_or_default();
             let e = EpochInput {
                 accel_east_mps2: device_accel.update(seconds(t_ns), g.velocity_east_mps),
+                accel_north_mps2: device_accel_north.update(seconds(t_ns), g.velocity_north_mps),
+                dg_accel_east_mps2,
+                dg_velocity_east_mps,
                 ..e
             };
-            let posterior = device.step(&e)?;
-            let xh = posterior.x;
+            let (xh, sigma) = device.step(&e)?;
             let kc = scenario.closed_loop_gains;
             let comp = if scenario.compensate_x_drift {
                 xh[3]
@@ -709,14 +808,13 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             device.set_last_control(held);
             anchor = Some((t_ns, x_ctrl, EpochInput { control: held, ..e }));
             if let Some(ch) = ch_device {
-                let sigma = posterior.sigma();
                 mcap.json(
                     ch,
                     t_ns as u64,
                     &dgkf_writer::messages::ErrorState {
                         timestamp: Time::from_ns(t_ns),
-                        x: xh.as_slice(),
-                        sigma: sigma.as_slice(),
+                        x: &xh,
+                        sigma: &sigma,
                     },
                 )?;
             }
@@ -729,6 +827,10 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             "accel_mps2": dg.accel_mps2,
             "velocity_mps": dg.velocity_mps,
         });
+        if let Some([a, v]) = dg.east {
+            rec["accel_east_mps2"] = a.into();
+            rec["velocity_east_mps"] = v.into();
+        }
         if k != [0.0; 3] || closed {
             let c = dg.control;
             rec["control"] =
@@ -738,7 +840,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         let truth = serde_json::json!({
             "timestamp": Time::from_ns(to_ns(t)),
             "heading_deg": heading,
-            "x": xt.as_slice(),
+            "x": &xt.as_slice()[..n_truth],
         });
         mcap.json(ch_truth, to_ns(t) as u64, &truth)?;
         dg_records += 1;
@@ -749,22 +851,39 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         let physical = scenario.integrator == Integrator::Physical;
         let h = scenario.dg_period_s / scenario.internal_substeps as f64;
         for j in 0..scenario.internal_substeps {
-            let (_, [_, ve_j], [_, ae_j]) = scenario.motion(t + j as f64 * h);
+            let (_, [vn_j, ve_j], [an_j, ae_j]) = scenario.motion(t + j as f64 * h);
             let e = EpochInput {
                 latitude_rad: lat,
+                gnss_velocity_north_mps: vn_j,
                 gnss_velocity_east_mps: ve_j,
                 accel_east_mps2: ae_j,
+                accel_north_mps2: an_j,
                 control: if physical && closed { device_u } else { u },
                 ..Default::default()
             };
-            let a = if physical {
-                consistent.system_matrix(&e)
-            } else {
-                model.system_matrix(&e)
+            let (a, bu) = match (east, physical) {
+                (false, true) => (
+                    embed_matrix(&consistent.system_matrix(&e)),
+                    embed_vector(&model.control(&e)),
+                ),
+                (false, false) => (
+                    embed_matrix(&model.system_matrix(&e)),
+                    embed_vector(&model.control(&e)),
+                ),
+                (true, true) => (consistent15.system_matrix(&e), model15.control(&e)),
+                (true, false) => (model15.system_matrix(&e), model15.control(&e)),
             };
             let d = discretize(&a, &w, h)?;
-            let noise = SVector::<f64, 9>::from_fn(|_, _| rng.normal());
-            x = d.phi * x + d.integral * model.control(&e) + sqrt_psd(&d.qd) * noise;
+            x = d.phi * x + d.integral * bu;
+            if east {
+                let noise = SVector::<f64, NT>::from_fn(|_, _| rng.normal());
+                x += sqrt_psd(&d.qd) * noise;
+            } else {
+                // Nine draws on dg9's block: the same noise as a dg9-only truth.
+                let noise = SVector::<f64, 9>::from_fn(|_, _| rng.normal());
+                let q9: SMatrix<f64, 9, 9> = d.qd.fixed_view::<9, 9>(0, 0).into_owned();
+                x += embed_vector(&(sqrt_psd(&q9) * noise));
+            }
         }
     }
     mcap.finish()?.commit()?;
