@@ -219,7 +219,7 @@ pub enum Integrator {
 }
 
 /// Names of the built-in scenarios.
-pub const BUILT_IN: [&str; 11] = [
+pub const BUILT_IN: [&str; 16] = [
     "reference",
     "reference-control",
     "sample",
@@ -231,7 +231,21 @@ pub const BUILT_IN: [&str; 11] = [
     "paper-drift-2degh",
     "paper-north",
     "paper-turns",
+    "paper-basic-east",
+    "paper-compensated-east",
+    "paper-drift-2degh-east",
+    "paper-north-east",
+    "north-south-speed-east",
 ];
+
+/// A scenario's DG with the east channel (docs/model.md), closed on the paper-form dg15.
+fn with_east(s: Scenario) -> Scenario {
+    Scenario {
+        east_channel: true,
+        device_model: "dg15".into(),
+        ..s
+    }
+}
 
 /// The seed paper's case as dgkf reads it (docs/results.md explains every choice): a car
 /// starting from rest, accelerating over 60 s to 20 m/s on a straight leg at 45°, 50° N, ten
@@ -314,6 +328,23 @@ impl Scenario {
                 speed_amplitude_mps: 5.0,
                 speed_period_s: 60.0,
                 ..paper_basic()
+            }),
+            // The four paper cases with the east channel (issue: all headings).
+            "paper-basic-east"
+            | "paper-compensated-east"
+            | "paper-drift-2degh-east"
+            | "paper-north-east" => {
+                Scenario::built_in(name.trim_end_matches("-east")).map(with_east)
+            }
+            // A north–south leg with speed changes on a physical integrator: heading is
+            // learnt from north acceleration only through the east channel.
+            "north-south-speed-east" => Some(Scenario {
+                heading_base_deg: 0.0,
+                speed_amplitude_mps: 5.0,
+                speed_period_s: 60.0,
+                integrator: Integrator::Physical,
+                device_model: "dg15-consistent".into(),
+                ..with_east(paper_basic())
             }),
             _ => None,
         }
