@@ -40,6 +40,15 @@ enum Command {
         /// Fail on the first bad record instead of skipping it.
         #[arg(long)]
         strict: bool,
+        /// Drop GNSS records in a window START:DURATION (seconds from the first GNSS record)
+        /// to test dead reckoning; repeatable.
+        #[arg(
+            long = "gnss-outage",
+            value_name = "START:DURATION",
+            value_parser = parse_outage,
+            allow_hyphen_values = true
+        )]
+        gnss_outage: Vec<(f64, f64)>,
     },
     /// Write a synthetic log with /truth.
     Simulate {
@@ -92,6 +101,25 @@ enum Command {
     },
 }
 
+/// `START:DURATION` in seconds (start ≥ 0, duration > 0).
+fn parse_outage(s: &str) -> Result<(f64, f64), String> {
+    let (a, d) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}` is not START:DURATION (seconds)"))?;
+    let num = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("`{v}` in `{s}` is not a number of seconds"))
+    };
+    let (start, duration) = (num(a)?, num(d)?);
+    if !(start.is_finite() && start >= 0.0 && duration.is_finite() && duration > 0.0) {
+        return Err(format!(
+            "`{s}`: START must be >= 0 and DURATION > 0 (seconds)"
+        ));
+    }
+    Ok((start, duration))
+}
+
 /// Exit codes (docs/usage.md): 0 success, 1 the input or a run failed, 2 usage or config error.
 enum Failure {
     Input(anyhow::Error),
@@ -128,6 +156,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             report,
             no_passthrough,
             strict,
+            gnss_outage,
         } => {
             let settings = settings(config.as_deref())?;
             let output = output.unwrap_or_else(|| default_output(&input));
@@ -141,6 +170,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 smooth,
                 no_passthrough,
                 strict,
+                gnss_outages: gnss_outage,
             };
             let rep =
                 process(&input, &output, &settings, &options).map_err(|e| input_err(e.into()))?;

@@ -30,6 +30,29 @@ pub struct ProcessOptions {
     pub no_passthrough: bool,
     /// Turn the first bad record into an error.
     pub strict: bool,
+    /// GNSS outages to cut in: `(start s, duration s)` from the first GNSS record; GNSS
+    /// records inside are dropped (the filter coasts), as peer tools offer for testing.
+    pub gnss_outages: Vec<(f64, f64)>,
+}
+
+/// The `--gnss-outage` windows, anchored at the first GNSS record once it is seen.
+#[derive(Clone, Debug, Default)]
+struct Outages {
+    windows_s: Vec<(f64, f64)>,
+    first_gnss_ns: Option<i64>,
+}
+
+impl Outages {
+    /// Is `t_ns` inside a window?
+    fn contains(&self, t_ns: i64) -> bool {
+        let Some(first) = self.first_gnss_ns else {
+            return false;
+        };
+        let rel_s = (t_ns - first) as f64 * 1e-9;
+        self.windows_s
+            .iter()
+            .any(|&(start, duration)| rel_s >= start && rel_s < start + duration)
+    }
 }
 
 /// Why `process` failed.
@@ -139,6 +162,11 @@ pub struct GnssReport {
     pub dropped_after_last_dg: usize,
     /// GNSS records inside a DG gap.
     pub dropped_in_dg_gap: usize,
+    /// GNSS records dropped by `--gnss-outage`.
+    pub dropped_in_outages: usize,
+    /// The `--gnss-outage` windows, `[start s, duration s]` from the first GNSS record.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub outages_s: Vec<[f64; 2]>,
 }
 
 /// Per-channel counts in the report.
@@ -163,6 +191,12 @@ pub struct TruthMetric {
     pub mean_abs_last_50s_arcmin: f64,
     /// Epochs compared.
     pub epochs: usize,
+    /// RMS over the epochs inside `--gnss-outage` windows, arcmin.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outage_rms_arcmin: Option<f64>,
+    /// Epochs inside those windows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outage_epochs: Option<usize>,
 }
 
 /// `truth` in the report (present when the input has `/truth`).
@@ -183,19 +217,35 @@ struct ErrorStats {
     sum_sq: f64,
     n: usize,
     last: std::collections::VecDeque<(i64, f64)>,
+    /// Outage windows were given (the outage metric is reported even when empty).
+    outages_given: bool,
+    outage_sum_sq: f64,
+    outage_n: usize,
 }
 
 impl ErrorStats {
     const WINDOW_NS: i64 = 50_000_000_000;
 
-    /// Adds `estimate − truth` (deg, wrapped) at `time_ns`; NaN truth is skipped.
-    fn add(&mut self, time_ns: i64, estimate_deg: f64, truth_deg: f64) {
+    fn new(outages: &Outages) -> Self {
+        ErrorStats {
+            outages_given: !outages.windows_s.is_empty(),
+            ..Default::default()
+        }
+    }
+
+    /// Adds `estimate − truth` (deg, wrapped) at `time_ns`, also to the outage metric when
+    /// `in_outage`; NaN truth is skipped.
+    fn add(&mut self, time_ns: i64, estimate_deg: f64, truth_deg: f64, in_outage: bool) {
         if !truth_deg.is_finite() {
             return;
         }
         let err_arcmin = heading_difference_deg(estimate_deg, truth_deg) * 60.0;
         self.sum_sq += err_arcmin * err_arcmin;
         self.n += 1;
+        if in_outage {
+            self.outage_sum_sq += err_arcmin * err_arcmin;
+            self.outage_n += 1;
+        }
         self.last.push_back((time_ns, err_arcmin.abs()));
         while self
             .last
@@ -212,28 +262,35 @@ impl ErrorStats {
             mean_abs_last_50s_arcmin: self.last.iter().map(|e| e.1).sum::<f64>()
                 / self.last.len() as f64,
             epochs: self.n,
+            outage_rms_arcmin: (self.outage_n > 0)
+                .then(|| (self.outage_sum_sq / self.outage_n as f64).sqrt()),
+            outage_epochs: self.outages_given.then_some(self.outage_n),
         })
     }
 }
 
-/// The true heading at epoch times, interpolated between the last two `/truth` records.
+/// The true heading at epoch times, interpolated between `/truth` records. It keeps the records
+/// back to the oldest epoch not yet handled: coast epochs inside a GNSS outage are handled
+/// only when the outage ends (bounded by the outage's length, like the coast epochs).
 #[derive(Clone, Debug, Default)]
 struct TruthTrack {
-    previous: Option<(i64, f64)>,
-    latest: Option<(i64, f64)>,
+    records: std::collections::VecDeque<(i64, f64)>,
 }
 
 impl TruthTrack {
     fn push(&mut self, time_ns: i64, heading_deg: f64) {
-        self.previous = self.latest;
-        self.latest = Some((time_ns, heading_deg));
+        self.records.push_back((time_ns, heading_deg));
     }
 
-    /// The heading at `t`, or NaN when `t` is not between the two records.
-    fn at(&self, t: i64) -> f64 {
-        match (self.previous, self.latest) {
-            (_, Some((t1, h1))) if t1 == t => h1,
-            (Some((t0, h0)), Some((t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
+    /// The heading at `t` (epochs come in time order), or NaN when `t` is outside the records;
+    /// records before the one at or just before `t` are dropped.
+    fn at(&mut self, t: i64) -> f64 {
+        while self.records.len() >= 2 && self.records[1].0 <= t {
+            self.records.pop_front();
+        }
+        match (self.records.front(), self.records.get(1)) {
+            (Some(&(t0, h0)), _) if t0 == t => h0,
+            (Some(&(t0, h0)), Some(&(t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
                 lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64)
             }
             _ => f64::NAN,
@@ -861,7 +918,12 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     let needs_east = model.uses_east_channel();
     let mut epochs = 0usize;
     let mut truth_track = TruthTrack::default();
-    let (mut raw_err, mut fwd_err) = (ErrorStats::default(), ErrorStats::default());
+    let mut outages = Outages {
+        windows_s: options.gnss_outages.clone(),
+        first_gnss_ns: None,
+    };
+    gnss.outages_s = outages.windows_s.iter().map(|&(a, d)| [a, d]).collect();
+    let (mut raw_err, mut fwd_err) = (ErrorStats::new(&outages), ErrorStats::new(&outages));
     let mut last_measured: Option<i64> = None;
     let mut first_last: Option<(i64, i64)> = None;
     let mut worst: Option<(Observability<N>, i64)> = None;
@@ -871,7 +933,8 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
 
     let mut handle_epoch = |e: &Epoch,
                             sink: &mut Batcher<N, M>,
-                            truth_track: &TruthTrack|
+                            truth_track: &mut TruthTrack,
+                            outages: &Outages|
      -> Result<(), ProcessError> {
         if needs_east && e.dg.east.is_none() {
             return Err(ProcessError::NoEastChannel {
@@ -927,11 +990,13 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         let post = step.posterior;
         let truth_heading = truth_track.at(ei.time_ns);
         let gi = model.gamma_index();
-        raw_err.add(ei.time_ns, e.dg.heading_deg, truth_heading);
+        let in_outage = outages.contains(ei.time_ns);
+        raw_err.add(ei.time_ns, e.dg.heading_deg, truth_heading, in_outage);
         fwd_err.add(
             ei.time_ns,
             corrected_heading_deg(e.dg.heading_deg, post.x[gi]),
             truth_heading,
+            in_outage,
         );
         let aux = [
             e.dg.heading_deg,
@@ -981,9 +1046,18 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
                 if let dgkf_reader::Sample::Truth(t) = &sample {
                     truth_track.push(t.time_ns, t.heading_deg);
                 }
+                if let dgkf_reader::Sample::Gnss(g) = &sample {
+                    if outages.first_gnss_ns.is_none() {
+                        outages.first_gnss_ns = Some(g.time_ns);
+                    }
+                    if outages.contains(g.time_ns) {
+                        gnss.dropped_in_outages += 1;
+                        continue;
+                    }
+                }
                 assembler.push(&sample);
                 while let Some(e) = assembler.pop() {
-                    handle_epoch(&e, sink, &truth_track)?;
+                    handle_epoch(&e, sink, &mut truth_track, &outages)?;
                 }
             }
         }
@@ -1071,7 +1145,13 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         0.0
     };
     let smoothed_err = match smoother {
-        Some(sm) => Some(smooth_out::<_, N, M>(sm, sink, path, model.gamma_index())?),
+        Some(sm) => Some(smooth_out::<_, N, M>(
+            sm,
+            sink,
+            path,
+            model.gamma_index(),
+            &outages,
+        )?),
         None => None,
     };
     let truth = match (raw_err.metric(), fwd_err.metric()) {
@@ -1102,8 +1182,9 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
     sink: &mut Batcher<N, M>,
     path: &Path,
     gamma_index: usize,
+    outages: &Outages,
 ) -> Result<ErrorStats, ProcessError> {
-    let mut errors = ErrorStats::default();
+    let mut errors = ErrorStats::new(outages);
     let filter_err = |source| ProcessError::Filter {
         path: path.to_path_buf(),
         time_s: f64::NAN,
@@ -1136,6 +1217,7 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
             time_ns,
             corrected_heading_deg(aux[AUX_RAW_HEADING], x[gamma_index]),
             aux[AUX_TRUTH_HEADING],
+            outages.contains(time_ns),
         );
         sink.send(OutRecord::Smoothed {
             time_ns,

@@ -349,3 +349,59 @@ fn shipped_sample_regenerates() {
         "data/sample.mcap differs from `dgkf simulate --scenario sample --seed 1`"
     );
 }
+
+/// `--gnss-outage START:DURATION` drops GNSS records in windows from the first GNSS record:
+/// the filter coasts through them, the report counts them and scores the truth inside them.
+#[test]
+fn gnss_outage_windows_are_cut_in_and_scored() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("ref.mcap");
+    dgkf_sim::simulate(&dgkf_sim::Scenario::built_in("reference").unwrap(), 3, &log).unwrap();
+    let out = dir.path().join("o.mcap");
+    let r = process(
+        &log,
+        &out,
+        &[
+            "--smooth",
+            "--gnss-outage",
+            "100:20",
+            "--gnss-outage",
+            "250.5:10",
+        ],
+    );
+    let g = &r["gnss"];
+    // 10 Hz GNSS: 200 + 100 records inside the windows.
+    assert_eq!(g["dropped_in_outages"], 300, "{g}");
+    assert_eq!(g["epochs"], 4000 - 300);
+    assert_eq!(
+        g["outages_s"],
+        serde_json::json!([[100.0, 20.0], [250.5, 10.0]])
+    );
+    assert!(g["coast_epochs"].as_u64().unwrap() >= 28, "{g}");
+    assert!(
+        (g["longest_gap_s"].as_f64().unwrap() - 20.1).abs() < 0.05,
+        "{g}"
+    );
+    // Coasting, the forward sigma grows inside the window; the truth metric inside it exists
+    // for every track and the smoother does better there than the forward filter.
+    let t = &r["truth"];
+    for track in ["raw", "forward", "smoothed"] {
+        assert!(t[track]["outage_epochs"].as_u64().unwrap() >= 28, "{t}");
+        assert!(t[track]["outage_rms_arcmin"].as_f64().unwrap() > 0.0);
+    }
+    assert!(
+        t["smoothed"]["outage_rms_arcmin"].as_f64().unwrap()
+            < t["forward"]["outage_rms_arcmin"].as_f64().unwrap(),
+        "{t}"
+    );
+    // Without windows the outage fields are absent.
+    let r = process(&log, &out, &[]);
+    assert!(r["gnss"].get("outages_s").is_none());
+    assert!(r["truth"]["forward"].get("outage_rms_arcmin").is_none());
+    // A malformed window is a usage error naming it.
+    for bad in ["10", "a:5", "5:-1", "-1:5"] {
+        let o = dgkf(&["process", log.to_str().unwrap(), "--gnss-outage", bad]);
+        assert_eq!(o.status.code(), Some(2), "{bad}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(bad), "{bad}");
+    }
+}

@@ -172,3 +172,64 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
         "ROS channels pass through"
     );
 }
+
+/// The strapdown core on the real drive's first seconds (at rest): the mounting from
+/// `/tf_static` is the README's matrix, levelling puts the rotated specific force on base_link's
+/// up axis, and the uncorrected mechanisation turns at the large z-gyro bias (the README's
+/// "about −620 deg/h": base_link's z rate averages +625 deg/h at rest, a counter-clockwise turn,
+/// so the heading reading falls at that rate less the vertical Earth rate).
+#[test]
+fn real_drive_mounting_levelling_and_raw_heading_drift() {
+    use dgkf_nav::{level_from_specific_force, Mounting, Strapdown};
+    use nalgebra::{Matrix3, Vector3};
+    let path = shared().join("data/drive_0708.mcap");
+    let mut s = SampleStream::new(McapSource::open(&path).unwrap(), StreamOptions::default());
+    let mut imu = Vec::new();
+    while let Some(x) = s.next_sample() {
+        if let Sample::Imu(i) = x.unwrap() {
+            imu.push(i);
+            if imu.len() == 1000 {
+                break;
+            }
+        }
+    }
+    let [x, y, z, w] = s.transforms()[0].rotation;
+    let m = Mounting::from_ros_quaternion(x, y, z, w).unwrap();
+    let readme = Matrix3::new(
+        -0.98866, -0.092586, 0.118231, 0.093239, -0.995644, 0.0, 0.117716, 0.011024, 0.992986,
+    );
+    assert!((m.matrix() - readme).abs().max() < 1e-5, "{}", m.matrix());
+    let base = |v: [f64; 3]| m.to_base(&Vector3::from(v));
+    // Levelling on the first second (the car is at rest).
+    let f_mean = imu[..100]
+        .iter()
+        .map(|i| base(i.linear_acceleration_mps2))
+        .sum::<Vector3<f64>>()
+        / 100.0;
+    assert!(f_mean.z > 9.7 && f_mean.xy().norm() < 0.3, "{f_mean}");
+    let q = level_from_specific_force(&f_mean, 0.0).unwrap();
+    let mut sd = Strapdown::new(q, 40.097f64.to_radians(), -105.147f64.to_radians(), 1600.0);
+    for k in 1..1000 {
+        let dt = (imu[k].time_ns - imu[k - 1].time_ns) as f64 * 1e-9;
+        let i = imu[k - 1];
+        sd.step(
+            &base(i.angular_velocity_radps),
+            &base(i.linear_acceleration_mps2),
+            dt,
+        );
+    }
+    let span_s = (imu[999].time_ns - imu[0].time_ns) as f64 * 1e-9;
+    let z_rate_deg_h = imu[..999]
+        .iter()
+        .map(|i| base(i.angular_velocity_radps).z)
+        .sum::<f64>()
+        / 999.0
+        * 3600f64.to_degrees();
+    assert!((550.0..700.0).contains(&z_rate_deg_h), "{z_rate_deg_h}");
+    let earth_up_deg_h = 15.041 * 40.097f64.to_radians().sin();
+    let drift_deg_h = ((sd.heading_deg() + 180.0).rem_euclid(360.0) - 180.0) / span_s * 3600.0;
+    assert!(
+        (drift_deg_h + (z_rate_deg_h - earth_up_deg_h)).abs() < 0.01 * z_rate_deg_h,
+        "heading drift {drift_deg_h} deg/h, z rate {z_rate_deg_h} deg/h"
+    );
+}
