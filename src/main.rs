@@ -196,6 +196,35 @@ fn run(cli: Cli) -> Result<(), Failure> {
             output,
             config_out,
         } => {
+            // Strapdown IMU logs (issue 6): a built-in name or a TOML file with `legs`.
+            let imu = match dgkf_sim::imu::ImuScenario::built_in(&scenario) {
+                Some(s) => Some(s),
+                None => match std::fs::read_to_string(&scenario) {
+                    Ok(text) if dgkf_sim::imu::ImuScenario::is_imu_toml(&text) => Some(
+                        dgkf_sim::imu::ImuScenario::from_toml(&text, &scenario)
+                            .map_err(|e| Failure::Usage(e.into()))?,
+                    ),
+                    _ => None,
+                },
+            };
+            if let Some(imu) = imu {
+                if config_out.is_some() {
+                    return Err(Failure::Usage(anyhow::anyhow!(
+                        "--config-out is for DG scenarios; `{scenario}` is an IMU-log scenario"
+                    )));
+                }
+                let st = dgkf_sim::imu::simulate_imu(&imu, seed, &output)
+                    .map_err(|e| input_err(e.into()))?;
+                eprintln!(
+                    "dgkf: simulated {:.0} s of strapdown IMU ({} IMU, {} GNSS records, {}), wrote {}",
+                    imu.duration_s(),
+                    st.imu_records,
+                    st.gnss_records,
+                    imu.encoding,
+                    output.display()
+                );
+                return Ok(());
+            }
             let sc =
                 dgkf_sim::Scenario::resolve(&scenario).map_err(|e| Failure::Usage(e.into()))?;
             if let Some(path) = config_out {

@@ -405,3 +405,49 @@ fn gnss_outage_windows_are_cut_in_and_scored() {
         assert!(String::from_utf8_lossy(&o.stderr).contains(bad), "{bad}");
     }
 }
+
+/// `dgkf simulate` writes strapdown IMU logs in both encodings (issue 6's simulator part);
+/// `info` finds their roles, and the independent reader decodes both the same way.
+#[test]
+fn imu_log_scenarios_in_both_encodings() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, imu_topic, gnss_topic) in [
+        ("imu-drive", "/imu", "/gnss"),
+        ("imu-drive-ros", "/imu/data", "/gnss/fix_velocity"),
+    ] {
+        let out = dir.path().join(format!("{name}.mcap"));
+        let msg = dgkf_ok(&[
+            "simulate",
+            "--scenario",
+            name,
+            "--seed",
+            "2",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(msg.contains("28900 IMU, 1156 GNSS records"), "{msg}");
+        let info = String::from_utf8(dgkf(&["info", out.to_str().unwrap()]).stdout).unwrap();
+        for (topic, role) in [
+            (imu_topic, "imu"),
+            (gnss_topic, "gnss"),
+            ("/truth", "truth"),
+        ] {
+            assert!(
+                info.lines()
+                    .any(|l| l.starts_with(topic) && l.trim_end().ends_with(role)),
+                "{name}: {topic} as {role}\n{info}"
+            );
+        }
+    }
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "encoding = \"xml\"\nlegs = []\n").unwrap();
+    let o = dgkf(&[
+        "simulate",
+        "--scenario",
+        bad.to_str().unwrap(),
+        "-o",
+        "x.mcap",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("encoding"));
+}

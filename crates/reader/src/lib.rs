@@ -12,7 +12,7 @@ pub mod source;
 
 pub use epochs::{DgAt, Epoch, EpochAssembler};
 pub use samples::{
-    ChannelStats, DgSample, GnssSample, Item, Role, RoleFinder, Sample, SampleStream,
+    ChannelStats, DgSample, GnssSample, ImuSample, Item, Role, RoleFinder, Sample, SampleStream,
     StreamOptions, Topics, TruthSample,
 };
 pub use source::{McapSource, RawMessage};

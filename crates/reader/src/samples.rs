@@ -191,7 +191,7 @@ pub struct TruthSample {
     /// True error state (MODEL.md order, SI): dg9's nine states, then — for a DG with the
     /// east channel — its six (zero when the record has only nine).
     pub x: [f64; 15],
-    /// How many states the record carried (9 or 15).
+    /// How many states the record carried (9 or 15; 0 for an IMU log's truth, heading only).
     pub states: usize,
 }
 
@@ -322,6 +322,7 @@ struct GnssJson {
 struct TruthJson {
     timestamp: Time,
     heading_deg: f64,
+    #[serde(default)]
     x: Vec<f64>,
 }
 
@@ -523,7 +524,7 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
         }
         Role::Truth => {
             let m: TruthJson = serde_json::from_slice(data).map_err(bad)?;
-            if m.x.len() != 9 && m.x.len() != 15 {
+            if !matches!(m.x.len(), 0 | 9 | 15) {
                 return Err(Bad::new(
                     "invalid json",
                     format!("dgkf.Truth: x has {} numbers, expected 9 or 15", m.x.len()),

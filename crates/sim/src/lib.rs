@@ -10,6 +10,7 @@
 //! `u = k ∘ x_true[beta, gamma, dv_n]` is applied and recorded in each `/dg` record's control.
 #![deny(missing_docs)]
 
+pub mod imu;
 pub mod rng;
 
 use std::path::Path;
@@ -394,7 +395,8 @@ impl Scenario {
         }
         let path = Path::new(name_or_file);
         let text = std::fs::read_to_string(path).map_err(|_| {
-            SimError::UnknownScenario(name_or_file.to_string(), BUILT_IN.join(", "))
+            let names: Vec<&str> = BUILT_IN.iter().chain(&imu::IMU_BUILT_IN).copied().collect();
+            SimError::UnknownScenario(name_or_file.to_string(), names.join(", "))
         })?;
         let s: Scenario = toml::from_str(&text).map_err(|e| SimError::BadScenario {
             path: name_or_file.to_string(),

@@ -89,6 +89,32 @@ impl<W: Write + Seek> McapOut<W> {
         Ok(id)
     }
 
+    /// Registers (once) a ROS 2 channel `topic` (CDR messages) with the named message type
+    /// from [`schemas::ROS2`].
+    pub fn ros_channel(&mut self, topic: &str, type_name: &str) -> Result<u16> {
+        if let Some(&id) = self.own.get(topic) {
+            return Ok(id);
+        }
+        let text = schemas::ROS2
+            .iter()
+            .find(|(n, _)| *n == type_name)
+            .map(|(_, t)| *t)
+            .ok_or_else(|| WriteError::UnknownSchema(type_name.to_string()))?;
+        let sid = self
+            .inner
+            .add_schema(type_name, "ros2msg", text.as_bytes())?;
+        let id = self
+            .inner
+            .add_channel(sid, topic, "cdr", &BTreeMap::new())?;
+        self.own.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    /// Writes an already encoded message (e.g. CDR) on `channel` at `time_ns`.
+    pub fn encoded(&mut self, channel: u16, time_ns: u64, data: &[u8]) -> Result<()> {
+        self.raw(channel, time_ns, time_ns, data)
+    }
+
     /// Writes `msg` as JSON on `channel` at sensor time `time_ns` (log and publish time).
     pub fn json<T: Serialize>(&mut self, channel: u16, time_ns: u64, msg: &T) -> Result<()> {
         let mut data = std::mem::take(&mut self.scratch);

@@ -11,6 +11,8 @@ pub const INNOVATION: &str = include_str!("../schemas/dgkf/Innovation.json");
 pub const DIRECTIONAL_GYRO: &str = include_str!("../schemas/dgkf/DirectionalGyro.json");
 /// `dgkf.GnssVelocity` (input; written by the simulator).
 pub const GNSS_VELOCITY: &str = include_str!("../schemas/dgkf/GnssVelocity.json");
+/// `dgkf.Imu` (input; written by the simulator).
+pub const IMU: &str = include_str!("../schemas/dgkf/Imu.json");
 /// `dgkf.Truth` (simulator).
 pub const TRUTH: &str = include_str!("../schemas/dgkf/Truth.json");
 /// `foxglove.LocationFix`.
@@ -21,12 +23,13 @@ pub const POSE_IN_FRAME: &str = include_str!("../schemas/foxglove/PoseInFrame.js
 pub const LOG: &str = include_str!("../schemas/foxglove/Log.json");
 
 /// All schemas by name.
-pub const ALL: [(&str, &str); 9] = [
+pub const ALL: [(&str, &str); 10] = [
     ("dgkf.Heading", HEADING),
     ("dgkf.ErrorState", ERROR_STATE),
     ("dgkf.Innovation", INNOVATION),
     ("dgkf.DirectionalGyro", DIRECTIONAL_GYRO),
     ("dgkf.GnssVelocity", GNSS_VELOCITY),
+    ("dgkf.Imu", IMU),
     ("dgkf.Truth", TRUTH),
     ("foxglove.LocationFix", LOCATION_FIX),
     ("foxglove.PoseInFrame", POSE_IN_FRAME),
@@ -37,6 +40,26 @@ pub const ALL: [(&str, &str); 9] = [
 pub fn by_name(name: &str) -> Option<&'static str> {
     ALL.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
 }
+
+/// ROS 2 message definitions (`ros2msg`) of the ROS channels the simulator writes.
+pub const ROS2: [(&str, &str); 4] = [
+    (
+        "sensor_msgs/msg/Imu",
+        include_str!("../schemas/ros2/sensor_msgs_msg_Imu.msg"),
+    ),
+    (
+        "sensor_msgs/msg/NavSatFix",
+        include_str!("../schemas/ros2/sensor_msgs_msg_NavSatFix.msg"),
+    ),
+    (
+        "geometry_msgs/msg/TwistWithCovarianceStamped",
+        include_str!("../schemas/ros2/geometry_msgs_msg_TwistWithCovarianceStamped.msg"),
+    ),
+    (
+        "tf2_msgs/msg/TFMessage",
+        include_str!("../schemas/ros2/tf2_msgs_msg_TFMessage.msg"),
+    ),
+];
 
 #[cfg(test)]
 mod tests {

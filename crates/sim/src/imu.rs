@@ -1,0 +1,618 @@
+//! Strapdown IMU logs with known truth: a car drive (stops, turns, a hill) on the WGS-84
+//! Earth, an IMU of a consumer MEMS grade mounted like the real drive's, and an RTK-class GNSS
+//! receiver, written as native JSON (`dgkf.Imu`, `dgkf.GnssVelocity`) or as ROS 2 CDR
+//! (`sensor_msgs/msg/Imu`, `NavSatFix`, `TwistWithCovarianceStamped` in ENU, `/tf_static`),
+//! with `/truth` (true heading of base_link) either way.
+//!
+//! The IMU readings are the exact kinematics: `ω_ib^b = ω_nb^b + C_bn (ω_ie^n + ω_en^n)` and
+//! `f^b = C_bn (v̇^n + (2 ω_ie^n + ω_en^n) × v^n − g^n)` on base_link (FLU), rotated into the
+//! IMU's frame by the mounting, plus the sensor errors.
+
+use std::path::Path;
+
+use dgkf_nav::{Earth, Mounting};
+use dgkf_reader::cdr::CdrWriter;
+use dgkf_writer::messages::Time;
+use dgkf_writer::{AtomicFile, McapOut};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::rng::Rng;
+use crate::SimError;
+
+/// One leg of the drive: for `duration_s`, accelerate at `accel_mps2` (along the path), turn at
+/// `yaw_rate_deg_s` (positive clockwise, i.e. to the right) and pitch at `pitch_rate_deg_s`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Leg {
+    /// Length of the leg, s.
+    pub duration_s: f64,
+    /// Acceleration along the path, m/s² (speed is clamped at 0).
+    #[serde(default)]
+    pub accel_mps2: f64,
+    /// Heading rate, deg/s, positive clockwise (a right turn).
+    #[serde(default)]
+    pub yaw_rate_deg_s: f64,
+    /// Pitch rate, deg/s, positive nose up.
+    #[serde(default)]
+    pub pitch_rate_deg_s: f64,
+}
+
+/// An IMU-log scenario (TOML; every key optional).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuScenario {
+    /// `json` (dgkf.Imu, dgkf.GnssVelocity) or `ros2` (sensor_msgs/Imu, NavSatFix, Twist, tf).
+    pub encoding: String,
+    /// Start position: latitude, deg.
+    pub latitude_deg: f64,
+    /// Longitude, deg.
+    pub longitude_deg: f64,
+    /// Height, m.
+    pub height_m: f64,
+    /// Initial heading of base_link, deg clockwise from north.
+    pub heading_deg: f64,
+    /// The drive, leg after leg.
+    pub legs: Vec<Leg>,
+    /// IMU rate, Hz.
+    pub imu_rate_hz: f64,
+    /// GNSS rate, Hz.
+    pub gnss_rate_hz: f64,
+    /// Mounting base_link → IMU frame, roll/pitch/yaw deg (docs: `Mounting`).
+    pub mounting_rpy_deg: [f64; 3],
+    /// Gyro bias per IMU axis, deg/h (constant).
+    pub gyro_bias_deg_h: [f64; 3],
+    /// Gyro white noise per IMU axis, deg/s (per sample).
+    pub gyro_noise_deg_s: [f64; 3],
+    /// Accelerometer bias per IMU axis, m/s² (constant).
+    pub accel_bias_mps2: [f64; 3],
+    /// Accelerometer white noise, m/s² (per sample).
+    pub accel_noise_mps2: f64,
+    /// GNSS velocity noise per component, m/s.
+    pub gnss_velocity_sigma_mps: f64,
+    /// GNSS horizontal position noise, m.
+    pub gnss_position_sigma_m: f64,
+    /// Start time, Unix s.
+    pub start_unix_s: f64,
+}
+
+impl Default for ImuScenario {
+    /// `imu-drive`: five minutes with two stops, right and left turns and a hill, an IMU of the
+    /// real drive's grade (biases of hundreds of deg/h, one noisy gyro axis, accelerometer
+    /// biases of ~10 mg), mounted turned ~180° about z as there.
+    fn default() -> Self {
+        let leg = |duration_s, accel_mps2, yaw_rate_deg_s, pitch_rate_deg_s| Leg {
+            duration_s,
+            accel_mps2,
+            yaw_rate_deg_s,
+            pitch_rate_deg_s,
+        };
+        ImuScenario {
+            encoding: "json".into(),
+            latitude_deg: 40.097,
+            longitude_deg: -105.147,
+            height_m: 1600.0,
+            heading_deg: 30.0,
+            legs: vec![
+                leg(20.0, 0.0, 0.0, 0.0),   // at rest: levelling
+                leg(10.0, 1.2, 0.0, 0.0),   // to 12 m/s
+                leg(30.0, 0.0, 0.0, 0.0),   // straight
+                leg(9.0, 0.0, 10.0, 0.0),   // right turn, 90°
+                leg(20.0, 0.0, 0.0, 0.0),   // straight
+                leg(5.0, 0.0, 0.0, 0.6),    // onto a 3° hill
+                leg(30.0, 0.0, 0.0, 0.0),   // climbing
+                leg(5.0, 0.0, 0.0, -0.6),   // level again
+                leg(8.0, -1.5, 0.0, 0.0),   // stop
+                leg(15.0, 0.0, 0.0, 0.0),   // stopped
+                leg(8.0, 1.5, 0.0, 0.0),    // to 12 m/s
+                leg(18.0, 0.0, -10.0, 0.0), // left turn, 180°
+                leg(40.0, 0.0, 0.0, 0.0),   // straight
+                leg(6.0, 0.5, 3.0, 0.0),    // a gentle right curve, speeding up
+                leg(40.0, 0.0, 0.0, 0.0),   // straight at 15 m/s
+                leg(10.0, -1.5, 0.0, 0.0),  // stop
+                leg(15.0, 0.0, 0.0, 0.0),   // stopped
+            ],
+            imu_rate_hz: 100.0,
+            gnss_rate_hz: 4.0,
+            mounting_rpy_deg: [0.6, -6.8, 174.6],
+            gyro_bias_deg_h: [90.0, 260.0, 620.0],
+            gyro_noise_deg_s: [0.2, 2.4, 0.2],
+            accel_bias_mps2: [0.08, -0.05, 0.1],
+            accel_noise_mps2: 0.05,
+            gnss_velocity_sigma_mps: 0.05,
+            gnss_position_sigma_m: 0.02,
+            start_unix_s: 1_751_990_000.0,
+        }
+    }
+}
+
+/// The true motion at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    /// base_link → ENU.
+    pub q_nb: UnitQuaternion<f64>,
+    /// Velocity, ENU, m/s.
+    pub velocity_enu_mps: Vector3<f64>,
+    /// Acceleration relative to the Earth, ENU, m/s².
+    pub accel_enu_mps2: Vector3<f64>,
+    /// Body rate relative to the platform (ENU) in base_link, rad/s.
+    pub omega_nb_b_radps: Vector3<f64>,
+    /// Heading of base_link's x axis, deg clockwise from north in [0, 360).
+    pub heading_deg: f64,
+}
+
+/// base_link (FLU) → ENU for heading ψ (clockwise from north) and pitch θ (nose up):
+/// `Rz(π/2 − ψ) · Ry(−θ)`.
+fn attitude(heading_rad: f64, pitch_rad: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(
+        &Vector3::z_axis(),
+        std::f64::consts::FRAC_PI_2 - heading_rad,
+    ) * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -pitch_rad)
+}
+
+impl ImuScenario {
+    /// Total length of the drive, s.
+    pub fn duration_s(&self) -> f64 {
+        self.legs.iter().map(|l| l.duration_s).sum()
+    }
+
+    /// The true motion at `t` (s from the start): speed, heading and pitch integrated leg by leg
+    /// (each piecewise linear in time).
+    pub fn motion(&self, t: f64) -> Motion {
+        let (mut speed, mut heading, mut pitch) = (0.0f64, self.heading_deg.to_radians(), 0.0f64);
+        let (mut accel, mut yaw_rate, mut pitch_rate) = (0.0, 0.0, 0.0);
+        let mut start = 0.0;
+        for leg in &self.legs {
+            let dt = (t - start).clamp(0.0, leg.duration_s);
+            let a = leg.accel_mps2;
+            // Speed is clamped at zero: a deceleration leg ends at rest.
+            let v_end = (speed + a * dt).max(0.0);
+            heading += leg.yaw_rate_deg_s.to_radians() * dt;
+            pitch += leg.pitch_rate_deg_s.to_radians() * dt;
+            if t < start + leg.duration_s {
+                accel = if v_end > 0.0 || a > 0.0 { a } else { 0.0 };
+                yaw_rate = leg.yaw_rate_deg_s.to_radians();
+                pitch_rate = leg.pitch_rate_deg_s.to_radians();
+                speed = v_end;
+                break;
+            }
+            speed = v_end;
+            start += leg.duration_s;
+            (accel, yaw_rate, pitch_rate) = (0.0, 0.0, 0.0);
+        }
+        let q_nb = attitude(heading, pitch);
+        let dir = q_nb * Vector3::x();
+        // d(dir)/dt from the heading and pitch rates.
+        let (sh, ch) = heading.sin_cos();
+        let (sp, cp) = pitch.sin_cos();
+        let ddir = Vector3::new(
+            ch * cp * yaw_rate - sh * sp * pitch_rate,
+            -sh * cp * yaw_rate - ch * sp * pitch_rate,
+            cp * pitch_rate,
+        );
+        // ω_nb: −ψ' about the platform's up axis, then −θ' about the body's y (left) axis.
+        let omega_nb_b = q_nb.inverse() * Vector3::new(0.0, 0.0, -yaw_rate)
+            + Vector3::new(0.0, -pitch_rate, 0.0);
+        Motion {
+            q_nb,
+            velocity_enu_mps: dir * speed,
+            accel_enu_mps2: dir * accel + ddir * speed,
+            omega_nb_b_radps: omega_nb_b,
+            heading_deg: heading.to_degrees().rem_euclid(360.0),
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if !matches!(self.encoding.as_str(), "json" | "ros2") {
+            return Err(format!(
+                "encoding must be \"json\" or \"ros2\", got {:?}",
+                self.encoding
+            ));
+        }
+        for (n, v) in [
+            ("imu_rate_hz", self.imu_rate_hz),
+            ("gnss_rate_hz", self.gnss_rate_hz),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
+                return Err(format!("{n} must be in (0, 10000], got {v}"));
+            }
+        }
+        if self.legs.is_empty()
+            || self
+                .legs
+                .iter()
+                .any(|l| l.duration_s.is_nan() || l.duration_s <= 0.0)
+        {
+            return Err("legs must be non-empty, each with a positive duration_s".into());
+        }
+        if self.duration_s() * self.imu_rate_hz > 5e7 {
+            return Err("too many IMU records (duration × rate > 5e7)".into());
+        }
+        Ok(())
+    }
+
+    /// Parses a TOML scenario file's text.
+    pub fn from_toml(text: &str, name: &str) -> Result<ImuScenario, SimError> {
+        let s: ImuScenario = toml::from_str(text).map_err(|e| SimError::BadScenario {
+            path: name.to_string(),
+            message: e
+                .to_string()
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" "),
+        })?;
+        s.validate().map_err(|message| SimError::BadScenario {
+            path: name.to_string(),
+            message,
+        })?;
+        Ok(s)
+    }
+}
+
+/// Built-in IMU-log scenarios: `imu-drive` (native JSON) and `imu-drive-ros` (ROS 2 CDR).
+pub const IMU_BUILT_IN: [&str; 2] = ["imu-drive", "imu-drive-ros"];
+
+impl ImuScenario {
+    /// A built-in IMU scenario by name.
+    pub fn built_in(name: &str) -> Option<ImuScenario> {
+        match name {
+            "imu-drive" => Some(ImuScenario::default()),
+            "imu-drive-ros" => Some(ImuScenario {
+                encoding: "ros2".into(),
+                ..ImuScenario::default()
+            }),
+            _ => None,
+        }
+    }
+
+    /// Is this TOML text an IMU-log scenario (it has `legs` or `encoding`)?
+    pub fn is_imu_toml(text: &str) -> bool {
+        toml::from_str::<toml::Table>(text)
+            .map(|t| t.contains_key("legs") || t.contains_key("encoding"))
+            .unwrap_or(false)
+    }
+}
+
+/// What was written.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImuStats {
+    /// IMU records.
+    pub imu_records: usize,
+    /// GNSS records (velocity; as many fixes with `ros2`).
+    pub gnss_records: usize,
+}
+
+/// Simulates `scenario` with `seed` and writes the IMU, GNSS and `/truth` channels.
+pub fn simulate_imu(
+    scenario: &ImuScenario,
+    seed: u64,
+    output: &Path,
+) -> Result<ImuStats, SimError> {
+    scenario
+        .validate()
+        .map_err(|message| SimError::BadScenario {
+            path: "scenario".into(),
+            message,
+        })?;
+    let mut rng = Rng::new(seed);
+    let earth = Earth::default();
+    let ros = scenario.encoding == "ros2";
+    let [mr, mp, my] = scenario.mounting_rpy_deg;
+    let mounting = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
+    let imu_from_base = mounting.base_from_imu.inverse();
+    let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
+    let (ch_imu, ch_vel, ch_fix) = if ros {
+        (
+            mcap.ros_channel("/imu/data", "sensor_msgs/msg/Imu")?,
+            mcap.ros_channel(
+                "/gnss/fix_velocity",
+                "geometry_msgs/msg/TwistWithCovarianceStamped",
+            )?,
+            Some(mcap.ros_channel("/gnss/fix", "sensor_msgs/msg/NavSatFix")?),
+        )
+    } else {
+        (
+            mcap.channel("/imu", "dgkf.Imu")?,
+            mcap.channel("/gnss", "dgkf.GnssVelocity")?,
+            None,
+        )
+    };
+    let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
+    let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
+    let to_ns = |t: f64| t0_ns + (t * 1e9).round() as i64;
+    if ros {
+        let ch_tf = mcap.ros_channel("/tf_static", "tf2_msgs/msg/TFMessage")?;
+        let q = mounting.base_from_imu.into_inner();
+        let mut w = CdrWriter::default();
+        w.u32(1).header(t0_ns, "base_link").string("imu_link");
+        for v in [0.0, 0.0, 0.0, q.i, q.j, q.k, q.w] {
+            w.f64(v);
+        }
+        mcap.encoded(ch_tf, t0_ns as u64, &w.finish())?;
+    }
+    let duration = scenario.duration_s();
+    let n_imu = (duration * scenario.imu_rate_hz).floor() as usize;
+    let gnss_every = (scenario.imu_rate_hz / scenario.gnss_rate_hz)
+        .round()
+        .max(1.0) as usize;
+    let deg_h = std::f64::consts::PI / 180.0 / 3600.0;
+    let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * deg_h;
+    let bias_a = Vector3::from(scenario.accel_bias_mps2);
+    // Position by integrating the true velocity (trapezoid at the IMU rate).
+    let (mut lat, mut lon, mut h) = (
+        scenario.latitude_deg.to_radians(),
+        scenario.longitude_deg.to_radians(),
+        scenario.height_m,
+    );
+    let dt = 1.0 / scenario.imu_rate_hz;
+    let mut previous_v = Vector3::zeros();
+    let (mut imu_records, mut gnss_records) = (0, 0);
+    for k in 0..n_imu {
+        let t = k as f64 * dt;
+        let t_ns = to_ns(t);
+        let m = scenario.motion(t);
+        let v = m.velocity_enu_mps;
+        if k > 0 {
+            let (r_n, r_e) = earth.radii_m(lat);
+            let v_mid = (v + previous_v) * 0.5;
+            lat += v_mid.y / (r_n + h) * dt;
+            lon += v_mid.x / ((r_e + h) * lat.cos()) * dt;
+            h += v_mid.z * dt;
+        }
+        previous_v = v;
+        let w_ie = earth.rate_enu_radps(lat);
+        let w_en = earth.transport_rate_enu_radps(lat, h, &v);
+        let c_bn = m.q_nb.inverse();
+        let omega_b = m.omega_nb_b_radps + c_bn * (w_ie + w_en);
+        let g_n = Vector3::new(0.0, 0.0, -earth.gravity_mps2(lat, h));
+        let f_b = c_bn * (m.accel_enu_mps2 + (2.0 * w_ie + w_en).cross(&v) - g_n);
+        let noise = |rng: &mut Rng, s: [f64; 3]| {
+            Vector3::new(
+                s[0] * rng.normal(),
+                s[1] * rng.normal(),
+                s[2] * rng.normal(),
+            )
+        };
+        let gyro = imu_from_base * omega_b
+            + bias_g
+            + noise(&mut rng, scenario.gyro_noise_deg_s).map(f64::to_radians);
+        let an = scenario.accel_noise_mps2;
+        let accel = imu_from_base * f_b + bias_a + noise(&mut rng, [an, an, an]);
+        if ros {
+            let mut w = CdrWriter::default();
+            w.header(t_ns, "imu_link");
+            for v in [0.0, 0.0, 0.0, 0.0] {
+                w.f64(v);
+            }
+            w.f64(-1.0);
+            for _ in 0..8 {
+                w.f64(0.0);
+            }
+            for v in gyro.iter() {
+                w.f64(*v);
+            }
+            for _ in 0..9 {
+                w.f64(0.0);
+            }
+            for v in accel.iter() {
+                w.f64(*v);
+            }
+            for _ in 0..9 {
+                w.f64(0.0);
+            }
+            mcap.encoded(ch_imu, t_ns as u64, &w.finish())?;
+        } else {
+            mcap.json(
+                ch_imu,
+                t_ns as u64,
+                &serde_json::json!({
+                    "timestamp": Time::from_ns(t_ns),
+                    "angular_velocity": {"x": gyro.x, "y": gyro.y, "z": gyro.z},
+                    "linear_acceleration": {"x": accel.x, "y": accel.y, "z": accel.z},
+                }),
+            )?;
+        }
+        imu_records += 1;
+        if k % gnss_every == 0 {
+            let sv = scenario.gnss_velocity_sigma_mps;
+            let (ve, vn) = (v.x + sv * rng.normal(), v.y + sv * rng.normal());
+            let sp = scenario.gnss_position_sigma_m;
+            let (r_n, r_e) = earth.radii_m(lat);
+            let lat_deg = (lat + sp * rng.normal() / (r_n + h)).to_degrees();
+            let lon_deg = (lon + sp * rng.normal() / ((r_e + h) * lat.cos())).to_degrees();
+            if let Some(ch_fix) = ch_fix {
+                let mut w = CdrWriter::default();
+                w.header(t_ns, "gnss")
+                    .u8(2)
+                    .u16(1)
+                    .f64(lat_deg)
+                    .f64(lon_deg)
+                    .f64(h);
+                let var = sp * sp;
+                for i in 0..9 {
+                    w.f64(match i {
+                        0 | 4 => var,
+                        8 => 4.0 * var,
+                        _ => 0.0,
+                    });
+                }
+                w.u8(2);
+                mcap.encoded(ch_fix, t_ns as u64, &w.finish())?;
+                let mut w = CdrWriter::default();
+                w.header(t_ns, "gnss");
+                for v in [ve, vn, v.z, 0.0, 0.0, 0.0] {
+                    w.f64(v);
+                }
+                for i in 0..36 {
+                    w.f64(if i == 0 || i == 7 || i == 14 {
+                        sv * sv
+                    } else {
+                        0.0
+                    });
+                }
+                mcap.encoded(ch_vel, t_ns as u64, &w.finish())?;
+            } else {
+                mcap.json(
+                    ch_vel,
+                    t_ns as u64,
+                    &serde_json::json!({
+                        "timestamp": Time::from_ns(t_ns),
+                        "latitude_deg": lat_deg, "longitude_deg": lon_deg, "altitude_m": h,
+                        "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": v.z,
+                        "velocity_sigma_mps": sv,
+                    }),
+                )?;
+            }
+            gnss_records += 1;
+        }
+        mcap.json(
+            ch_truth,
+            t_ns as u64,
+            &serde_json::json!({
+                "timestamp": Time::from_ns(t_ns),
+                "heading_deg": m.heading_deg,
+            }),
+        )?;
+    }
+    mcap.finish()?.commit()?;
+    Ok(ImuStats {
+        imu_records,
+        gnss_records,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dgkf_nav::{level_from_specific_force, Strapdown};
+    use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
+
+    fn read(
+        path: &Path,
+    ) -> (
+        Vec<dgkf_reader::ImuSample>,
+        Vec<dgkf_reader::TruthSample>,
+        usize,
+    ) {
+        let mut s = SampleStream::new(McapSource::open(path).unwrap(), StreamOptions::default());
+        let (mut imu, mut truth, mut gnss) = (Vec::new(), Vec::new(), 0);
+        while let Some(x) = s.next_sample() {
+            match x.unwrap() {
+                Sample::Imu(i) => imu.push(i),
+                Sample::Truth(t) => truth.push(t),
+                Sample::Gnss(_) => gnss += 1,
+                _ => {}
+            }
+        }
+        (imu, truth, gnss)
+    }
+
+    /// The IMU readings are the exact kinematics: mechanising a perfect IMU (no biases, no
+    /// noise) with dgkf-nav from the true initial attitude follows the true heading through the
+    /// whole drive (stops, turns, a hill), with the GNSS height and vertical velocity fed in as
+    /// `process` will.
+    #[test]
+    fn perfect_imu_mechanises_back_to_the_truth() {
+        let sc = ImuScenario {
+            gyro_bias_deg_h: [0.0; 3],
+            gyro_noise_deg_s: [0.0; 3],
+            accel_bias_mps2: [0.0; 3],
+            accel_noise_mps2: 0.0,
+            ..ImuScenario::default()
+        };
+        let dir = std::env::temp_dir().join(format!("dgkf-imu-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("perfect.mcap");
+        let stats = simulate_imu(&sc, 1, &path).unwrap();
+        let (imu, truth, gnss) = read(&path);
+        assert_eq!(imu.len(), stats.imu_records);
+        assert_eq!(gnss, stats.gnss_records);
+        assert_eq!(truth.len(), imu.len());
+        let [mr, mp, my] = sc.mounting_rpy_deg;
+        let m = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
+        let base = |v: [f64; 3]| m.to_base(&Vector3::from(v));
+        let f0 = base(imu[0].linear_acceleration_mps2);
+        let q = level_from_specific_force(&f0, sc.heading_deg).unwrap();
+        let mut sd = Strapdown::new(
+            q,
+            sc.latitude_deg.to_radians(),
+            sc.longitude_deg.to_radians(),
+            sc.height_m,
+        );
+        let dt = 1.0 / sc.imu_rate_hz;
+        let (mut worst_heading, mut worst_v) = (0.0f64, 0.0f64);
+        for (k, sample) in imu.iter().enumerate().take(imu.len() - 1) {
+            let t = k as f64 * dt;
+            let truth_now = sc.motion(t);
+            sd.velocity_enu_mps.z = truth_now.velocity_enu_mps.z;
+            sd.step(
+                &base(sample.angular_velocity_radps),
+                &base(sample.linear_acceleration_mps2),
+                dt,
+            );
+            let next = sc.motion(t + dt);
+            let e = ((sd.heading_deg() - next.heading_deg + 540.0) % 360.0) - 180.0;
+            worst_heading = worst_heading.max(e.abs());
+            let dv = (sd.velocity_enu_mps - next.velocity_enu_mps).xy().norm();
+            worst_v = worst_v.max(dv);
+        }
+        std::fs::remove_dir_all(&dir).ok();
+        // Held-rate integration across the legs' corners and the free inertial horizontal
+        // channel over 5 minutes: hundredths of a degree, centimetres per second.
+        assert!(
+            worst_heading < 0.02,
+            "heading off by up to {worst_heading} deg"
+        );
+        assert!(worst_v < 0.1, "velocity off by up to {worst_v} m/s");
+    }
+
+    /// Native JSON and ROS 2 CDR encode the same samples (to the last bit but one: serde_json's
+    /// default float parser may round the shortest representation 1 ulp off).
+    #[test]
+    fn both_encodings_carry_the_same_samples() {
+        let dir = std::env::temp_dir().join(format!("dgkf-imu-enc-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let short = ImuScenario {
+            legs: ImuScenario::default().legs[..4].to_vec(),
+            ..ImuScenario::default()
+        };
+        let json = dir.join("j.mcap");
+        let ros = dir.join("r.mcap");
+        simulate_imu(&short, 5, &json).unwrap();
+        simulate_imu(
+            &ImuScenario {
+                encoding: "ros2".into(),
+                ..short.clone()
+            },
+            5,
+            &ros,
+        )
+        .unwrap();
+        let (a, ta, ga) = read(&json);
+        let (b, tb, gb) = read(&ros);
+        std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(a.len(), b.len());
+        let close = |x: &[f64; 3], y: &[f64; 3]| {
+            x.iter()
+                .zip(y)
+                .all(|(p, q)| (p - q).abs() <= 4.0 * f64::EPSILON * p.abs().max(q.abs()))
+        };
+        if let Some(k) = (0..a.len()).find(|&k| {
+            a[k].time_ns != b[k].time_ns
+                || !close(&a[k].angular_velocity_radps, &b[k].angular_velocity_radps)
+                || !close(
+                    &a[k].linear_acceleration_mps2,
+                    &b[k].linear_acceleration_mps2,
+                )
+        }) {
+            panic!("sample {k}: json {:?} vs ros {:?}", a[k], b[k]);
+        }
+        assert_eq!(ta.len(), tb.len());
+        assert!(ta
+            .iter()
+            .zip(&tb)
+            .all(|(x, y)| x.time_ns == y.time_ns && (x.heading_deg - y.heading_deg).abs() < 1e-12));
+        assert_eq!(ga, gb);
+        assert!(ga > 200);
+    }
+}
