@@ -235,11 +235,7 @@ impl ImuScenario {
     pub fn from_toml(text: &str, name: &str) -> Result<ImuScenario, SimError> {
         let s: ImuScenario = toml::from_str(text).map_err(|e| SimError::BadScenario {
             path: name.to_string(),
-            message: e
-                .to_string()
-                .split_whitespace()
-                .collect::<Vec<_>>()
-                .join(" "),
+            message: crate::one_line(&e),
         })?;
         s.validate().map_err(|message| SimError::BadScenario {
             path: name.to_string(),

@@ -219,6 +219,14 @@ pub enum Integrator {
     Physical,
 }
 
+/// A (TOML) error message on one line.
+pub(crate) fn one_line(e: &impl std::fmt::Display) -> String {
+    e.to_string()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// Names of the built-in scenarios.
 pub const BUILT_IN: [&str; 16] = [
     "reference",
@@ -400,11 +408,7 @@ impl Scenario {
         })?;
         let s: Scenario = toml::from_str(&text).map_err(|e| SimError::BadScenario {
             path: name_or_file.to_string(),
-            message: e
-                .to_string()
-                .split_whitespace()
-                .collect::<Vec<_>>()
-                .join(" "),
+            message: one_line(&e),
         })?;
         s.validate().map_err(|message| SimError::BadScenario {
             path: name_or_file.to_string(),
