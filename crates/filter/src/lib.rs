@@ -23,6 +23,7 @@ pub mod dg15;
 pub mod dg9;
 pub mod disc;
 pub mod gate;
+pub mod ins;
 pub mod kalman;
 pub mod model;
 pub mod observability;

@@ -38,6 +38,12 @@ pub struct EpochInput {
     pub dg_accel_east_mps2: f64,
     /// East-channel integrator output (east velocity along that axis) at the epoch, m/s.
     pub dg_velocity_east_mps: f64,
+    /// Strapdown models: the body (FLU) → platform (ENU) rotation at the epoch, row-major
+    /// (`C_nb[r][c]` at `3r + c`); zero for the DG models, which do not use it.
+    pub body_to_platform: [f64; 9],
+    /// Strapdown models: a zero-angular-rate update while stopped — the z gyro's residual
+    /// (measured minus the Earth rate, after the current bias correction), rad/s, and its sigma.
+    pub zero_rate: Option<(f64, f64)>,
 }
 
 /// A measurement `y = H x + v`, `v ~ N(0, R)`.
@@ -65,6 +71,11 @@ pub trait Model<const N: usize, const M: usize> {
     fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N>;
     /// Noise intensity `G Gᵀ` (constant).
     fn noise_intensity(&self) -> SMatrix<f64, N, N>;
+    /// Noise intensity over the interval starting at epoch `e`: the constant one unless the
+    /// model's noise is resolved through a time-varying rotation (strapdown sensor noise).
+    fn noise_intensity_at(&self, _e: &EpochInput) -> SMatrix<f64, N, N> {
+        self.noise_intensity()
+    }
     /// Known input `B u` held over the interval starting at epoch `e`.
     fn control(&self, e: &EpochInput) -> SVector<f64, N>;
     /// The measurement at epoch `e`.
@@ -96,7 +107,6 @@ pub struct ForwardFilter<'m, Mo, const N: usize, const M: usize> {
     estimate: Estimate<N>,
     previous: Option<EpochInput>,
     gate_nis: Option<f64>,
-    w: SMatrix<f64, N, N>,
 }
 
 impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, N, M> {
@@ -107,7 +117,6 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
             estimate: Estimate::new(model.initial_covariance()),
             previous: None,
             gate_nis,
-            w: model.noise_intensity(),
         }
     }
 
@@ -127,6 +136,13 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
         if let Some(p) = self.previous.as_mut() {
             p.control = control;
         }
+    }
+
+    /// Closed-loop feedback: returns the current state estimate and sets it to zero, for a
+    /// caller that has applied it as a correction to its mechanisation (P is unchanged: the
+    /// reset is exact for an error-state model).
+    pub fn take_state(&mut self) -> SVector<f64, N> {
+        std::mem::replace(&mut self.estimate.x, SVector::zeros())
     }
 
     /// Processes one epoch: prediction (except at the first) and measurement update.
@@ -149,7 +165,7 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
                     });
                 }
                 let a = self.model.system_matrix(&prev);
-                let d = discretize(&a, &self.w, dt_s)?;
+                let d = discretize(&a, &self.model.noise_intensity_at(&prev), dt_s)?;
                 // x⁻ = Phi x⁺ + Gamma u,  Gamma u = (∫ expm(As) ds) (B u)
                 let gamma_u = d.integral * self.model.control(&prev);
                 self.estimate.predict(&d.phi, &d.qd, &gamma_u);

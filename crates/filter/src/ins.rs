@@ -1,0 +1,371 @@
+//! The software DG's error model (`kind = "ins"`, issue 6): the consistent form of MODEL.md
+//! with both horizontal channels, for a virtual platform mechanised from a strapdown IMU
+//! (`dgkf-nav`). Same platform angles and velocity errors as `dg15-consistent`; the sensor
+//! errors are the IMU's, fixed in the **body**, so they reach the platform through the
+//! attitude `C_nb` — which turns with the vehicle (the issue's "body-fixed gyro biases rotate
+//! relative to the virtual platform").
+//!
+//! States (SI): `beta` (ψ_E), `gamma` (ψ_U), `dv_n`, `alpha` (−ψ_N) as in docs/model.md, `dv_e`,
+//! gyro bias errors `bg_x, bg_y, bg_z` (body FLU, rad/s), accelerometer bias errors `ba_x,
+//! ba_y` (body, m/s²). With `T` mapping ENU angles to (beta, gamma, alpha):
+//!
+//! ```text
+//! beta'  = -w_eta gamma - w_zeta alpha - dv_n/R  − (T C_nb bg)_beta
+//! gamma' =  w_eta beta  - (v_N/R) alpha          − (T C_nb bg)_gamma
+//! alpha' =  w_zeta beta + (v_N/R) gamma - dv_e/R − (T C_nb bg)_alpha
+//! dv_n'  =  g beta - a_E gamma + (C_nb ba)_N          dv_e' = g alpha + a_N gamma + (C_nb ba)_E
+//! bg' = w_bg,  ba' = w_ba                              (random walks)
+//! y1 = v_N,ins − v_N,gnss = dv_n     y2 = v_E,ins − v_E,gnss = dv_e
+//! y3 = z-rate residual while stopped = bg_z  (zero-angular-rate update; masked otherwise)
+//! ```
+//!
+//! Gyro and accelerometer white noise enter as `−T C_nb n_g` and `C_nb n_a`, so their intensity
+//! is rotated per interval ([`Model::noise_intensity_at`]). Tilt is learnt from velocity
+//! (Schuler coupling), not from the accelerometer as a level sensor, so vehicle acceleration
+//! is never read as tilt. The platform's computed rotation is `C_n'b = R(−ψ) C_nb`, `ψ = (β,
+//! −α, γ)` — see `dgkf_nav::Strapdown::remove_platform_error`.
+
+use nalgebra::{Matrix3, SMatrix, SVector};
+
+use crate::model::{EpochInput, Measurement, Model};
+
+/// Number of states.
+pub const N: usize = 10;
+/// Measurements per epoch: north and east velocity, zero-rate (masked when moving).
+pub const M: usize = 3;
+
+/// State offsets.
+pub mod idx {
+    /// Tilt about east (ψ_E), rad.
+    pub const BETA: usize = 0;
+    /// Azimuth error (ψ_U), rad.
+    pub const GAMMA: usize = 1;
+    /// North velocity error, m/s.
+    pub const DV_N: usize = 2;
+    /// Tilt of the east axis (−ψ_N), rad.
+    pub const ALPHA: usize = 3;
+    /// East velocity error, m/s.
+    pub const DV_E: usize = 4;
+    /// Gyro bias errors, body x, y, z, rad/s.
+    pub const BG: usize = 5;
+    /// Accelerometer bias errors, body x, y, m/s².
+    pub const BA: usize = 8;
+}
+
+/// State names.
+pub const STATE_NAMES: [&str; N] = [
+    "beta", "gamma", "dv_n", "alpha", "dv_e", "bg_x", "bg_y", "bg_z", "ba_x", "ba_y",
+];
+
+/// Parameters of the strapdown error model, SI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InsParams {
+    /// Gravity, m/s².
+    pub gravity_mps2: f64,
+    /// Earth radius, m.
+    pub earth_radius_m: f64,
+    /// Earth rotation rate, rad/s.
+    pub earth_rate_radps: f64,
+    /// Gyro white noise per body axis (angle random walk), rad/√s.
+    pub gyro_noise_rad_per_rt_s: [f64; 3],
+    /// Accelerometer white noise (velocity random walk), m/s/√s.
+    pub accel_noise_mps_per_rt_s: f64,
+    /// Gyro bias random walk, rad/s/√s.
+    pub gyro_bias_walk_radps_per_rt_s: f64,
+    /// Accelerometer bias random walk, m/s²/√s.
+    pub accel_bias_walk_mps2_per_rt_s: f64,
+    /// Prior sigma of the tilts, rad.
+    pub initial_tilt_sigma_rad: f64,
+    /// Prior sigma of the azimuth, rad.
+    pub initial_heading_sigma_rad: f64,
+    /// Prior sigma of the velocity errors, m/s.
+    pub initial_velocity_sigma_mps: f64,
+    /// Prior sigma of the gyro bias errors, rad/s.
+    pub initial_gyro_bias_sigma_radps: f64,
+    /// Prior sigma of the accelerometer bias errors, m/s².
+    pub initial_accel_bias_sigma_mps2: f64,
+}
+
+impl Default for InsParams {
+    /// A consumer MEMS IMU after levelling at rest and a GNSS-course heading.
+    fn default() -> Self {
+        let deg = std::f64::consts::PI / 180.0;
+        InsParams {
+            gravity_mps2: 9.80665,
+            earth_radius_m: 6_371_000.0,
+            earth_rate_radps: 7.292115e-5,
+            gyro_noise_rad_per_rt_s: [0.02 * deg; 3],
+            accel_noise_mps_per_rt_s: 0.01,
+            gyro_bias_walk_radps_per_rt_s: 1.0 * deg / 3600.0,
+            accel_bias_walk_mps2_per_rt_s: 1e-4,
+            initial_tilt_sigma_rad: 0.5 * deg,
+            initial_heading_sigma_rad: 2.0 * deg,
+            initial_velocity_sigma_mps: 0.2,
+            initial_gyro_bias_sigma_radps: 20.0 * deg / 3600.0,
+            initial_accel_bias_sigma_mps2: 0.05,
+        }
+    }
+}
+
+/// ENU angles (ψ_E, ψ_N, ψ_U) → state angles (beta, gamma, alpha).
+fn t_matrix() -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0)
+}
+
+/// `C_nb` of an epoch.
+pub fn c_nb(e: &EpochInput) -> Matrix3<f64> {
+    Matrix3::from_row_slice(&e.body_to_platform)
+}
+
+/// The strapdown error model (`kind = "ins"`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ins {
+    /// Parameters.
+    pub params: InsParams,
+}
+
+/// Rows of the (beta, gamma, alpha) angles in the state.
+const ANGLES: [usize; 3] = [idx::BETA, idx::GAMMA, idx::ALPHA];
+
+impl Model<N, M> for Ins {
+    fn state_names(&self) -> [&'static str; N] {
+        STATE_NAMES
+    }
+    fn gamma_index(&self) -> usize {
+        idx::GAMMA
+    }
+    fn initial_covariance(&self) -> SMatrix<f64, N, N> {
+        let p = &self.params;
+        let s = SVector::<f64, N>::from_fn(|i, _| match i {
+            idx::BETA | idx::ALPHA => p.initial_tilt_sigma_rad,
+            idx::GAMMA => p.initial_heading_sigma_rad,
+            idx::DV_N | idx::DV_E => p.initial_velocity_sigma_mps,
+            5..=7 => p.initial_gyro_bias_sigma_radps,
+            _ => p.initial_accel_bias_sigma_mps2,
+        });
+        SMatrix::from_diagonal(&s.map(|v| v * v))
+    }
+    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+        use idx::*;
+        let p = &self.params;
+        let (v_n, v_e) = (e.gnss_velocity_north_mps, e.gnss_velocity_east_mps);
+        let (r, lat) = (p.earth_radius_m, e.latitude_rad);
+        let w_eta = p.earth_rate_radps * lat.cos() + v_e / r;
+        let w_zeta = p.earth_rate_radps * lat.sin() + v_e * lat.tan() / r;
+        let mut a = SMatrix::<f64, N, N>::zeros();
+        a[(BETA, GAMMA)] = -w_eta;
+        a[(BETA, ALPHA)] = -w_zeta;
+        a[(BETA, DV_N)] = -1.0 / r;
+        a[(GAMMA, BETA)] = w_eta;
+        a[(GAMMA, ALPHA)] = -v_n / r;
+        a[(ALPHA, BETA)] = w_zeta;
+        a[(ALPHA, GAMMA)] = v_n / r;
+        a[(ALPHA, DV_E)] = -1.0 / r;
+        a[(DV_N, BETA)] = p.gravity_mps2;
+        a[(DV_N, GAMMA)] = -e.accel_east_mps2;
+        a[(DV_E, ALPHA)] = p.gravity_mps2;
+        a[(DV_E, GAMMA)] = e.accel_north_mps2;
+        let c = c_nb(e);
+        // angles' = … − T C_nb bg
+        let tc = t_matrix() * c;
+        for (row, &i) in ANGLES.iter().enumerate() {
+            for k in 0..3 {
+                a[(i, BG + k)] = -tc[(row, k)];
+            }
+        }
+        // dv_n' = … + (C_nb ba)_N, dv_e' = … + (C_nb ba)_E (body x, y accelerometers)
+        for k in 0..2 {
+            a[(DV_N, BA + k)] = c[(1, k)];
+            a[(DV_E, BA + k)] = c[(0, k)];
+        }
+        a
+    }
+    fn noise_intensity(&self) -> SMatrix<f64, N, N> {
+        self.noise_intensity_at(&EpochInput {
+            body_to_platform: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        })
+    }
+    fn noise_intensity_at(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+        let p = &self.params;
+        let c = c_nb(e);
+        let mut w = SMatrix::<f64, N, N>::zeros();
+        // Angles: T C diag(σ_g²) Cᵀ Tᵀ.
+        let g = p.gyro_noise_rad_per_rt_s;
+        let tc = t_matrix() * c;
+        let q = tc * Matrix3::from_diagonal(&g.map(|s| s * s).into()) * tc.transpose();
+        let q_angles = (q + q.transpose()) * 0.5;
+        for (r, &i) in ANGLES.iter().enumerate() {
+            for (s, &j) in ANGLES.iter().enumerate() {
+                w[(i, j)] = q_angles[(r, s)];
+            }
+        }
+        // Velocities: isotropic accelerometer noise stays isotropic after rotation.
+        let qa = p.accel_noise_mps_per_rt_s.powi(2);
+        w[(idx::DV_N, idx::DV_N)] = qa;
+        w[(idx::DV_E, idx::DV_E)] = qa;
+        for k in 0..3 {
+            w[(idx::BG + k, idx::BG + k)] = p.gyro_bias_walk_radps_per_rt_s.powi(2);
+        }
+        for k in 0..2 {
+            w[(idx::BA + k, idx::BA + k)] = p.accel_bias_walk_mps2_per_rt_s.powi(2);
+        }
+        w
+    }
+    fn control(&self, _e: &EpochInput) -> SVector<f64, N> {
+        // Corrections are fed back by resetting the mechanisation, not as a known input.
+        SVector::zeros()
+    }
+    fn measurement(&self, e: &EpochInput) -> Measurement<N, M> {
+        let mut h = SMatrix::<f64, M, N>::zeros();
+        h[(0, idx::DV_N)] = 1.0;
+        h[(1, idx::DV_E)] = 1.0;
+        let v = e.gnss_velocity_sigma_mps.powi(2);
+        let (zero_rate, zero_rate_var) = match e.zero_rate {
+            Some((residual, sigma)) => {
+                h[(2, idx::BG + 2)] = 1.0;
+                (residual, sigma * sigma)
+            }
+            // Masked: no information (H row zero, y = 0).
+            None => (0.0, 1.0),
+        };
+        Measurement {
+            y: SVector::<f64, M>::new(
+                e.dg_velocity_mps - e.gnss_velocity_north_mps,
+                e.dg_velocity_east_mps - e.gnss_velocity_east_mps,
+                zero_rate,
+            ),
+            h,
+            r: SMatrix::<f64, M, M>::from_diagonal(&SVector::<f64, M>::new(v, v, zero_rate_var)),
+        }
+    }
+    fn uses_east_channel(&self) -> bool {
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dg15::{self, Dg15Consistent, Dg15Params};
+    use crate::disc::discretize;
+
+    fn epoch(c: Matrix3<f64>) -> EpochInput {
+        let mut body_to_platform = [0.0; 9];
+        for r in 0..3 {
+            for k in 0..3 {
+                body_to_platform[3 * r + k] = c[(r, k)];
+            }
+        }
+        EpochInput {
+            latitude_rad: 0.7,
+            gnss_velocity_north_mps: 12.0,
+            gnss_velocity_east_mps: -5.0,
+            gnss_velocity_sigma_mps: 0.05,
+            accel_east_mps2: 0.4,
+            accel_north_mps2: -0.3,
+            body_to_platform,
+            ..Default::default()
+        }
+    }
+
+    fn yaw(heading_deg: f64) -> Matrix3<f64> {
+        // FLU body at this heading, level: x forward = (sin h, cos h, 0) in ENU.
+        let (s, c) = heading_deg.to_radians().sin_cos();
+        Matrix3::new(s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0)
+    }
+
+    /// The platform block is dg15-consistent's (same angles, velocities, couplings).
+    #[test]
+    fn platform_block_is_the_consistent_east_channel_form() {
+        let e = epoch(yaw(30.0));
+        let a = Ins {
+            params: InsParams::default(),
+        }
+        .system_matrix(&e);
+        let p = Dg15Params::default();
+        let d = Dg15Consistent { params: p }.system_matrix(&e);
+        let map = [
+            (idx::BETA, dg15::idx::BETA),
+            (idx::GAMMA, dg15::idx::GAMMA),
+            (idx::DV_N, dg15::idx::DV_N),
+            (idx::ALPHA, dg15::idx::ALPHA),
+            (idx::DV_E, dg15::idx::DV_E),
+        ];
+        for &(i, di) in &map {
+            for &(j, dj) in &map {
+                let (x, y) = (a[(i, j)], d[(di, dj)]);
+                assert!(
+                    (x - y).abs() <= 1e-12 * y.abs().max(1e-9),
+                    "({i},{j}) {x} vs {y}"
+                );
+            }
+        }
+    }
+
+    /// Body-fixed biases reach the platform through the attitude: heading east, the forward
+    /// (body x) axis points east, so its gyro bias tilts the platform about east (beta);
+    /// heading north, the same bias tilts it about north (alpha).
+    #[test]
+    fn body_biases_rotate_with_the_vehicle() {
+        let ins = Ins {
+            params: InsParams::default(),
+        };
+        let east = ins.system_matrix(&epoch(yaw(90.0)));
+        let north = ins.system_matrix(&epoch(yaw(0.0)));
+        // ψ' = −C bg: heading east, body x = E → ψ_E' = −bg_x → beta' = −bg_x.
+        assert!((east[(idx::BETA, idx::BG)] + 1.0).abs() < 1e-12);
+        assert!(east[(idx::ALPHA, idx::BG)].abs() < 1e-12);
+        // Heading north, body x = N → ψ_N' = −bg_x → alpha' = +bg_x.
+        assert!((north[(idx::ALPHA, idx::BG)] - 1.0).abs() < 1e-12);
+        assert!(north[(idx::BETA, idx::BG)].abs() < 1e-12);
+        // The z gyro always drives the azimuth: gamma' = −bg_z.
+        assert!((east[(idx::GAMMA, idx::BG + 2)] + 1.0).abs() < 1e-12);
+        // Forward accelerometer bias: along the heading.
+        assert!((north[(idx::DV_N, idx::BA)] - 1.0).abs() < 1e-12);
+        assert!((east[(idx::DV_E, idx::BA)] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn zero_rate_update_is_masked_when_moving() {
+        let ins = Ins {
+            params: InsParams::default(),
+        };
+        let mut e = epoch(yaw(0.0));
+        let m = ins.measurement(&e);
+        assert_eq!(m.h.row(2).amax(), 0.0);
+        assert_eq!(m.y[2], 0.0);
+        e.zero_rate = Some((1e-4, 1e-5));
+        let m = ins.measurement(&e);
+        assert_eq!(m.h[(2, idx::BG + 2)], 1.0);
+        assert_eq!(m.y[2], 1e-4);
+        assert!((m.r[(2, 2)] - 1e-10).abs() < 1e-24);
+    }
+
+    /// The rotated noise intensity is symmetric PSD and equals σ² I for isotropic gyros.
+    #[test]
+    fn rotated_noise_is_symmetric_and_isotropic_stays_so() {
+        let ins = Ins {
+            params: InsParams::default(),
+        };
+        let w = ins.noise_intensity_at(&epoch(yaw(37.0)));
+        assert_eq!(w, w.transpose());
+        let g = ins.params.gyro_noise_rad_per_rt_s[0].powi(2);
+        for &i in &ANGLES {
+            assert!((w[(i, i)] - g).abs() < 1e-15 * g.max(1.0));
+        }
+        let aniso = Ins {
+            params: InsParams {
+                gyro_noise_rad_per_rt_s: [1e-4, 4e-2, 1e-4],
+                ..InsParams::default()
+            },
+        };
+        let w = aniso.noise_intensity_at(&epoch(yaw(90.0)));
+        // Heading east the noisy body y axis points north: its noise is on alpha (−ψ_N).
+        assert!((w[(idx::ALPHA, idx::ALPHA)] - 1.6e-3).abs() < 1e-12);
+        assert!(w.symmetric_eigen().eigenvalues.min() > -1e-18);
+        // Discretises like any model.
+        let d = discretize(&aniso.system_matrix(&epoch(yaw(90.0))), &w, 0.25).unwrap();
+        assert!(d.qd.symmetric_eigen().eigenvalues.min() > -1e-18);
+    }
+}
