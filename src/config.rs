@@ -224,6 +224,9 @@ pub enum ModelKind {
     Dg15,
     /// dg9 plus the east channel, consistent form.
     Dg15Consistent,
+    /// The software DG of a strapdown IMU (issue 6): consistent form, both channels,
+    /// body-fixed IMU errors. Chosen automatically for IMU logs.
+    Ins,
 }
 
 impl ModelKind {
@@ -234,6 +237,7 @@ impl ModelKind {
             ModelKind::Dg9Consistent => "dg9-consistent",
             ModelKind::Dg15 => "dg15",
             ModelKind::Dg15Consistent => "dg15-consistent",
+            ModelKind::Ins => "ins",
         }
     }
 }
@@ -247,6 +251,8 @@ pub struct Settings {
     pub params: DgParams,
     /// The east channel's parameters (east-channel models).
     pub east: EastParams,
+    /// The software DG's error model (`ins`; defaults for a consumer MEMS IMU for now).
+    pub ins: dgkf_filter::ins::InsParams,
     /// GNSS velocity sigma used when a record has none, m/s.
     pub default_velocity_sigma_mps: f64,
     /// Gate in sigma (0 = off).
@@ -326,9 +332,10 @@ impl Config {
             "dg9-consistent" => ModelKind::Dg9Consistent,
             "dg15" => ModelKind::Dg15,
             "dg15-consistent" => ModelKind::Dg15Consistent,
+            "ins" => ModelKind::Ins,
             other => {
                 return Err(invalid(format!(
-                "[model] kind = \"{other}\" is not known (available: \"dg9\", \"dg9-consistent\", \"dg15\", \"dg15-consistent\")"
+                "[model] kind = \"{other}\" is not known (available: \"dg9\", \"dg9-consistent\", \"dg15\", \"dg15-consistent\", \"ins\")"
             )))
             }
         };
@@ -395,6 +402,12 @@ impl Config {
             accel_filter_tau_s: tau,
             params,
             east,
+            ins: dgkf_filter::ins::InsParams {
+                gravity_mps2: self.model.gravity_mps2,
+                earth_radius_m: self.model.earth_radius_m,
+                earth_rate_radps: self.model.earth_rate_radps,
+                ..Default::default()
+            },
             default_velocity_sigma_mps: sv,
             gate_sigma: gate,
             topics: dgkf_reader::Topics {

@@ -3,6 +3,7 @@
 
 pub mod config;
 pub mod pipeline;
+pub mod software_dg;
 pub mod tape;
 
 pub use config::{Config, Settings};

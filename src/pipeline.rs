@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use dgkf_filter::dg15::{Dg15, Dg15Consistent, Dg15Params};
 use dgkf_filter::dg9::{Dg9, Dg9Consistent};
 use dgkf_filter::gate::nis_threshold;
+use dgkf_filter::ins::Ins;
 use dgkf_filter::kalman::Estimate;
 use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
 use dgkf_filter::observability::{analyse, Observability};
@@ -13,7 +14,9 @@ use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
 use dgkf_reader::epochs::{heading_difference_deg, lerp_heading_deg, Dropped};
 use dgkf_reader::samples::{ChannelStats, Role, Skipped};
-use dgkf_reader::{Epoch, EpochAssembler, McapSource, ReadError, SampleStream, StreamOptions};
+use dgkf_reader::{
+    Epoch, EpochAssembler, McapSource, ReadError, Sample, SampleStream, StreamOptions,
+};
 use dgkf_writer::messages::{self, Heading, Time};
 use dgkf_writer::{AtomicFile, McapOut, WriteError};
 use serde::Serialize;
@@ -520,11 +523,30 @@ pub fn process(
         dg: params,
         east: settings.east,
     };
-    let name = settings.kind.name();
-    match settings.kind {
-        ModelKind::Dg9 => run(&Dg9 { params }, name, input, output, settings, options),
+    // A strapdown IMU log (an IMU channel and no DG channel) is processed by the software DG
+    // whatever the configured DG model; the DG models need a DG.
+    let strapdown = settings.kind == ModelKind::Ins
+        || heading_source(input, &settings.topics)? == Some(Role::Imu);
+    let kind = if strapdown {
+        ModelKind::Ins
+    } else {
+        settings.kind
+    };
+    let name = kind.name();
+    let dg = || EpochAssembler::new(MAX_DG_GAP_NS, COAST_INTERVAL_NS);
+    match kind {
+        ModelKind::Dg9 => run(
+            &Dg9 { params },
+            dg(),
+            name,
+            input,
+            output,
+            settings,
+            options,
+        ),
         ModelKind::Dg9Consistent => run(
             &Dg9Consistent { params },
+            dg(),
             name,
             input,
             output,
@@ -533,6 +555,7 @@ pub fn process(
         ),
         ModelKind::Dg15 => run(
             &Dg15 { params: params15 },
+            dg(),
             name,
             input,
             output,
@@ -541,6 +564,18 @@ pub fn process(
         ),
         ModelKind::Dg15Consistent => run(
             &Dg15Consistent { params: params15 },
+            dg(),
+            name,
+            input,
+            output,
+            settings,
+            options,
+        ),
+        ModelKind::Ins => run(
+            &Ins {
+                params: settings.ins,
+            },
+            crate::software_dg::SoftwareDg::new(None),
             name,
             input,
             output,
@@ -548,6 +583,30 @@ pub fn process(
             options,
         ),
     }
+}
+
+/// The first heading source in the file: a DG record or an IMU sample (None: neither).
+fn heading_source(
+    input: &Path,
+    topics: &dgkf_reader::Topics,
+) -> Result<Option<Role>, ProcessError> {
+    let mut stream = SampleStream::new(
+        McapSource::open(input)?,
+        StreamOptions {
+            topics: topics.clone(),
+            ..Default::default()
+        },
+    );
+    while let Some(sample) = stream.next_sample() {
+        match sample {
+            Ok(Sample::Dg(_)) => return Ok(Some(Role::Dg)),
+            Ok(Sample::Imu(_)) => return Ok(Some(Role::Imu)),
+            Ok(_) => {}
+            // Bad records are the real pass's business (skipped or, with --strict, an error).
+            Err(_) => {}
+        }
+    }
+    Ok(None)
 }
 
 fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
@@ -568,8 +627,9 @@ fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
     }
 }
 
-fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
+fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     model: &Mo,
+    mut source: S,
     kind_name: &'static str,
     input: &Path,
     output: &Path,
@@ -631,7 +691,15 @@ fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             tx,
             batch: Vec::with_capacity(BATCH),
         };
-        let produced = produce(model, &mut stream, &mut sink, settings, options, &path);
+        let produced = produce(
+            model,
+            &mut source,
+            &mut stream,
+            &mut sink,
+            settings,
+            options,
+            &path,
+        );
         let flushed = sink.flush();
         drop(sink);
         let written = writer.join().unwrap_or_else(|_| {
@@ -878,9 +946,61 @@ fn named_components(names: &[&'static str], d: &[f64]) -> BTreeMap<&'static str,
         .collect()
 }
 
+/// What a heading source adds to an epoch beyond the DG record (the software DG's).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct EpochExtra {
+    /// Body → platform rotation, row-major.
+    pub body_to_platform: [f64; 9],
+    /// Zero-angular-rate update (residual rad/s, sigma rad/s).
+    pub zero_rate: Option<(f64, f64)>,
+    /// Horizontal acceleration (east, north) from the mechanisation, m/s²; `None` = from GNSS
+    /// velocity differences.
+    pub accel_enu_mps2: Option<[f64; 2]>,
+}
+
+/// Turns samples into epochs: the DG's records interpolated at GNSS epochs
+/// ([`EpochAssembler`]), or a software DG mechanised from IMU samples, which also takes the
+/// filter's estimate back after every epoch (closed loop).
+pub(crate) trait EpochSource {
+    /// Feeds one sample (in time order).
+    fn push(&mut self, sample: &Sample);
+    /// The next ready epoch.
+    fn pop(&mut self) -> Option<(Epoch, EpochExtra)>;
+    /// Static transforms seen so far (the IMU mounting).
+    fn transforms(&mut self, _transforms: &[dgkf_reader::cdr::RosTransform]) {}
+    /// End of input: releases what waits, and counts what could not be used.
+    fn finish(&mut self, _gnss: &mut GnssReport) {}
+    /// Does the source take the estimate back after each epoch (and the filter reset)?
+    fn closed_loop(&self) -> bool {
+        false
+    }
+    /// Applies the estimate as a correction (closed-loop sources).
+    fn feedback(&mut self, _x: &[f64]) {}
+}
+
+impl EpochSource for EpochAssembler {
+    fn push(&mut self, sample: &Sample) {
+        EpochAssembler::push(self, sample)
+    }
+    fn pop(&mut self) -> Option<(Epoch, EpochExtra)> {
+        EpochAssembler::pop(self).map(|e| (e, EpochExtra::default()))
+    }
+    fn finish(&mut self, gnss: &mut GnssReport) {
+        EpochAssembler::finish(self);
+        for (_, why) in self.take_dropped() {
+            match why {
+                Dropped::BeforeFirstDg => gnss.dropped_before_first_dg += 1,
+                Dropped::AfterLastDg => gnss.dropped_after_last_dg += 1,
+                Dropped::DgGap => gnss.dropped_in_dg_gap += 1,
+            }
+        }
+    }
+}
+
 /// Reads, filters and (optionally) smooths, sending everything to be written to `sink`.
-fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
+fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     model: &Mo,
+    source: &mut S,
     stream: &mut SampleStream,
     sink: &mut Batcher<N, M>,
     settings: &Settings,
@@ -894,7 +1014,14 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             source,
         }
     };
-    let gate_nis = nis_threshold(settings.gate_sigma, M);
+    // The software DG does not gate yet: its velocity innovations still carry unmodelled
+    // effects (antenna lever arm, IMU/GNSS timing) large enough that a gate rejects its way
+    // into divergence; a gate needs those modelled first.
+    let gate_nis = if source.closed_loop() {
+        None
+    } else {
+        nis_threshold(settings.gate_sigma, M)
+    };
     let mut kf = ForwardFilter::new(model, gate_nis);
     let mut smoother = if options.smooth {
         let tape = FileTape::new(record_len(N, AUX)).map_err(|source| WriteError::Io {
@@ -905,7 +1032,6 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     } else {
         None
     };
-    let mut assembler = EpochAssembler::new(MAX_DG_GAP_NS, COAST_INTERVAL_NS);
     let scale = model.initial_covariance().diagonal().map(f64::sqrt);
 
     let mut gnss = GnssReport {
@@ -931,11 +1057,13 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     let mut evaluated = 0;
     let mut last_estimate: Option<Estimate<N>> = None;
 
-    let mut handle_epoch = |e: &Epoch,
+    let mut handle_epoch = |(e, extra): (Epoch, EpochExtra),
+                            source: &mut S,
                             sink: &mut Batcher<N, M>,
                             truth_track: &mut TruthTrack,
                             outages: &Outages|
      -> Result<(), ProcessError> {
+        let e = &e;
         if needs_east && e.dg.east.is_none() {
             return Err(ProcessError::NoEastChannel {
                 path: path.to_path_buf(),
@@ -944,7 +1072,11 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             });
         }
         let mut ei = epoch_input(e, settings.default_velocity_sigma_mps);
-        (ei.accel_east_mps2, ei.accel_north_mps2) = if e.measured {
+        ei.body_to_platform = extra.body_to_platform;
+        ei.zero_rate = extra.zero_rate;
+        (ei.accel_east_mps2, ei.accel_north_mps2) = if let Some([a_e, a_n]) = extra.accel_enu_mps2 {
+            (a_e, a_n)
+        } else if e.measured {
             (
                 accel.update(ei.time_s, ei.gnss_velocity_east_mps),
                 accel_north.update(ei.time_s, ei.gnss_velocity_north_mps),
@@ -955,6 +1087,11 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
         let step = kf
             .step_with(&ei, e.measured)
             .map_err(filter_err(ei.time_ns))?;
+        if source.closed_loop() {
+            // The correction goes into the mechanisation; the filter restarts from zero error.
+            // The posterior written and smoothed below is the pre-reset one.
+            source.feedback(kf.take_state().as_slice());
+        }
         epochs += 1;
         first_last =
             Some(first_last.map_or((ei.time_ns, ei.time_ns), |(first, _)| (first, ei.time_ns)));
@@ -1055,21 +1192,17 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
                         continue;
                     }
                 }
-                assembler.push(&sample);
-                while let Some(e) = assembler.pop() {
-                    handle_epoch(&e, sink, &mut truth_track, &outages)?;
+                if matches!(sample, dgkf_reader::Sample::Imu(_)) {
+                    source.transforms(stream.transforms());
+                }
+                source.push(&sample);
+                while let Some(e) = source.pop() {
+                    handle_epoch(e, source, sink, &mut truth_track, &outages)?;
                 }
             }
         }
     }
-    assembler.finish();
-    for (_, why) in assembler.take_dropped() {
-        match why {
-            Dropped::BeforeFirstDg => gnss.dropped_before_first_dg += 1,
-            Dropped::AfterLastDg => gnss.dropped_after_last_dg += 1,
-            Dropped::DgGap => gnss.dropped_in_dg_gap += 1,
-        }
-    }
+    source.finish(&mut gnss);
 
     let claimed = stream.claimed();
     let looked_for = |what: &str, schemas: &str, topic: &Option<String>| {
@@ -1087,11 +1220,20 @@ fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
             &settings.topics.gnss,
         ));
     }
-    if !claimed.contains_key(&Role::Dg) {
+    if source.closed_loop() {
+        if !claimed.contains_key(&Role::Imu) {
+            missing.push(looked_for(
+                "IMU",
+                &Role::Imu.schemas().join(" or "),
+                &settings.topics.imu,
+            ));
+        }
+    } else if !claimed.contains_key(&Role::Dg) {
         missing.push(match claimed.get(&Role::Imu) {
             Some(imu) => format!(
-                "no directional-gyro channel (schema {}): the IMU channel {imu} is recognised, but strapdown IMU processing is not built yet",
-                Role::Dg.schema()
+                "no directional-gyro channel (schema {}) for model {}: the IMU channel {imu} is recognised — use [model] kind = \"ins\" (the default for IMU logs)",
+                Role::Dg.schema(),
+                settings.kind.name()
             ),
             None => looked_for(
                 "heading source",
@@ -1286,6 +1428,15 @@ pub fn observability_text(
         ModelKind::Dg9Consistent => summary(at(&Dg9Consistent { params }, &e)),
         ModelKind::Dg15 => summary(at(&Dg15 { params: params15 }, &e)),
         ModelKind::Dg15Consistent => summary(at(&Dg15Consistent { params: params15 }, &e)),
+        ModelKind::Ins => summary(at(
+            &Ins {
+                params: settings.ins,
+            },
+            &EpochInput {
+                body_to_platform: level_heading(heading_deg),
+                ..e
+            },
+        )),
     };
     let dirs = &o.dirs;
     let names: Vec<&str> = o.states.iter().map(|s| s.0).collect();
@@ -1342,4 +1493,10 @@ struct ObsSummary {
     singular_values: Vec<f64>,
     states: Vec<(&'static str, bool)>,
     dirs: Vec<BTreeMap<&'static str, f64>>,
+}
+
+/// `C_nb` of a level body at `heading_deg` (FLU body, ENU platform), row-major.
+fn level_heading(heading_deg: f64) -> [f64; 9] {
+    let (s, c) = heading_deg.to_radians().sin_cos();
+    [s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0]
 }

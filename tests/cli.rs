@@ -307,22 +307,26 @@ fn exit_codes_and_one_line_errors() {
 
     assert_eq!(dgkf(&["process", "--frobnicate"]).status.code(), Some(2));
 
-    // The real drive has ROS GNSS and an IMU but no DG: says so, and lists what exists.
-    let drive = shared().join("data/drive_0708.mcap");
-    let o = dir.path().join("drive.out.mcap");
+    // The software DG on a DG log (no IMU): says so, and lists what exists.
+    let ins = dir.path().join("ins.toml");
+    std::fs::write(&ins, "[model]\nkind = \"ins\"\n").unwrap();
+    let o = dir.path().join("ins.out.mcap");
     let out = dgkf(&[
         "process",
-        drive.to_str().unwrap(),
+        root().join("data/sample.mcap").to_str().unwrap(),
         "-o",
         o.to_str().unwrap(),
+        "--config",
+        ins.to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("strapdown IMU processing is not built yet")
-            && err.contains("/imu/data (sensor_msgs/msg/Imu)"),
+        err.contains("no IMU channel (looked for schema dgkf.Imu or sensor_msgs/msg/Imu)")
+            && err.contains("/dg (dgkf.DirectionalGyro)"),
         "{err}"
     );
+    assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!o.exists());
     assert_eq!(
         std::fs::read_dir(dir.path())

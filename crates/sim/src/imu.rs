@@ -374,6 +374,13 @@ pub fn simulate_imu(
             + noise(&mut rng, scenario.gyro_noise_deg_s).map(f64::to_radians);
         let an = scenario.accel_noise_mps2;
         let accel = imu_from_base * f_b + bias_a + noise(&mut rng, [an, an, an]);
+        // dgkf.Imu is in the body frame (FLU, INTERFACES.md): the native encoding carries the
+        // same sensor readings rotated into base_link; ROS carries the sensor frame + tf.
+        let (gyro, accel) = if ros {
+            (gyro, accel)
+        } else {
+            (mounting.to_base(&gyro), mounting.to_base(&accel))
+        };
         if ros {
             let mut w = CdrWriter::default();
             w.header(t_ns, "imu_link");
@@ -524,9 +531,8 @@ mod tests {
         assert_eq!(imu.len(), stats.imu_records);
         assert_eq!(gnss, stats.gnss_records);
         assert_eq!(truth.len(), imu.len());
-        let [mr, mp, my] = sc.mounting_rpy_deg;
-        let m = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
-        let base = |v: [f64; 3]| m.to_base(&Vector3::from(v));
+        // Native records are in the body frame already.
+        let base = |v: [f64; 3]| Vector3::from(v);
         let f0 = base(imu[0].linear_acceleration_mps2);
         let q = level_from_specific_force(&f0, sc.heading_deg).unwrap();
         let mut sd = Strapdown::new(
@@ -562,8 +568,9 @@ mod tests {
         assert!(worst_v < 0.1, "velocity off by up to {worst_v} m/s");
     }
 
-    /// Native JSON and ROS 2 CDR encode the same samples (to the last bit but one: serde_json's
-    /// default float parser may round the shortest representation 1 ulp off).
+    /// Native JSON (body frame) and ROS 2 CDR (sensor frame + /tf_static) carry the same
+    /// readings: the ROS samples rotated by the mounting equal the native ones (to a few ulp:
+    /// serde_json's default float parser may round 1 ulp off, and the rotation rounds).
     #[test]
     fn both_encodings_carry_the_same_samples() {
         let dir = std::env::temp_dir().join(format!("dgkf-imu-enc-{}", std::process::id()));
@@ -585,7 +592,14 @@ mod tests {
         )
         .unwrap();
         let (a, ta, ga) = read(&json);
-        let (b, tb, gb) = read(&ros);
+        let (mut b, tb, gb) = read(&ros);
+        let [mr, mp, my] = short.mounting_rpy_deg;
+        let m = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
+        for s in &mut b {
+            s.angular_velocity_radps = m.to_base(&Vector3::from(s.angular_velocity_radps)).into();
+            s.linear_acceleration_mps2 =
+                m.to_base(&Vector3::from(s.linear_acceleration_mps2)).into();
+        }
         std::fs::remove_dir_all(&dir).ok();
         assert_eq!(a.len(), b.len());
         let close = |x: &[f64; 3], y: &[f64; 3]| {

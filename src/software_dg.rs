@@ -1,0 +1,263 @@
+//! The software DG (issue 6): a strapdown IMU log turned into DG epochs for the `ins` model.
+//!
+//! Levelling and the gyro biases come from the first second of IMU samples (the vehicle at
+//! rest); the heading comes from the GNSS course the first time the speed exceeds
+//! [`ALIGN_SPEED_MPS`] (no output before that); from then on every GNSS velocity record is an
+//! epoch — the virtual DG's heading reading, its two integrators (the mechanised north and
+//! east velocity) and its platform attitude — and a coast epoch is written every second
+//! without GNSS. While stopped (GNSS speed below [`STOP_SPEED_MPS`]) the epoch carries a
+//! zero-angular-rate update on the z gyro. After each epoch the filter's estimate is fed back
+//! into the mechanisation (attitude, velocity and biases together) and the filter's state
+//! reset to zero.
+
+use std::collections::VecDeque;
+
+use dgkf_filter::ins::idx;
+use dgkf_nav::{level_from_specific_force, Mounting, Strapdown};
+use dgkf_reader::{DgAt, Epoch, GnssSample, ImuSample, Sample};
+use nalgebra::Vector3;
+
+use crate::pipeline::{EpochExtra, EpochSource, COAST_INTERVAL_NS};
+
+/// Speed above which the GNSS course initialises the heading, m/s.
+pub const ALIGN_SPEED_MPS: f64 = 5.0;
+/// Speed below which the vehicle counts as stopped (zero-rate update), m/s.
+pub const STOP_SPEED_MPS: f64 = 0.2;
+/// IMU samples averaged for levelling and the initial gyro biases.
+const LEVEL_SAMPLES: usize = 100;
+
+/// Accumulates over the interval since the last epoch.
+#[derive(Clone, Copy, Debug, Default)]
+struct Interval {
+    specific_force_enu: Vector3<f64>,
+    z_rate_residual: f64,
+    n: usize,
+}
+
+/// The software DG.
+pub struct SoftwareDg {
+    mounting: Mounting,
+    mounting_fixed: bool,
+    level: (Vector3<f64>, Vector3<f64>, usize),
+    sd: Option<Strapdown>,
+    gyro_bias_radps: Vector3<f64>,
+    accel_bias_mps2: Vector3<f64>,
+    previous: Option<ImuSample>,
+    latest_gnss: Option<GnssSample>,
+    aligned: bool,
+    interval: Interval,
+    last_epoch_ns: Option<i64>,
+    ready: VecDeque<(Epoch, EpochExtra)>,
+    /// Gyro white noise assumed for the zero-rate update's sigma, rad/s per sample.
+    gyro_sample_sigma_radps: f64,
+}
+
+impl SoftwareDg {
+    /// A software DG with `mounting` (None: from `/tf_static` when it comes, else identity).
+    pub fn new(mounting: Option<Mounting>) -> Self {
+        SoftwareDg {
+            mounting_fixed: mounting.is_some(),
+            mounting: mounting.unwrap_or_else(Mounting::identity),
+            level: (Vector3::zeros(), Vector3::zeros(), 0),
+            sd: None,
+            gyro_bias_radps: Vector3::zeros(),
+            accel_bias_mps2: Vector3::zeros(),
+            previous: None,
+            latest_gnss: None,
+            aligned: false,
+            interval: Interval::default(),
+            last_epoch_ns: None,
+            ready: VecDeque::new(),
+            gyro_sample_sigma_radps: 0.2f64.to_radians(),
+        }
+    }
+
+    /// The mounting from a ROS `/tf_static` rotation (x, y, z, w), unless fixed by config.
+    pub fn set_mounting_from_tf(&mut self, rotation: [f64; 4]) {
+        if !self.mounting_fixed {
+            let [x, y, z, w] = rotation;
+            if let Some(m) = Mounting::from_ros_quaternion(x, y, z, w) {
+                self.mounting = m;
+                self.mounting_fixed = true;
+                // A mounting that arrives late (a /tf_static recorded after the first IMU
+                // samples) restarts the levelling, unless the heading is already aligned.
+                if !self.aligned {
+                    self.level = (Vector3::zeros(), Vector3::zeros(), 0);
+                    self.sd = None;
+                }
+            }
+        }
+    }
+
+    fn base(&self, v: [f64; 3]) -> Vector3<f64> {
+        self.mounting.to_base(&Vector3::from(v))
+    }
+
+    fn imu(&mut self, s: &ImuSample) {
+        let (w, f) = (
+            self.base(s.angular_velocity_radps),
+            self.base(s.linear_acceleration_mps2),
+        );
+        let Some(sd) = self.sd.as_mut() else {
+            // Levelling: average the first second, then start once a GNSS position is known.
+            if self.level.2 < LEVEL_SAMPLES {
+                self.level.0 += f;
+                self.level.1 += w;
+                self.level.2 += 1;
+            }
+            if let (true, Some(g)) = (self.level.2 == LEVEL_SAMPLES, self.latest_gnss) {
+                let n = self.level.2 as f64;
+                let (f0, w0) = (self.level.0 / n, self.level.1 / n);
+                if let Some(q) = level_from_specific_force(&f0, 0.0) {
+                    let lat = g.latitude_deg.to_radians();
+                    let mut sd = Strapdown::new(q, lat, g.longitude_deg.to_radians(), g.altitude_m);
+                    // At rest the gyros read the Earth rate plus their biases; the heading is
+                    // not known yet, so only the vertical Earth rate is removed (the horizontal
+                    // part, ≤ Ω cos φ, is left to the filter's bias prior).
+                    self.gyro_bias_radps =
+                        w0 - Vector3::new(0.0, 0.0, sd.earth.rate_radps * lat.sin());
+                    sd.velocity_enu_mps = Vector3::zeros();
+                    self.sd = Some(sd);
+                }
+            }
+            self.previous = Some(*s);
+            return;
+        };
+        if let Some(p) = self.previous {
+            let dt = (s.time_ns - p.time_ns) as f64 * 1e-9;
+            if dt > 0.0 && dt < 1.0 {
+                let w_p = self
+                    .mounting
+                    .to_base(&Vector3::from(p.angular_velocity_radps))
+                    - self.gyro_bias_radps;
+                let f_p = self
+                    .mounting
+                    .to_base(&Vector3::from(p.linear_acceleration_mps2))
+                    - self.accel_bias_mps2;
+                sd.step(&w_p, &f_p, dt);
+                let earth_b = sd.q_nb.inverse() * sd.earth.rate_enu_radps(sd.latitude_rad);
+                self.interval.specific_force_enu += sd.specific_force_enu_mps2;
+                self.interval.z_rate_residual += w_p.z - earth_b.z;
+                self.interval.n += 1;
+            }
+        }
+        self.previous = Some(*s);
+        // A coast epoch every second without GNSS (after alignment).
+        if let (true, Some(last)) = (self.aligned, self.last_epoch_ns) {
+            if s.time_ns - last >= COAST_INTERVAL_NS {
+                let mut g = self.latest_gnss.expect("aligned on a GNSS record");
+                let sd = self.sd.as_ref().expect("levelled");
+                g.time_ns = s.time_ns;
+                g.latitude_deg = sd.latitude_rad.to_degrees();
+                g.longitude_deg = sd.longitude_rad.to_degrees();
+                g.velocity_north_mps = sd.velocity_enu_mps.y;
+                g.velocity_east_mps = sd.velocity_enu_mps.x;
+                self.epoch(g, false);
+            }
+        }
+    }
+
+    fn gnss(&mut self, g: &GnssSample) {
+        self.latest_gnss = Some(*g);
+        let Some(sd) = self.sd.as_mut() else {
+            return;
+        };
+        sd.height_m = g.altitude_m;
+        let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
+        if !self.aligned {
+            if speed <= ALIGN_SPEED_MPS {
+                self.interval = Interval::default();
+                return;
+            }
+            // Heading from the course: γ = reading − course, removed from the platform; the
+            // velocity integrated with the unknown heading is replaced by GNSS's.
+            let course = g.velocity_east_mps.atan2(g.velocity_north_mps).to_degrees();
+            let gamma = dgkf_reader::epochs::heading_difference_deg(sd.heading_deg(), course);
+            sd.remove_platform_error(&Vector3::new(0.0, 0.0, gamma.to_radians()));
+            sd.velocity_enu_mps = Vector3::new(g.velocity_east_mps, g.velocity_north_mps, 0.0);
+            self.aligned = true;
+        }
+        self.epoch(*g, true);
+    }
+
+    fn epoch(&mut self, g: GnssSample, measured: bool) {
+        let sd = self.sd.as_ref().expect("levelled");
+        let n = self.interval.n.max(1) as f64;
+        let f = if self.interval.n > 0 {
+            self.interval.specific_force_enu / n
+        } else {
+            sd.specific_force_enu_mps2
+        };
+        let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
+        let zero_rate = (measured && speed < STOP_SPEED_MPS && self.interval.n > 0).then(|| {
+            (
+                self.interval.z_rate_residual / n,
+                self.gyro_sample_sigma_radps / n.sqrt(),
+            )
+        });
+        let c = sd.c_nb();
+        let mut body_to_platform = [0.0; 9];
+        for r in 0..3 {
+            for k in 0..3 {
+                body_to_platform[3 * r + k] = c[(r, k)];
+            }
+        }
+        let epoch = Epoch {
+            time_ns: g.time_ns,
+            gnss: g,
+            dg: DgAt {
+                heading_deg: sd.heading_deg(),
+                accel_mps2: f.y,
+                velocity_mps: sd.velocity_enu_mps.y,
+                control: [0.0; 3],
+                east: Some([f.x, sd.velocity_enu_mps.x]),
+            },
+            measured,
+        };
+        self.ready.push_back((
+            epoch,
+            EpochExtra {
+                body_to_platform,
+                zero_rate,
+                accel_enu_mps2: Some([f.x, f.y]),
+            },
+        ));
+        self.interval = Interval::default();
+        self.last_epoch_ns = Some(g.time_ns);
+    }
+}
+
+impl EpochSource for SoftwareDg {
+    fn push(&mut self, sample: &Sample) {
+        match sample {
+            Sample::Imu(s) => self.imu(s),
+            Sample::Gnss(g) => self.gnss(g),
+            _ => {}
+        }
+    }
+    fn pop(&mut self) -> Option<(Epoch, EpochExtra)> {
+        self.ready.pop_front()
+    }
+    fn transforms(&mut self, transforms: &[dgkf_reader::cdr::RosTransform]) {
+        if let (false, Some(t)) = (self.mounting_fixed, transforms.first()) {
+            self.set_mounting_from_tf(t.rotation);
+        }
+    }
+    fn feedback(&mut self, x: &[f64]) {
+        let Some(sd) = self.sd.as_mut() else {
+            return;
+        };
+        // The estimate is of the mechanisation's errors: remove them all together.
+        sd.remove_platform_error(&Vector3::new(x[idx::BETA], -x[idx::ALPHA], x[idx::GAMMA]));
+        sd.velocity_enu_mps.y -= x[idx::DV_N];
+        sd.velocity_enu_mps.x -= x[idx::DV_E];
+        for k in 0..3 {
+            self.gyro_bias_radps[k] += x[idx::BG + k];
+        }
+        self.accel_bias_mps2.x += x[idx::BA];
+        self.accel_bias_mps2.y += x[idx::BA + 1];
+    }
+    fn closed_loop(&self) -> bool {
+        true
+    }
+}
