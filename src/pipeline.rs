@@ -534,53 +534,22 @@ pub fn process(
     };
     let name = kind.name();
     let dg = || EpochAssembler::new(MAX_DG_GAP_NS, COAST_INTERVAL_NS);
+    // One call per model type (run is generic over the model's size).
+    macro_rules! go {
+        ($model:expr, $source:expr) => {
+            run(&$model, $source, name, input, output, settings, options)
+        };
+    }
     match kind {
-        ModelKind::Dg9 => run(
-            &Dg9 { params },
-            dg(),
-            name,
-            input,
-            output,
-            settings,
-            options,
-        ),
-        ModelKind::Dg9Consistent => run(
-            &Dg9Consistent { params },
-            dg(),
-            name,
-            input,
-            output,
-            settings,
-            options,
-        ),
-        ModelKind::Dg15 => run(
-            &Dg15 { params: params15 },
-            dg(),
-            name,
-            input,
-            output,
-            settings,
-            options,
-        ),
-        ModelKind::Dg15Consistent => run(
-            &Dg15Consistent { params: params15 },
-            dg(),
-            name,
-            input,
-            output,
-            settings,
-            options,
-        ),
-        ModelKind::Ins => run(
-            &Ins {
+        ModelKind::Dg9 => go!(Dg9 { params }, dg()),
+        ModelKind::Dg9Consistent => go!(Dg9Consistent { params }, dg()),
+        ModelKind::Dg15 => go!(Dg15 { params: params15 }, dg()),
+        ModelKind::Dg15Consistent => go!(Dg15Consistent { params: params15 }, dg()),
+        ModelKind::Ins => go!(
+            Ins {
                 params: settings.ins,
             },
-            crate::software_dg::SoftwareDg::new(None),
-            name,
-            input,
-            output,
-            settings,
-            options,
+            crate::software_dg::SoftwareDg::new(None)
         ),
     }
 }
@@ -1498,5 +1467,7 @@ struct ObsSummary {
 /// `C_nb` of a level body at `heading_deg` (FLU body, ENU platform), row-major.
 fn level_heading(heading_deg: f64) -> [f64; 9] {
     let (s, c) = heading_deg.to_radians().sin_cos();
-    [s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0]
+    dgkf_filter::ins::row_major(&nalgebra::Matrix3::new(
+        s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0,
+    ))
 }

@@ -195,13 +195,7 @@ impl SoftwareDg {
                 self.gyro_sample_sigma_radps / n.sqrt(),
             )
         });
-        let c = sd.c_nb();
-        let mut body_to_platform = [0.0; 9];
-        for r in 0..3 {
-            for k in 0..3 {
-                body_to_platform[3 * r + k] = c[(r, k)];
-            }
-        }
+        let body_to_platform = dgkf_filter::ins::row_major(&sd.c_nb());
         let epoch = Epoch {
             time_ns: g.time_ns,
             gnss: g,

@@ -36,13 +36,7 @@ fn injected_sensor_errors_grow_as_the_model_predicts() {
         measured[idx::DV_N] = v.y;
         measured[idx::DV_E] = v.x;
 
-        let c = q.to_rotation_matrix().into_inner();
-        let mut body_to_platform = [0.0; 9];
-        for i in 0..3 {
-            for k in 0..3 {
-                body_to_platform[3 * i + k] = c[(i, k)];
-            }
-        }
+        let body_to_platform = dgkf_filter::ins::row_major(&q.to_rotation_matrix().into_inner());
         let ins = Ins {
             params: InsParams {
                 gravity_mps2: g,

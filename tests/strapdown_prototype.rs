@@ -157,13 +157,7 @@ fn software_dg_on_the_real_drive_forward_only() {
                 }
             }
             let f = kf.as_mut().unwrap();
-            let c = sd.c_nb();
-            let mut cnb = [0.0; 9];
-            for r in 0..3 {
-                for j in 0..3 {
-                    cnb[3 * r + j] = c[(r, j)];
-                }
-            }
+            let cnb = dgkf_filter::ins::row_major(&sd.c_nb());
             let stopped = speed < 0.2;
             let fmean = fsum / fn_.max(1) as f64;
             let e = EpochInput {

@@ -117,6 +117,11 @@ pub fn c_nb(e: &EpochInput) -> Matrix3<f64> {
     Matrix3::from_row_slice(&e.body_to_platform)
 }
 
+/// `C_nb` as [`EpochInput::body_to_platform`] holds it (row-major).
+pub fn row_major(c: &Matrix3<f64>) -> [f64; 9] {
+    std::array::from_fn(|i| c[(i / 3, i % 3)])
+}
+
 /// The strapdown error model (`kind = "ins"`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ins {
@@ -251,12 +256,7 @@ mod tests {
     use crate::disc::discretize;
 
     fn epoch(c: Matrix3<f64>) -> EpochInput {
-        let mut body_to_platform = [0.0; 9];
-        for r in 0..3 {
-            for k in 0..3 {
-                body_to_platform[3 * r + k] = c[(r, k)];
-            }
-        }
+        let body_to_platform = row_major(&c);
         EpochInput {
             latitude_rad: 0.7,
             gnss_velocity_north_mps: 12.0,
