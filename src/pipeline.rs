@@ -1240,13 +1240,20 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     else {
         return Err(ProcessError::NoEpochs {
             path: path.to_path_buf(),
-            reason: format!(
-                "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",
-                gnss.dropped_before_first_dg,
-                gnss.dropped_after_last_dg,
-                gnss.dropped_in_dg_gap,
-                MAX_DG_GAP_NS as f64 * 1e-9
-            ),
+            reason: if source.closed_loop() {
+                format!(
+                    "the GNSS speed never exceeded {} m/s, so the software DG never took its initial heading from the GNSS course",
+                    crate::software_dg::ALIGN_SPEED_MPS
+                )
+            } else {
+                format!(
+                    "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",
+                    gnss.dropped_before_first_dg,
+                    gnss.dropped_after_last_dg,
+                    gnss.dropped_in_dg_gap,
+                    MAX_DG_GAP_NS as f64 * 1e-9
+                )
+            },
         });
     };
     let accepted = gnss.epochs - gnss.rejected;

@@ -104,3 +104,33 @@ fn simulated_drive_gives_the_same_result_in_both_encodings() {
     );
     assert!(s < f && s < 60.0, "forward {f}′, smoothed {s}′");
 }
+
+#[test]
+fn an_imu_log_that_never_moves_is_one_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("still.toml");
+    std::fs::write(&sc, "encoding = \"ros2\"\n[[legs]]\nduration_s = 30.0\n").unwrap();
+    let log = dir.path().join("still.mcap");
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+    let out = dir.path().join("still.out.mcap");
+    let o = dgkf(&[
+        "process",
+        log.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("still.mcap") && err.contains("never exceeded 5 m/s"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1);
+    assert!(!out.exists());
+}
