@@ -70,10 +70,34 @@ fn real_drive_runs_end_to_end_as_a_software_dg() {
     assert!(smo < fwd);
 }
 
+/// The 95th percentile of |smoothed heading − true heading| over the epochs (the truth is
+/// copied through into the output at the IMU rate; the record at or before each epoch), arcmin.
+fn smoothed_p95_arcmin(out: &Path) -> f64 {
+    let (ch, _) = read_mcap(out);
+    let truth: BTreeMap<i64, f64> = ch["/truth"]
+        .messages
+        .iter()
+        .map(|(_, m)| (time_ns(m), m["heading_deg"].as_f64().unwrap()))
+        .collect();
+    let mut errors: Vec<f64> = ch["/dgkf/smoothed/heading"]
+        .messages
+        .iter()
+        .filter_map(|(_, m)| {
+            let t = truth.range(..=time_ns(m)).next_back()?.1;
+            let d = m["heading_deg"].as_f64().unwrap() - t;
+            Some(((d + 540.0).rem_euclid(360.0) - 180.0).abs() * 60.0)
+        })
+        .collect();
+    assert!(errors.len() > 1000, "{}", errors.len());
+    errors.sort_by(f64::total_cmp);
+    errors[errors.len() * 95 / 100]
+}
+
 #[test]
 fn simulated_drive_gives_the_same_result_in_both_encodings() {
     let dir = tempfile::tempdir().unwrap();
     let mut reports = Vec::new();
+    let mut p95s = Vec::new();
     for name in ["imu-drive", "imu-drive-ros"] {
         let log = dir.path().join(format!("{name}.mcap"));
         dgkf_ok(&[
@@ -87,7 +111,13 @@ fn simulated_drive_gives_the_same_result_in_both_encodings() {
         ]);
         let out = dir.path().join(format!("{name}.out.mcap"));
         reports.push(process(&log, &out, &["--smooth"]));
+        p95s.push(smoothed_p95_arcmin(&out));
     }
+    eprintln!(
+        "simulated drive, smoothed heading vs truth p95: {:.3}′ (JSON) / {:.3}′ (ROS 2)",
+        p95s[0], p95s[1]
+    );
+    assert!((p95s[0] - p95s[1]).abs() < 1e-3);
     let metric =
         |r: &serde_json::Value, track: &str| r["truth"][track]["rms_arcmin"].as_f64().unwrap();
     for track in ["forward", "smoothed"] {
