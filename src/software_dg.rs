@@ -25,6 +25,8 @@ pub const ALIGN_SPEED_MPS: f64 = 5.0;
 pub const STOP_SPEED_MPS: f64 = 0.2;
 /// IMU samples averaged for levelling and the initial gyro biases.
 const LEVEL_SAMPLES: usize = 100;
+/// Gyro white noise per sample assumed for the zero-rate update's sigma, rad/s.
+const GYRO_SAMPLE_SIGMA_RADPS: f64 = 0.2 * std::f64::consts::PI / 180.0;
 
 /// Accumulates over the interval since the last epoch.
 #[derive(Clone, Copy, Debug, Default)]
@@ -42,14 +44,13 @@ pub struct SoftwareDg {
     sd: Option<Strapdown>,
     gyro_bias_radps: Vector3<f64>,
     accel_bias_mps2: Vector3<f64>,
-    previous: Option<ImuSample>,
+    /// The previous sample in base_link: (time ns, rate rad/s, specific force m/s²).
+    previous: Option<(i64, Vector3<f64>, Vector3<f64>)>,
     latest_gnss: Option<GnssSample>,
     aligned: bool,
     interval: Interval,
     last_epoch_ns: Option<i64>,
     ready: VecDeque<(Epoch, EpochExtra)>,
-    /// Gyro white noise assumed for the zero-rate update's sigma, rad/s per sample.
-    gyro_sample_sigma_radps: f64,
 }
 
 impl SoftwareDg {
@@ -68,7 +69,6 @@ impl SoftwareDg {
             interval: Interval::default(),
             last_epoch_ns: None,
             ready: VecDeque::new(),
-            gyro_sample_sigma_radps: 0.2f64.to_radians(),
         }
     }
 
@@ -84,6 +84,7 @@ impl SoftwareDg {
                 if !self.aligned {
                     self.level = (Vector3::zeros(), Vector3::zeros(), 0);
                     self.sd = None;
+                    self.previous = None;
                 }
             }
         }
@@ -110,30 +111,25 @@ impl SoftwareDg {
                 let (f0, w0) = (self.level.0 / n, self.level.1 / n);
                 if let Some(q) = level_from_specific_force(&f0, 0.0) {
                     let lat = g.latitude_deg.to_radians();
-                    let mut sd = Strapdown::new(q, lat, g.longitude_deg.to_radians(), g.altitude_m);
+                    let sd = Strapdown::new(q, lat, g.longitude_deg.to_radians(), g.altitude_m);
                     // At rest the gyros read the Earth rate plus their biases; the heading is
                     // not known yet, so only the vertical Earth rate is removed (the horizontal
                     // part, ≤ Ω cos φ, is left to the filter's bias prior).
                     self.gyro_bias_radps =
                         w0 - Vector3::new(0.0, 0.0, sd.earth.rate_radps * lat.sin());
-                    sd.velocity_enu_mps = Vector3::zeros();
                     self.sd = Some(sd);
                 }
             }
-            self.previous = Some(*s);
+            self.previous = Some((s.time_ns, w, f));
             return;
         };
-        if let Some(p) = self.previous {
-            let dt = (s.time_ns - p.time_ns) as f64 * 1e-9;
+        // Each sample is rotated into base_link once; the interval up to this sample is
+        // mechanised with the previous one's readings.
+        if let Some((t_p, w_p, f_p)) = self.previous {
+            let dt = (s.time_ns - t_p) as f64 * 1e-9;
             if dt > 0.0 && dt < 1.0 {
-                let w_p = self
-                    .mounting
-                    .to_base(&Vector3::from(p.angular_velocity_radps))
-                    - self.gyro_bias_radps;
-                let f_p = self
-                    .mounting
-                    .to_base(&Vector3::from(p.linear_acceleration_mps2))
-                    - self.accel_bias_mps2;
+                let w_p = w_p - self.gyro_bias_radps;
+                let f_p = f_p - self.accel_bias_mps2;
                 sd.step(&w_p, &f_p, dt);
                 let earth_b = sd.q_nb.inverse() * sd.earth.rate_enu_radps(sd.latitude_rad);
                 self.interval.specific_force_enu += sd.specific_force_enu_mps2;
@@ -141,7 +137,7 @@ impl SoftwareDg {
                 self.interval.n += 1;
             }
         }
-        self.previous = Some(*s);
+        self.previous = Some((s.time_ns, w, f));
         // A coast epoch every second without GNSS (after alignment).
         if let (true, Some(last)) = (self.aligned, self.last_epoch_ns) {
             if s.time_ns - last >= COAST_INTERVAL_NS {
@@ -192,7 +188,7 @@ impl SoftwareDg {
         let zero_rate = (measured && speed < STOP_SPEED_MPS && self.interval.n > 0).then(|| {
             (
                 self.interval.z_rate_residual / n,
-                self.gyro_sample_sigma_radps / n.sqrt(),
+                GYRO_SAMPLE_SIGMA_RADPS / n.sqrt(),
             )
         });
         let body_to_platform = dgkf_filter::ins::row_major(&sd.c_nb());
