@@ -33,15 +33,17 @@ TABLES = [
 ]
 
 
-def run(job):
-    scenario, truth, model, seed = job
+def simulate_and_process(scenario, overrides, seed):
+    """`dgkf simulate` data/scenarios/SCENARIO.toml with `overrides` (key -> TOML value text,
+    replacing the file's own lines for those keys) and `--seed`, then `dgkf process --smooth`
+    with the scenario's config: the report's `truth`."""
+    text = (ROOT / "data" / "scenarios" / f"{scenario}.toml").read_text()
+    keep = [l for l in text.splitlines() if not l.startswith(tuple(overrides))]
+    keep += [f"{k} = {v}" for k, v in overrides.items()]
     with tempfile.TemporaryDirectory() as d:
         tmp = pathlib.Path(d)
         sc = tmp / "scenario.toml"
-        text = (ROOT / "data" / "scenarios" / f"{scenario}.toml").read_text()
-        # The truth and model of this row replace the file's own.
-        keep = [l for l in text.splitlines() if not l.startswith(("integrator", "device_model"))]
-        sc.write_text("\n".join(keep) + f'\nintegrator = "{truth}"\ndevice_model = "{model}"\n')
+        sc.write_text("\n".join(keep) + "\n")
         log, cfg, out, rep = tmp / "log.mcap", tmp / "cfg.toml", tmp / "out.mcap", tmp / "r.json"
         subprocess.run([DGKF, "simulate", "--scenario", str(sc), "--seed", str(seed), "-o",
                         str(log), "--config-out", str(cfg)], check=True, capture_output=True)
@@ -49,6 +51,13 @@ def run(job):
                         "--smooth", "--no-passthrough", "--report", str(rep)],
                        check=True, capture_output=True)
         return json.loads(rep.read_text())["truth"]
+
+
+def run(job):
+    scenario, truth, model, seed = job
+    # The truth and model of this row replace the file's own.
+    return simulate_and_process(
+        scenario, {"integrator": f'"{truth}"', "device_model": f'"{model}"'}, seed)
 
 
 def cell(values):

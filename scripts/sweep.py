@@ -7,14 +7,15 @@ and dg15-consistent on a physical integrator — five seeds each. Rewrites the t
     cargo build --release
     target/refenv/bin/python scripts/sweep.py        (needs matplotlib; ~4 min on 2 cores)
 """
-import concurrent.futures, json, os, pathlib, statistics, subprocess, tempfile
+import concurrent.futures, os, pathlib, statistics, sys
 
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-DGKF = os.environ.get("DGKF", str(ROOT / "target" / "release" / "dgkf"))
+sys.path.insert(0, str(ROOT / "scripts"))
+from results import simulate_and_process  # noqa: E402  (one simulate+process for both scripts)
 HEADINGS = list(range(0, 360, 15))
 SEEDS = range(1, 6)
 MODELS = [("projection", "dg9"), ("projection", "dg15"),
@@ -23,22 +24,12 @@ MODELS = [("projection", "dg9"), ("projection", "dg15"),
 
 def run(job):
     heading, truth, model, seed = job
-    base = (ROOT / "data" / "scenarios" / "paper-basic-east.toml").read_text()
-    keep = [l for l in base.splitlines()
-            if not l.startswith(("integrator", "device_model", "heading_base_deg"))]
-    with tempfile.TemporaryDirectory() as d:
-        tmp = pathlib.Path(d)
-        sc = tmp / "s.toml"
-        sc.write_text("\n".join(keep) + f'\nheading_base_deg = {heading}.0\n'
-                      f'integrator = "{truth}"\ndevice_model = "{model}"\n')
-        log, cfg, out, rep = tmp / "l.mcap", tmp / "c.toml", tmp / "o.mcap", tmp / "r.json"
-        subprocess.run([DGKF, "simulate", "--scenario", str(sc), "--seed", str(seed), "-o",
-                        str(log), "--config-out", str(cfg)], check=True, capture_output=True)
-        subprocess.run([DGKF, "process", str(log), "-o", str(out), "--config", str(cfg),
-                        "--smooth", "--no-passthrough", "--report", str(rep)],
-                       check=True, capture_output=True)
-        t = json.loads(rep.read_text())["truth"]
-        return t["forward"]["mean_abs_last_50s_arcmin"], t["smoothed"]["rms_arcmin"]
+    t = simulate_and_process("paper-basic-east", {
+        "heading_base_deg": f"{heading}.0",
+        "integrator": f'"{truth}"',
+        "device_model": f'"{model}"',
+    }, seed)
+    return t["forward"]["mean_abs_last_50s_arcmin"], t["smoothed"]["rms_arcmin"]
 
 
 def main():
