@@ -25,6 +25,69 @@ pub struct Config {
     pub initial: InitialSection,
     /// `[topics]`: overrides of role detection by schema name.
     pub topics: TopicsSection,
+    /// `[imu]`: the strapdown IMU's error model and the software DG's thresholds (IMU logs).
+    pub imu: ImuSection,
+    /// `[mounting]`: the IMU's mounting, overriding `/tf_static` (IMU logs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mounting: Option<MountingSection>,
+}
+
+/// `[imu]`: every key optional; unset keys take the defaults of a consumer MEMS IMU
+/// (docs/strapdown.md). Noise per body axis (base_link FLU: x forward, y left, z up).
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuSection {
+    /// Gyro white noise (angle random walk) per body axis, deg/√h.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gyro_noise_deg_rt_h: Option<[f64; 3]>,
+    /// Accelerometer white noise (velocity random walk), m/s/√h.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub accel_noise_mps_rt_h: Option<f64>,
+    /// Gyro bias random walk, deg/h per √h.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gyro_bias_walk_deg_h_rt_h: Option<f64>,
+    /// Accelerometer bias random walk, m/s² per √h.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub accel_bias_walk_mps2_rt_h: Option<f64>,
+    /// Prior sigma of the gyro bias errors after levelling, deg/h.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gyro_bias_sigma0_deg_h: Option<f64>,
+    /// Prior sigma of the accelerometer bias errors, m/s².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub accel_bias_sigma0_mps2: Option<f64>,
+    /// Prior sigma of the tilts after levelling, deg.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tilt_sigma0_deg: Option<f64>,
+    /// Prior sigma of the heading taken from the GNSS course, deg.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub heading_sigma0_deg: Option<f64>,
+    /// GNSS speed above which the course initialises the heading, m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub align_speed_mps: Option<f64>,
+    /// Largest GNSS course rate (over the last three records) at which the course is taken
+    /// as the initial heading, deg/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub align_max_course_rate_deg_s: Option<f64>,
+    /// GNSS speed below which the vehicle counts as stopped (zero-angular-rate update), m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stop_speed_mps: Option<f64>,
+    /// Added to every IMU timestamp, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_offset_s: Option<f64>,
+}
+
+/// `[mounting]`: the rotation from the IMU's frame to base_link (FLU) as roll, pitch, yaw in
+/// degrees, z-y-x: `R_base_from_imu = Rz(yaw) · Ry(pitch) · Rx(roll)` (the ROS RPY
+/// convention of `tf2::Quaternion::setRPY`). When present it overrides `/tf_static`.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MountingSection {
+    /// Roll about x, deg.
+    pub roll_deg: f64,
+    /// Pitch about y, deg.
+    pub pitch_deg: f64,
+    /// Yaw about z, deg.
+    pub yaw_deg: f64,
 }
 
 /// `[model]`.
@@ -152,6 +215,12 @@ pub struct GnssSection {
     /// Time constant of the low-pass on GNSS velocity differences that gives the vehicle
     /// acceleration to the consistent-form models, s.
     pub accel_filter_tau_s: f64,
+    /// IMU logs: use GNSS positions (NavSatFix with a covariance) as measurements.
+    pub use_positions: bool,
+    /// IMU logs: positions whose horizontal sigma exceeds this are not used, m.
+    pub position_sigma_max_m: f64,
+    /// Added to every GNSS timestamp (velocity and position), s.
+    pub time_offset_s: f64,
 }
 
 impl Default for GnssSection {
@@ -160,6 +229,9 @@ impl Default for GnssSection {
             velocity_sigma_mps: 0.1,
             gate_sigma: 5.0,
             accel_filter_tau_s: 1.0,
+            use_positions: true,
+            position_sigma_max_m: 0.5,
+            time_offset_s: 0.0,
         }
     }
 }
@@ -251,8 +323,10 @@ pub struct Settings {
     pub params: DgParams,
     /// The east channel's parameters (east-channel models).
     pub east: EastParams,
-    /// The software DG's error model (`ins`; defaults for a consumer MEMS IMU for now).
+    /// The software DG's error model (`ins`; `[imu]`, defaults for a consumer MEMS IMU).
     pub ins: dgkf_filter::ins::InsParams,
+    /// The software DG's thresholds, mounting and GNSS position use.
+    pub software: SoftwareDgSettings,
     /// GNSS velocity sigma used when a record has none, m/s.
     pub default_velocity_sigma_mps: f64,
     /// Gate in sigma (0 = off).
@@ -261,8 +335,42 @@ pub struct Settings {
     pub accel_filter_tau_s: f64,
     /// Topic overrides.
     pub topics: dgkf_reader::Topics,
+    /// Added to every IMU timestamp (`[imu] time_offset_s`), ns.
+    pub imu_time_offset_ns: i64,
+    /// Added to every GNSS timestamp (`[gnss] time_offset_s`), ns.
+    pub gnss_time_offset_ns: i64,
     /// The configuration these settings came from (written into the output's metadata).
     pub source: Config,
+}
+
+/// How the software DG turns an IMU log into epochs (`[imu]`, `[mounting]`, `[gnss]`), SI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoftwareDgSettings {
+    /// GNSS speed above which the course initialises the heading, m/s.
+    pub align_speed_mps: f64,
+    /// Largest course rate at which the course is taken as the initial heading, deg/s.
+    pub align_max_course_rate_degps: f64,
+    /// GNSS speed below which the vehicle counts as stopped, m/s.
+    pub stop_speed_mps: f64,
+    /// The mounting from `[mounting]` (None: from `/tf_static`, else identity).
+    pub mounting: Option<dgkf_nav::Mounting>,
+    /// Use GNSS positions as measurements (`[gnss] use_positions`).
+    pub use_positions: bool,
+    /// Positions whose horizontal sigma exceeds this are not used, m.
+    pub position_sigma_max_m: f64,
+}
+
+impl Default for SoftwareDgSettings {
+    fn default() -> Self {
+        SoftwareDgSettings {
+            align_speed_mps: 5.0,
+            align_max_course_rate_degps: 2.0,
+            stop_speed_mps: 0.2,
+            mounting: None,
+            use_positions: true,
+            position_sigma_max_m: 0.5,
+        }
+    }
 }
 
 /// A configuration problem, naming the file.
@@ -296,6 +404,32 @@ pub enum ConfigError {
 }
 
 const DEG_H: f64 = std::f64::consts::PI / 180.0 / 3600.0;
+const DEG: f64 = std::f64::consts::PI / 180.0;
+/// √h in √s.
+const RT_H: f64 = 60.0;
+
+/// A time offset in ns: finite and within ±60 s (more is a unit mistake, not a delay).
+fn offset_ns(key: &str, v: f64) -> Result<i64, String> {
+    if v.is_finite() && v.abs() <= 60.0 {
+        Ok((v * 1e9).round() as i64)
+    } else {
+        Err(format!("{key} must be within ±60 s, got {v}"))
+    }
+}
+
+/// A finite value ≥ 0 (> 0 when `positive`), or a message naming `key`.
+fn check(key: &str, v: f64, positive: bool) -> Result<f64, String> {
+    if v.is_finite() && (v > 0.0 || (!positive && v == 0.0)) {
+        Ok(v)
+    } else {
+        let what = if positive {
+            "positive"
+        } else {
+            "0 or positive"
+        };
+        Err(format!("{key} must be {what}, got {v}"))
+    }
+}
 const ARCMIN: f64 = std::f64::consts::PI / 180.0 / 60.0;
 
 impl Config {
@@ -318,6 +452,137 @@ impl Config {
                 .split_whitespace()
                 .collect::<Vec<_>>()
                 .join(" "),
+        })
+    }
+
+    /// The software DG's error model in SI (`[imu]` over the defaults, `[model]` constants).
+    fn ins_params(&self) -> Result<dgkf_filter::ins::InsParams, String> {
+        let d = dgkf_filter::ins::InsParams::default();
+        let i = &self.imu;
+        let opt = |key: &str, v: Option<f64>, scale: f64, default: f64, positive: bool| {
+            v.map_or(Ok(default), |v| {
+                check(&format!("[imu] {key}"), v, positive).map(|v| v * scale)
+            })
+        };
+        let gyro_noise = match i.gyro_noise_deg_rt_h {
+            Some(g) => {
+                let mut out = [0.0; 3];
+                for (o, v) in out.iter_mut().zip(g) {
+                    *o = check("[imu] gyro_noise_deg_rt_h", v, true)? * DEG / RT_H;
+                }
+                out
+            }
+            None => d.gyro_noise_rad_per_rt_s,
+        };
+        Ok(dgkf_filter::ins::InsParams {
+            gravity_mps2: self.model.gravity_mps2,
+            earth_radius_m: self.model.earth_radius_m,
+            earth_rate_radps: self.model.earth_rate_radps,
+            gyro_noise_rad_per_rt_s: gyro_noise,
+            accel_noise_mps_per_rt_s: opt(
+                "accel_noise_mps_rt_h",
+                i.accel_noise_mps_rt_h,
+                1.0 / RT_H,
+                d.accel_noise_mps_per_rt_s,
+                true,
+            )?,
+            gyro_bias_walk_radps_per_rt_s: opt(
+                "gyro_bias_walk_deg_h_rt_h",
+                i.gyro_bias_walk_deg_h_rt_h,
+                DEG_H / RT_H,
+                d.gyro_bias_walk_radps_per_rt_s,
+                false,
+            )?,
+            accel_bias_walk_mps2_per_rt_s: opt(
+                "accel_bias_walk_mps2_rt_h",
+                i.accel_bias_walk_mps2_rt_h,
+                1.0 / RT_H,
+                d.accel_bias_walk_mps2_per_rt_s,
+                false,
+            )?,
+            initial_tilt_sigma_rad: opt(
+                "tilt_sigma0_deg",
+                i.tilt_sigma0_deg,
+                DEG,
+                d.initial_tilt_sigma_rad,
+                true,
+            )?,
+            initial_heading_sigma_rad: opt(
+                "heading_sigma0_deg",
+                i.heading_sigma0_deg,
+                DEG,
+                d.initial_heading_sigma_rad,
+                true,
+            )?,
+            initial_velocity_sigma_mps: d.initial_velocity_sigma_mps,
+            initial_gyro_bias_sigma_radps: opt(
+                "gyro_bias_sigma0_deg_h",
+                i.gyro_bias_sigma0_deg_h,
+                DEG_H,
+                d.initial_gyro_bias_sigma_radps,
+                true,
+            )?,
+            initial_accel_bias_sigma_mps2: opt(
+                "accel_bias_sigma0_mps2",
+                i.accel_bias_sigma0_mps2,
+                1.0,
+                d.initial_accel_bias_sigma_mps2,
+                true,
+            )?,
+            ..d
+        })
+    }
+
+    /// The software DG's thresholds, mounting and position use.
+    fn software_dg(&self) -> Result<SoftwareDgSettings, String> {
+        let d = SoftwareDgSettings::default();
+        let align = match self.imu.align_speed_mps {
+            Some(v) => check("[imu] align_speed_mps", v, true)?,
+            None => d.align_speed_mps,
+        };
+        let stop = match self.imu.stop_speed_mps {
+            Some(v) => check("[imu] stop_speed_mps", v, false)?,
+            None => d.stop_speed_mps,
+        };
+        if stop >= align {
+            return Err(format!(
+                "[imu] stop_speed_mps ({stop}) must be below align_speed_mps ({align})"
+            ));
+        }
+        let mounting = match &self.mounting {
+            Some(m) => {
+                for (key, v) in [
+                    ("roll_deg", m.roll_deg),
+                    ("pitch_deg", m.pitch_deg),
+                    ("yaw_deg", m.yaw_deg),
+                ] {
+                    if !v.is_finite() {
+                        return Err(format!("[mounting] {key} must be finite, got {v}"));
+                    }
+                }
+                Some(dgkf_nav::Mounting::from_roll_pitch_yaw_deg(
+                    m.roll_deg,
+                    m.pitch_deg,
+                    m.yaw_deg,
+                ))
+            }
+            None => None,
+        };
+        let align_rate = match self.imu.align_max_course_rate_deg_s {
+            Some(v) => check("[imu] align_max_course_rate_deg_s", v, true)?,
+            None => d.align_max_course_rate_degps,
+        };
+        Ok(SoftwareDgSettings {
+            align_max_course_rate_degps: align_rate,
+            align_speed_mps: align,
+            stop_speed_mps: stop,
+            mounting,
+            use_positions: self.gnss.use_positions,
+            position_sigma_max_m: check(
+                "[gnss] position_sigma_max_m",
+                self.gnss.position_sigma_max_m,
+                true,
+            )?,
         })
     }
 
@@ -402,12 +667,8 @@ impl Config {
             accel_filter_tau_s: tau,
             params,
             east,
-            ins: dgkf_filter::ins::InsParams {
-                gravity_mps2: self.model.gravity_mps2,
-                earth_radius_m: self.model.earth_radius_m,
-                earth_rate_radps: self.model.earth_rate_radps,
-                ..Default::default()
-            },
+            ins: self.ins_params().map_err(invalid)?,
+            software: self.software_dg().map_err(invalid)?,
             default_velocity_sigma_mps: sv,
             gate_sigma: gate,
             topics: dgkf_reader::Topics {
@@ -416,6 +677,13 @@ impl Config {
                 imu: self.topics.imu.clone(),
                 truth: self.topics.truth.clone(),
             },
+            imu_time_offset_ns: offset_ns(
+                "[imu] time_offset_s",
+                self.imu.time_offset_s.unwrap_or(0.0),
+            )
+            .map_err(invalid)?,
+            gnss_time_offset_ns: offset_ns("[gnss] time_offset_s", self.gnss.time_offset_s)
+                .map_err(invalid)?,
             source: self.clone(),
         })
     }

@@ -167,6 +167,8 @@ pub struct GnssReport {
     pub dropped_in_dg_gap: usize,
     /// GNSS records dropped by `--gnss-outage`.
     pub dropped_in_outages: usize,
+    /// Epochs with a GNSS position measurement (IMU logs; `[gnss] use_positions`).
+    pub position_updates: usize,
     /// The `--gnss-outage` windows, `[start s, duration s]` from the first GNSS record.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub outages_s: Vec<[f64; 2]>,
@@ -549,7 +551,7 @@ pub fn process(
             Ins {
                 params: settings.ins,
             },
-            crate::software_dg::SoftwareDg::new(None)
+            crate::software_dg::SoftwareDg::new(settings.software)
         ),
     }
 }
@@ -611,6 +613,8 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         StreamOptions {
             topics: settings.topics.clone(),
             strict: options.strict,
+            imu_time_offset_ns: settings.imu_time_offset_ns,
+            gnss_time_offset_ns: settings.gnss_time_offset_ns,
             ..Default::default()
         },
     );
@@ -925,6 +929,10 @@ pub(crate) struct EpochExtra {
     /// Horizontal acceleration (east, north) from the mechanisation, m/s²; `None` = from GNSS
     /// velocity differences.
     pub accel_enu_mps2: Option<[f64; 2]>,
+    /// A GNSS position measurement: mechanised minus GNSS (north, east) m, and sigma m.
+    pub position_residual: Option<([f64; 2], f64)>,
+    /// First epoch of a software DG: the attitude at levelling, heading-corrected, row-major.
+    pub levelled_attitude: Option<[f64; 9]>,
 }
 
 /// Turns samples into epochs: the DG's records interpolated at GNSS epochs
@@ -1043,6 +1051,8 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         let mut ei = epoch_input(e, settings.default_velocity_sigma_mps);
         ei.body_to_platform = extra.body_to_platform;
         ei.zero_rate = extra.zero_rate;
+        ei.position_residual = extra.position_residual;
+        ei.levelled_attitude = extra.levelled_attitude;
         (ei.accel_east_mps2, ei.accel_north_mps2) = if let Some([a_e, a_n]) = extra.accel_enu_mps2 {
             (a_e, a_n)
         } else if e.measured {
@@ -1242,8 +1252,8 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
             path: path.to_path_buf(),
             reason: if source.closed_loop() {
                 format!(
-                    "the GNSS speed never exceeded {} m/s, so the software DG never took its initial heading from the GNSS course",
-                    crate::software_dg::ALIGN_SPEED_MPS
+                    "the GNSS speed never exceeded {} m/s ([imu] align_speed_mps) on a steady course, so the software DG never took its initial heading from the GNSS course",
+                    settings.software.align_speed_mps
                 )
             } else {
                 format!(

@@ -1,14 +1,16 @@
 //! The software DG (issue 6): a strapdown IMU log turned into DG epochs for the `ins` model.
 //!
-//! Levelling and the gyro biases come from the first second of IMU samples (the vehicle at
-//! rest); the heading comes from the GNSS course the first time the speed exceeds
-//! [`ALIGN_SPEED_MPS`] (no output before that); from then on every GNSS velocity record is an
-//! epoch — the virtual DG's heading reading, its two integrators (the mechanised north and
-//! east velocity) and its platform attitude — and a coast epoch is written every second
-//! without GNSS. While stopped (GNSS speed below [`STOP_SPEED_MPS`]) the epoch carries a
-//! zero-angular-rate update on the z gyro. After each epoch the filter's estimate is fed back
-//! into the mechanisation (attitude, velocity and biases together) and the filter's state
-//! reset to zero.
+//! Levelling and the gyro biases come from the IMU samples while the vehicle is at rest at
+//! the start (until GNSS first reports a speed of `stop_speed_mps`; at least
+//! [`LEVEL_SAMPLES`]); the heading comes from the GNSS course the first time the speed
+//! exceeds `align_speed_mps` (no output before that); from then on every GNSS velocity record
+//! is an epoch — the virtual DG's heading reading, its two integrators (the mechanised north
+//! and east velocity, carried from the last IMU sample to the GNSS time), its platform
+//! attitude and, when the record's position is good enough, the mechanised minus the GNSS
+//! position — and a coast epoch is written every second without GNSS. While stopped (GNSS
+//! speed below `stop_speed_mps`) the epoch carries a zero-angular-rate update on the z gyro.
+//! After each epoch the filter's estimate is fed back into the mechanisation (attitude,
+//! velocity, position and biases together) and the filter's state reset to zero.
 
 use std::collections::VecDeque;
 
@@ -17,14 +19,11 @@ use dgkf_nav::{level_from_specific_force, Mounting, Strapdown};
 use dgkf_reader::{DgAt, Epoch, GnssSample, ImuSample, Sample};
 use nalgebra::Vector3;
 
+use crate::config::SoftwareDgSettings;
 use crate::pipeline::{EpochExtra, EpochSource, COAST_INTERVAL_NS};
 
-/// Speed above which the GNSS course initialises the heading, m/s.
-pub const ALIGN_SPEED_MPS: f64 = 5.0;
-/// Speed below which the vehicle counts as stopped (zero-rate update), m/s.
-pub const STOP_SPEED_MPS: f64 = 0.2;
-/// IMU samples averaged for levelling and the initial gyro biases.
-const LEVEL_SAMPLES: usize = 100;
+/// Fewest IMU samples averaged for levelling and the initial gyro biases.
+pub const LEVEL_SAMPLES: usize = 100;
 /// Gyro white noise per sample assumed for the zero-rate update's sigma, rad/s.
 const GYRO_SAMPLE_SIGMA_RADPS: f64 = 0.2 * std::f64::consts::PI / 180.0;
 
@@ -38,6 +37,7 @@ struct Interval {
 
 /// The software DG.
 pub struct SoftwareDg {
+    settings: SoftwareDgSettings,
     mounting: Mounting,
     mounting_fixed: bool,
     level: (Vector3<f64>, Vector3<f64>, usize),
@@ -51,14 +51,21 @@ pub struct SoftwareDg {
     interval: Interval,
     last_epoch_ns: Option<i64>,
     ready: VecDeque<(Epoch, EpochExtra)>,
+    positions_used: usize,
+    /// The attitude at the end of levelling (until the first epoch takes it).
+    levelled: Option<nalgebra::UnitQuaternion<f64>>,
+    /// Course rate between the two latest GNSS records, deg/s.
+    course_rate_degps: f64,
 }
 
 impl SoftwareDg {
-    /// A software DG with `mounting` (None: from `/tf_static` when it comes, else identity).
-    pub fn new(mounting: Option<Mounting>) -> Self {
+    /// A software DG; its mounting is `settings.mounting`, else `/tf_static`'s when it comes,
+    /// else the identity.
+    pub fn new(settings: SoftwareDgSettings) -> Self {
         SoftwareDg {
-            mounting_fixed: mounting.is_some(),
-            mounting: mounting.unwrap_or_else(Mounting::identity),
+            settings,
+            mounting_fixed: settings.mounting.is_some(),
+            mounting: settings.mounting.unwrap_or_else(Mounting::identity),
             level: (Vector3::zeros(), Vector3::zeros(), 0),
             sd: None,
             gyro_bias_radps: Vector3::zeros(),
@@ -69,6 +76,9 @@ impl SoftwareDg {
             interval: Interval::default(),
             last_epoch_ns: None,
             ready: VecDeque::new(),
+            positions_used: 0,
+            levelled: None,
+            course_rate_degps: f64::INFINITY,
         }
     }
 
@@ -100,13 +110,20 @@ impl SoftwareDg {
             self.base(s.linear_acceleration_mps2),
         );
         let Some(sd) = self.sd.as_mut() else {
-            // Levelling: average the first second, then start once a GNSS position is known.
-            if self.level.2 < LEVEL_SAMPLES {
+            // Levelling: average while at rest — before the first GNSS record, or while GNSS
+            // says stopped — and start mechanising once the vehicle moves (at least
+            // LEVEL_SAMPLES averaged; a log that starts moving levels on its first samples).
+            let stop = self.settings.stop_speed_mps;
+            let moving = self
+                .latest_gnss
+                .is_some_and(|g| g.velocity_north_mps.hypot(g.velocity_east_mps) >= stop);
+            if !moving || self.level.2 < LEVEL_SAMPLES {
                 self.level.0 += f;
                 self.level.1 += w;
                 self.level.2 += 1;
             }
-            if let (true, Some(g)) = (self.level.2 == LEVEL_SAMPLES, self.latest_gnss) {
+            if let (true, true, Some(g)) = (moving, self.level.2 >= LEVEL_SAMPLES, self.latest_gnss)
+            {
                 let n = self.level.2 as f64;
                 let (f0, w0) = (self.level.0 / n, self.level.1 / n);
                 if let Some(q) = level_from_specific_force(&f0, 0.0) {
@@ -117,6 +134,7 @@ impl SoftwareDg {
                     // part, ≤ Ω cos φ, is left to the filter's bias prior).
                     self.gyro_bias_radps =
                         w0 - Vector3::new(0.0, 0.0, sd.earth.rate_radps * lat.sin());
+                    self.levelled = Some(sd.q_nb);
                     self.sd = Some(sd);
                 }
             }
@@ -148,29 +166,54 @@ impl SoftwareDg {
                 g.longitude_deg = sd.longitude_rad.to_degrees();
                 g.velocity_north_mps = sd.velocity_enu_mps.y;
                 g.velocity_east_mps = sd.velocity_enu_mps.x;
+                g.position_sigma_m = None;
                 self.epoch(g, false);
             }
         }
     }
 
     fn gnss(&mut self, g: &GnssSample) {
-        self.latest_gnss = Some(*g);
+        let previous = self.latest_gnss.replace(*g);
+        let course = g.velocity_east_mps.atan2(g.velocity_north_mps).to_degrees();
+        // Course rate over the last two records (deg/s); unknown = turning.
+        let course_rate = previous.map_or(f64::INFINITY, |p| {
+            let dt = (g.time_ns - p.time_ns) as f64 * 1e-9;
+            let before = p.velocity_east_mps.atan2(p.velocity_north_mps).to_degrees();
+            let d = dgkf_reader::epochs::heading_difference_deg(course, before).abs();
+            if dt > 0.0 {
+                d / dt
+            } else {
+                f64::INFINITY
+            }
+        });
+        let steady =
+            course_rate.max(self.course_rate_degps) < self.settings.align_max_course_rate_degps;
+        self.course_rate_degps = course_rate;
         let Some(sd) = self.sd.as_mut() else {
             return;
         };
         sd.height_m = g.altitude_m;
         let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
         if !self.aligned {
-            if speed <= ALIGN_SPEED_MPS {
+            // The course is the heading only when driving straight: wait for speed and a
+            // steady course (while turning, course and heading differ by the sideslip).
+            if speed <= self.settings.align_speed_mps || !steady {
                 self.interval = Interval::default();
                 return;
             }
             // Heading from the course: γ = reading − course, removed from the platform; the
             // velocity integrated with the unknown heading is replaced by GNSS's.
-            let course = g.velocity_east_mps.atan2(g.velocity_north_mps).to_degrees();
             let gamma = dgkf_reader::epochs::heading_difference_deg(sd.heading_deg(), course);
-            sd.remove_platform_error(&Vector3::new(0.0, 0.0, gamma.to_radians()));
+            let psi = Vector3::new(0.0, 0.0, gamma.to_radians());
+            sd.remove_platform_error(&psi);
+            // The levelled attitude, turned like the platform, for the first epoch's prior.
+            self.levelled = self
+                .levelled
+                .map(|q| nalgebra::UnitQuaternion::from_scaled_axis(psi) * q);
             sd.velocity_enu_mps = Vector3::new(g.velocity_east_mps, g.velocity_north_mps, 0.0);
+            // The position integrated with the unknown heading is replaced too.
+            sd.latitude_rad = g.latitude_deg.to_radians();
+            sd.longitude_rad = g.longitude_deg.to_radians();
             self.aligned = true;
         }
         self.epoch(*g, true);
@@ -184,13 +227,42 @@ impl SoftwareDg {
         } else {
             sd.specific_force_enu_mps2
         };
-        let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
-        let zero_rate = (measured && speed < STOP_SPEED_MPS && self.interval.n > 0).then(|| {
-            (
-                self.interval.z_rate_residual / n,
-                GYRO_SAMPLE_SIGMA_RADPS / n.sqrt(),
-            )
+        // The mechanisation stands at the last IMU sample, up to one IMU interval before the
+        // epoch: velocity and position are carried forward to the epoch's time.
+        let lag_s = self.previous.map_or(0.0, |(t, _, _)| {
+            (g.time_ns - t).clamp(0, 50_000_000) as f64 * 1e-9
         });
+        let (v_e, v_n) = (
+            sd.velocity_enu_mps.x + sd.specific_force_enu_mps2.x * lag_s,
+            sd.velocity_enu_mps.y + sd.specific_force_enu_mps2.y * lag_s,
+        );
+        let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
+        let zero_rate = (measured && speed < self.settings.stop_speed_mps && self.interval.n > 0)
+            .then(|| {
+                (
+                    self.interval.z_rate_residual / n,
+                    GYRO_SAMPLE_SIGMA_RADPS / n.sqrt(),
+                )
+            });
+        let position_residual = match g.position_sigma_m {
+            Some(sigma)
+                if measured
+                    && self.settings.use_positions
+                    && sigma <= self.settings.position_sigma_max_m =>
+            {
+                let (r_n, r_e) = sd.earth.radii_m(sd.latitude_rad);
+                let h = sd.height_m;
+                let north = (sd.latitude_rad - g.latitude_deg.to_radians()) * (r_n + h)
+                    + sd.velocity_enu_mps.y * lag_s;
+                let east = (sd.longitude_rad - g.longitude_deg.to_radians())
+                    * (r_e + h)
+                    * sd.latitude_rad.cos()
+                    + sd.velocity_enu_mps.x * lag_s;
+                Some(([north, east], sigma))
+            }
+            _ => None,
+        };
+        self.positions_used += usize::from(position_residual.is_some());
         let body_to_platform = dgkf_filter::ins::row_major(&sd.c_nb());
         let epoch = Epoch {
             time_ns: g.time_ns,
@@ -198,9 +270,9 @@ impl SoftwareDg {
             dg: DgAt {
                 heading_deg: sd.heading_deg(),
                 accel_mps2: f.y,
-                velocity_mps: sd.velocity_enu_mps.y,
+                velocity_mps: v_n,
                 control: [0.0; 3],
-                east: Some([f.x, sd.velocity_enu_mps.x]),
+                east: Some([f.x, v_e]),
             },
             measured,
         };
@@ -210,6 +282,11 @@ impl SoftwareDg {
                 body_to_platform,
                 zero_rate,
                 accel_enu_mps2: Some([f.x, f.y]),
+                position_residual,
+                levelled_attitude: self
+                    .levelled
+                    .take()
+                    .map(|q| dgkf_filter::ins::row_major(&q.to_rotation_matrix().into_inner())),
             },
         ));
         self.interval = Interval::default();
@@ -228,6 +305,9 @@ impl EpochSource for SoftwareDg {
     fn pop(&mut self) -> Option<(Epoch, EpochExtra)> {
         self.ready.pop_front()
     }
+    fn finish(&mut self, gnss: &mut crate::pipeline::GnssReport) {
+        gnss.position_updates = self.positions_used;
+    }
     fn transforms(&mut self, transforms: &[dgkf_reader::cdr::RosTransform]) {
         if let (false, Some(t)) = (self.mounting_fixed, transforms.first()) {
             self.set_mounting_from_tf(t.rotation);
@@ -241,6 +321,9 @@ impl EpochSource for SoftwareDg {
         sd.remove_platform_error(&Vector3::new(x[idx::BETA], -x[idx::ALPHA], x[idx::GAMMA]));
         sd.velocity_enu_mps.y -= x[idx::DV_N];
         sd.velocity_enu_mps.x -= x[idx::DV_E];
+        let (r_n, r_e) = sd.earth.radii_m(sd.latitude_rad);
+        sd.latitude_rad -= x[idx::DP_N] / (r_n + sd.height_m);
+        sd.longitude_rad -= x[idx::DP_E] / ((r_e + sd.height_m) * sd.latitude_rad.cos());
         for k in 0..3 {
             self.gyro_bias_radps[k] += x[idx::BG + k];
         }

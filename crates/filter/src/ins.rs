@@ -7,7 +7,7 @@
 //!
 //! States (SI): `beta` (ψ_E), `gamma` (ψ_U), `dv_n`, `alpha` (−ψ_N) as in docs/model.md, `dv_e`,
 //! gyro bias errors `bg_x, bg_y, bg_z` (body FLU, rad/s), accelerometer bias errors `ba_x,
-//! ba_y` (body, m/s²). With `T` mapping ENU angles to (beta, gamma, alpha):
+//! ba_y` (body, m/s²), horizontal position errors `dp_n, dp_e` (m). With `T` mapping ENU angles to (beta, gamma, alpha):
 //!
 //! ```text
 //! beta'  = -w_eta gamma - w_zeta alpha - dv_n/R  − (T C_nb bg)_beta
@@ -15,8 +15,11 @@
 //! alpha' =  w_zeta beta + (v_N/R) gamma - dv_e/R − (T C_nb bg)_alpha
 //! dv_n'  =  g beta - a_E gamma + (C_nb ba)_N          dv_e' = g alpha + a_N gamma + (C_nb ba)_E
 //! bg' = w_bg,  ba' = w_ba                              (random walks)
+//! dp_n' = dv_n                       dp_e' = dv_e           (position errors, m)
 //! y1 = v_N,ins − v_N,gnss = dv_n     y2 = v_E,ins − v_E,gnss = dv_e
 //! y3 = z-rate residual while stopped = bg_z  (zero-angular-rate update; masked otherwise)
+//! y4 = p_N,ins − p_N,gnss = dp_n     y5 = p_E,ins − p_E,gnss = dp_e  (masked without a
+//!                                                                     position measurement)
 //! ```
 //!
 //! Gyro and accelerometer white noise enter as `−T C_nb n_g` and `C_nb n_a`, so their intensity
@@ -30,9 +33,10 @@ use nalgebra::{Matrix3, SMatrix, SVector};
 use crate::model::{EpochInput, Measurement, Model};
 
 /// Number of states.
-pub const N: usize = 10;
-/// Measurements per epoch: north and east velocity, zero-rate (masked when moving).
-pub const M: usize = 3;
+pub const N: usize = 12;
+/// Measurements per epoch: north and east velocity, zero-rate (masked when moving), north
+/// and east position (masked without a position measurement).
+pub const M: usize = 5;
 
 /// State offsets.
 pub mod idx {
@@ -50,11 +54,16 @@ pub mod idx {
     pub const BG: usize = 5;
     /// Accelerometer bias errors, body x, y, m/s².
     pub const BA: usize = 8;
+    /// North position error, m.
+    pub const DP_N: usize = 10;
+    /// East position error, m.
+    pub const DP_E: usize = 11;
 }
 
 /// State names.
 pub const STATE_NAMES: [&str; N] = [
-    "beta", "gamma", "dv_n", "alpha", "dv_e", "bg_x", "bg_y", "bg_z", "ba_x", "ba_y",
+    "beta", "gamma", "dv_n", "alpha", "dv_e", "bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "dp_n",
+    "dp_e",
 ];
 
 /// Parameters of the strapdown error model, SI.
@@ -80,6 +89,8 @@ pub struct InsParams {
     pub initial_heading_sigma_rad: f64,
     /// Prior sigma of the velocity errors, m/s.
     pub initial_velocity_sigma_mps: f64,
+    /// Prior sigma of the position errors, m.
+    pub initial_position_sigma_m: f64,
     /// Prior sigma of the gyro bias errors, rad/s.
     pub initial_gyro_bias_sigma_radps: f64,
     /// Prior sigma of the accelerometer bias errors, m/s².
@@ -101,6 +112,7 @@ impl Default for InsParams {
             initial_tilt_sigma_rad: 0.5 * deg,
             initial_heading_sigma_rad: 2.0 * deg,
             initial_velocity_sigma_mps: 0.2,
+            initial_position_sigma_m: 1.0,
             initial_gyro_bias_sigma_radps: 20.0 * deg / 3600.0,
             initial_accel_bias_sigma_mps2: 0.05,
         }
@@ -146,9 +158,31 @@ impl Model<N, M> for Ins {
             idx::GAMMA => p.initial_heading_sigma_rad,
             idx::DV_N | idx::DV_E => p.initial_velocity_sigma_mps,
             5..=7 => p.initial_gyro_bias_sigma_radps,
+            idx::DP_N | idx::DP_E => p.initial_position_sigma_m,
             _ => p.initial_accel_bias_sigma_mps2,
         });
         SMatrix::from_diagonal(&s.map(|v| v * v))
+    }
+    /// After levelling at rest the tilt errors are not independent of the accelerometer
+    /// biases: levelling zeroes the measured horizontal specific force, so
+    /// `g beta + (C_L ba)_N = 0` and `g alpha + (C_L ba)_E = 0` with `C_L` the attitude at
+    /// levelling. The prior is `x = T z`: `beta = −(C_L ba)_N / g + e_beta`, `alpha =
+    /// −(C_L ba)_E / g + e_alpha`, `e` independent with the tilt sigma (what levelling leaves
+    /// and the drift until the heading is known), everything else as `P0`.
+    fn initial_covariance_at(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+        let p0 = self.initial_covariance();
+        let Some(level) = e.levelled_attitude else {
+            return p0;
+        };
+        let c = Matrix3::from_row_slice(&level);
+        let g = self.params.gravity_mps2;
+        let mut t = SMatrix::<f64, N, N>::identity();
+        for k in 0..2 {
+            t[(idx::BETA, idx::BA + k)] = -c[(1, k)] / g;
+            t[(idx::ALPHA, idx::BA + k)] = -c[(0, k)] / g;
+        }
+        let p = t * p0 * t.transpose();
+        (p + p.transpose()) * 0.5
     }
     fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
         use idx::*;
@@ -170,6 +204,8 @@ impl Model<N, M> for Ins {
         a[(DV_N, GAMMA)] = -e.accel_east_mps2;
         a[(DV_E, ALPHA)] = p.gravity_mps2;
         a[(DV_E, GAMMA)] = e.accel_north_mps2;
+        a[(DP_N, DV_N)] = 1.0;
+        a[(DP_E, DV_E)] = 1.0;
         let c = c_nb(e);
         // angles' = … − T C_nb bg
         let tc = t_matrix() * c;
@@ -234,14 +270,30 @@ impl Model<N, M> for Ins {
             // Masked: no information (H row zero, y = 0).
             None => (0.0, 1.0),
         };
+        let ([dp_n, dp_e], position_var) = match e.position_residual {
+            Some((residual, sigma)) => {
+                h[(3, idx::DP_N)] = 1.0;
+                h[(4, idx::DP_E)] = 1.0;
+                (residual, sigma * sigma)
+            }
+            None => ([0.0, 0.0], 1.0),
+        };
         Measurement {
-            y: SVector::<f64, M>::new(
+            y: SVector::<f64, M>::from([
                 e.dg_velocity_mps - e.gnss_velocity_north_mps,
                 e.dg_velocity_east_mps - e.gnss_velocity_east_mps,
                 zero_rate,
-            ),
+                dp_n,
+                dp_e,
+            ]),
             h,
-            r: SMatrix::<f64, M, M>::from_diagonal(&SVector::<f64, M>::new(v, v, zero_rate_var)),
+            r: SMatrix::<f64, M, M>::from_diagonal(&SVector::<f64, M>::from([
+                v,
+                v,
+                zero_rate_var,
+                position_var,
+                position_var,
+            ])),
         }
     }
     fn uses_east_channel(&self) -> bool {

@@ -44,6 +44,13 @@ pub struct EpochInput {
     /// Strapdown models: a zero-angular-rate update while stopped — the z gyro's residual
     /// (measured minus the Earth rate, after the current bias correction), rad/s, and its sigma.
     pub zero_rate: Option<(f64, f64)>,
+    /// Strapdown models: a GNSS position measurement — the mechanised minus the GNSS
+    /// position, (north, east) m, and its sigma, m.
+    pub position_residual: Option<([f64; 2], f64)>,
+    /// Strapdown models, first epoch: the body → platform rotation at the end of levelling
+    /// (row-major, heading-corrected like the platform), which ties the initial tilt errors to
+    /// the accelerometer biases ([`Model::initial_covariance_at`]).
+    pub levelled_attitude: Option<[f64; 9]>,
 }
 
 /// A measurement `y = H x + v`, `v ~ N(0, R)`.
@@ -67,6 +74,11 @@ pub trait Model<const N: usize, const M: usize> {
     fn gamma_index(&self) -> usize;
     /// Initial covariance `P0`.
     fn initial_covariance(&self) -> SMatrix<f64, N, N>;
+    /// Initial covariance at the first epoch `e`: `P0` unless the model knows more from the
+    /// epoch (a strapdown model's levelling).
+    fn initial_covariance_at(&self, _e: &EpochInput) -> SMatrix<f64, N, N> {
+        self.initial_covariance()
+    }
     /// System matrix `A` for the interval starting at epoch `e`.
     fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N>;
     /// Noise intensity `G Gᵀ` (constant).
@@ -154,7 +166,10 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
     /// inside a GNSS outage: the uncertainty grows, nothing is observed).
     pub fn step_with(&mut self, e: &EpochInput, measure: bool) -> Result<Step<N, M>> {
         let transition = match self.previous {
-            None => None,
+            None => {
+                self.estimate = Estimate::new(self.model.initial_covariance_at(e));
+                None
+            }
             Some(prev) => {
                 // dt = t_k - t_(k-1)
                 let dt_s = e.time_s - prev.time_s;

@@ -189,6 +189,21 @@ pub struct RosFix {
     pub position_covariance_type: u8,
 }
 
+/// A fix's position counts as a measurement at a velocity record within this of its stamp, ns.
+pub const FIX_MATCH_NS: i64 = 5_000_000;
+
+impl RosFix {
+    /// The horizontal position sigma, m — the larger of the east and north sigmas — if the
+    /// covariance is known (type > 0, positive finite diagonal) and the fix is stamped within
+    /// [`FIX_MATCH_NS`] of `time_ns`; else None.
+    pub fn horizontal_sigma_m(&self, time_ns: i64) -> Option<f64> {
+        let (var_e, var_n) = (self.position_covariance[0], self.position_covariance[4]);
+        let known = self.position_covariance_type > 0
+            && [var_e, var_n].iter().all(|v| v.is_finite() && *v > 0.0);
+        (known && (time_ns - self.stamp_ns).abs() <= FIX_MATCH_NS).then(|| var_e.max(var_n).sqrt())
+    }
+}
+
 /// Decodes `sensor_msgs/msg/NavSatFix`.
 pub fn nav_sat_fix(data: &[u8]) -> Result<RosFix, CdrError> {
     let mut c = Cdr::new(data)?;

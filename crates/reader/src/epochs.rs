@@ -214,6 +214,7 @@ mod tests {
             velocity_east_mps: 0.0,
             velocity_up_mps: 0.0,
             velocity_sigma_mps: None,
+            position_sigma_m: None,
         }
     }
 

@@ -179,6 +179,10 @@ pub struct GnssSample {
     pub velocity_up_mps: f64,
     /// The record's own velocity sigma, m/s, if it has one.
     pub velocity_sigma_mps: Option<f64>,
+    /// Horizontal sigma of the position, m, when the record's position is a measurement
+    /// (a NavSatFix at the same time with a known covariance, or the native
+    /// `position_sigma_m`); None: the position only gives the latitude.
+    pub position_sigma_m: Option<f64>,
 }
 
 /// A simulator truth record.
@@ -316,6 +320,8 @@ struct GnssJson {
     velocity_up_mps: f64,
     #[serde(default)]
     velocity_sigma_mps: Option<f64>,
+    #[serde(default)]
+    position_sigma_m: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -397,6 +403,7 @@ pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
                 velocity_east_mps: ve,
                 velocity_up_mps: t.linear[2],
                 velocity_sigma_mps: (var_n.is_finite() && var_n > 0.0).then(|| var_n.sqrt()),
+                position_sigma_m: None,
             }))
         }
         Role::GnssFix => {
@@ -503,12 +510,17 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                     format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
                 ));
             }
-            if let Some(s) = m.velocity_sigma_mps {
-                if s <= 0.0 {
-                    return Err(Bad::new(
-                        "out of range",
-                        format!("velocity_sigma_mps {s} is not positive"),
-                    ));
+            for (key, v) in [
+                ("velocity_sigma_mps", m.velocity_sigma_mps),
+                ("position_sigma_m", m.position_sigma_m),
+            ] {
+                if let Some(s) = v {
+                    if !(s.is_finite() && s > 0.0) {
+                        return Err(Bad::new(
+                            "out of range",
+                            format!("{key} {s} is not positive"),
+                        ));
+                    }
                 }
             }
             Ok(Sample::Gnss(GnssSample {
@@ -520,6 +532,7 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                 velocity_east_mps: m.velocity_east_mps,
                 velocity_up_mps: m.velocity_up_mps,
                 velocity_sigma_mps: m.velocity_sigma_mps,
+                position_sigma_m: m.position_sigma_m,
             }))
         }
         Role::Truth => {
@@ -603,6 +616,10 @@ pub struct StreamOptions {
     pub reorder_window_ns: i64,
     /// Turn the first bad record into an error.
     pub strict: bool,
+    /// Added to every IMU sample's time, ns.
+    pub imu_time_offset_ns: i64,
+    /// Added to every GNSS record's time, ns.
+    pub gnss_time_offset_ns: i64,
 }
 
 impl Default for StreamOptions {
@@ -611,6 +628,8 @@ impl Default for StreamOptions {
             topics: Topics::default(),
             reorder_window_ns: 2_000_000_000,
             strict: false,
+            imu_time_offset_ns: 0,
+            gnss_time_offset_ns: 0,
         }
     }
 }
@@ -793,6 +812,7 @@ impl SampleStream {
                     g.latitude_deg = f.latitude_deg;
                     g.longitude_deg = f.longitude_deg;
                     g.altitude_m = f.altitude_m;
+                    g.position_sigma_m = f.horizontal_sigma_m(g.time_ns);
                     Sample::Gnss(g)
                 }
                 None => {
@@ -816,6 +836,17 @@ impl SampleStream {
                 return Ok(());
             }
             Err(reason) => return self.skip(m, reason),
+        };
+        let sample = match sample {
+            Sample::Imu(mut s) if self.options.imu_time_offset_ns != 0 => {
+                s.time_ns = s.time_ns.saturating_add(self.options.imu_time_offset_ns);
+                Sample::Imu(s)
+            }
+            Sample::Gnss(mut g) if self.options.gnss_time_offset_ns != 0 => {
+                g.time_ns = g.time_ns.saturating_add(self.options.gnss_time_offset_ns);
+                Sample::Gnss(g)
+            }
+            other => other,
         };
         let t = sample.time_ns();
         if let Some(&last) = self.last_per_role.get(&role) {

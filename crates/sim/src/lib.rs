@@ -759,6 +759,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                     velocity_east_mps: ve,
                     velocity_up_mps: 0.0,
                     velocity_sigma_mps: rec["velocity_sigma_mps"].as_f64(),
+                    position_sigma_m: None,
                 });
             }
         }
