@@ -106,11 +106,11 @@ impl Default for InsParams {
             earth_radius_m: 6_371_000.0,
             earth_rate_radps: 7.292115e-5,
             gyro_noise_rad_per_rt_s: [0.02 * deg; 3],
-            accel_noise_mps_per_rt_s: 0.01,
-            gyro_bias_walk_radps_per_rt_s: 1.0 * deg / 3600.0,
+            accel_noise_mps_per_rt_s: 0.02,
+            gyro_bias_walk_radps_per_rt_s: 10.0 * deg / 3600.0 / 60.0,
             accel_bias_walk_mps2_per_rt_s: 1e-4,
-            initial_tilt_sigma_rad: 0.5 * deg,
-            initial_heading_sigma_rad: 2.0 * deg,
+            initial_tilt_sigma_rad: 0.1 * deg,
+            initial_heading_sigma_rad: 0.3 * deg,
             initial_velocity_sigma_mps: 0.2,
             initial_position_sigma_m: 1.0,
             initial_gyro_bias_sigma_radps: 20.0 * deg / 3600.0,
@@ -163,6 +163,11 @@ impl Model<N, M> for Ins {
         });
         SMatrix::from_diagonal(&s.map(|v| v * v))
     }
+    /// The first epoch's prior, from `P0` and two facts of the alignment.
+    ///
+    /// The heading is the GNSS course at this epoch: its sigma adds the course's own noise,
+    /// `σ_v / v`, to `initial_heading_sigma_rad` (sideslip and mounting allowance).
+    ///
     /// After levelling at rest the tilt errors are not independent of the accelerometer
     /// biases: levelling zeroes the measured horizontal specific force, so
     /// `g beta + (C_L ba)_N = 0` and `g alpha + (C_L ba)_E = 0` with `C_L` the attitude at
@@ -170,7 +175,12 @@ impl Model<N, M> for Ins {
     /// −(C_L ba)_E / g + e_alpha`, `e` independent with the tilt sigma (what levelling leaves
     /// and the drift until the heading is known), everything else as `P0`.
     fn initial_covariance_at(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
-        let p0 = self.initial_covariance();
+        let mut p0 = self.initial_covariance();
+        let speed = e.gnss_velocity_north_mps.hypot(e.gnss_velocity_east_mps);
+        if speed > 0.0 && e.gnss_velocity_sigma_mps.is_finite() {
+            let course_sigma = e.gnss_velocity_sigma_mps / speed;
+            p0[(idx::GAMMA, idx::GAMMA)] += course_sigma.min(1.0).powi(2);
+        }
         let Some(level) = e.levelled_attitude else {
             return p0;
         };
