@@ -1,6 +1,7 @@
-//! Strapdown IMU logs through `process` (issue 6, in progress): the software DG runs end to end
-//! on the real drive with no configuration, and on the simulated drive both encodings give the
-//! same result.
+//! Strapdown IMU logs through `process` (issue 6): the software DG on the real drive with no
+//! configuration meets the issue's targets against the GNSS course (forward, smoothed, inside
+//! three 20 s GNSS outages; velocity-only runs and is reported too), and on the simulated drive
+//! both encodings give the same result.
 
 mod common;
 use common::*;
@@ -12,8 +13,14 @@ use std::path::Path;
 /// Heading on `topic` of `out` vs the GNSS course over ground of `input` on straight fast
 /// epochs (speed > 5 m/s, course rate < 2°/s over ±1 record) — the metric of
 /// `../shared/tools/heading_vs_course.py`, taken at the epochs (the GNSS velocity records).
-/// Returns (RMS deg, epochs compared).
-fn heading_vs_course(input: &Path, out: &Path, topic: &str) -> (f64, usize) {
+/// `windows_s`: only epochs inside these `(start, duration)` windows, s from the first GNSS
+/// record (the tool's `WINDOWS`). Returns (RMS deg, epochs compared).
+fn heading_vs_course(
+    input: &Path,
+    out: &Path,
+    topic: &str,
+    windows_s: &[(f64, f64)],
+) -> (f64, usize) {
     let mut s = SampleStream::new(McapSource::open(input).unwrap(), StreamOptions::default());
     let mut gnss = Vec::new();
     while let Some(x) = s.next_sample() {
@@ -38,7 +45,15 @@ fn heading_vs_course(input: &Path, out: &Path, topic: &str) -> (f64, usize) {
             wrap(b.1 - a.1).abs() / ((b.0 - a.0) as f64 * 1e-9).max(1e-3)
         };
         let straight = rate(gnss[k - 1], gnss[k]).max(rate(gnss[k], gnss[k + 1])) < 2.0;
-        if let (true, true, Some(h)) = (gnss[k].2 > 5.0, straight, heading.get(&gnss[k].0)) {
+        let rel_s = (gnss[k].0 - gnss[0].0) as f64 * 1e-9;
+        let inside =
+            windows_s.is_empty() || windows_s.iter().any(|&(a, d)| rel_s >= a && rel_s < a + d);
+        if let (true, true, true, Some(h)) = (
+            gnss[k].2 > 5.0,
+            straight,
+            inside,
+            interpolate(&heading, gnss[k].0),
+        ) {
             sum_sq += wrap(h - gnss[k].1).powi(2);
             n += 1;
         }
@@ -46,28 +61,82 @@ fn heading_vs_course(input: &Path, out: &Path, topic: &str) -> (f64, usize) {
     ((sum_sq / n.max(1) as f64).sqrt(), n)
 }
 
+/// The output heading at `t` (ns), linear between the neighbouring messages across the
+/// 0/360 wrap (as the tool's unwrap and interp); None outside the output's span.
+fn interpolate(heading: &BTreeMap<i64, f64>, t: i64) -> Option<f64> {
+    let (&t0, &h0) = heading.range(..=t).next_back()?;
+    if t0 == t {
+        return Some(h0);
+    }
+    let (&t1, &h1) = heading.range(t..).next()?;
+    let d = (h1 - h0 + 540.0).rem_euclid(360.0) - 180.0;
+    Some(h0 + d * (t - t0) as f64 / (t1 - t0) as f64)
+}
+
+/// The three 20 s GNSS outages of the issue, s from the first GNSS record.
+const OUTAGES: [(f64, f64); 3] = [(150.0, 20.0), (300.0, 20.0), (420.0, 20.0)];
+
 #[test]
-fn real_drive_runs_end_to_end_as_a_software_dg() {
+fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     let dir = tempfile::tempdir().unwrap();
     let input = shared().join("data/drive_0708.mcap");
     let out = dir.path().join("drive.mcap");
     let r = process(&input, &out, &["--smooth"]);
     assert_eq!(r["model"], "ins");
-    assert_eq!(r["state_names"].as_array().unwrap().len(), 10);
+    assert_eq!(r["state_names"].as_array().unwrap().len(), 12);
+    let gnss = &r["gnss"];
+    assert!(gnss["epochs"].as_u64().unwrap() > 1900, "{gnss}");
+    // RTK positions (1 cm) are measurements at every epoch.
     assert!(
-        r["gnss"]["epochs"].as_u64().unwrap() > 1900,
-        "{}",
-        r["gnss"]
+        gnss["position_updates"].as_u64().unwrap() > 1900,
+        "{gnss}"
     );
-    let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading");
-    let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading");
+    let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &[]);
+    let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading", &[]);
     eprintln!("real drive, heading vs course on {n} straight fast epochs: forward {fwd:.3}°, smoothed {smo:.3}° RMS");
-    // The independent tool counts the same epochs.
-    assert_eq!(n, 822);
-    // Issue 6's targets: smoothed < 0.6° (met), forward < 0.75° (not yet: 1.00° today).
+    // The independent tool counts the same epochs (the output starts at the alignment).
+    assert_eq!(n, 821);
+    // Issue 6's targets (the public Python filter: 0.73° forward).
+    assert!(fwd < 0.75, "forward {fwd}");
     assert!(smo < 0.6, "smoothed {smo}");
-    assert!(fwd < 1.1, "forward {fwd}");
     assert!(smo < fwd);
+
+    // Three 20 s GNSS outages cut in: < 0.6° inside them (the public filter: 0.46°).
+    let cut = dir.path().join("drive_outages.mcap");
+    let mut args = vec!["--smooth"];
+    for w in ["150:20", "300:20", "420:20"] {
+        args.extend(["--gnss-outage", w]);
+    }
+    let r = process(&input, &cut, &args);
+    assert!(r["gnss"]["dropped_in_outages"].as_u64().unwrap() >= 239, "{}", r["gnss"]);
+    let (fwd_out, n_out) = heading_vs_course(&input, &cut, "/dgkf/forward/heading", &OUTAGES);
+    let (smo_out, _) = heading_vs_course(&input, &cut, "/dgkf/smoothed/heading", &OUTAGES);
+    eprintln!("real drive, inside the outages ({n_out} epochs): forward {fwd_out:.3}°, smoothed {smo_out:.3}° RMS");
+    assert!(n_out > 100, "{n_out}");
+    assert!(smo_out < 0.6, "smoothed in outages {smo_out}");
+    assert!(fwd_out < 0.6, "forward in outages {fwd_out}");
+}
+
+#[test]
+fn real_drive_velocity_only_still_works() {
+    // The seed's scheme: GNSS velocity only (`[gnss] use_positions = false`).
+    let dir = tempfile::tempdir().unwrap();
+    let input = shared().join("data/drive_0708.mcap");
+    let config = dir.path().join("velocity_only.toml");
+    std::fs::write(&config, "[gnss]\nuse_positions = false\n").unwrap();
+    let out = dir.path().join("drive.mcap");
+    let r = process(
+        &input,
+        &out,
+        &["--smooth", "--config", config.to_str().unwrap()],
+    );
+    assert_eq!(r["gnss"]["position_updates"], 0, "{}", r["gnss"]);
+    let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &[]);
+    let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading", &[]);
+    eprintln!("real drive, velocity only: forward {fwd:.3}°, smoothed {smo:.3}° RMS ({n} epochs)");
+    assert_eq!(n, 821);
+    // Within about a degree, smoothing better than forward; positions make both better.
+    assert!(fwd < 1.1 && smo < 0.7 && smo < fwd, "forward {fwd}, smoothed {smo}");
 }
 
 /// The 95th percentile of |smoothed heading − true heading| over the epochs (the truth is

@@ -462,7 +462,7 @@ pub fn simulate_imu(
                         "timestamp": Time::from_ns(t_ns),
                         "latitude_deg": lat_deg, "longitude_deg": lon_deg, "altitude_m": h,
                         "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": v.z,
-                        "velocity_sigma_mps": sv,
+                        "velocity_sigma_mps": sv, "position_sigma_m": sp,
                     }),
                 )?;
             }
