@@ -722,6 +722,76 @@ mod tests {
     }
 
     #[test]
+    fn imu_section_converts_to_si() {
+        let c = Config::parse(
+            "[imu]\ngyro_noise_deg_rt_h = [0.3, 1.0, 0.15]\naccel_noise_mps_rt_h = 1.2\n\
+             gyro_bias_walk_deg_h_rt_h = 6.0\ngyro_bias_sigma0_deg_h = 5.0\n\
+             heading_sigma0_deg = 0.4\nalign_speed_mps = 4.0\nstop_speed_mps = 0.3\n\
+             time_offset_s = -0.125\n[gnss]\nuse_positions = false\ntime_offset_s = 0.01\n\
+             [mounting]\nroll_deg = 180.0\nyaw_deg = 90.0\n",
+            "c",
+        )
+        .unwrap();
+        let s = c.settings("c").unwrap();
+        let i = s.ins;
+        assert!((i.gyro_noise_rad_per_rt_s[1] - 1.0 * DEG / 60.0).abs() < 1e-15);
+        assert!((i.accel_noise_mps_per_rt_s - 0.02).abs() < 1e-15);
+        assert!((i.gyro_bias_walk_radps_per_rt_s - 0.1 * DEG_H).abs() < 1e-18);
+        assert!((i.initial_gyro_bias_sigma_radps - 5.0 * DEG_H).abs() < 1e-18);
+        assert!((i.initial_heading_sigma_rad - 0.4 * DEG).abs() < 1e-15);
+        // Unset keys keep the defaults.
+        let d = dgkf_filter::ins::InsParams::default();
+        assert_eq!(i.initial_tilt_sigma_rad, d.initial_tilt_sigma_rad);
+        let sw = s.software;
+        assert_eq!((sw.align_speed_mps, sw.stop_speed_mps), (4.0, 0.3));
+        assert!(!sw.use_positions);
+        assert_eq!(s.imu_time_offset_ns, -125_000_000);
+        assert_eq!(s.gnss_time_offset_ns, 10_000_000);
+        // [mounting] z-y-x: yaw 90° then roll 180°: IMU x → base y, IMU y → base x.
+        let m = sw.mounting.unwrap().matrix();
+        assert!((m[(1, 0)] - 1.0).abs() < 1e-12 && (m[(0, 1)] - 1.0).abs() < 1e-12);
+        assert!((m[(2, 2)] + 1.0).abs() < 1e-12);
+        assert_eq!(Config::parse(&c.to_toml(), "c").unwrap(), c);
+        // No [mounting]: from /tf_static.
+        assert!(Config::default()
+            .settings("c")
+            .unwrap()
+            .software
+            .mounting
+            .is_none());
+    }
+
+    #[test]
+    fn bad_imu_values_name_their_key() {
+        for (text, key) in [
+            (
+                "[imu]\ngyro_noise_deg_rt_h = [0.3, -1.0, 0.1]\n",
+                "gyro_noise_deg_rt_h",
+            ),
+            (
+                "[imu]\naccel_noise_mps_rt_h = 0.0\n",
+                "accel_noise_mps_rt_h",
+            ),
+            ("[imu]\nstop_speed_mps = 6.0\n", "stop_speed_mps"),
+            ("[imu]\ntime_offset_s = 125.0\n", "time_offset_s"),
+            (
+                "[gnss]\nposition_sigma_max_m = -1.0\n",
+                "position_sigma_max_m",
+            ),
+            ("[mounting]\nroll_deg = nan\n", "roll_deg"),
+        ] {
+            let e = Config::parse(text, "c.toml")
+                .unwrap()
+                .settings("c.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains("c.toml"), "{text}: {e}");
+        }
+        let e = Config::parse("[mounting]\nroll = 1.0\n", "c.toml").unwrap_err();
+        assert!(e.to_string().contains("roll"), "{e}");
+    }
+
+    #[test]
     fn bad_values_are_errors() {
         let c = Config::parse("[model]\nkind = \"dg99\"\n", "c").unwrap();
         assert!(c.settings("c").unwrap_err().to_string().contains("dg99"));

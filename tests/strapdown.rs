@@ -87,10 +87,7 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     let gnss = &r["gnss"];
     assert!(gnss["epochs"].as_u64().unwrap() > 1900, "{gnss}");
     // RTK positions (1 cm) are measurements at every epoch.
-    assert!(
-        gnss["position_updates"].as_u64().unwrap() > 1900,
-        "{gnss}"
-    );
+    assert!(gnss["position_updates"].as_u64().unwrap() > 1900, "{gnss}");
     let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &[]);
     let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading", &[]);
     eprintln!("real drive, heading vs course on {n} straight fast epochs: forward {fwd:.3}°, smoothed {smo:.3}° RMS");
@@ -108,7 +105,11 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
         args.extend(["--gnss-outage", w]);
     }
     let r = process(&input, &cut, &args);
-    assert!(r["gnss"]["dropped_in_outages"].as_u64().unwrap() >= 239, "{}", r["gnss"]);
+    assert!(
+        r["gnss"]["dropped_in_outages"].as_u64().unwrap() >= 239,
+        "{}",
+        r["gnss"]
+    );
     let (fwd_out, n_out) = heading_vs_course(&input, &cut, "/dgkf/forward/heading", &OUTAGES);
     let (smo_out, _) = heading_vs_course(&input, &cut, "/dgkf/smoothed/heading", &OUTAGES);
     eprintln!("real drive, inside the outages ({n_out} epochs): forward {fwd_out:.3}°, smoothed {smo_out:.3}° RMS");
@@ -136,7 +137,89 @@ fn real_drive_velocity_only_still_works() {
     eprintln!("real drive, velocity only: forward {fwd:.3}°, smoothed {smo:.3}° RMS ({n} epochs)");
     assert_eq!(n, 821);
     // Within about a degree, smoothing better than forward; positions make both better.
-    assert!(fwd < 1.1 && smo < 0.7 && smo < fwd, "forward {fwd}, smoothed {smo}");
+    assert!(
+        fwd < 1.1 && smo < 0.7 && smo < fwd,
+        "forward {fwd}, smoothed {smo}"
+    );
+}
+
+/// Heading messages of `topic` in `out`: (time ns, heading deg).
+fn headings(out: &Path, topic: &str) -> Vec<(i64, f64)> {
+    let (ch, _) = read_mcap(out);
+    ch[topic]
+        .messages
+        .iter()
+        .map(|(_, m)| (time_ns(m), m["heading_deg"].as_f64().unwrap()))
+        .collect()
+}
+
+/// `[mounting]` overrides `/tf_static`: the tf's own rotation as roll/pitch/yaw gives the same
+/// headings; 1° more yaw turns the vehicle's heading by 1° once the filter has learnt the IMU's
+/// heading from the accelerations (the GNSS fixes the IMU's heading; the mounting carries it
+/// to the vehicle). A common time offset on both sensors
+/// only moves the output in time.
+#[test]
+fn mounting_config_and_time_offsets_act_as_documented() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = shared().join("data/drive_0708.mcap");
+    let base = dir.path().join("tf.mcap");
+    process(&input, &base, &[]);
+    // The tf's rotation, read as the tool reads it.
+    let mut s = SampleStream::new(McapSource::open(&input).unwrap(), StreamOptions::default());
+    while s.transforms().is_empty() {
+        s.next().unwrap().unwrap();
+    }
+    let [x, y, z, w] = s.transforms()[0].rotation;
+    let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+    let (roll, pitch, yaw) = q.euler_angles();
+    let run = |name: &str, toml: String| {
+        let config = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&config, toml).unwrap();
+        let out = dir.path().join(format!("{name}.mcap"));
+        process(&input, &out, &["--config", config.to_str().unwrap()]);
+        headings(&out, "/dgkf/forward/heading")
+    };
+    let mounting = |yaw_extra_deg: f64| {
+        format!(
+            "[mounting]\nroll_deg = {}\npitch_deg = {}\nyaw_deg = {}\n",
+            roll.to_degrees(),
+            pitch.to_degrees(),
+            yaw.to_degrees() + yaw_extra_deg
+        )
+    };
+    let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
+    let reference = headings(&base, "/dgkf/forward/heading");
+    let same = run("same", mounting(0.0));
+    assert_eq!(same.len(), reference.len());
+    let worst = same
+        .iter()
+        .zip(&reference)
+        .map(|(a, b)| {
+            assert_eq!(a.0, b.0);
+            wrap(a.1 - b.1).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "{worst}°");
+    // The course alignment starts both at the course; after it the offset is the mounting's.
+    let turned = run("turned", mounting(1.0));
+    let mean: f64 = turned
+        .iter()
+        .zip(&reference)
+        .skip(200)
+        .map(|(a, b)| wrap(a.1 - b.1))
+        .sum::<f64>()
+        / (turned.len() - 200) as f64;
+    assert!((mean - 1.0).abs() < 0.1, "{mean}");
+    // 10 ms on both clocks: the same headings, 10 ms later.
+    let shifted = run(
+        "shifted",
+        "[imu]\ntime_offset_s = 0.01\n[gnss]\ntime_offset_s = 0.01\n".into(),
+    );
+    assert_eq!(shifted.len(), reference.len());
+    for (a, b) in shifted.iter().zip(&reference) {
+        assert_eq!(a.0 - b.0, 10_000_000);
+        assert!(wrap(a.1 - b.1).abs() < 1e-6, "{} vs {}", a.1, b.1);
+    }
 }
 
 /// The 95th percentile of |smoothed heading − true heading| over the epochs (the truth is

@@ -404,6 +404,59 @@ mod tests {
         assert!((m.r[(2, 2)] - 1e-10).abs() < 1e-24);
     }
 
+    #[test]
+    fn position_rows_measure_the_position_errors_and_are_masked_without() {
+        let ins = Ins {
+            params: InsParams::default(),
+        };
+        let mut e = epoch(yaw(0.0));
+        let m = ins.measurement(&e);
+        assert_eq!(m.h.rows(3, 2).amax(), 0.0);
+        e.position_residual = Some(([0.03, -0.02], 0.01));
+        let m = ins.measurement(&e);
+        assert_eq!(m.h[(3, idx::DP_N)], 1.0);
+        assert_eq!(m.h[(4, idx::DP_E)], 1.0);
+        assert_eq!((m.y[3], m.y[4]), (0.03, -0.02));
+        assert!((m.r[(3, 3)] - 1e-4).abs() < 1e-18);
+        // dp' = dv: the position errors integrate the velocity errors.
+        let a = ins.system_matrix(&e);
+        assert_eq!(a[(idx::DP_N, idx::DV_N)], 1.0);
+        assert_eq!(a[(idx::DP_E, idx::DV_E)], 1.0);
+    }
+
+    /// Levelling zeroes the measured horizontal specific force: the prior's
+    /// `g beta + (C_L ba)_N` has only the tilt residual's variance, while beta alone has the
+    /// accelerometer bias's too; the course adds its `σ_v / v` to the heading.
+    #[test]
+    fn levelled_prior_ties_tilt_to_accel_bias() {
+        let ins = Ins {
+            params: InsParams::default(),
+        };
+        let p = ins.params;
+        let c_l = yaw(30.0);
+        let mut e = epoch(yaw(75.0));
+        e.levelled_attitude = Some(row_major(&c_l));
+        let p0 = ins.initial_covariance_at(&e);
+        let g = p.gravity_mps2;
+        let mut l = SVector::<f64, N>::zeros();
+        l[idx::BETA] = g;
+        l[idx::BA] = c_l[(1, 0)];
+        l[idx::BA + 1] = c_l[(1, 1)];
+        let var_sum = (l.transpose() * p0 * l)[0];
+        assert!((var_sum - (g * p.initial_tilt_sigma_rad).powi(2)).abs() < 1e-15);
+        assert!(p0[(idx::BETA, idx::BETA)].sqrt() > 2.0 * p.initial_tilt_sigma_rad);
+        assert!(p0.symmetric_eigen().eigenvalues.min() > 0.0);
+        let speed = 12.0f64.hypot(5.0);
+        let expected = p.initial_heading_sigma_rad.powi(2) + (0.05 / speed).powi(2);
+        assert!((p0[(idx::GAMMA, idx::GAMMA)] - expected).abs() < 1e-18);
+        // Without the levelled attitude only the heading changes.
+        let mut plain = ins.initial_covariance();
+        plain[(idx::GAMMA, idx::GAMMA)] = expected;
+        let mut e2 = e;
+        e2.levelled_attitude = None;
+        assert_eq!(ins.initial_covariance_at(&e2), plain);
+    }
+
     /// The rotated noise intensity is symmetric PSD and equals σ² I for isotropic gyros.
     #[test]
     fn rotated_noise_is_symmetric_and_isotropic_stays_so() {

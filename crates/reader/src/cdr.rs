@@ -360,6 +360,31 @@ impl CdrWriter {
 mod tests {
     use super::*;
 
+    #[test]
+    fn a_fix_position_is_a_measurement_only_with_a_known_covariance_at_the_same_time() {
+        let mut f = RosFix {
+            stamp_ns: 1_000_000_000,
+            status: 2,
+            latitude_deg: 40.0,
+            longitude_deg: -105.0,
+            altitude_m: 1600.0,
+            position_covariance: [1e-4, 0.0, 0.0, 0.0, 4e-4, 0.0, 0.0, 0.0, 9e-4],
+            position_covariance_type: 2,
+        };
+        // The larger of east and north.
+        assert_eq!(f.horizontal_sigma_m(1_000_000_000), Some(0.02));
+        assert_eq!(
+            f.horizontal_sigma_m(1_000_000_000 + FIX_MATCH_NS),
+            Some(0.02)
+        );
+        assert_eq!(f.horizontal_sigma_m(1_000_000_000 + FIX_MATCH_NS + 1), None);
+        f.position_covariance[0] = -1.0;
+        assert_eq!(f.horizontal_sigma_m(1_000_000_000), None);
+        f.position_covariance[0] = 1e-4;
+        f.position_covariance_type = 0;
+        assert_eq!(f.horizontal_sigma_m(1_000_000_000), None);
+    }
+
     fn twist_bytes() -> Vec<u8> {
         let mut w = CdrWriter::default();
         w.header(1_700_000_000_250_000_000, "gnss");
