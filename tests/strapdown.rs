@@ -279,12 +279,13 @@ fn simulated_drive_gives_the_same_result_in_both_encodings() {
         );
         assert!((a - b).abs() < 1e-3, "{track}: {a} vs {b}");
     }
-    // Smoothing uses the whole drive: better than the forward pass, and within a degree.
+    // Smoothing uses the whole drive: better than the forward pass, and within 20′ (7.8′ on
+    // seed 3; 2–8′ on seeds 1–5).
     let (f, s) = (
         metric(&reports[0], "forward"),
         metric(&reports[0], "smoothed"),
     );
-    assert!(s < f && s < 60.0, "forward {f}′, smoothed {s}′");
+    assert!(s < f && s < 20.0, "forward {f}′, smoothed {s}′");
 }
 
 #[test]

@@ -64,6 +64,11 @@ pub struct ImuScenario {
     pub gyro_bias_deg_h: [f64; 3],
     /// Gyro white noise per IMU axis, deg/s (per sample).
     pub gyro_noise_deg_s: [f64; 3],
+    /// Gyro vibration per IMU axis, deg/s RMS: a sinusoid at `vibration_hz` with a random
+    /// phase per axis (engine and road vibration: large per sample, nothing at low frequency).
+    pub gyro_vibration_deg_s: [f64; 3],
+    /// Vibration frequency, Hz.
+    pub vibration_hz: f64,
     /// Accelerometer bias per IMU axis, m/s² (constant).
     pub accel_bias_mps2: [f64; 3],
     /// Accelerometer white noise, m/s² (per sample).
@@ -116,7 +121,12 @@ impl Default for ImuScenario {
             gnss_rate_hz: 4.0,
             mounting_rpy_deg: [0.6, -6.8, 174.6],
             gyro_bias_deg_h: [90.0, 260.0, 620.0],
-            gyro_noise_deg_s: [0.2, 2.4, 0.2],
+            // The real drive at rest: per-sample std (0.68, 2.6, 0.06) deg/s on the IMU axes,
+            // but its 1 s means scatter only (0.005, 0.017, 0.002) deg/s — vibration, not
+            // white noise: white noise of that 1 s scatter plus vibration of that size.
+            gyro_noise_deg_s: [0.05, 0.17, 0.03],
+            gyro_vibration_deg_s: [0.68, 2.6, 0.0],
+            vibration_hz: 23.0,
             accel_bias_mps2: [0.08, -0.05, 0.1],
             accel_noise_mps2: 0.05,
             gnss_velocity_sigma_mps: 0.05,
@@ -224,6 +234,12 @@ impl ImuScenario {
                 .any(|l| l.duration_s.is_nan() || l.duration_s <= 0.0)
         {
             return Err("legs must be non-empty, each with a positive duration_s".into());
+        }
+        if !(self.vibration_hz.is_finite() && self.vibration_hz >= 0.0) {
+            return Err(format!(
+                "vibration_hz must be 0 or positive, got {}",
+                self.vibration_hz
+            ));
         }
         if self.duration_s() * self.imu_rate_hz > 5e7 {
             return Err("too many IMU records (duration × rate > 5e7)".into());
@@ -334,6 +350,10 @@ pub fn simulate_imu(
     let deg_h = std::f64::consts::PI / 180.0 / 3600.0;
     let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * deg_h;
     let bias_a = Vector3::from(scenario.accel_bias_mps2);
+    // Vibration: amplitude √2 · RMS, a random phase per axis (drawn first, so the noise that
+    // follows is the same draw sequence whatever the amplitudes).
+    let vibration_phase_rad: [f64; 3] =
+        std::array::from_fn(|_| std::f64::consts::PI * rng.normal());
     // Position by integrating the true velocity (trapezoid at the IMU rate).
     let (mut lat, mut lon, mut h) = (
         scenario.latitude_deg.to_radians(),
@@ -369,8 +389,15 @@ pub fn simulate_imu(
                 s[2] * rng.normal(),
             )
         };
+        let vibration = Vector3::from_fn(|i, _| {
+            let w = 2.0 * std::f64::consts::PI * scenario.vibration_hz;
+            std::f64::consts::SQRT_2
+                * scenario.gyro_vibration_deg_s[i].to_radians()
+                * (w * t + vibration_phase_rad[i]).sin()
+        });
         let gyro = imu_from_base * omega_b
             + bias_g
+            + vibration
             + noise(&mut rng, scenario.gyro_noise_deg_s).map(f64::to_radians);
         let an = scenario.accel_noise_mps2;
         let accel = imu_from_base * f_b + bias_a + noise(&mut rng, [an, an, an]);
@@ -519,6 +546,7 @@ mod tests {
         let sc = ImuScenario {
             gyro_bias_deg_h: [0.0; 3],
             gyro_noise_deg_s: [0.0; 3],
+            gyro_vibration_deg_s: [0.0; 3],
             accel_bias_mps2: [0.0; 3],
             accel_noise_mps2: 0.0,
             ..ImuScenario::default()
