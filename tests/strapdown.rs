@@ -288,6 +288,52 @@ fn simulated_drive_gives_the_same_result_in_both_encodings() {
     assert!(s < f && s < 20.0, "forward {f}′, smoothed {s}′");
 }
 
+/// Vehicle acceleration is not read as tilt: with a perfect IMU on the simulated drive (hard
+/// braking and accelerating at 1.2–1.5 m/s², which as tilt would be 7–9°, turns at 10°/s) the
+/// tilt corrections the filter feeds back stay a fraction of a degree and the heading follows
+/// the truth (what is left is the course's noise at the alignment).
+#[test]
+fn acceleration_is_not_read_as_tilt() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("perfect.toml");
+    std::fs::write(
+        &sc,
+        "encoding = \"json\"\ngyro_bias_deg_h = [0.0, 0.0, 0.0]\n\
+         gyro_noise_deg_s = [0.0, 0.0, 0.0]\ngyro_vibration_deg_s = [0.0, 0.0, 0.0]\n\
+         accel_bias_mps2 = [0.0, 0.0, 0.0]\naccel_noise_mps2 = 0.0\n",
+    )
+    .unwrap();
+    let log = dir.path().join("perfect.mcap");
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--seed",
+        "1",
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+    let out = dir.path().join("perfect.out.mcap");
+    let r = process(&log, &out, &["--smooth"]);
+    let (ch, _) = read_mcap(&out);
+    // Closed loop: each epoch's state is the correction fed back; their running sum is the
+    // total tilt the filter put into the platform.
+    let (mut beta, mut alpha, mut worst) = (0.0f64, 0.0f64, 0.0f64);
+    for (_, m) in &ch["/dgkf/forward/state"].messages {
+        let x = m["x"].as_array().unwrap();
+        beta += x[0].as_f64().unwrap();
+        alpha += x[3].as_f64().unwrap();
+        worst = worst.max(beta.abs().max(alpha.abs()));
+    }
+    let worst_deg = worst.to_degrees();
+    let fwd = r["truth"]["forward"]["rms_arcmin"].as_f64().unwrap();
+    eprintln!(
+        "perfect IMU: largest total tilt correction {worst_deg:.3}°, forward heading {fwd:.2}′ RMS"
+    );
+    assert!(worst_deg < 0.5, "{worst_deg}°");
+    assert!(fwd < 10.0, "{fwd}′");
+}
+
 #[test]
 fn an_imu_log_that_never_moves_is_one_clear_error() {
     let dir = tempfile::tempdir().unwrap();
