@@ -1,0 +1,141 @@
+#!/usr/bin/env python3
+"""Rewrites the figures of docs/strapdown.md: the real drive (heading vs GNSS course, by the
+shared tool) with the defaults, velocity only, three 20 s GNSS outages, and one setting changed
+at a time; the simulated drive against its truth in both encodings.
+
+    cargo build --release && target/refenv/bin/python scripts/strapdown_figures.py
+
+(needs the refenv of docs/results.md: numpy, mcap, mcap-ros2-support; ~1 min on 2 cores).
+Every real-drive figure is `../shared/tools/heading_vs_course.py` on `dgkf process
+../shared/data/drive_0708.mcap --smooth [--config C] [--gnss-outage ...]`.
+"""
+import concurrent.futures, json, os, pathlib, re, subprocess, sys, tempfile
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+DGKF = os.environ.get("DGKF", str(ROOT / "target" / "release" / "dgkf"))
+SHARED = ROOT.parent / "shared"
+DRIVE = SHARED / "data" / "drive_0708.mcap"
+TOOL = SHARED / "tools" / "heading_vs_course.py"
+OUTAGES = ["150:20", "300:20", "420:20"]
+# (label, config TOML): the defaults, then one change at a time.
+CASES = [
+    ("defaults (no configuration)", ""),
+    ("velocity only: `[gnss] use_positions = false`", "[gnss]\nuse_positions = false\n"),
+    ("`[imu] heading_sigma0_deg = 0.2` (default 0.3)", "[imu]\nheading_sigma0_deg = 0.2\n"),
+    ("`[imu] heading_sigma0_deg = 0.5`", "[imu]\nheading_sigma0_deg = 0.5\n"),
+    ("`[imu] accel_noise_mps_rt_h = 0.9` (default 1.2)", "[imu]\naccel_noise_mps_rt_h = 0.9\n"),
+    ("`[imu] accel_noise_mps_rt_h = 1.5`", "[imu]\naccel_noise_mps_rt_h = 1.5\n"),
+    ("`[imu] gyro_bias_walk_deg_h_rt_h = 5` (default 10)", "[imu]\ngyro_bias_walk_deg_h_rt_h = 5.0\n"),
+    ("`[imu] gyro_bias_walk_deg_h_rt_h = 20`", "[imu]\ngyro_bias_walk_deg_h_rt_h = 20.0\n"),
+    ("`[imu] tilt_sigma0_deg = 0.5` (default 0.1)", "[imu]\ntilt_sigma0_deg = 0.5\n"),
+    ("`[gnss] time_offset_s = -0.05` (default 0)", "[gnss]\ntime_offset_s = -0.05\n"),
+    ("`[gnss] time_offset_s = 0.05`", "[gnss]\ntime_offset_s = 0.05\n"),
+]
+
+
+def tool(out, topic, windows=None):
+    """(RMS deg, mean deg, epochs) from the shared tool's printed line."""
+    env = dict(os.environ)
+    if windows:
+        env["WINDOWS"] = " ".join(windows)
+    p = subprocess.run([sys.executable, str(TOOL), str(DRIVE), str(out), topic],
+                       capture_output=True, text=True, env=env)
+    m = re.search(r"(\d+) straight fast epochs.*mean ([-+\d.]+) deg, RMS ([\d.]+) deg", p.stdout)
+    if not m:
+        raise SystemExit(f"{TOOL.name} printed: {p.stdout}{p.stderr}")
+    return float(m.group(3)), float(m.group(2)), int(m.group(1))
+
+
+def real_drive(case):
+    label, config = case
+    with tempfile.TemporaryDirectory() as d:
+        tmp = pathlib.Path(d)
+        args = []
+        if config:
+            (tmp / "c.toml").write_text(config)
+            args = ["--config", str(tmp / "c.toml")]
+        full, cut = tmp / "full.mcap", tmp / "cut.mcap"
+        subprocess.run([DGKF, "process", str(DRIVE), "--smooth", "-o", str(full), *args],
+                       check=True, capture_output=True)
+        outage_args = [a for w in OUTAGES for a in ("--gnss-outage", w)]
+        subprocess.run([DGKF, "process", str(DRIVE), "--smooth", "-o", str(cut), *args,
+                        *outage_args], check=True, capture_output=True)
+        return {
+            "forward": tool(full, "/dgkf/forward/heading"),
+            "smoothed": tool(full, "/dgkf/smoothed/heading"),
+            "outage_forward": tool(cut, "/dgkf/forward/heading", OUTAGES),
+            "outage_smoothed": tool(cut, "/dgkf/smoothed/heading", OUTAGES),
+        }
+
+
+def simulated(name, seed=3):
+    """RMS (report) and p95 (from the output) of forward and smoothed heading vs truth, arcmin."""
+    from mcap.reader import make_reader
+    with tempfile.TemporaryDirectory() as d:
+        tmp = pathlib.Path(d)
+        log, out, rep = tmp / "log.mcap", tmp / "out.mcap", tmp / "r.json"
+        subprocess.run([DGKF, "simulate", "--scenario", name, "--seed", str(seed), "-o", str(log)],
+                       check=True, capture_output=True)
+        subprocess.run([DGKF, "process", str(log), "--smooth", "-o", str(out), "--report",
+                        str(rep)], check=True, capture_output=True)
+        truth = json.loads(rep.read_text())["truth"]
+        series = {"/truth": [], "/dgkf/forward/heading": [], "/dgkf/smoothed/heading": []}
+        with open(out, "rb") as f:
+            for _, ch, m in make_reader(f).iter_messages(topics=list(series)):
+                j = json.loads(m.data)
+                series[ch.topic].append((j["timestamp"]["sec"] * 10**9 + j["timestamp"]["nsec"],
+                                         j["heading_deg"]))
+        tr = sorted(series["/truth"])
+        p95 = {}
+        for track in ("forward", "smoothed"):
+            errs, k = [], 0
+            for t, h in sorted(series[f"/dgkf/{track}/heading"]):
+                while k + 1 < len(tr) and tr[k + 1][0] <= t:
+                    k += 1
+                errs.append(abs((h - tr[k][1] + 540) % 360 - 180) * 60)
+            errs.sort()
+            p95[track] = errs[len(errs) * 95 // 100]
+        return {t: (truth[t]["rms_arcmin"], p95[t]) for t in ("forward", "smoothed")}
+
+
+def main():
+    with concurrent.futures.ProcessPoolExecutor(max_workers=2) as pool:
+        real = list(pool.map(real_drive, CASES))
+        sims = list(pool.map(simulated, ["imu-drive", "imu-drive-ros"]))
+    rows = []
+    for (label, _), r in zip(CASES, real):
+        f, s, of, os_ = r["forward"], r["smoothed"], r["outage_forward"], r["outage_smoothed"]
+        rows.append(f"| {label} | {f[0]:.3f}° ({f[1]:+.2f}) | {s[0]:.3f}° ({s[1]:+.2f}) | "
+                    f"{of[0]:.3f}° | {os_[0]:.3f}° |")
+        print(rows[-1], file=sys.stderr)
+    n, n_out = real[0]["forward"][2], real[0]["outage_forward"][2]
+    sim_rows = [f"| {name} | {s['forward'][0]:.1f}′ | {s['forward'][1]:.1f}′ | "
+                f"{s['smoothed'][0]:.1f}′ | {s['smoothed'][1]:.1f}′ |"
+                for name, s in zip(["native JSON (`imu-drive`)", "ROS 2 CDR (`imu-drive-ros`)"], sims)]
+    block = "\n".join([
+        "<!-- strapdown:begin -->",
+        f"Heading − GNSS course on the {n} straight fast epochs (RMS, mean in brackets), and on "
+        f"the {n_out} of them inside three 20 s GNSS outages at {', '.join(w.split(':')[0] for w in OUTAGES)} s "
+        "(`target/refenv/bin/python scripts/strapdown_figures.py`).",
+        "",
+        "| configuration | forward | smoothed | forward, in outages | smoothed, in outages |",
+        "|---|---|---|---|---|",
+        *rows,
+        "| *issue 6 target* | *< 0.75°* | *< 0.6°* | — | *< 0.6°* |",
+        "| *the public Python filter* | *0.73°* | *worse than its forward* | — | *0.46°* |",
+        "",
+        "Simulated drive (seed 3) against the truth, arcmin:",
+        "",
+        "| encoding | forward RMS | forward p95 | smoothed RMS | smoothed p95 |",
+        "|---|---|---|---|---|",
+        *sim_rows,
+        "<!-- strapdown:end -->",
+    ])
+    doc = ROOT / "docs" / "strapdown.md"
+    text = doc.read_text()
+    a, b = text.index("<!-- strapdown:begin -->"), text.index("<!-- strapdown:end -->")
+    doc.write_text(text[:a] + block + text[b + len("<!-- strapdown:end -->"):])
+
+
+if __name__ == "__main__":
+    main()
