@@ -30,6 +30,8 @@ CASES = [
     ("`[imu] tilt_sigma0_deg = 0.5` (default 0.1)", "[imu]\ntilt_sigma0_deg = 0.5\n"),
     ("`[gnss] time_offset_s = -0.05` (default 0)", "[gnss]\ntime_offset_s = -0.05\n"),
     ("`[gnss] time_offset_s = 0.05`", "[gnss]\ntime_offset_s = 0.05\n"),
+    ("velocity only, `[gnss] time_offset_s = -0.05`",
+     "[gnss]\nuse_positions = false\ntime_offset_s = -0.05\n"),
 ]
 
 
@@ -98,10 +100,46 @@ def simulated(name, seed=3):
         return {t: (truth[t]["rms_arcmin"], p95[t]) for t in ("forward", "smoothed")}
 
 
+def course_lag_ms():
+    """The lag (ms) at which the gyro's yaw rate best matches the GNSS course rate: both over
+    ±0.25 s around each GNSS record above 3 m/s (course from /gnss/fix_velocity, yaw rate from
+    /imu/data rotated by the README's base_from_imu and its at-rest mean removed). Positive:
+    the course is late."""
+    import numpy as np
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    m_base = np.array([[-0.98866, -0.092586, 0.118231], [0.093239, -0.995644, 0.0],
+                       [0.117716, 0.011024, 0.992986]])
+    ti, wz, tg, ve, vn = [], [], [], [], []
+    with open(DRIVE, "rb") as f:
+        for _, ch, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/imu/data", "/gnss/fix_velocity"], log_time_order=True):
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if ch.topic == "/imu/data":
+                w = msg.angular_velocity
+                ti.append(t); wz.append((m_base @ [w.x, w.y, w.z])[2])
+            else:
+                tg.append(t); ve.append(msg.twist.twist.linear.x); vn.append(msg.twist.twist.linear.y)
+    ti, wz, tg, ve, vn = map(np.array, (ti, wz, tg, ve, vn))
+    course = np.unwrap(np.arctan2(ve, vn))
+    rate = -(course[2:] - course[:-2]) / (tg[2:] - tg[:-2])  # counter-clockwise, rad/s
+    tm, fast = tg[1:-1], np.hypot(ve, vn)[1:-1] > 3.0
+    angle = np.concatenate([[0.0], np.cumsum(wz[:-1] * np.diff(ti))])
+    best = None
+    for lag in np.arange(-0.2, 0.2001, 0.005):
+        r = (np.interp(tm - lag + 0.25, ti, angle) - np.interp(tm - lag - 0.25, ti, angle)) / 0.5
+        r -= np.median(r[~fast])
+        rms = np.sqrt(np.mean((rate[fast] - r[fast]) ** 2))
+        if best is None or rms < best[1]:
+            best = (lag, rms)
+    return round(best[0] * 1000)
+
+
 def main():
     with concurrent.futures.ProcessPoolExecutor(max_workers=2) as pool:
         real = list(pool.map(real_drive, CASES))
         sims = list(pool.map(simulated, ["imu-drive", "imu-drive-ros"]))
+    lag_ms = course_lag_ms()
     rows = []
     for (label, _), r in zip(CASES, real):
         f, s, of, os_ = r["forward"], r["smoothed"], r["outage_forward"], r["outage_smoothed"]
@@ -123,6 +161,9 @@ def main():
         *rows,
         "| *issue 6 target* | *< 0.75°* | *< 0.6°* | — | *< 0.6°* |",
         "| *the public Python filter* | *0.73°* | *worse than its forward* | — | *0.46°* |",
+        "",
+        f"Timing check: the GNSS course rate matches the gyro's yaw rate best with the course "
+        f"{lag_ms:+d} ms late (`course_lag_ms` in the script).",
         "",
         "Simulated drive (seed 3) against the truth, arcmin:",
         "",
