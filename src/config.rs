@@ -74,6 +74,10 @@ pub struct ImuSection {
     /// Added to every IMU timestamp, s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub time_offset_s: Option<f64>,
+    /// A GNSS velocity further than this from the mechanised one (within 2 s of the last
+    /// measured epoch) is rejected as an outlier, m/s; 0 = no check.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outlier_velocity_mps: Option<f64>,
 }
 
 /// `[mounting]`: the rotation from the IMU's frame to base_link (FLU) as roll, pitch, yaw in
@@ -358,6 +362,8 @@ pub struct SoftwareDgSettings {
     pub use_positions: bool,
     /// Positions whose horizontal sigma exceeds this are not used, m.
     pub position_sigma_max_m: f64,
+    /// GNSS velocity outlier threshold, m/s (None: no check).
+    pub outlier_velocity_mps: Option<f64>,
 }
 
 impl Default for SoftwareDgSettings {
@@ -369,6 +375,7 @@ impl Default for SoftwareDgSettings {
             mounting: None,
             use_positions: true,
             position_sigma_max_m: 0.5,
+            outlier_velocity_mps: Some(2.0),
         }
     }
 }
@@ -572,7 +579,12 @@ impl Config {
             Some(v) => check("[imu] align_max_course_rate_deg_s", v, true)?,
             None => d.align_max_course_rate_degps,
         };
+        let outlier = match self.imu.outlier_velocity_mps {
+            Some(v) => (check("[imu] outlier_velocity_mps", v, false)? > 0.0).then_some(v),
+            None => d.outlier_velocity_mps,
+        };
         Ok(SoftwareDgSettings {
+            outlier_velocity_mps: outlier,
             align_max_course_rate_degps: align_rate,
             align_speed_mps: align,
             stop_speed_mps: stop,
@@ -727,7 +739,7 @@ mod tests {
             "[imu]\ngyro_noise_deg_rt_h = [0.3, 1.0, 0.15]\naccel_noise_mps_rt_h = 1.2\n\
              gyro_bias_walk_deg_h_rt_h = 6.0\ngyro_bias_sigma0_deg_h = 5.0\n\
              heading_sigma0_deg = 0.4\nalign_speed_mps = 4.0\nstop_speed_mps = 0.3\n\
-             time_offset_s = -0.125\n[gnss]\nuse_positions = false\ntime_offset_s = 0.01\n\
+             time_offset_s = -0.125\noutlier_velocity_mps = 0.0\n[gnss]\nuse_positions = false\ntime_offset_s = 0.01\n\
              [mounting]\nroll_deg = 180.0\nyaw_deg = 90.0\n",
             "c",
         )
@@ -745,6 +757,11 @@ mod tests {
         let sw = s.software;
         assert_eq!((sw.align_speed_mps, sw.stop_speed_mps), (4.0, 0.3));
         assert!(!sw.use_positions);
+        assert_eq!(sw.outlier_velocity_mps, None);
+        assert_eq!(
+            SoftwareDgSettings::default().outlier_velocity_mps,
+            Some(2.0)
+        );
         assert_eq!(s.imu_time_offset_ns, -125_000_000);
         assert_eq!(s.gnss_time_offset_ns, 10_000_000);
         // [mounting] z-y-x: yaw 90° then roll 180°: IMU x → base y, IMU y → base x.

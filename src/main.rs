@@ -216,10 +216,11 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 let st = dgkf_sim::imu::simulate_imu(&imu, seed, &output)
                     .map_err(|e| input_err(e.into()))?;
                 eprintln!(
-                    "dgkf: simulated {:.0} s of strapdown IMU ({} IMU, {} GNSS records, {}), wrote {}",
+                    "dgkf: simulated {:.0} s of strapdown IMU ({} IMU, {} GNSS records, {} GNSS outliers, {}), wrote {}",
                     imu.duration_s(),
                     st.imu_records,
                     st.gnss_records,
+                    st.gnss_outliers,
                     imu.encoding,
                     output.display()
                 );

@@ -169,6 +169,9 @@ pub struct GnssReport {
     pub dropped_in_outages: usize,
     /// Epochs with a GNSS position measurement (IMU logs; `[gnss] use_positions`).
     pub position_updates: usize,
+    /// GNSS records rejected as outliers by the software DG (IMU logs; `[imu]
+    /// outlier_velocity_mps`).
+    pub outliers_rejected: usize,
     /// The `--gnss-outage` windows, `[start s, duration s]` from the first GNSS record.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub outages_s: Vec<[f64; 2]>,

@@ -22,6 +22,8 @@ use nalgebra::Vector3;
 use crate::config::SoftwareDgSettings;
 use crate::pipeline::{EpochExtra, EpochSource, COAST_INTERVAL_NS};
 
+/// The outlier check applies within this of the last measured epoch, ns.
+const OUTLIER_RECENT_NS: i64 = 2_000_000_000;
 /// Fewest IMU samples averaged for levelling and the initial gyro biases.
 pub const LEVEL_SAMPLES: usize = 100;
 /// Gyro white noise per sample assumed for the zero-rate update's sigma, rad/s.
@@ -52,6 +54,10 @@ pub struct SoftwareDg {
     last_epoch_ns: Option<i64>,
     ready: VecDeque<(Epoch, EpochExtra)>,
     positions_used: usize,
+    /// GNSS records rejected as outliers.
+    outliers: usize,
+    /// Time of the last measured epoch, ns.
+    last_measured_ns: Option<i64>,
     /// The attitude at the end of levelling (until the first epoch takes it).
     levelled: Option<nalgebra::UnitQuaternion<f64>>,
     /// Course rate between the two latest GNSS records, deg/s.
@@ -77,6 +83,8 @@ impl SoftwareDg {
             last_epoch_ns: None,
             ready: VecDeque::new(),
             positions_used: 0,
+            outliers: 0,
+            last_measured_ns: None,
             levelled: None,
             course_rate_degps: f64::INFINITY,
         }
@@ -215,7 +223,21 @@ impl SoftwareDg {
             sd.latitude_rad = g.latitude_deg.to_radians();
             sd.longitude_rad = g.longitude_deg.to_radians();
             self.aligned = true;
+        } else if let Some(limit) = self.settings.outlier_velocity_mps {
+            // A GNSS velocity this far from the mechanisation, within a few seconds of the last
+            // measured epoch (so not after an outage, when the mechanisation may have drifted),
+            // is an outlier: no epoch (coasting continues), counted in the report.
+            let recent = self
+                .last_measured_ns
+                .is_some_and(|t| g.time_ns - t <= OUTLIER_RECENT_NS);
+            let dv = (sd.velocity_enu_mps.x - g.velocity_east_mps)
+                .hypot(sd.velocity_enu_mps.y - g.velocity_north_mps);
+            if recent && dv > limit {
+                self.outliers += 1;
+                return;
+            }
         }
+        self.last_measured_ns = Some(g.time_ns);
         self.epoch(*g, true);
     }
 
@@ -307,6 +329,7 @@ impl EpochSource for SoftwareDg {
     }
     fn finish(&mut self, gnss: &mut crate::pipeline::GnssReport) {
         gnss.position_updates = self.positions_used;
+        gnss.outliers_rejected = self.outliers;
     }
     fn transforms(&mut self, transforms: &[dgkf_reader::cdr::RosTransform]) {
         if let (false, Some(t)) = (self.mounting_fixed, transforms.first()) {

@@ -334,6 +334,53 @@ fn acceleration_is_not_read_as_tilt() {
     assert!(fwd < 10.0, "{fwd}′");
 }
 
+/// GNSS velocity outliers (+5 m/s on every 37th record) are rejected by the software DG's
+/// check against the mechanisation: the forward heading stays near the clean log's, and without
+/// the check (`outlier_velocity_mps = 0`) it is clearly worse.
+#[test]
+fn gnss_outliers_on_an_imu_log_are_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, every: usize, limit: f64| {
+        let sc = dir.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &sc,
+            format!("encoding = \"json\"\ngnss_outlier_every = {every}\n"),
+        )
+        .unwrap();
+        let log = dir.path().join(format!("{name}.mcap"));
+        dgkf_ok(&[
+            "simulate",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--seed",
+            "3",
+            "-o",
+            log.to_str().unwrap(),
+        ]);
+        let config = dir.path().join(format!("{name}.cfg.toml"));
+        std::fs::write(&config, format!("[imu]\noutlier_velocity_mps = {limit}\n")).unwrap();
+        let out = dir.path().join(format!("{name}.out.mcap"));
+        process(&log, &out, &["--config", config.to_str().unwrap()])
+    };
+    let fwd = |r: &serde_json::Value| r["truth"]["forward"]["rms_arcmin"].as_f64().unwrap();
+    let clean = run("clean", 0, 2.0);
+    assert_eq!(clean["gnss"]["outliers_rejected"], 0);
+    let checked = run("checked", 37, 2.0);
+    let unchecked = run("unchecked", 37, 0.0);
+    let rejected = checked["gnss"]["outliers_rejected"].as_u64().unwrap();
+    eprintln!(
+        "outliers: {rejected} rejected; forward {:.2}′ clean, {:.2}′ checked, {:.2}′ unchecked",
+        fwd(&clean),
+        fwd(&checked),
+        fwd(&unchecked)
+    );
+    // 31 outliers in the log, a few of them before the alignment.
+    assert!((25..=31).contains(&rejected), "{rejected}");
+    assert_eq!(unchecked["gnss"]["outliers_rejected"], 0);
+    assert!(fwd(&checked) < 1.2 * fwd(&clean));
+    assert!(fwd(&unchecked) > 1.5 * fwd(&checked));
+}
+
 #[test]
 fn an_imu_log_that_never_moves_is_one_clear_error() {
     let dir = tempfile::tempdir().unwrap();

@@ -77,6 +77,10 @@ pub struct ImuScenario {
     pub gnss_velocity_sigma_mps: f64,
     /// GNSS horizontal position noise, m.
     pub gnss_position_sigma_m: f64,
+    /// Every this many GNSS records one is an outlier (0: none).
+    pub gnss_outlier_every: usize,
+    /// The outlier's error on the north velocity, m/s.
+    pub gnss_outlier_mps: f64,
     /// Start time, Unix s.
     pub start_unix_s: f64,
 }
@@ -131,6 +135,8 @@ impl Default for ImuScenario {
             accel_noise_mps2: 0.05,
             gnss_velocity_sigma_mps: 0.05,
             gnss_position_sigma_m: 0.02,
+            gnss_outlier_every: 0,
+            gnss_outlier_mps: 5.0,
             start_unix_s: 1_751_990_000.0,
         }
     }
@@ -292,6 +298,8 @@ pub struct ImuStats {
     pub imu_records: usize,
     /// GNSS records (velocity; as many fixes with `ros2`).
     pub gnss_records: usize,
+    /// GNSS velocity records with an outlier.
+    pub gnss_outliers: usize,
 }
 
 /// Simulates `scenario` with `seed` and writes the IMU, GNSS and `/truth` channels.
@@ -362,7 +370,7 @@ pub fn simulate_imu(
     );
     let dt = 1.0 / scenario.imu_rate_hz;
     let mut previous_v = Vector3::zeros();
-    let (mut imu_records, mut gnss_records) = (0, 0);
+    let (mut imu_records, mut gnss_records, mut gnss_outliers) = (0, 0, 0);
     for k in 0..n_imu {
         let t = k as f64 * dt;
         let t_ns = to_ns(t);
@@ -445,7 +453,12 @@ pub fn simulate_imu(
         imu_records += 1;
         if k % gnss_every == 0 {
             let sv = scenario.gnss_velocity_sigma_mps;
-            let (ve, vn) = (v.x + sv * rng.normal(), v.y + sv * rng.normal());
+            let (ve, mut vn) = (v.x + sv * rng.normal(), v.y + sv * rng.normal());
+            let every = scenario.gnss_outlier_every;
+            if every > 0 && gnss_records % every == every - 1 {
+                vn += scenario.gnss_outlier_mps;
+                gnss_outliers += 1;
+            }
             let sp = scenario.gnss_position_sigma_m;
             let (r_n, r_e) = earth.radii_m(lat);
             let lat_deg = (lat + sp * rng.normal() / (r_n + h)).to_degrees();
@@ -508,6 +521,7 @@ pub fn simulate_imu(
     Ok(ImuStats {
         imu_records,
         gnss_records,
+        gnss_outliers,
     })
 }
 
