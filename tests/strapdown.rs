@@ -73,6 +73,25 @@ fn interpolate(heading: &BTreeMap<i64, f64>, t: i64) -> Option<f64> {
     Some(h0 + d * (t - t0) as f64 / (t1 - t0) as f64)
 }
 
+/// `dgkf simulate` of an IMU scenario given as TOML text (written to `dir/NAME.toml`), seed
+/// `seed`: the log's path.
+fn simulate_toml(dir: &Path, name: &str, toml: &str, seed: u64) -> std::path::PathBuf {
+    let sc = dir.join(format!("{name}.toml"));
+    std::fs::write(&sc, toml).unwrap();
+    let log = dir.join(format!("{name}.mcap"));
+    let seed = seed.to_string();
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--seed",
+        &seed,
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+    log
+}
+
 /// The three 20 s GNSS outages of the issue, s from the first GNSS record.
 const OUTAGES: [(f64, f64); 3] = [(150.0, 20.0), (300.0, 20.0), (420.0, 20.0)];
 
@@ -295,24 +314,14 @@ fn simulated_drive_gives_the_same_result_in_both_encodings() {
 #[test]
 fn acceleration_is_not_read_as_tilt() {
     let dir = tempfile::tempdir().unwrap();
-    let sc = dir.path().join("perfect.toml");
-    std::fs::write(
-        &sc,
+    let log = simulate_toml(
+        dir.path(),
+        "perfect",
         "encoding = \"json\"\ngyro_bias_deg_h = [0.0, 0.0, 0.0]\n\
          gyro_noise_deg_s = [0.0, 0.0, 0.0]\ngyro_vibration_deg_s = [0.0, 0.0, 0.0]\n\
          accel_bias_mps2 = [0.0, 0.0, 0.0]\naccel_noise_mps2 = 0.0\n",
-    )
-    .unwrap();
-    let log = dir.path().join("perfect.mcap");
-    dgkf_ok(&[
-        "simulate",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--seed",
-        "1",
-        "-o",
-        log.to_str().unwrap(),
-    ]);
+        1,
+    );
     let out = dir.path().join("perfect.out.mcap");
     let r = process(&log, &out, &["--smooth"]);
     let (ch, _) = read_mcap(&out);
@@ -341,22 +350,12 @@ fn acceleration_is_not_read_as_tilt() {
 fn gnss_outliers_on_an_imu_log_are_rejected() {
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, every: usize, limit: f64| {
-        let sc = dir.path().join(format!("{name}.toml"));
-        std::fs::write(
-            &sc,
-            format!("encoding = \"json\"\ngnss_outlier_every = {every}\n"),
-        )
-        .unwrap();
-        let log = dir.path().join(format!("{name}.mcap"));
-        dgkf_ok(&[
-            "simulate",
-            "--scenario",
-            sc.to_str().unwrap(),
-            "--seed",
-            "3",
-            "-o",
-            log.to_str().unwrap(),
-        ]);
+        let log = simulate_toml(
+            dir.path(),
+            name,
+            &format!("encoding = \"json\"\ngnss_outlier_every = {every}\n"),
+            3,
+        );
         let config = dir.path().join(format!("{name}.cfg.toml"));
         std::fs::write(&config, format!("[imu]\noutlier_velocity_mps = {limit}\n")).unwrap();
         let out = dir.path().join(format!("{name}.out.mcap"));
@@ -384,16 +383,12 @@ fn gnss_outliers_on_an_imu_log_are_rejected() {
 #[test]
 fn an_imu_log_that_never_moves_is_one_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let sc = dir.path().join("still.toml");
-    std::fs::write(&sc, "encoding = \"ros2\"\n[[legs]]\nduration_s = 30.0\n").unwrap();
-    let log = dir.path().join("still.mcap");
-    dgkf_ok(&[
-        "simulate",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "-o",
-        log.to_str().unwrap(),
-    ]);
+    let log = simulate_toml(
+        dir.path(),
+        "still",
+        "encoding = \"ros2\"\n[[legs]]\nduration_s = 30.0\n",
+        1,
+    );
     let out = dir.path().join("still.out.mcap");
     let o = dgkf(&[
         "process",
