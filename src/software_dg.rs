@@ -53,6 +53,7 @@ pub struct SoftwareDg {
     interval: Interval,
     last_epoch_ns: Option<i64>,
     ready: VecDeque<(Epoch, EpochExtra)>,
+    /// Epochs with a GNSS position measurement.
     positions_used: usize,
     /// GNSS records rejected as outliers.
     outliers: usize,
