@@ -30,6 +30,8 @@ CASES = [
     ("`[imu] tilt_sigma0_deg = 0.5` (default 0.1)", "[imu]\ntilt_sigma0_deg = 0.5\n"),
     ("`[gnss] time_offset_s = -0.05` (default 0)", "[gnss]\ntime_offset_s = -0.05\n"),
     ("`[gnss] time_offset_s = 0.05`", "[gnss]\ntime_offset_s = 0.05\n"),
+    ("`[gnss] antenna_lever_arm_m = [0.0, 0.05, 0.0]` (the public filter's antenna offset)",
+     "[gnss]\nantenna_lever_arm_m = [0.0, 0.05, 0.0]\n"),
     ("velocity only, `[gnss] time_offset_s = -0.05`",
      "[gnss]\nuse_positions = false\ntime_offset_s = -0.05\n"),
 ]

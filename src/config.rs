@@ -225,6 +225,8 @@ pub struct GnssSection {
     pub position_sigma_max_m: f64,
     /// Added to every GNSS timestamp (velocity and position), s.
     pub time_offset_s: f64,
+    /// IMU logs: the GNSS antenna's position relative to the IMU in base_link (FLU), m.
+    pub antenna_lever_arm_m: [f64; 3],
 }
 
 impl Default for GnssSection {
@@ -236,6 +238,7 @@ impl Default for GnssSection {
             use_positions: true,
             position_sigma_max_m: 0.5,
             time_offset_s: 0.0,
+            antenna_lever_arm_m: [0.0; 3],
         }
     }
 }
@@ -364,6 +367,8 @@ pub struct SoftwareDgSettings {
     pub position_sigma_max_m: f64,
     /// GNSS velocity outlier threshold, m/s (None: no check).
     pub outlier_velocity_mps: Option<f64>,
+    /// The GNSS antenna relative to the IMU in base_link (FLU), m.
+    pub lever_arm_m: [f64; 3],
 }
 
 impl Default for SoftwareDgSettings {
@@ -376,6 +381,7 @@ impl Default for SoftwareDgSettings {
             use_positions: true,
             position_sigma_max_m: 0.5,
             outlier_velocity_mps: Some(2.0),
+            lever_arm_m: [0.0; 3],
         }
     }
 }
@@ -583,7 +589,14 @@ impl Config {
             Some(v) => (check("[imu] outlier_velocity_mps", v, false)? > 0.0).then_some(v),
             None => d.outlier_velocity_mps,
         };
+        let lever_arm = self.gnss.antenna_lever_arm_m;
+        if lever_arm.iter().any(|v| !v.is_finite() || v.abs() > 100.0) {
+            return Err(format!(
+                "[gnss] antenna_lever_arm_m must be finite and within 100 m, got {lever_arm:?}"
+            ));
+        }
         Ok(SoftwareDgSettings {
+            lever_arm_m: lever_arm,
             outlier_velocity_mps: outlier,
             align_max_course_rate_degps: align_rate,
             align_speed_mps: align,
@@ -740,6 +753,7 @@ mod tests {
              gyro_bias_walk_deg_h_rt_h = 6.0\ngyro_bias_sigma0_deg_h = 5.0\n\
              heading_sigma0_deg = 0.4\nalign_speed_mps = 4.0\nstop_speed_mps = 0.3\n\
              time_offset_s = -0.125\noutlier_velocity_mps = 0.0\n[gnss]\nuse_positions = false\ntime_offset_s = 0.01\n\
+             antenna_lever_arm_m = [1.0, 0.5, 1.2]\n\
              [mounting]\nroll_deg = 180.0\nyaw_deg = 90.0\n",
             "c",
         )
@@ -758,6 +772,7 @@ mod tests {
         assert_eq!((sw.align_speed_mps, sw.stop_speed_mps), (4.0, 0.3));
         assert!(!sw.use_positions);
         assert_eq!(sw.outlier_velocity_mps, None);
+        assert_eq!(sw.lever_arm_m, [1.0, 0.5, 1.2]);
         assert_eq!(
             SoftwareDgSettings::default().outlier_velocity_mps,
             Some(2.0)
@@ -796,6 +811,10 @@ mod tests {
                 "position_sigma_max_m",
             ),
             ("[mounting]\nroll_deg = nan\n", "roll_deg"),
+            (
+                "[gnss]\nantenna_lever_arm_m = [0.0, 1e3, 0.0]\n",
+                "antenna_lever_arm_m",
+            ),
         ] {
             let e = Config::parse(text, "c.toml")
                 .unwrap()

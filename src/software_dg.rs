@@ -29,6 +29,19 @@ pub const LEVEL_SAMPLES: usize = 100;
 /// Gyro white noise per sample assumed for the zero-rate update's sigma, rad/s.
 const GYRO_SAMPLE_SIGMA_RADPS: f64 = 0.2 * std::f64::consts::PI / 180.0;
 
+/// The antenna's lever arm `r_b` (base_link, m) on the platform (ENU, m) and the velocity it
+/// adds (m/s): `C_nb r` and `C_nb (ω_nb × r)`, with `rate_nb_b` the latest bias-corrected body
+/// rate. The measurement model leaves out the lever arm's attitude sensitivity (`−ψ × C_nb r`:
+/// 1 cm per metre of lever arm and 0.6° of error).
+fn lever_arm_enu(
+    r_b: [f64; 3],
+    rate_nb_b: &Vector3<f64>,
+    sd: &Strapdown,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let r = Vector3::from(r_b);
+    (sd.q_nb * r, sd.q_nb * rate_nb_b.cross(&r))
+}
+
 /// Accumulates over the interval since the last epoch.
 #[derive(Clone, Copy, Debug, Default)]
 struct Interval {
@@ -63,6 +76,8 @@ pub struct SoftwareDg {
     levelled: Option<nalgebra::UnitQuaternion<f64>>,
     /// Course rate between the two latest GNSS records, deg/s.
     course_rate_degps: f64,
+    /// The latest bias-corrected body rate relative to the platform, base_link, rad/s.
+    rate_nb_b: Vector3<f64>,
 }
 
 impl SoftwareDg {
@@ -88,6 +103,7 @@ impl SoftwareDg {
             last_measured_ns: None,
             levelled: None,
             course_rate_degps: f64::INFINITY,
+            rate_nb_b: Vector3::zeros(),
         }
     }
 
@@ -161,6 +177,7 @@ impl SoftwareDg {
                 let earth_b = sd.q_nb.inverse() * sd.earth.rate_enu_radps(sd.latitude_rad);
                 self.interval.specific_force_enu += sd.specific_force_enu_mps2;
                 self.interval.z_rate_residual += w_p.z - earth_b.z;
+                self.rate_nb_b = w_p - earth_b;
                 self.interval.n += 1;
             }
         }
@@ -198,6 +215,7 @@ impl SoftwareDg {
         let steady =
             course_rate.max(self.course_rate_degps) < self.settings.align_max_course_rate_degps;
         self.course_rate_degps = course_rate;
+        let rate_nb_b = self.rate_nb_b;
         let Some(sd) = self.sd.as_mut() else {
             return;
         };
@@ -231,8 +249,9 @@ impl SoftwareDg {
             let recent = self
                 .last_measured_ns
                 .is_some_and(|t| g.time_ns - t <= OUTLIER_RECENT_NS);
-            let dv = (sd.velocity_enu_mps.x - g.velocity_east_mps)
-                .hypot(sd.velocity_enu_mps.y - g.velocity_north_mps);
+            let (_, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &rate_nb_b, sd);
+            let dv = (sd.velocity_enu_mps.x + v_arm.x - g.velocity_east_mps)
+                .hypot(sd.velocity_enu_mps.y + v_arm.y - g.velocity_north_mps);
             if recent && dv > limit {
                 self.outliers += 1;
                 return;
@@ -255,9 +274,11 @@ impl SoftwareDg {
         let lag_s = self.previous.map_or(0.0, |(t, _, _)| {
             (g.time_ns - t).clamp(0, 50_000_000) as f64 * 1e-9
         });
+        // The antenna's offset and velocity from the IMU's: C_nb r and C_nb (ω_nb × r).
+        let (arm_enu, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &self.rate_nb_b, sd);
         let (v_e, v_n) = (
-            sd.velocity_enu_mps.x + sd.specific_force_enu_mps2.x * lag_s,
-            sd.velocity_enu_mps.y + sd.specific_force_enu_mps2.y * lag_s,
+            sd.velocity_enu_mps.x + sd.specific_force_enu_mps2.x * lag_s + v_arm.x,
+            sd.velocity_enu_mps.y + sd.specific_force_enu_mps2.y * lag_s + v_arm.y,
         );
         let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
         let zero_rate = (measured && speed < self.settings.stop_speed_mps && self.interval.n > 0)
@@ -276,11 +297,13 @@ impl SoftwareDg {
                 let (r_n, r_e) = sd.earth.radii_m(sd.latitude_rad);
                 let h = sd.height_m;
                 let north = (sd.latitude_rad - g.latitude_deg.to_radians()) * (r_n + h)
-                    + sd.velocity_enu_mps.y * lag_s;
+                    + sd.velocity_enu_mps.y * lag_s
+                    + arm_enu.y;
                 let east = (sd.longitude_rad - g.longitude_deg.to_radians())
                     * (r_e + h)
                     * sd.latitude_rad.cos()
-                    + sd.velocity_enu_mps.x * lag_s;
+                    + sd.velocity_enu_mps.x * lag_s
+                    + arm_enu.x;
                 Some(([north, east], sigma))
             }
             _ => None,

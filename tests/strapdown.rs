@@ -380,6 +380,45 @@ fn gnss_outliers_on_an_imu_log_are_rejected() {
     assert!(fwd(&unchecked) > 1.5 * fwd(&checked));
 }
 
+/// An antenna 1.5 m ahead, 0.5 m left of and 1.2 m above the IMU: its velocity in turns and
+/// its position differ from the IMU's; `[gnss] antenna_lever_arm_m` takes that out and the
+/// heading is as good as with the antenna on the IMU.
+#[test]
+fn the_antenna_lever_arm_is_compensated_when_configured() {
+    let dir = tempfile::tempdir().unwrap();
+    let arm = "[1.5, 0.5, 1.2]";
+    let log = simulate_toml(
+        dir.path(),
+        "arm",
+        &format!("encoding = \"json\"\ngnss_lever_arm_m = {arm}\n"),
+        3,
+    );
+    let run = |name: &str, arm: &str| {
+        let config = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&config, format!("[gnss]\nantenna_lever_arm_m = {arm}\n")).unwrap();
+        let out = dir.path().join(format!("{name}.out.mcap"));
+        let r = process(
+            &log,
+            &out,
+            &["--smooth", "--config", config.to_str().unwrap()],
+        );
+        let m = |t: &str| r["truth"][t]["rms_arcmin"].as_f64().unwrap();
+        (m("forward"), m("smoothed"))
+    };
+    let ignored = run("ignored", "[0.0, 0.0, 0.0]");
+    let compensated = run("compensated", arm);
+    eprintln!("lever arm 1.5/0.5/1.2 m: forward/smoothed {ignored:.2?}′ ignored, {compensated:.2?}′ compensated");
+    // The simulated drive without a lever arm (seed 3): 12.8′ forward, 7.8′ smoothed.
+    assert!(
+        compensated.0 < 15.0 && compensated.1 < 10.0,
+        "{compensated:?}"
+    );
+    assert!(
+        ignored.0 > 3.0 * compensated.0 && ignored.1 > 2.0 * compensated.1,
+        "{ignored:?}"
+    );
+}
+
 #[test]
 fn an_imu_log_that_never_moves_is_one_clear_error() {
     let dir = tempfile::tempdir().unwrap();

@@ -77,6 +77,9 @@ pub struct ImuScenario {
     pub gnss_velocity_sigma_mps: f64,
     /// GNSS horizontal position noise, m.
     pub gnss_position_sigma_m: f64,
+    /// The GNSS antenna's position relative to the IMU in base_link (FLU), m: the GNSS
+    /// records are the antenna's motion.
+    pub gnss_lever_arm_m: [f64; 3],
     /// Every this many GNSS records one is an outlier (0: none).
     pub gnss_outlier_every: usize,
     /// The outlier's error on the north velocity, m/s.
@@ -135,6 +138,7 @@ impl Default for ImuScenario {
             accel_noise_mps2: 0.05,
             gnss_velocity_sigma_mps: 0.05,
             gnss_position_sigma_m: 0.02,
+            gnss_lever_arm_m: [0.0; 3],
             gnss_outlier_every: 0,
             gnss_outlier_mps: 5.0,
             start_unix_s: 1_751_990_000.0,
@@ -453,7 +457,14 @@ pub fn simulate_imu(
         imu_records += 1;
         if k % gnss_every == 0 {
             let sv = scenario.gnss_velocity_sigma_mps;
-            let (ve, mut vn) = (v.x + sv * rng.normal(), v.y + sv * rng.normal());
+            // The antenna: r in base_link, at C_nb r from the IMU, moving with ω_nb × r more.
+            let r_b = Vector3::from(scenario.gnss_lever_arm_m);
+            let arm_enu = m.q_nb * r_b;
+            let v_arm = m.q_nb * m.omega_nb_b_radps.cross(&r_b);
+            let (ve, mut vn) = (
+                v.x + v_arm.x + sv * rng.normal(),
+                v.y + v_arm.y + sv * rng.normal(),
+            );
             let every = scenario.gnss_outlier_every;
             if every > 0 && gnss_records % every == every - 1 {
                 vn += scenario.gnss_outlier_mps;
@@ -461,8 +472,9 @@ pub fn simulate_imu(
             }
             let sp = scenario.gnss_position_sigma_m;
             let (r_n, r_e) = earth.radii_m(lat);
-            let lat_deg = (lat + sp * rng.normal() / (r_n + h)).to_degrees();
-            let lon_deg = (lon + sp * rng.normal() / ((r_e + h) * lat.cos())).to_degrees();
+            let lat_deg = (lat + (arm_enu.y + sp * rng.normal()) / (r_n + h)).to_degrees();
+            let lon_deg =
+                (lon + (arm_enu.x + sp * rng.normal()) / ((r_e + h) * lat.cos())).to_degrees();
             if let Some(ch_fix) = ch_fix {
                 let mut w = CdrWriter::default();
                 w.header(t_ns, "gnss")
