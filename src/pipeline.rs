@@ -994,9 +994,10 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
             source,
         }
     };
-    // The software DG does not gate yet: its velocity innovations still carry unmodelled
-    // effects (antenna lever arm, IMU/GNSS timing) large enough that a gate rejects its way
-    // into divergence; a gate needs those modelled first.
+    // The software DG is not gated here: on real logs its innovations carry more than the
+    // receiver's sigma (an unrecorded lever arm, IMU/GNSS timing), so a chi-square gate rejects
+    // good updates by the hundred; it rejects gross GNSS errors itself, against the
+    // mechanisation (`[imu] outlier_velocity_mps`, docs/strapdown.md).
     let gate_nis = if source.closed_loop() {
         None
     } else {
