@@ -197,6 +197,9 @@ pub struct TruthMetric {
     pub rms_arcmin: f64,
     /// Mean |error| over the last 50 s of epochs, arcmin (the paper's figure).
     pub mean_abs_last_50s_arcmin: f64,
+    /// 95th percentile of |error| over all epochs with truth, arcmin, to within 1 % (a
+    /// logarithmic histogram keeps the memory bounded: the bin's upper edge is reported).
+    pub p95_arcmin: f64,
     /// Epochs compared.
     pub epochs: usize,
     /// RMS over the epochs inside `--gnss-outage` windows, arcmin.
@@ -229,6 +232,69 @@ struct ErrorStats {
     outages_given: bool,
     outage_sum_sq: f64,
     outage_n: usize,
+    /// |error| counts in logarithmic bins ([`AbsHistogram`]).
+    histogram: AbsHistogram,
+}
+
+/// Counts of |x| in logarithmic bins: bin k holds `(LOW·RATIO^(k−1), LOW·RATIO^k]`, bin 0
+/// everything up to `LOW`, the last everything above; quantiles come back as the upper edge of
+/// their bin (at most 1 % high), in a fixed ~20 kB whatever the log's length.
+#[derive(Clone, Debug)]
+struct AbsHistogram {
+    counts: Vec<u64>,
+    n: u64,
+    max: f64,
+}
+
+impl AbsHistogram {
+    const LOW: f64 = 1e-6;
+    const RATIO: f64 = 1.01;
+    /// Bins up to LOW·RATIO^BINS ≈ 1e5 (arcmin: far beyond any heading error).
+    const BINS: usize = 2546;
+
+    fn add(&mut self, x: f64) {
+        let a = x.abs();
+        if a.is_nan() {
+            return;
+        }
+        let k = if a <= Self::LOW {
+            0
+        } else {
+            ((a / Self::LOW).ln() / Self::RATIO.ln()).ceil() as usize
+        };
+        self.counts[k.min(Self::BINS)] += 1;
+        self.n += 1;
+        self.max = self.max.max(a);
+    }
+
+    /// The `q` quantile (0..1): the upper edge of the bin where the count reaches `q·n`
+    /// (never above the largest value seen); None when empty.
+    fn quantile(&self, q: f64) -> Option<f64> {
+        let target = ((q * self.n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (k, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if c > 0 && seen >= target {
+                // The overflow bin has no upper edge: the largest value is.
+                if k == Self::BINS {
+                    return Some(self.max);
+                }
+                let edge = Self::LOW * Self::RATIO.powi(k as i32);
+                return Some(edge.min(self.max));
+            }
+        }
+        None
+    }
+}
+
+impl Default for AbsHistogram {
+    fn default() -> Self {
+        AbsHistogram {
+            counts: vec![0; Self::BINS + 1],
+            n: 0,
+            max: 0.0,
+        }
+    }
 }
 
 impl ErrorStats {
@@ -250,6 +316,7 @@ impl ErrorStats {
         let err_arcmin = heading_difference_deg(estimate_deg, truth_deg) * 60.0;
         self.sum_sq += err_arcmin * err_arcmin;
         self.n += 1;
+        self.histogram.add(err_arcmin);
         if in_outage {
             self.outage_sum_sq += err_arcmin * err_arcmin;
             self.outage_n += 1;
@@ -269,6 +336,7 @@ impl ErrorStats {
             rms_arcmin: (self.sum_sq / self.n as f64).sqrt(),
             mean_abs_last_50s_arcmin: self.last.iter().map(|e| e.1).sum::<f64>()
                 / self.last.len() as f64,
+            p95_arcmin: self.histogram.quantile(0.95).unwrap_or(f64::NAN),
             epochs: self.n,
             outage_rms_arcmin: (self.outage_n > 0)
                 .then(|| (self.outage_sum_sq / self.outage_n as f64).sqrt()),
@@ -1491,4 +1559,32 @@ fn level_heading(heading_deg: f64) -> [f64; 9] {
     dgkf_filter::ins::row_major(&nalgebra::Matrix3::new(
         s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AbsHistogram;
+
+    #[test]
+    fn histogram_quantiles_are_at_most_one_percent_high() {
+        let mut h = AbsHistogram::default();
+        assert_eq!(h.quantile(0.95), None);
+        // |x| counts: the signs do not matter.
+        for k in 1..=1000 {
+            h.add(if k % 2 == 0 { k as f64 } else { -(k as f64) });
+        }
+        let p95 = h.quantile(0.95).unwrap();
+        assert!((950.0..=950.0 * 1.01).contains(&p95), "{p95}");
+        let p50 = h.quantile(0.5).unwrap();
+        assert!((500.0..=505.0).contains(&p50), "{p50}");
+        // Never above the largest value; tiny and huge values land in the end bins.
+        assert_eq!(h.quantile(1.0), Some(1000.0));
+        let mut z = AbsHistogram::default();
+        for x in [0.0, 1e-9, f64::NAN, 1e9] {
+            z.add(x);
+        }
+        assert_eq!(z.n, 3);
+        assert_eq!(z.quantile(0.5), Some(1e-6));
+        assert_eq!(z.quantile(1.0), Some(1e9));
+    }
 }

@@ -289,9 +289,21 @@ fn simulated_drive_gives_the_same_result_in_both_encodings() {
         p95s[0], p95s[1]
     );
     assert!((p95s[0] - p95s[1]).abs() < 1e-3);
+    // The report's own p95 (a bounded histogram: at most 1 % high; truth interpolated at the
+    // epoch rather than the record before it) agrees with the exact one.
+    let report_p95 = reports[0]["truth"]["smoothed"]["p95_arcmin"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        report_p95 >= 0.98 * p95s[0] && report_p95 <= 1.02 * p95s[0],
+        "{report_p95} vs {}",
+        p95s[0]
+    );
     let metric =
         |r: &serde_json::Value, track: &str| r["truth"][track]["rms_arcmin"].as_f64().unwrap();
     for track in ["forward", "smoothed"] {
+        let p95 = |r: &serde_json::Value| r["truth"][track]["p95_arcmin"].as_f64().unwrap();
+        assert_eq!(p95(&reports[0]), p95(&reports[1]), "{track} p95");
         let (a, b) = (metric(&reports[0], track), metric(&reports[1], track));
         eprintln!(
             "simulated drive, {track} heading vs truth: {a:.3}′ (JSON) / {b:.3}′ (ROS 2) RMS"
