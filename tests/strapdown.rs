@@ -431,6 +431,82 @@ fn the_antenna_lever_arm_is_compensated_when_configured() {
     );
 }
 
+/// A bag that records each NavSatFix after the velocity of the same stamp gives the same
+/// result: the fix is attached to the queued velocity when it comes.
+#[test]
+fn fixes_recorded_after_their_velocities_still_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("ros.mcap");
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        "imu-drive-ros",
+        "--seed",
+        "3",
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+    // Rewrite with every /gnss/fix moved after the next /gnss/fix_velocity message.
+    let swapped = dir.path().join("swapped.mcap");
+    {
+        let buf = std::fs::read(&log).unwrap();
+        let f = std::io::BufWriter::new(std::fs::File::create(&swapped).unwrap());
+        let mut w = mcap::Writer::new(f).unwrap();
+        let mut ids = BTreeMap::new();
+        let mut held: Option<(u16, u64, Vec<u8>)> = None;
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            let m = m.unwrap();
+            let id = *ids.entry(m.channel.topic.clone()).or_insert_with(|| {
+                let s = m.channel.schema.as_ref().unwrap();
+                let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
+                w.add_channel(
+                    sid,
+                    &m.channel.topic,
+                    &m.channel.message_encoding,
+                    &BTreeMap::new(),
+                )
+                .unwrap()
+            });
+            let mut put = |id: u16, t: u64, data: &[u8]| {
+                let h = mcap::records::MessageHeader {
+                    channel_id: id,
+                    sequence: 0,
+                    log_time: t,
+                    publish_time: t,
+                };
+                w.write_to_known_channel(&h, data).unwrap();
+            };
+            if m.channel.topic == "/gnss/fix" {
+                held = Some((id, m.log_time, m.data.to_vec()));
+                continue;
+            }
+            put(id, m.log_time, &m.data);
+            if m.channel.topic == "/gnss/fix_velocity" {
+                if let Some((fid, t, data)) = held.take() {
+                    put(fid, t, &data);
+                }
+            }
+        }
+        w.finish().unwrap();
+    }
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    let ra = process(&log, &a, &[]);
+    let rb = process(&swapped, &b, &[]);
+    assert!(
+        ra["gnss"]["position_updates"].as_u64().unwrap() > 1000,
+        "{}",
+        ra["gnss"]
+    );
+    assert_eq!(
+        ra["gnss"]["position_updates"],
+        rb["gnss"]["position_updates"]
+    );
+    assert_eq!(
+        headings(&a, "/dgkf/forward/heading"),
+        headings(&b, "/dgkf/forward/heading")
+    );
+}
+
 #[test]
 fn an_imu_log_that_never_moves_is_one_clear_error() {
     let dir = tempfile::tempdir().unwrap();

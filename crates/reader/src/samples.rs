@@ -650,6 +650,8 @@ pub struct SampleStream {
     last_per_role: BTreeMap<Role, i64>,
     skipped_log: Vec<Skipped>,
     last_fix: Option<crate::cdr::RosFix>,
+    /// A queued GNSS velocity has no fix at its stamp yet.
+    awaiting_fix: bool,
     transforms: Vec<crate::cdr::RosTransform>,
     done: bool,
 }
@@ -704,6 +706,7 @@ impl SampleStream {
             last_per_role: BTreeMap::new(),
             skipped_log: Vec::new(),
             last_fix: None,
+            awaiting_fix: false,
             transforms: Vec::new(),
             done: false,
             options,
@@ -799,6 +802,26 @@ impl SampleStream {
         Some(Ok(m))
     }
 
+    /// A fix recorded after the velocity records it belongs to: the queued GNSS samples
+    /// (within the reorder window) that found no fix at their stamp take this one's position.
+    fn attach_late_fix(&mut self, f: &crate::cdr::RosFix) {
+        let offset = self.options.gnss_time_offset_ns;
+        let mut queued = std::mem::take(&mut self.heap).into_vec();
+        for Reverse(q) in queued.iter_mut() {
+            if let Sample::Gnss(g) = &mut q.sample {
+                let sigma = f.horizontal_sigma_m(g.time_ns.saturating_sub(offset));
+                if let (None, Some(sigma)) = (g.position_sigma_m, sigma) {
+                    g.latitude_deg = f.latitude_deg;
+                    g.longitude_deg = f.longitude_deg;
+                    g.altitude_m = f.altitude_m;
+                    g.position_sigma_m = Some(sigma);
+                }
+            }
+        }
+        self.heap = BinaryHeap::from(queued);
+        self.awaiting_fix = false;
+    }
+
     fn accept(&mut self, role: Role, m: &RawMessage) -> Result<()> {
         let decoded = if m.channel.message_encoding == "cdr" {
             decode_ros(role, &m.data)
@@ -813,6 +836,8 @@ impl SampleStream {
                     g.longitude_deg = f.longitude_deg;
                     g.altitude_m = f.altitude_m;
                     g.position_sigma_m = f.horizontal_sigma_m(g.time_ns);
+                    // Its own fix may still come (recorded after the velocity).
+                    self.awaiting_fix |= g.position_sigma_m.is_none() && f.stamp_ns < g.time_ns;
                     Sample::Gnss(g)
                 }
                 None => {
@@ -827,6 +852,9 @@ impl SampleStream {
             },
             Ok(Ros::Fix(f)) => {
                 self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+                if self.awaiting_fix {
+                    self.attach_late_fix(&f);
+                }
                 self.last_fix = Some(f);
                 return Ok(());
             }
