@@ -540,6 +540,17 @@ pub fn simulate_imu(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// data/scenarios/imu-drive.toml is the built-in `imu-drive`, key for key.
+    #[test]
+    fn the_scenario_file_is_the_built_in() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/scenarios/imu-drive.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(ImuScenario::is_imu_toml(&text));
+        let from_file = ImuScenario::from_toml(&text, "imu-drive.toml").unwrap();
+        assert_eq!(from_file, ImuScenario::built_in("imu-drive").unwrap());
+    }
     use dgkf_nav::{level_from_specific_force, Strapdown};
     use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
 
