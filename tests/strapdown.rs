@@ -507,6 +507,60 @@ fn fixes_recorded_after_their_velocities_still_count() {
     );
 }
 
+/// The software DG's own sigma is honest on the simulated drive (seeds 1–3): the forward and
+/// smoothed heading errors against the truth stay inside ±3σ at ≥ 98 % of the epochs, and the
+/// normalised squared error averages below 2 (the defaults are cautious, not overconfident).
+#[test]
+fn simulated_drive_errors_stay_inside_the_filters_sigma() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in ["1", "2", "3"] {
+        let log = dir.path().join(format!("drive{seed}.mcap"));
+        dgkf_ok(&[
+            "simulate",
+            "--scenario",
+            "imu-drive",
+            "--seed",
+            seed,
+            "-o",
+            log.to_str().unwrap(),
+        ]);
+        let out = dir.path().join(format!("drive{seed}.out.mcap"));
+        process(&log, &out, &["--smooth"]);
+        let (ch, _) = read_mcap(&out);
+        let truth: BTreeMap<i64, f64> = ch["/truth"]
+            .messages
+            .iter()
+            .map(|(_, m)| (time_ns(m), m["heading_deg"].as_f64().unwrap()))
+            .collect();
+        for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
+            let (mut inside, mut nees, mut n) = (0usize, 0.0, 0usize);
+            for (_, m) in &ch[topic].messages {
+                let t = time_ns(m);
+                // The truth is written at every IMU sample; epochs fall on GNSS samples.
+                let Some(&true_deg) = truth.get(&t) else {
+                    continue;
+                };
+                let e = (m["heading_deg"].as_f64().unwrap() - true_deg + 540.0).rem_euclid(360.0)
+                    - 180.0;
+                let sigma = m["heading_sigma_deg"].as_f64().unwrap();
+                inside += usize::from(e.abs() <= 3.0 * sigma);
+                nees += (e / sigma).powi(2);
+                n += 1;
+            }
+            let (share, nees) = (inside as f64 / n as f64, nees / n as f64);
+            eprintln!(
+                "seed {seed} {topic}: {:.1} % inside 3σ, NEES {nees:.2} ({n} epochs)",
+                100.0 * share
+            );
+            assert!(n > 1000, "{n}");
+            assert!(
+                share >= 0.98 && nees < 2.0,
+                "seed {seed} {topic}: {share} {nees}"
+            );
+        }
+    }
+}
+
 #[test]
 fn an_imu_log_that_never_moves_is_one_clear_error() {
     let dir = tempfile::tempdir().unwrap();
