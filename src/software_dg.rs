@@ -237,10 +237,18 @@ impl SoftwareDg {
             self.levelled = self
                 .levelled
                 .map(|q| nalgebra::UnitQuaternion::from_scaled_axis(psi) * q);
-            sd.velocity_enu_mps = Vector3::new(g.velocity_east_mps, g.velocity_north_mps, 0.0);
+            // GNSS measures the antenna: the IMU is C_nb r behind it, ω × r slower.
+            let (arm_enu, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &rate_nb_b, sd);
+            sd.velocity_enu_mps = Vector3::new(
+                g.velocity_east_mps - v_arm.x,
+                g.velocity_north_mps - v_arm.y,
+                0.0,
+            );
             // The position integrated with the unknown heading is replaced too.
-            sd.latitude_rad = g.latitude_deg.to_radians();
-            sd.longitude_rad = g.longitude_deg.to_radians();
+            let (r_n, r_e) = sd.earth.radii_m(g.latitude_deg.to_radians());
+            sd.latitude_rad = g.latitude_deg.to_radians() - arm_enu.y / (r_n + g.altitude_m);
+            sd.longitude_rad = g.longitude_deg.to_radians()
+                - arm_enu.x / ((r_e + g.altitude_m) * sd.latitude_rad.cos());
             self.aligned = true;
         } else if let Some(limit) = self.settings.outlier_velocity_mps {
             // A GNSS velocity this far from the mechanisation, within a few seconds of the last
