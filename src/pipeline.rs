@@ -1220,7 +1220,13 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         Ok(())
     };
 
+    let progress = Progress::new(path, stream.progress_bytes().1);
+    let mut items = 0u64;
     while let Some(item) = stream.next() {
+        items += 1;
+        if items.is_multiple_of(4096) {
+            progress.at(stream.progress_bytes().0);
+        }
         match item? {
             dgkf_reader::Item::Raw(raw) => {
                 for s in stream.take_skipped() {
@@ -1344,6 +1350,7 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     } else {
         0.0
     };
+    progress.phase("smoothing");
     let smoothed_err = match smoother {
         Some(sm) => Some(smooth_out::<_, N, M>(
             sm,
@@ -1373,6 +1380,40 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         rank_max,
         evaluated,
     })
+}
+
+/// Progress of a run on stderr — only when stderr is a terminal (batch jobs and CI logs get
+/// nothing): the bytes of the input read, then the smoothing phase. Cleared when dropped.
+struct Progress(indicatif::ProgressBar);
+
+impl Progress {
+    fn new(input: &Path, len: u64) -> Self {
+        use std::io::IsTerminal;
+        if !std::io::stderr().is_terminal() {
+            return Progress(indicatif::ProgressBar::hidden());
+        }
+        let bar = indicatif::ProgressBar::new(len);
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:30}] {bytes}/{total_bytes} ({eta})",
+        ) {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        let name = input.file_name().unwrap_or_default().to_string_lossy();
+        bar.set_message(format!("dgkf: reading {name}"));
+        Progress(bar)
+    }
+    fn at(&self, bytes: u64) {
+        self.0.set_position(bytes);
+    }
+    fn phase(&self, what: &str) {
+        self.0.set_message(format!("dgkf: {what}"));
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
 }
 
 /// Backward pass: smoothed epochs come out last-to-first; they are reversed through a second

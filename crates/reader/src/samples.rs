@@ -692,6 +692,11 @@ impl Ord for Queued {
 }
 
 impl SampleStream {
+    /// Bytes of the file read so far and its length (for progress).
+    pub fn progress_bytes(&self) -> (u64, u64) {
+        self.source.progress_bytes()
+    }
+
     /// Streams `source` with `options`.
     pub fn new(source: McapSource, options: StreamOptions) -> Self {
         SampleStream {

@@ -3,6 +3,7 @@
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use mcap::sans_io::linear_reader::LinearReaderOptions;
@@ -27,12 +28,28 @@ pub struct RawMessage {
     pub data: Vec<u8>,
 }
 
+/// A file that counts the bytes read from it (for progress).
+struct Counted {
+    file: File,
+    read: Arc<AtomicU64>,
+}
+
+impl std::io::Read for Counted {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = std::io::Read::read(&mut self.file, buf)?;
+        self.read.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
 /// An MCAP file read front to back, one record at a time; chunk CRCs are checked before a
 /// chunk's messages are used.
 pub struct McapSource {
     path: PathBuf,
-    reader: mcap::io::MessageReader<BufReader<File>>,
+    reader: mcap::io::MessageReader<BufReader<Counted>>,
     failed: bool,
+    read: Arc<AtomicU64>,
+    len: u64,
 }
 
 impl McapSource {
@@ -81,15 +98,27 @@ impl McapSource {
         let options = LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(RECORD_LENGTH_LIMIT);
+        let read = Arc::new(AtomicU64::new(0));
+        let counted = Counted {
+            file,
+            read: Arc::clone(&read),
+        };
         let reader = mcap::io::MessageReader::new_with_options(
-            BufReader::with_capacity(1 << 16, file),
+            BufReader::with_capacity(1 << 16, counted),
             options,
         );
         Ok(McapSource {
             path,
             reader,
             failed: false,
+            read,
+            len: meta.len(),
         })
+    }
+
+    /// Bytes read from the file so far and its length (for progress).
+    pub fn progress_bytes(&self) -> (u64, u64) {
+        (self.read.load(Ordering::Relaxed), self.len)
     }
 
     /// The file being read.
