@@ -64,12 +64,54 @@ def real_drive(case):
         outage_args = [a for w in OUTAGES for a in ("--gnss-outage", w)]
         subprocess.run([DGKF, "process", str(DRIVE), "--smooth", "-o", str(cut), *args,
                         *outage_args], check=True, capture_output=True)
+        facts = alignment_facts(full) if not config else None
         return {
+            "facts": facts,
             "forward": tool(full, "/dgkf/forward/heading"),
             "smoothed": tool(full, "/dgkf/smoothed/heading"),
             "outage_forward": tool(cut, "/dgkf/forward/heading", OUTAGES),
             "outage_smoothed": tool(cut, "/dgkf/smoothed/heading", OUTAGES),
         }
+
+
+def alignment_facts(output):
+    """What the drive's start looks like: the rest before GNSS first reports 0.2 m/s, the gyro
+    scatter in its first 10 s of IMU samples (per sample and of 1 s means, IMU axes — what the
+    simulated drive's gyro noise is modelled on), the course rate at the first record above
+    5 m/s, and at the alignment (the output's first epoch) the course rate and smoothed
+    heading − course."""
+    import numpy as np
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    ti, w, tg, ve, vn = [], [], [], [], []
+    with open(DRIVE, "rb") as f:
+        for _, ch, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/imu/data", "/gnss/fix_velocity"], log_time_order=True):
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if ch.topic == "/imu/data":
+                a = msg.angular_velocity
+                ti.append(t); w.append([a.x, a.y, a.z])
+            else:
+                tg.append(t); ve.append(msg.twist.twist.linear.x); vn.append(msg.twist.twist.linear.y)
+    ti, w, tg, ve, vn = map(np.array, (ti, w, tg, ve, vn))
+    speed, course = np.hypot(ve, vn), np.degrees(np.arctan2(ve, vn))
+    rest_end = tg[np.argmax(speed >= 0.2)]
+    rest = np.degrees(w[ti < min(rest_end, ti[0] + 10.0)])
+    per_sample = rest.std(axis=0)
+    n = len(rest) // 100 * 100
+    per_second = rest[:n].reshape(-1, 100, 3).mean(axis=1).std(axis=0)
+    hs = {}
+    with open(output, "rb") as f:
+        for _, _, m in make_reader(f).iter_messages(topics=["/dgkf/smoothed/heading"]):
+            j = json.loads(m.data)
+            hs[j["timestamp"]["sec"] * 10**9 + j["timestamp"]["nsec"]] = j["heading_deg"]
+    first_out = min(hs)
+    rate = lambda k: abs((course[k] - course[k - 1] + 180) % 360 - 180) / (tg[k] - tg[k - 1])
+    k5 = int(np.argmax(speed > 5.0))
+    ka = int(np.argmin(abs(tg * 1e9 - first_out)))
+    return {"rest_s": rest_end - tg[0], "per_sample": per_sample, "per_second": per_second,
+            "first5": (tg[k5] - tg[0], rate(k5)),
+            "aligned": (tg[ka] - tg[0], rate(ka), (hs[first_out] - course[ka] + 180) % 360 - 180)}
 
 
 def simulated(name, seed=3):
@@ -142,6 +184,8 @@ def main():
         real = list(pool.map(real_drive, CASES))
         sims = list(pool.map(simulated, ["imu-drive", "imu-drive-ros"]))
     lag_ms = course_lag_ms()
+    facts = real[0]["facts"]
+    fmt3 = lambda v, d=2: "(" + ", ".join(f"{x:.{d}f}" for x in v) + ")"
     rows = []
     for (label, _), r in zip(CASES, real):
         f, s, of, os_ = r["forward"], r["smoothed"], r["outage_forward"], r["outage_smoothed"]
@@ -166,6 +210,13 @@ def main():
         "",
         f"Timing check: the GNSS course rate matches the gyro's yaw rate best with the course "
         f"{lag_ms:+d} ms late (`course_lag_ms` in the script).",
+        "",
+        f"The start (`alignment_facts`): at rest for the first {facts['rest_s']:.1f} s; gyro scatter "
+        f"in its first 10 s per sample {fmt3(facts['per_sample'])} deg/s, of 1 s means "
+        f"{fmt3(facts['per_second'], 4)} deg/s (IMU axes). Speed first above 5 m/s at "
+        f"{facts['first5'][0]:.2f} s, in a turn of {facts['first5'][1]:.0f}°/s; aligned at "
+        f"{facts['aligned'][0]:.2f} s (course rate {facts['aligned'][1]:.1f}°/s), where the "
+        f"smoothed heading − course is {facts['aligned'][2]:+.2f}°.",
         "",
         "Simulated drive (seed 3) against the truth, arcmin:",
         "",

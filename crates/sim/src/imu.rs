@@ -128,9 +128,10 @@ impl Default for ImuScenario {
             gnss_rate_hz: 4.0,
             mounting_rpy_deg: [0.6, -6.8, 174.6],
             gyro_bias_deg_h: [90.0, 260.0, 620.0],
-            // The real drive at rest: per-sample std (0.68, 2.6, 0.06) deg/s on the IMU axes,
-            // but its 1 s means scatter only (0.005, 0.017, 0.002) deg/s — vibration, not
-            // white noise: white noise of that 1 s scatter plus vibration of that size.
+            // The real drive at rest (scripts/strapdown_figures.py, "The start"): per-sample
+            // std (0.68, 2.64, 0.06) deg/s on the IMU axes, but its 1 s means scatter only
+            // (0.005, 0.017, 0.002) deg/s — vibration, not white noise: white noise of the 1 s
+            // scatter (×√100 per sample) plus vibration of the per-sample size.
             gyro_noise_deg_s: [0.05, 0.17, 0.03],
             gyro_vibration_deg_s: [0.68, 2.6, 0.0],
             vibration_hz: 23.0,
