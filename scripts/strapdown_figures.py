@@ -82,18 +82,7 @@ def alignment_facts(output):
     heading − course."""
     import numpy as np
     from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-    ti, w, tg, ve, vn = [], [], [], [], []
-    with open(DRIVE, "rb") as f:
-        for _, ch, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                topics=["/imu/data", "/gnss/fix_velocity"], log_time_order=True):
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            if ch.topic == "/imu/data":
-                a = msg.angular_velocity
-                ti.append(t); w.append([a.x, a.y, a.z])
-            else:
-                tg.append(t); ve.append(msg.twist.twist.linear.x); vn.append(msg.twist.twist.linear.y)
-    ti, w, tg, ve, vn = map(np.array, (ti, w, tg, ve, vn))
+    ti, w, tg, ve, vn = read_drive()
     speed, course = np.hypot(ve, vn), np.degrees(np.arctan2(ve, vn))
     rest_end = tg[np.argmax(speed >= 0.2)]
     rest = np.degrees(w[ti < min(rest_end, ti[0] + 10.0)])
@@ -144,27 +133,35 @@ def simulated(name, seed=3):
         return {t: (truth[t]["rms_arcmin"], p95[t]) for t in ("forward", "smoothed")}
 
 
+def read_drive():
+    """The drive's IMU rates (IMU axes, rad/s) and GNSS velocities by header stamp:
+    (t_imu, w[n, 3], t_gnss, v_east, v_north) as numpy arrays."""
+    import numpy as np
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    ti, w, tg, ve, vn = [], [], [], [], []
+    with open(DRIVE, "rb") as f:
+        for _, ch, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/imu/data", "/gnss/fix_velocity"], log_time_order=True):
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if ch.topic == "/imu/data":
+                a = msg.angular_velocity
+                ti.append(t); w.append([a.x, a.y, a.z])
+            else:
+                tg.append(t); ve.append(msg.twist.twist.linear.x); vn.append(msg.twist.twist.linear.y)
+    return tuple(map(np.array, (ti, w, tg, ve, vn)))
+
+
 def course_lag_ms():
     """The lag (ms) at which the gyro's yaw rate best matches the GNSS course rate: both over
     ±0.25 s around each GNSS record above 3 m/s (course from /gnss/fix_velocity, yaw rate from
     /imu/data rotated by the README's base_from_imu and its at-rest mean removed). Positive:
     the course is late."""
     import numpy as np
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
     m_base = np.array([[-0.98866, -0.092586, 0.118231], [0.093239, -0.995644, 0.0],
                        [0.117716, 0.011024, 0.992986]])
-    ti, wz, tg, ve, vn = [], [], [], [], []
-    with open(DRIVE, "rb") as f:
-        for _, ch, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                topics=["/imu/data", "/gnss/fix_velocity"], log_time_order=True):
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            if ch.topic == "/imu/data":
-                w = msg.angular_velocity
-                ti.append(t); wz.append((m_base @ [w.x, w.y, w.z])[2])
-            else:
-                tg.append(t); ve.append(msg.twist.twist.linear.x); vn.append(msg.twist.twist.linear.y)
-    ti, wz, tg, ve, vn = map(np.array, (ti, wz, tg, ve, vn))
+    ti, w, tg, ve, vn = read_drive()
+    wz = (w @ m_base.T)[:, 2]
     course = np.unwrap(np.arctan2(ve, vn))
     rate = -(course[2:] - course[:-2]) / (tg[2:] - tg[:-2])  # counter-clockwise, rad/s
     tm, fast = tg[1:-1], np.hypot(ve, vn)[1:-1] > 3.0
