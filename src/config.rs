@@ -421,6 +421,11 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 /// √h in √s.
 const RT_H: f64 = 60.0;
 
+/// An optional key checked by [`check`] (None stays None).
+fn check_opt(key: &str, v: Option<f64>, positive: bool) -> Result<Option<f64>, String> {
+    v.map(|v| check(key, v, positive)).transpose()
+}
+
 /// A time offset in ns: finite and within ±60 s (more is a unit mistake, not a delay).
 fn offset_ns(key: &str, v: f64) -> Result<i64, String> {
     if v.is_finite() && v.abs() <= 60.0 {
@@ -473,9 +478,8 @@ impl Config {
         let d = dgkf_filter::ins::InsParams::default();
         let i = &self.imu;
         let opt = |key: &str, v: Option<f64>, scale: f64, default: f64, positive: bool| {
-            v.map_or(Ok(default), |v| {
-                check(&format!("[imu] {key}"), v, positive).map(|v| v * scale)
-            })
+            check_opt(&format!("[imu] {key}"), v, positive)
+                .map(|v| v.map_or(default, |v| v * scale))
         };
         let gyro_noise = match i.gyro_noise_deg_rt_h {
             Some(g) => {
@@ -549,14 +553,10 @@ impl Config {
     /// The software DG's thresholds, mounting and position use.
     fn software_dg(&self) -> Result<SoftwareDgSettings, String> {
         let d = SoftwareDgSettings::default();
-        let align = match self.imu.align_speed_mps {
-            Some(v) => check("[imu] align_speed_mps", v, true)?,
-            None => d.align_speed_mps,
-        };
-        let stop = match self.imu.stop_speed_mps {
-            Some(v) => check("[imu] stop_speed_mps", v, false)?,
-            None => d.stop_speed_mps,
-        };
+        let align = check_opt("[imu] align_speed_mps", self.imu.align_speed_mps, true)?
+            .unwrap_or(d.align_speed_mps);
+        let stop = check_opt("[imu] stop_speed_mps", self.imu.stop_speed_mps, false)?
+            .unwrap_or(d.stop_speed_mps);
         if stop >= align {
             return Err(format!(
                 "[imu] stop_speed_mps ({stop}) must be below align_speed_mps ({align})"
@@ -581,12 +581,19 @@ impl Config {
             }
             None => None,
         };
-        let align_rate = match self.imu.align_max_course_rate_deg_s {
-            Some(v) => check("[imu] align_max_course_rate_deg_s", v, true)?,
-            None => d.align_max_course_rate_degps,
-        };
-        let outlier = match self.imu.outlier_velocity_mps {
-            Some(v) => (check("[imu] outlier_velocity_mps", v, false)? > 0.0).then_some(v),
+        let align_rate = check_opt(
+            "[imu] align_max_course_rate_deg_s",
+            self.imu.align_max_course_rate_deg_s,
+            true,
+        )?
+        .unwrap_or(d.align_max_course_rate_degps);
+        // 0 turns the check off.
+        let outlier = match check_opt(
+            "[imu] outlier_velocity_mps",
+            self.imu.outlier_velocity_mps,
+            false,
+        )? {
+            Some(v) => (v > 0.0).then_some(v),
             None => d.outlier_velocity_mps,
         };
         let lever_arm = self.gnss.antenna_lever_arm_m;

@@ -193,6 +193,13 @@ pub struct RosFix {
 pub const FIX_MATCH_NS: i64 = 5_000_000;
 
 impl RosFix {
+    /// Gives `g` this fix's position (latitude, longitude, altitude).
+    pub fn position_into(&self, g: &mut crate::GnssSample) {
+        g.latitude_deg = self.latitude_deg;
+        g.longitude_deg = self.longitude_deg;
+        g.altitude_m = self.altitude_m;
+    }
+
     /// The horizontal position sigma, m — the larger of the east and north sigmas — if the
     /// covariance is known (type > 0, positive finite diagonal) and the fix is stamped within
     /// [`FIX_MATCH_NS`] of `time_ns`; else None.

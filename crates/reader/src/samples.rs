@@ -816,9 +816,7 @@ impl SampleStream {
             if let Sample::Gnss(g) = &mut q.sample {
                 let sigma = f.horizontal_sigma_m(g.time_ns.saturating_sub(offset));
                 if let (None, Some(sigma)) = (g.position_sigma_m, sigma) {
-                    g.latitude_deg = f.latitude_deg;
-                    g.longitude_deg = f.longitude_deg;
-                    g.altitude_m = f.altitude_m;
+                    f.position_into(g);
                     g.position_sigma_m = Some(sigma);
                 }
             }
@@ -837,9 +835,7 @@ impl SampleStream {
             Ok(Ros::Sample(s)) => s,
             Ok(Ros::Velocity(mut g)) => match &self.last_fix {
                 Some(f) => {
-                    g.latitude_deg = f.latitude_deg;
-                    g.longitude_deg = f.longitude_deg;
-                    g.altitude_m = f.altitude_m;
+                    f.position_into(&mut g);
                     g.position_sigma_m = f.horizontal_sigma_m(g.time_ns);
                     // Its own fix may still come (recorded after the velocity).
                     self.awaiting_fix |= g.position_sigma_m.is_none() && f.stamp_ns < g.time_ns;
