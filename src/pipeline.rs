@@ -18,7 +18,7 @@ use dgkf_reader::{
     Epoch, EpochAssembler, McapSource, ReadError, Sample, SampleStream, StreamOptions,
 };
 use dgkf_writer::messages::{self, Heading, Time};
-use dgkf_writer::{AtomicFile, McapOut, WriteError};
+use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
 use serde::Serialize;
 
 use crate::config::{ModelKind, Settings};
@@ -227,7 +227,10 @@ pub struct TruthReport {
 struct ErrorStats {
     sum_sq: f64,
     n: usize,
+    /// (time, |error|) of the epochs in the last [`Self::WINDOW_NS`] before `newest_ns`.
     last: std::collections::VecDeque<(i64, f64)>,
+    /// The latest epoch time added, ns.
+    newest_ns: i64,
     /// Outage windows were given (the outage metric is reported even when empty).
     outages_given: bool,
     outage_sum_sq: f64,
@@ -308,7 +311,8 @@ impl ErrorStats {
     }
 
     /// Adds `estimate − truth` (deg, wrapped) at `time_ns`, also to the outage metric when
-    /// `in_outage`; NaN truth is skipped.
+    /// `in_outage`; NaN truth is skipped. Epochs may come in any order (the smoother's come
+    /// in blocks, latest block first).
     fn add(&mut self, time_ns: i64, estimate_deg: f64, truth_deg: f64, in_outage: bool) {
         if !truth_deg.is_finite() {
             return;
@@ -321,12 +325,14 @@ impl ErrorStats {
             self.outage_sum_sq += err_arcmin * err_arcmin;
             self.outage_n += 1;
         }
-        self.last.push_back((time_ns, err_arcmin.abs()));
-        while self
-            .last
-            .front()
-            .is_some_and(|&(t, _)| t < time_ns - Self::WINDOW_NS)
-        {
+        if self.n == 1 || time_ns > self.newest_ns {
+            self.newest_ns = time_ns;
+        }
+        let window_start = self.newest_ns - Self::WINDOW_NS;
+        if time_ns >= window_start {
+            self.last.push_back((time_ns, err_arcmin.abs()));
+        }
+        while self.last.front().is_some_and(|&(t, _)| t < window_start) {
             self.last.pop_front();
         }
     }
@@ -627,7 +633,8 @@ pub fn process(
     }
 }
 
-/// The first heading source in the file: a DG record or an IMU sample (None: neither).
+/// The first heading source in the file: a DG record or an IMU sample (None: neither) —
+/// the first one decoded in file order, so only the start of the log is read.
 fn heading_source(
     input: &Path,
     topics: &dgkf_reader::Topics,
@@ -639,13 +646,16 @@ fn heading_source(
             ..Default::default()
         },
     );
-    while let Some(sample) = stream.next_sample() {
-        match sample {
-            Ok(Sample::Dg(_)) => return Ok(Some(Role::Dg)),
-            Ok(Sample::Imu(_)) => return Ok(Some(Role::Imu)),
-            Ok(_) => {}
-            // Bad records are the real pass's business (skipped or, with --strict, an error).
-            Err(_) => {}
+    // Bad records are the real pass's business (skipped or, with --strict, an error).
+    while stream.next_raw().is_some() {
+        let first = stream
+            .queued()
+            .filter(|s| matches!(s, Sample::Dg(_) | Sample::Imu(_)))
+            .min_by_key(|s| s.time_ns());
+        match first {
+            Some(Sample::Dg(_)) => return Ok(Some(Role::Dg)),
+            Some(_) => return Ok(Some(Role::Imu)),
+            None => {}
         }
     }
     Ok(None)
@@ -679,8 +689,11 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     options: &ProcessOptions,
 ) -> Result<Report, ProcessError> {
     let path = input.to_path_buf();
-    let mut stream = SampleStream::new(
-        McapSource::open(input)?,
+    let mut mcap_source = McapSource::open(input)?;
+    // Input chunks are copied into the output as they are (still compressed).
+    mcap_source.capture_chunks(!options.no_passthrough);
+    let stream = SampleStream::new(
+        mcap_source,
         StreamOptions {
             topics: settings.topics.clone(),
             strict: options.strict,
@@ -693,7 +706,7 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
+    let mut mcap = McapOut::with_ids(AtomicFile::create(output)?, OwnIds::Reserved)?;
     let ch = Channels {
         fwd_heading: mcap.channel("/dgkf/forward/heading", "dgkf.Heading")?,
         fwd_state: mcap.channel("/dgkf/forward/state", "dgkf.ErrorState")?,
@@ -719,18 +732,28 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     let gamma_index = model.gamma_index();
     let names = model.state_names();
 
-    // Two stages on two cores: this thread reads, decodes and filters; a writer thread
-    // serialises, compresses and writes. Records cross in batches over a bounded channel,
-    // so memory stays bounded whatever the log's length.
+    // Three stages: a reader thread reads, decompresses and decodes; this thread filters (and
+    // smooths); a writer thread serialises, compresses and writes. Items cross in batches
+    // over bounded channels, so memory stays bounded whatever the log's length.
+    let progress = Progress::new(&path, stream.progress_bytes().1);
     let (produced, written) = std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRecord<N, M>>>(BATCHES_IN_FLIGHT);
+        let spawn_err = |source| WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        };
         let writer = std::thread::Builder::new()
             .name("dgkf-writer".into())
             .spawn_scoped(scope, move || write_loop(out, rx, gamma_index))
-            .map_err(|source| WriteError::Io {
-                path: output.to_path_buf(),
-                source,
-            })?;
+            .map_err(spawn_err)?;
+        let (read_tx, read_rx) = std::sync::mpsc::sync_channel(BATCHES_IN_FLIGHT);
+        let bar = progress.0.clone();
+        let reader = std::thread::Builder::new()
+            .name("dgkf-reader".into())
+            .spawn_scoped(scope, move || {
+                read_loop(stream, read_tx, bar, !options.no_passthrough)
+            })
+            .map_err(spawn_err)?;
         let mut sink = Batcher {
             tx,
             batch: Vec::with_capacity(BATCH),
@@ -738,11 +761,15 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         let produced = produce(
             model,
             &mut source,
-            &mut stream,
+            ReaderStage {
+                rx: read_rx,
+                handle: reader,
+            },
             &mut sink,
             settings,
             options,
             &path,
+            &progress,
         );
         let flushed = sink.flush();
         drop(sink);
@@ -756,7 +783,8 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     })?;
     // A writer failure explains a producer's "writer stopped" error, so it comes first.
     let mut out = written?;
-    let summary = produced?;
+    let (summary, stream) = produced?;
+    drop(progress);
 
     let mut meta = BTreeMap::new();
     meta.insert("version".to_string(), crate::VERSION.to_string());
@@ -838,14 +866,16 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
 }
 
 /// Records per batch sent to the writer thread.
-const BATCH: usize = 2048;
+const BATCH: usize = 256;
 /// Batches queued at most between the two threads.
-const BATCHES_IN_FLIGHT: usize = 4;
+const BATCHES_IN_FLIGHT: usize = 16;
 
 /// What the writer thread is asked to write.
 enum OutRecord<const N: usize, const M: usize> {
     /// An input message to copy through.
     Copy(dgkf_reader::RawMessage),
+    /// An input chunk to copy through as it is.
+    Chunk(Box<dgkf_reader::InputChunk>),
     /// A skipped input record, for /dgkf/log.
     Skipped(Skipped),
     /// A forward epoch (heading, state, innovation, and location/pose when it is the best).
@@ -903,9 +933,26 @@ fn write_loop<const N: usize, const M: usize>(
     for batch in rx {
         for r in batch {
             match r {
-                OutRecord::Copy(m) => {
+                OutRecord::Copy(m) => out.mcap.copy(
+                    &m.channel,
+                    m.sequence,
+                    m.log_time_ns,
+                    m.publish_time_ns,
+                    &m.data,
+                )?,
+                OutRecord::Chunk(c) => {
+                    let c = *c;
+                    let raw = dgkf_writer::RawChunk {
+                        record: c.record,
+                        message_start_time: c.message_start_time,
+                        message_end_time: c.message_end_time,
+                        uncompressed_size: c.uncompressed_size,
+                        compressed_size: c.compressed_size,
+                        compression: c.compression,
+                        index: c.index,
+                    };
                     out.mcap
-                        .copy(&m.channel, m.log_time_ns, m.publish_time_ns, &m.data)?
+                        .copy_chunk(raw, c.max_id, &c.channels, &c.schemas)?
                 }
                 OutRecord::Skipped(s) => out.log_skipped(&s)?,
                 OutRecord::Forward {
@@ -1049,12 +1096,13 @@ impl EpochSource for EpochAssembler {
 fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     model: &Mo,
     source: &mut S,
-    stream: &mut SampleStream,
+    reader: ReaderStage<'_>,
     sink: &mut Batcher<N, M>,
     settings: &Settings,
     options: &ProcessOptions,
     path: &Path,
-) -> Result<Summary<N>, ProcessError> {
+    progress: &Progress,
+) -> Result<(Summary<N>, SampleStream), ProcessError> {
     let filter_err = |time_ns: i64| {
         move |source| ProcessError::Filter {
             path: path.to_path_buf(),
@@ -1220,23 +1268,14 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         Ok(())
     };
 
-    let progress = Progress::new(path, stream.progress_bytes().1);
-    let mut items = 0u64;
-    while let Some(item) = stream.next() {
-        items += 1;
-        if items.is_multiple_of(4096) {
-            progress.at(stream.progress_bytes().0);
-        }
+    let mut transforms = Vec::new();
+    for item in reader.rx.iter().flatten() {
         match item? {
-            dgkf_reader::Item::Raw(raw) => {
-                for s in stream.take_skipped() {
-                    sink.send(OutRecord::Skipped(s))?;
-                }
-                if !options.no_passthrough {
-                    sink.send(OutRecord::Copy(raw))?;
-                }
-            }
-            dgkf_reader::Item::Sample(sample) => {
+            ReadItem::Skipped(s) => sink.send(OutRecord::Skipped(s))?,
+            ReadItem::Transforms(t) => transforms = t,
+            ReadItem::Item(dgkf_reader::Item::Raw(raw)) => sink.send(OutRecord::Copy(raw))?,
+            ReadItem::Item(dgkf_reader::Item::Chunk(c)) => sink.send(OutRecord::Chunk(c))?,
+            ReadItem::Item(dgkf_reader::Item::Sample(sample)) => {
                 if let dgkf_reader::Sample::Truth(t) = &sample {
                     truth_track.push(t.time_ns, t.heading_deg);
                 }
@@ -1250,7 +1289,7 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
                     }
                 }
                 if matches!(sample, dgkf_reader::Sample::Imu(_)) {
-                    source.transforms(stream.transforms());
+                    source.transforms(&transforms);
                 }
                 source.push(&sample);
                 while let Some(e) = source.pop() {
@@ -1259,6 +1298,12 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
             }
         }
     }
+    let stream = reader.handle.join().map_err(|_| {
+        ProcessError::Read(ReadError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other("the reader thread panicked"),
+        })
+    })?;
     source.finish(&mut gnss);
 
     let claimed = stream.claimed();
@@ -1369,17 +1414,103 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         }),
         _ => None,
     };
-    Ok(Summary {
-        epochs,
-        truth,
-        gnss,
-        first_ns,
-        last_ns,
-        last,
-        worst,
-        rank_max,
-        evaluated,
-    })
+    Ok((
+        Summary {
+            epochs,
+            truth,
+            gnss,
+            first_ns,
+            last_ns,
+            last,
+            worst,
+            rank_max,
+            evaluated,
+        },
+        stream,
+    ))
+}
+
+/// What the reader thread hands to the filter, in the order the stream yields it.
+enum ReadItem {
+    /// A decoded sample, or what to pass through: a chunk to copy as it is, or a message to
+    /// copy on its own (one outside chunks, or from a chunk that cannot be copied verbatim).
+    Item(dgkf_reader::Item),
+    /// A record the reader skipped (for /dgkf/log), before the raw message it was.
+    Skipped(Skipped),
+    /// The static transforms read so far, whenever more have been read.
+    Transforms(Vec<dgkf_reader::cdr::RosTransform>),
+}
+
+type ReadBatch = Vec<Result<ReadItem, ReadError>>;
+
+/// The filter's end of the reader thread.
+struct ReaderStage<'scope> {
+    rx: std::sync::mpsc::Receiver<ReadBatch>,
+    handle: std::thread::ScopedJoinHandle<'scope, SampleStream>,
+}
+
+/// The reader thread: streams the log and sends what it yields in batches (stopping at the
+/// first error, or when the filter has gone), then hands the stream back for its statistics.
+/// Chunks come only when passing through (the source captures them then).
+fn read_loop(
+    mut stream: SampleStream,
+    tx: std::sync::mpsc::SyncSender<ReadBatch>,
+    bar: indicatif::ProgressBar,
+    passthrough: bool,
+) -> SampleStream {
+    let mut batch = Vec::with_capacity(BATCH);
+    // The messages of the last chunk read went through with it.
+    let mut chunk_copied = false;
+    let mut transforms = 0;
+    let mut items = 0u64;
+    while let Some(item) = stream.next() {
+        items += 1;
+        if items.is_multiple_of(4096) {
+            bar.set_position(stream.progress_bytes().0);
+        }
+        let failed = item.is_err();
+        match item {
+            Ok(dgkf_reader::Item::Raw(raw)) => {
+                batch.extend(
+                    stream
+                        .take_skipped()
+                        .into_iter()
+                        .map(|s| Ok(ReadItem::Skipped(s))),
+                );
+                if passthrough && !(raw.chunked && chunk_copied) {
+                    batch.push(Ok(ReadItem::Item(dgkf_reader::Item::Raw(raw))));
+                }
+            }
+            Ok(dgkf_reader::Item::Chunk(c)) => {
+                chunk_copied = dgkf_writer::verbatim_ok(c.max_id);
+                if chunk_copied {
+                    batch.push(Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))));
+                }
+            }
+            Ok(item) => {
+                if stream.transforms().len() != transforms {
+                    transforms = stream.transforms().len();
+                    batch.push(Ok(ReadItem::Transforms(stream.transforms().to_vec())));
+                }
+                batch.push(Ok(ReadItem::Item(item)));
+            }
+            Err(e) => batch.push(Err(e)),
+        }
+        if (batch.len() >= BATCH || failed)
+            && tx
+                .send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH)))
+                .is_err()
+        {
+            return stream;
+        }
+        if failed {
+            return stream;
+        }
+    }
+    if !batch.is_empty() {
+        let _ = tx.send(batch);
+    }
+    stream
 }
 
 /// Progress of a run on stderr — only when stderr is a terminal (batch jobs and CI logs get
@@ -1402,9 +1533,6 @@ impl Progress {
         bar.set_message(format!("dgkf: reading {name}"));
         Progress(bar)
     }
-    fn at(&self, bytes: u64) {
-        self.0.set_position(bytes);
-    }
     fn phase(&self, what: &str) {
         self.0.set_message(format!("dgkf: {what}"));
     }
@@ -1416,8 +1544,10 @@ impl Drop for Progress {
     }
 }
 
-/// Backward pass: smoothed epochs come out last-to-first; they are reversed through a second
-/// tape so the output is written in time order.
+/// Backward pass: smoothed epochs come out last-to-first. They go to the writer in blocks of
+/// [`SMOOTHED_BLOCK`] epochs, each block in time order, the latest block first — so the
+/// writer serialises while the backward pass goes on, in bounded memory. (MCAP readers order
+/// messages by log time through the chunk indexes; within a chunk the messages are in order.)
 fn smooth_out<T: Tape, const N: usize, const M: usize>(
     smoother: RtsSmoother<T, N, AUX>,
     sink: &mut Batcher<N, M>,
@@ -1431,44 +1561,38 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
         time_s: f64::NAN,
         source,
     };
-    let rec = 1 + 2 * N + AUX;
-    let mut reversed = FileTape::new(rec).map_err(|source| WriteError::Io {
-        path: std::env::temp_dir(),
-        source,
-    })?;
-    let mut buf = vec![0.0; rec];
+    let mut block = Vec::with_capacity(SMOOTHED_BLOCK);
+    let send = |block: &mut Vec<OutRecord<N, M>>, sink: &mut Batcher<N, M>| {
+        for r in block.drain(..).rev() {
+            sink.send(r)?;
+        }
+        sink.flush()
+    };
     for s in smoother.finish().map_err(filter_err)? {
         let s = s.map_err(filter_err)?;
-        buf[0] = f64::from_bits(s.time_ns as u64);
-        buf[1..1 + N].copy_from_slice(s.estimate.x.as_slice());
-        buf[1 + N..1 + 2 * N].copy_from_slice(s.estimate.sigma().as_slice());
-        buf[1 + 2 * N..].copy_from_slice(&s.aux);
-        reversed
-            .push(&buf)
-            .map_err(|e| filter_err(FilterError::Tape(e)))?;
-    }
-    while reversed
-        .pop(&mut buf)
-        .map_err(|e| filter_err(FilterError::Tape(e)))?
-    {
-        let time_ns = buf[0].to_bits() as i64;
-        let x: [f64; N] = buf[1..1 + N].try_into().expect("N values");
-        let aux: [f64; AUX] = buf[1 + 2 * N..].try_into().expect("AUX values");
+        let x = s.estimate.x;
         errors.add(
-            time_ns,
-            corrected_heading_deg(aux[AUX_RAW_HEADING], x[gamma_index]),
-            aux[AUX_TRUTH_HEADING],
-            outages.contains(time_ns),
+            s.time_ns,
+            corrected_heading_deg(s.aux[AUX_RAW_HEADING], x[gamma_index]),
+            s.aux[AUX_TRUTH_HEADING],
+            outages.contains(s.time_ns),
         );
-        sink.send(OutRecord::Smoothed {
-            time_ns,
-            x,
-            sigma: buf[1 + N..1 + 2 * N].try_into().expect("N values"),
-            aux,
-        })?;
+        block.push(OutRecord::Smoothed {
+            time_ns: s.time_ns,
+            x: x.into(),
+            sigma: s.estimate.sigma().into(),
+            aux: s.aux,
+        });
+        if block.len() == SMOOTHED_BLOCK {
+            send(&mut block, sink)?;
+        }
     }
+    send(&mut block, sink)?;
     Ok(errors)
 }
+
+/// Smoothed epochs per block sent to the writer.
+const SMOOTHED_BLOCK: usize = 1024;
 
 /// `dgkf observability`: the model's observability at one operating point, as text or JSON.
 pub fn observability_text(

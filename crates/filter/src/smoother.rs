@@ -5,12 +5,13 @@
 //! nothing more:
 //!
 //! ```text
-//! C_k   = P⁺_k Phi_(k+1)ᵀ (P⁻_(k+1))⁻¹          (computed in the forward pass, by Cholesky solve)
+//! C_k   = P⁺_k Phi_(k+1)ᵀ (P⁻_(k+1))⁻¹          (by Cholesky solve, in the backward pass)
 //! x^s_k = x⁺_k + C_k (x^s_(k+1) - x⁻_(k+1))
 //! P^s_k = P⁺_k + C_k (P^s_(k+1) - P⁻_(k+1)) C_kᵀ
 //! ```
 //!
-//! so a record is `t, x⁺, P⁺ (upper triangle), C, x⁻_(k+1), P⁻_(k+1) (upper triangle)` plus `A`
+//! so a record is `t, x⁺, P⁺ (upper triangle), Phi_(k+1), x⁻_(k+1), P⁻_(k+1) (upper triangle)`
+//! plus `A`
 //! caller numbers carried along (e.g. the raw heading): `2 + 2N + N(N+1) + N² + A` f64. The
 //! smoother holds only the pending epoch; memory is whatever the tape keeps resident. With a
 //! file-backed tape (the `dgkf` binary spills to a temporary file in blocks) a day-long log
@@ -104,18 +105,10 @@ impl<T: Tape, const N: usize, const A: usize> RtsSmoother<T, N, A> {
         posterior: &Estimate<N>,
         aux: [f64; A],
     ) -> Result<()> {
+        // The gain is left to the backward pass, which has time to spare while the output
+        // is written; the forward pass only stores what it needs.
         if let Some((t_prev, post_prev, aux_prev)) = self.pending.take() {
-            match transition {
-                Some((phi, prior)) => {
-                    // Cᵀ = (P⁻)⁻¹ Phi P⁺  ⇔  P⁻ Cᵀ = Phi P⁺
-                    let chol = prior.p.cholesky().ok_or(FilterError::NotPositiveDefinite {
-                        what: "predicted covariance P⁻ in the smoother gain",
-                    })?;
-                    let c = chol.solve(&(phi * post_prev.p)).transpose();
-                    self.write(t_prev, &post_prev, Some((&c, prior)), &aux_prev)?;
-                }
-                None => self.write(t_prev, &post_prev, None, &aux_prev)?,
-            }
+            self.write(t_prev, &post_prev, transition, &aux_prev)?;
         }
         self.pending = Some((time_ns, *posterior, aux));
         self.epochs += 1;
@@ -138,8 +131,8 @@ impl<T: Tape, const N: usize, const A: usize> RtsSmoother<T, N, A> {
         r[i] = if link.is_some() { 1.0 } else { 0.0 };
         i += 1;
         match link {
-            Some((c, prior)) => {
-                i = put_slice(r, i, c.as_slice());
+            Some((phi, prior)) => {
+                i = put_slice(r, i, phi.as_slice());
                 i = put_slice(r, i, prior.x.as_slice());
                 i = put_upper(r, i, &prior.p);
             }
@@ -171,7 +164,7 @@ impl<T: Tape, const N: usize, const A: usize> RtsSmoother<T, N, A> {
 pub struct Backward<T: Tape, const N: usize, const A: usize> {
     tape: T,
     record: Vec<f64>,
-    /// Smoothed estimate of epoch k+1 and its link record (`C_k` etc. live in record k).
+    /// Smoothed estimate of epoch k+1 and its link record (`Phi_(k+1)` etc. live in record k).
     next: Option<Estimate<N>>,
     remaining: usize,
 }
@@ -201,7 +194,7 @@ impl<T: Tape, const N: usize, const A: usize> Iterator for Backward<T, N, A> {
         let p = read_upper::<N>(r, &mut i);
         let linked = r[i] != 0.0;
         i += 1;
-        let c = SMatrix::<f64, N, N>::from_column_slice(&r[i..i + N * N]);
+        let phi = SMatrix::<f64, N, N>::from_column_slice(&r[i..i + N * N]);
         i += N * N;
         let x_prior = SVector::<f64, N>::from_column_slice(&r[i..i + N]);
         i += N;
@@ -210,12 +203,21 @@ impl<T: Tape, const N: usize, const A: usize> Iterator for Backward<T, N, A> {
         aux.copy_from_slice(&r[i..i + A]);
         let post = Estimate { x, p };
         let estimate = match (linked, self.next) {
-            (true, Some(s)) => Estimate {
-                // x^s_k = x⁺_k + C_k (x^s_(k+1) - x⁻_(k+1))
-                x: post.x + c * (s.x - x_prior),
-                // P^s_k = P⁺_k + C_k (P^s_(k+1) - P⁻_(k+1)) C_kᵀ
-                p: symmetrize(&(post.p + c * (s.p - p_prior) * c.transpose())),
-            },
+            (true, Some(s)) => {
+                // C_kᵀ = (P⁻_(k+1))⁻¹ Phi P⁺_k  ⇔  P⁻_(k+1) C_kᵀ = Phi P⁺_k
+                let Some(chol) = p_prior.cholesky() else {
+                    return Some(Err(FilterError::NotPositiveDefinite {
+                        what: "predicted covariance P⁻ in the smoother gain",
+                    }));
+                };
+                let c = chol.solve(&(phi * post.p)).transpose();
+                Estimate {
+                    // x^s_k = x⁺_k + C_k (x^s_(k+1) - x⁻_(k+1))
+                    x: post.x + c * (s.x - x_prior),
+                    // P^s_k = P⁺_k + C_k (P^s_(k+1) - P⁻_(k+1)) C_kᵀ
+                    p: symmetrize(&(post.p + c * (s.p - p_prior) * c.transpose())),
+                }
+            }
             _ => post,
         };
         self.next = Some(estimate);

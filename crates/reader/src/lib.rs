@@ -15,7 +15,7 @@ pub use samples::{
     ChannelStats, DgSample, GnssSample, ImuSample, Item, Role, RoleFinder, Sample, SampleStream,
     StreamOptions, Topics, TruthSample,
 };
-pub use source::{McapSource, RawMessage};
+pub use source::{InputChunk, McapSource, RawMessage, SourceItem};
 
 use std::path::PathBuf;
 

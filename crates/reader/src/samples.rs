@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use crate::source::{McapSource, RawMessage};
+use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result};
 
 /// Schema names of the native channels.
@@ -779,11 +779,23 @@ impl SampleStream {
 
     /// Reads the next raw message, decoding it if it has a role. Returns the raw message so
     /// the caller can copy it through; decoded samples are queued for [`Self::pop_ready`].
+    /// (Chunks, if the source captures them, are passed over.)
     pub fn next_raw(&mut self) -> Option<Result<RawMessage>> {
+        loop {
+            match self.next_source_item()? {
+                Ok(SourceItem::Message(m)) => return Some(Ok(m)),
+                Ok(SourceItem::Chunk(_)) => {}
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+
+    /// The source's next item; a message is counted and decoded first if it has a role.
+    fn next_source_item(&mut self) -> Option<Result<SourceItem>> {
         if self.done {
             return None;
         }
-        let m = match self.source.next() {
+        let m = match self.source.next_item() {
             None => {
                 self.done = true;
                 return None;
@@ -792,19 +804,25 @@ impl SampleStream {
                 self.done = true;
                 return Some(Err(e));
             }
-            Some(Ok(m)) => m,
+            Some(Ok(SourceItem::Message(m))) => m,
+            Some(Ok(chunk)) => return Some(Ok(chunk)),
         };
-        self.stats
-            .entry(m.channel.topic.clone())
-            .or_default()
-            .messages += 1;
+        match self.stats.get_mut(&m.channel.topic) {
+            Some(st) => st.messages += 1,
+            None => {
+                self.stats
+                    .entry(m.channel.topic.clone())
+                    .or_default()
+                    .messages += 1;
+            }
+        }
         if let Some(role) = self.role_of(&m.channel) {
             if let Err(e) = self.accept(role, &m) {
                 self.done = true;
                 return Some(Err(e));
             }
         }
-        Some(Ok(m))
+        Some(Ok(SourceItem::Message(m)))
     }
 
     /// A fix recorded after the velocity records it belongs to: the queued GNSS samples
@@ -922,10 +940,15 @@ impl SampleStream {
         loop {
             match self.next()? {
                 Ok(Item::Sample(s)) => return Some(Ok(s)),
-                Ok(Item::Raw(_)) => {}
+                Ok(Item::Raw(_) | Item::Chunk(_)) => {}
                 Err(e) => return Some(Err(e)),
             }
         }
+    }
+
+    /// The decoded samples waiting in the reorder queue (in no particular order).
+    pub fn queued(&self) -> impl Iterator<Item = &Sample> {
+        self.heap.iter().map(|Reverse(q)| &q.sample)
     }
 
     /// The next sample whose time is settled (older than the newest by the reorder window,
@@ -951,6 +974,8 @@ impl SampleStream {
 pub enum Item {
     /// A message as stored in the file.
     Raw(RawMessage),
+    /// A chunk as stored in the file, before its messages (when the source captures chunks).
+    Chunk(Box<InputChunk>),
     /// A decoded sample.
     Sample(Sample),
 }
@@ -965,8 +990,10 @@ impl Iterator for SampleStream {
         if self.done {
             return None;
         }
-        match self.next_raw() {
-            Some(r) => Some(r.map(Item::Raw)),
+        match self.next_source_item() {
+            Some(Ok(SourceItem::Message(m))) => Some(Ok(Item::Raw(m))),
+            Some(Ok(SourceItem::Chunk(c))) => Some(Ok(Item::Chunk(c))),
+            Some(Err(e)) => Some(Err(e)),
             // End of file: the rest of the queue is settled now.
             None => self.pop_ready().map(|s| Ok(Item::Sample(s))),
         }

@@ -1,12 +1,17 @@
 //! Streaming access to the raw messages of an MCAP file.
 
+use std::borrow::Cow;
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use mcap::sans_io::linear_reader::LinearReaderOptions;
+use mcap::read::ChannelAccumulator;
+use mcap::records::{op, Record};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::McapError;
 
 use crate::{ReadError, Result};
 
@@ -26,6 +31,44 @@ pub struct RawMessage {
     pub publish_time_ns: u64,
     /// The serialised message.
     pub data: Vec<u8>,
+    /// It was read from a chunk (the one last yielded as [`SourceItem::Chunk`], when chunks
+    /// are captured), not from a message record outside chunks.
+    pub chunked: bool,
+}
+
+/// A chunk record of the input, kept as it is (still compressed) for verbatim pass-through,
+/// with what a writer needs to index and declare it.
+#[derive(Clone, Debug)]
+pub struct InputChunk {
+    /// The whole record: opcode, length and body, as read.
+    pub record: Vec<u8>,
+    /// Earliest message log time, ns (from the chunk header).
+    pub message_start_time: u64,
+    /// Latest message log time, ns (from the chunk header).
+    pub message_end_time: u64,
+    /// Length of its records decompressed, bytes.
+    pub uncompressed_size: u64,
+    /// Length of its records as stored, bytes.
+    pub compressed_size: u64,
+    /// Its compression ("", "zstd" or "lz4").
+    pub compression: String,
+    /// Per channel id, (log time ns, offset in the decompressed records) of each message.
+    pub index: BTreeMap<u16, Vec<(u64, u64)>>,
+    /// Every channel the chunk defines or has messages on (with its schema).
+    pub channels: Vec<Arc<mcap::Channel<'static>>>,
+    /// Every schema the chunk defines.
+    pub schemas: Vec<Arc<mcap::Schema<'static>>>,
+    /// The largest channel or schema id the chunk defines or uses.
+    pub max_id: u16,
+}
+
+/// What [`McapSource::next_item`] yields.
+#[derive(Clone, Debug)]
+pub enum SourceItem {
+    /// A message, in file order.
+    Message(RawMessage),
+    /// A chunk, just before its messages (only when chunks are captured).
+    Chunk(Box<InputChunk>),
 }
 
 /// A file that counts the bytes read from it (for progress).
@@ -42,14 +85,24 @@ impl std::io::Read for Counted {
     }
 }
 
-/// An MCAP file read front to back, one record at a time; chunk CRCs are checked before a
-/// chunk's messages are used.
+/// An MCAP file read front to back, one record at a time; a chunk's CRC is checked before
+/// any of its messages is used.
 pub struct McapSource {
     path: PathBuf,
-    reader: mcap::io::MessageReader<BufReader<Counted>>,
+    file: BufReader<Counted>,
+    reader: LinearReader,
+    channels: ChannelAccumulator<'static>,
+    /// Messages of the chunk being read, in file order.
+    pending: VecDeque<RawMessage>,
+    /// The chunk just read, for the caller to take before its messages.
+    chunk: Option<Box<InputChunk>>,
+    capture_chunks: bool,
+    past_data_end: bool,
     failed: bool,
     read: Arc<AtomicU64>,
     len: u64,
+    decompressor: zstd::bulk::Decompressor<'static>,
+    scratch: Vec<u8>,
 }
 
 impl McapSource {
@@ -96,24 +149,40 @@ impl McapSource {
             source,
         })?;
         let options = LinearReaderOptions::default()
-            .with_prevalidate_chunk_crcs(true)
+            .with_emit_chunks(true)
             .with_record_length_limit(RECORD_LENGTH_LIMIT);
         let read = Arc::new(AtomicU64::new(0));
-        let counted = Counted {
-            file,
-            read: Arc::clone(&read),
-        };
-        let reader = mcap::io::MessageReader::new_with_options(
-            BufReader::with_capacity(1 << 16, counted),
-            options,
-        );
+        let decompressor = zstd::bulk::Decompressor::new().map_err(|source| ReadError::Io {
+            path: path.clone(),
+            source,
+        })?;
         Ok(McapSource {
             path,
-            reader,
+            file: BufReader::with_capacity(
+                1 << 16,
+                Counted {
+                    file,
+                    read: Arc::clone(&read),
+                },
+            ),
+            reader: LinearReader::new_with_options(options),
+            channels: ChannelAccumulator::default(),
+            pending: VecDeque::new(),
+            chunk: None,
+            capture_chunks: false,
+            past_data_end: false,
             failed: false,
             read,
             len: meta.len(),
+            decompressor,
+            scratch: Vec::new(),
         })
+    }
+
+    /// Also yield each chunk record as read ([`SourceItem::Chunk`]), for verbatim
+    /// pass-through.
+    pub fn capture_chunks(&mut self, on: bool) {
+        self.capture_chunks = on;
     }
 
     /// Bytes read from the file so far and its length (for progress).
@@ -125,30 +194,268 @@ impl McapSource {
     pub fn path(&self) -> &Path {
         &self.path
     }
+
+    fn fail(&mut self, cause: McapError) -> Option<Result<SourceItem>> {
+        self.failed = true;
+        self.pending.clear();
+        self.chunk = None;
+        Some(Err(ReadError::Mcap {
+            path: self.path.clone(),
+            detail: crate::one_line(&cause),
+            cause,
+        }))
+    }
+
+    /// The next message, or chunk when chunks are captured, in file order.
+    pub fn next_item(&mut self) -> Option<Result<SourceItem>> {
+        if self.failed {
+            return None;
+        }
+        loop {
+            if let Some(c) = self.chunk.take() {
+                return Some(Ok(SourceItem::Chunk(c)));
+            }
+            if let Some(m) = self.pending.pop_front() {
+                return Some(Ok(SourceItem::Message(m)));
+            }
+            let event = match self.reader.next_event()? {
+                Ok(event) => event,
+                Err(e) => return self.fail(e),
+            };
+            match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    // `Read` says retry on `Interrupted`; zero bytes would mean EOF.
+                    let n = loop {
+                        match std::io::Read::read(&mut self.file, self.reader.insert(need)) {
+                            Ok(n) => break n,
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                            Err(e) => return self.fail(McapError::Io(e)),
+                        }
+                    };
+                    self.reader.notify_read(n);
+                }
+                // The summary repeats schemas and channels: not re-checked.
+                LinearReadEvent::Record { opcode, .. } if opcode == op::DATA_END => {
+                    self.past_data_end = true;
+                }
+                LinearReadEvent::Record { .. } if self.past_data_end => {}
+                LinearReadEvent::Record { opcode, data: body } => {
+                    let record = match mcap::parse_record(opcode, body) {
+                        Ok(r) => r,
+                        Err(e) => return self.fail(e),
+                    };
+                    let done = match record {
+                        Record::Schema { header, data } => self
+                            .channels
+                            .add_schema(header, Cow::Owned(data.into_owned()))
+                            .map(|_| None),
+                        Record::Channel(c) => self.channels.add_channel(c).map(|_| None),
+                        Record::Message { header, data } => {
+                            match self.channels.get(header.channel_id) {
+                                Some(channel) => Ok(Some(RawMessage {
+                                    channel,
+                                    sequence: header.sequence,
+                                    log_time_ns: header.log_time,
+                                    publish_time_ns: header.publish_time,
+                                    data: data.into_owned(),
+                                    chunked: false,
+                                })),
+                                None => Err(McapError::UnknownChannel(
+                                    header.sequence,
+                                    header.channel_id,
+                                )),
+                            }
+                        }
+                        Record::Chunk { header, data } => {
+                            let mut parts = ChunkParts {
+                                channels: &mut self.channels,
+                                decompressor: &mut self.decompressor,
+                                scratch: &mut self.scratch,
+                                pending: &mut self.pending,
+                            };
+                            parts
+                                .read(body, header, &data, self.capture_chunks)
+                                .map(|c| {
+                                    self.chunk = c;
+                                    None
+                                })
+                        }
+                        _ => Ok(None),
+                    };
+                    match done {
+                        Ok(Some(m)) => return Some(Ok(SourceItem::Message(m))),
+                        Ok(None) => {}
+                        Err(e) => return self.fail(e),
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// What reading one chunk needs from the source.
+struct ChunkParts<'s> {
+    channels: &'s mut ChannelAccumulator<'static>,
+    decompressor: &'s mut zstd::bulk::Decompressor<'static>,
+    scratch: &'s mut Vec<u8>,
+    pending: &'s mut VecDeque<RawMessage>,
+}
+
+impl ChunkParts<'_> {
+    /// Decompresses and checks one chunk, queues its messages, and returns the chunk as it is
+    /// when `capture`.
+    /// `body` is the whole record body, `data` its compressed records.
+    fn read(
+        &mut self,
+        body: &[u8],
+        header: mcap::records::ChunkHeader,
+        data: &[u8],
+        capture: bool,
+    ) -> std::result::Result<Option<Box<InputChunk>>, McapError> {
+        let size = header.uncompressed_size;
+        if size > RECORD_LENGTH_LIMIT as u64 {
+            return Err(McapError::ChunkTooLarge(size));
+        }
+        let size = size as usize;
+        let records: &[u8] = match header.compression.as_str() {
+            "" => data,
+            "zstd" => {
+                self.scratch.clear();
+                self.scratch.reserve(size);
+                self.decompressor
+                    .decompress_to_buffer(data, &mut *self.scratch)
+                    .map_err(|e| McapError::DecompressionError(e.to_string()))?;
+                &self.scratch[..]
+            }
+            "lz4" => {
+                self.scratch.clear();
+                let decoder = lz4::Decoder::new(data)
+                    .map_err(|e| McapError::DecompressionError(e.to_string()))?;
+                std::io::Read::read_to_end(
+                    &mut std::io::Read::take(decoder, size as u64 + 1),
+                    &mut *self.scratch,
+                )
+                .map_err(|e| McapError::DecompressionError(e.to_string()))?;
+                &self.scratch[..]
+            }
+            other => return Err(McapError::UnsupportedCompression(other.to_string())),
+        };
+        if records.len() != size {
+            return Err(McapError::DecompressionError(format!(
+                "chunk decompressed to {} bytes, its header says {size}",
+                records.len()
+            )));
+        }
+        if header.uncompressed_crc != 0 {
+            let calculated = crc32fast::hash(records);
+            if calculated != header.uncompressed_crc {
+                return Err(McapError::BadChunkCrc {
+                    saved: header.uncompressed_crc,
+                    calculated,
+                });
+            }
+        }
+        let mut index: BTreeMap<u16, Vec<(u64, u64)>> = BTreeMap::new();
+        let mut channel_ids = BTreeSet::new();
+        let mut schemas = Vec::new();
+        let mut max_id = 0u16;
+        let mut at = 0usize;
+        while at < records.len() {
+            let rest = &records[at..];
+            if rest.len() < 9 {
+                return Err(McapError::UnexpectedEoc);
+            }
+            let op = rest[0];
+            let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
+            let Some(body) = usize::try_from(len)
+                .ok()
+                .and_then(|len| rest.get(9..9usize.checked_add(len)?))
+            else {
+                return Err(McapError::UnexpectedEoc);
+            };
+            match mcap::parse_record(op, body)? {
+                Record::Schema { header, data } => {
+                    max_id = max_id.max(header.id);
+                    if capture {
+                        schemas.push(Arc::new(mcap::Schema {
+                            id: header.id,
+                            name: header.name.clone(),
+                            encoding: header.encoding.clone(),
+                            data: Cow::Owned(data.to_vec()),
+                        }));
+                    }
+                    self.channels.add_schema_from_slice(header, &data)?;
+                }
+                Record::Channel(c) => {
+                    max_id = max_id.max(c.id).max(c.schema_id);
+                    channel_ids.insert(c.id);
+                    self.channels.add_channel(c)?;
+                }
+                Record::Message { header, data } => {
+                    let Some(channel) = self.channels.get(header.channel_id) else {
+                        return Err(McapError::UnknownChannel(
+                            header.sequence,
+                            header.channel_id,
+                        ));
+                    };
+                    if capture {
+                        max_id = max_id
+                            .max(channel.id)
+                            .max(channel.schema.as_ref().map_or(0, |s| s.id));
+                        channel_ids.insert(channel.id);
+                        index
+                            .entry(channel.id)
+                            .or_default()
+                            .push((header.log_time, at as u64));
+                    }
+                    self.pending.push_back(RawMessage {
+                        channel,
+                        sequence: header.sequence,
+                        log_time_ns: header.log_time,
+                        publish_time_ns: header.publish_time,
+                        data: data.into_owned(),
+                        chunked: true,
+                    });
+                }
+                _ => {}
+            }
+            at += 9 + body.len();
+        }
+        if !capture {
+            return Ok(None);
+        }
+        let mut record = Vec::with_capacity(9 + body.len());
+        record.push(op::CHUNK);
+        record.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        record.extend_from_slice(body);
+        Ok(Some(Box::new(InputChunk {
+            compressed_size: header.compressed_size,
+            record,
+            message_start_time: header.message_start_time,
+            message_end_time: header.message_end_time,
+            uncompressed_size: header.uncompressed_size,
+            compression: header.compression,
+            index,
+            channels: channel_ids
+                .into_iter()
+                .filter_map(|id| self.channels.get(id))
+                .collect(),
+            schemas,
+            max_id,
+        })))
+    }
 }
 
 impl Iterator for McapSource {
     type Item = Result<RawMessage>;
 
+    /// The next message (chunks, if captured, are skipped here).
     fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
-        }
-        match self.reader.next()? {
-            Ok(m) => Some(Ok(RawMessage {
-                channel: m.channel,
-                sequence: m.sequence,
-                log_time_ns: m.log_time,
-                publish_time_ns: m.publish_time,
-                data: m.data.into_owned(),
-            })),
-            Err(cause) => {
-                self.failed = true;
-                Some(Err(ReadError::Mcap {
-                    path: self.path.clone(),
-                    detail: crate::one_line(&cause),
-                    cause,
-                }))
+        loop {
+            match self.next_item()? {
+                Ok(SourceItem::Message(m)) => return Some(Ok(m)),
+                Ok(SourceItem::Chunk(_)) => {}
+                Err(e) => return Some(Err(e)),
             }
         }
     }
