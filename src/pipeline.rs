@@ -764,12 +764,12 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
             ReaderStage {
                 rx: read_rx,
                 handle: reader,
+                progress: &progress,
             },
             &mut sink,
             settings,
             options,
             &path,
-            &progress,
         );
         let flushed = sink.flush();
         drop(sink);
@@ -1101,8 +1101,8 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     settings: &Settings,
     options: &ProcessOptions,
     path: &Path,
-    progress: &Progress,
 ) -> Result<(Summary<N>, SampleStream), ProcessError> {
+    let progress = reader.progress;
     let filter_err = |time_ns: i64| {
         move |source| ProcessError::Filter {
             path: path.to_path_buf(),
@@ -1447,6 +1447,8 @@ type ReadBatch = Vec<Result<ReadItem, ReadError>>;
 struct ReaderStage<'scope> {
     rx: std::sync::mpsc::Receiver<ReadBatch>,
     handle: std::thread::ScopedJoinHandle<'scope, SampleStream>,
+    /// The run's progress bar (the reader thread moves it; the filter names the phases).
+    progress: &'scope Progress,
 }
 
 /// The reader thread: streams the log and sends what it yields in batches (stopping at the

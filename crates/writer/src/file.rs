@@ -232,6 +232,7 @@ impl<W: Write> FileSink<W> {
             Cmd::Chunk(c) => self.chunk(c),
             Cmd::Raw(c) => self.raw_chunk(&c),
             Cmd::Metadata(name, entries) => self.metadata(&name, &entries),
+            Cmd::Finish => Ok(()),
         }
     }
 
@@ -461,6 +462,8 @@ enum Cmd {
     Chunk(OpenChunk),
     Raw(RawChunk),
     Metadata(String, BTreeMap<String, String>),
+    /// Write the summary and hand the stream back (without it the stream is abandoned).
+    Finish,
 }
 
 /// Chunks queued at most for the file sink's thread (each up to [`CHUNK_SIZE`]).
@@ -482,11 +485,14 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Cmd>(CHUNKS_IN_FLIGHT);
         let handle = std::thread::Builder::new()
             .name("dgkf-compress".into())
-            .spawn(move || {
-                for cmd in rx {
-                    sink.run(cmd)?;
+            .spawn(move || loop {
+                match rx.recv() {
+                    Ok(Cmd::Finish) => return sink.finish(),
+                    Ok(cmd) => sink.run(cmd)?,
+                    // Dropped unfinished (a failed run): the stream is dropped here, which
+                    // for an AtomicFile deletes its temporary file.
+                    Err(_) => return Err(io::Error::other("MCAP stream abandoned")),
                 }
-                sink.finish()
             })?;
         let mut chunk = OpenChunk::default();
         chunk.records.reserve(CHUNK_SIZE + 64 * 1024);
@@ -614,7 +620,19 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
     /// Writes the last chunk, data end, summary, footer and magic, and returns the stream.
     pub fn finish(mut self) -> io::Result<W> {
         self.flush_chunk()?;
+        self.send(Cmd::Finish)?;
         self.join()
+    }
+}
+
+impl<W: Write + Send + 'static> Drop for ChunkedWriter<W> {
+    /// An unfinished writer waits for its thread to drop the stream (so a temporary output
+    /// file is gone before the process can exit).
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(h) = self.sink.take() {
+            let _ = h.join();
+        }
     }
 }
 
@@ -645,7 +663,7 @@ mod tests {
         w.add_channel(3, 7, "/a", "json", &meta).unwrap();
         w.add_channel(9, 0, "/b", "raw", &BTreeMap::new()).unwrap();
         for i in 0..5000u64 {
-            let ch = if i % 3 == 0 { 9 } else { 3 };
+            let ch = if i.is_multiple_of(3) { 9 } else { 3 };
             let data = format!("{{\"i\":{i}}}");
             // Out of order within a chunk on purpose.
             let t = 1_000 + (i ^ 1) * 10;
@@ -669,7 +687,10 @@ mod tests {
                     .as_u64()
                     .unwrap();
                 assert_eq!(m.sequence as u64, i);
-                assert_eq!(m.channel.topic, if i % 3 == 0 { "/b" } else { "/a" });
+                assert_eq!(
+                    m.channel.topic,
+                    if i.is_multiple_of(3) { "/b" } else { "/a" }
+                );
                 n += 1;
             }
             assert_eq!(n, 5000);
@@ -732,6 +753,32 @@ mod tests {
         fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
             self.0.read(buf)
         }
+    }
+
+    /// A stream that notes when it is dropped.
+    struct Flagged(std::sync::Arc<std::sync::atomic::AtomicBool>);
+    impl Write for Flagged {
+        fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+    impl Drop for Flagged {
+        fn drop(&mut self) {
+            self.0.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+
+    #[test]
+    fn an_unfinished_writer_drops_its_stream_before_it_is_gone() {
+        let dropped = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let mut w = ChunkedWriter::new(Flagged(dropped.clone()), "", "test").unwrap();
+        w.add_channel(1, 0, "/a", "raw", &BTreeMap::new()).unwrap();
+        w.message(1, 0, 5, 5, b"x").unwrap();
+        drop(w);
+        assert!(dropped.load(std::sync::atomic::Ordering::SeqCst));
     }
 
     #[test]
