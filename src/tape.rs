@@ -1,31 +1,52 @@
-//! A file-backed smoother tape: records are written in blocks to an anonymous temporary file
-//! (deleted by the OS when dropped) and read back last-to-first, one block in memory at a
-//! time. RAM use is `block_records × record size` whatever the log's length.
+//! A file-backed smoother tape: the first records pushed stay in memory (up to
+//! [`RESIDENT_BYTES`]); later ones are written in blocks to an anonymous temporary file
+//! (deleted by the OS when dropped) and read back last-to-first, a block at a time. RAM use is
+//! at most `RESIDENT_BYTES` plus one block whatever the log's length; a log whose tape fits in
+//! `RESIDENT_BYTES` never touches the disk.
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
 
 use dgkf_filter::smoother::{Tape, TapeError};
 
-/// Records per block held in memory.
+/// Records per block moved between memory and the file.
 pub const BLOCK_RECORDS: usize = 1024;
 
-/// A LIFO of fixed-length f64 records spilled to a temporary file.
+/// Bytes of newest records kept in memory before the oldest of them go to the file.
+pub const RESIDENT_BYTES: usize = 8 << 20;
+
+/// A LIFO of fixed-length f64 records, spilled to a temporary file beyond a memory budget.
+/// From the bottom: `resident`, then the file, then `buf` (the newest, at most a block).
 pub struct FileTape {
-    file: File,
+    file: Option<File>,
     record_len: usize,
+    /// The oldest records (up to `resident_values` values), which never leave memory.
+    resident: Vec<f64>,
+    resident_values: usize,
+    /// The newest records above the file.
     buf: Vec<f64>,
     bytes: Vec<u8>,
+    /// Records in the file.
     on_disk: u64,
 }
 
 impl FileTape {
-    /// A tape for records of `record_len` f64, in the system temporary folder.
+    /// A tape for records of `record_len` f64 (its file, if it needs one, goes in the system
+    /// temporary folder).
     pub fn new(record_len: usize) -> std::io::Result<Self> {
+        Self::with_budget(record_len, RESIDENT_BYTES)
+    }
+
+    /// A tape that keeps about `resident_bytes` of records in memory.
+    pub fn with_budget(record_len: usize, resident_bytes: usize) -> std::io::Result<Self> {
+        let record_len = record_len.max(1);
+        let resident_records = (resident_bytes / (record_len * 8)).max(1);
         Ok(FileTape {
-            file: tempfile::tempfile()?,
+            file: None,
             record_len,
-            buf: Vec::with_capacity(BLOCK_RECORDS * record_len),
+            resident: Vec::new(),
+            resident_values: resident_records * record_len,
+            buf: Vec::new(),
             bytes: Vec::new(),
             on_disk: 0,
         })
@@ -35,39 +56,61 @@ impl FileTape {
         records * self.record_len as u64 * 8
     }
 
+    fn file(&mut self) -> std::io::Result<&mut File> {
+        if self.file.is_none() {
+            self.file = Some(tempfile::tempfile()?);
+        }
+        Ok(self.file.as_mut().expect("just created"))
+    }
+
+    /// Moves the block above the file to the end of the file.
     fn spill(&mut self) -> std::io::Result<()> {
+        let n = self.buf.len();
         self.bytes.clear();
-        for v in &self.buf {
+        for v in self.buf.drain(..) {
             self.bytes.extend_from_slice(&v.to_le_bytes());
         }
         let at = self.offset(self.on_disk);
-        self.file.seek(SeekFrom::Start(at))?;
-        self.file.write_all(&self.bytes)?;
-        self.on_disk += (self.buf.len() / self.record_len) as u64;
-        self.buf.clear();
+        let bytes = std::mem::take(&mut self.bytes);
+        let file = self.file()?;
+        let written = file
+            .seek(SeekFrom::Start(at))
+            .and_then(|_| file.write_all(&bytes));
+        self.bytes = bytes;
+        written?;
+        self.on_disk += (n / self.record_len) as u64;
         Ok(())
     }
 
+    /// Reads the newest block of the file back into (empty) `buf`.
     fn unspill(&mut self) -> std::io::Result<()> {
         let n = (BLOCK_RECORDS as u64).min(self.on_disk);
         self.on_disk -= n;
         let at = self.offset(self.on_disk);
-        self.file.seek(SeekFrom::Start(at))?;
-        self.bytes.resize(n as usize * self.record_len * 8, 0);
-        self.file.read_exact(&mut self.bytes)?;
+        let mut bytes = std::mem::take(&mut self.bytes);
+        bytes.resize(n as usize * self.record_len * 8, 0);
+        let file = self.file()?;
+        let read = file
+            .seek(SeekFrom::Start(at))
+            .and_then(|_| file.read_exact(&mut bytes));
         self.buf.clear();
         self.buf.extend(
-            self.bytes
+            bytes
                 .chunks_exact(8)
                 .map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk"))),
         );
-        Ok(())
+        self.bytes = bytes;
+        read
     }
 }
 
 impl Tape for FileTape {
     fn push(&mut self, record: &[f64]) -> Result<(), TapeError> {
         debug_assert_eq!(record.len(), self.record_len);
+        if self.on_disk == 0 && self.buf.is_empty() && self.resident.len() < self.resident_values {
+            self.resident.extend_from_slice(record);
+            return Ok(());
+        }
         self.buf.extend_from_slice(record);
         if self.buf.len() >= BLOCK_RECORDS * self.record_len {
             self.spill()?;
@@ -76,15 +119,20 @@ impl Tape for FileTape {
     }
 
     fn pop(&mut self, record: &mut [f64]) -> Result<bool, TapeError> {
-        if self.buf.is_empty() {
-            if self.on_disk == 0 {
-                return Ok(false);
-            }
+        if self.buf.is_empty() && self.on_disk > 0 {
             self.unspill()?;
         }
-        let start = self.buf.len() - self.record_len;
-        record.copy_from_slice(&self.buf[start..]);
-        self.buf.truncate(start);
+        let from = if self.buf.is_empty() {
+            &mut self.resident
+        } else {
+            &mut self.buf
+        };
+        if from.is_empty() {
+            return Ok(false);
+        }
+        let start = from.len() - self.record_len;
+        record.copy_from_slice(&from[start..]);
+        from.truncate(start);
         Ok(true)
     }
 }
@@ -93,20 +141,43 @@ impl Tape for FileTape {
 mod tests {
     use super::*;
 
-    #[test]
-    fn lifo_across_blocks() {
-        let mut t = FileTape::new(3).unwrap();
-        let n = BLOCK_RECORDS * 2 + 17;
+    fn lifo(budget_bytes: usize) {
+        let mut t = FileTape::with_budget(3, budget_bytes).unwrap();
+        let n = BLOCK_RECORDS * 5 + 17;
+        let mut r = [0.0; 3];
+        // Pushes and pops interleaved, then everything back.
         for i in 0..n {
             let v = i as f64;
             t.push(&[v, v + 0.5, -v]).unwrap();
+            if i % 1000 == 999 {
+                assert!(t.pop(&mut r).unwrap());
+                assert_eq!(r, [v, v + 0.5, -v]);
+                t.push(&[v, v + 0.5, -v]).unwrap();
+            }
         }
-        let mut r = [0.0; 3];
         for i in (0..n).rev() {
             assert!(t.pop(&mut r).unwrap());
             let v = i as f64;
             assert_eq!(r, [v, v + 0.5, -v]);
         }
         assert!(!t.pop(&mut r).unwrap());
+    }
+
+    #[test]
+    fn lifo_in_memory_and_across_spilled_blocks() {
+        // Everything resident; a little resident; the smallest budget (one record).
+        lifo(1 << 30);
+        lifo(24 * 1500);
+        lifo(0);
+    }
+
+    #[test]
+    fn memory_stays_within_the_budget() {
+        let mut t = FileTape::with_budget(10, 80 * 100).unwrap();
+        for i in 0..BLOCK_RECORDS * 20 {
+            t.push(&[i as f64; 10]).unwrap();
+            assert!(t.resident.len() + t.buf.len() < (100 + BLOCK_RECORDS) * 10);
+        }
+        assert!(t.on_disk > 0);
     }
 }

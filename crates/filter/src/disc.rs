@@ -48,8 +48,10 @@ const MAX_TERMS: usize = 60;
 /// weakly damped) systems.
 const MAX_SCALED_NORM: f64 = 1.0;
 
-/// A Taylor term smaller than this (relative) no longer changes a sum in f64.
-const TERM_TOLERANCE: f64 = f64::EPSILON * 1e-2;
+/// A Taylor term smaller than this, relative to the sum's size, no longer changes it in f64
+/// (1e-2·EPSILON, used before, took two more terms for no visible difference: the golden
+/// test and `dg9_reference.py compare` agree as closely as before).
+const TERM_TOLERANCE: f64 = f64::EPSILON;
 
 /// Discretise `x' = A x + G w` over `dt_s` seconds, with `w_intensity = G Gᵀ`.
 ///

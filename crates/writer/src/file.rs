@@ -112,6 +112,8 @@ struct FileSink<W: Write> {
     compressor: zstd::bulk::Compressor<'static>,
     compressed: Vec<u8>,
     scratch: Vec<u8>,
+    /// Where written chunk buffers go back to the front end, for reuse.
+    recycle: Option<std::sync::mpsc::SyncSender<Vec<u8>>>,
 }
 
 fn put_u16(b: &mut Vec<u8>, v: u16) {
@@ -182,6 +184,7 @@ impl<W: Write> FileSink<W> {
             compressor: zstd::bulk::Compressor::new(ZSTD_LEVEL)?,
             compressed: Vec::new(),
             scratch: Vec::new(),
+            recycle: None,
         };
         let mut b = mcap::MAGIC.to_vec();
         put_record(&mut b, op::HEADER, |b| {
@@ -288,7 +291,12 @@ impl<W: Write> FileSink<W> {
             compressed_size: self.compressed.len() as u64,
             uncompressed_size: records.len() as u64,
         };
-        self.message_indexes(info, &index)
+        self.message_indexes(info, &index)?;
+        if let Some(r) = &self.recycle {
+            // A full return channel only means the front end has buffers enough.
+            let _ = r.try_send(records);
+        }
+        Ok(())
     }
 
     /// Writes the message index records after a chunk and records the chunk's index entry.
@@ -474,6 +482,8 @@ const CHUNKS_IN_FLIGHT: usize = 2;
 /// chunk overlaps compressing the last.
 pub struct ChunkedWriter<W: Write + Send + 'static> {
     chunk: OpenChunk,
+    /// Chunk buffers back from the sink (a fresh 800 kB buffer costs ~200 page faults).
+    recycled: std::sync::mpsc::Receiver<Vec<u8>>,
     tx: Option<std::sync::mpsc::SyncSender<Cmd>>,
     sink: Option<std::thread::JoinHandle<io::Result<W>>>,
 }
@@ -483,6 +493,8 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
     pub fn new(w: W, profile: &str, library: &str) -> io::Result<Self> {
         let mut sink = FileSink::new(w, profile, library)?;
         let (tx, rx) = std::sync::mpsc::sync_channel::<Cmd>(CHUNKS_IN_FLIGHT);
+        let (recycle, recycled) = std::sync::mpsc::sync_channel(CHUNKS_IN_FLIGHT + 1);
+        sink.recycle = Some(recycle);
         let handle = std::thread::Builder::new()
             .name("dgkf-compress".into())
             .spawn(move || loop {
@@ -498,6 +510,7 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         chunk.records.reserve(CHUNK_SIZE + 64 * 1024);
         Ok(ChunkedWriter {
             chunk,
+            recycled,
             tx: Some(tx),
             sink: Some(handle),
         })
@@ -600,7 +613,11 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         if self.chunk.records.is_empty() {
             return Ok(());
         }
-        let mut next = OpenChunk::default();
+        let mut next = OpenChunk {
+            records: self.recycled.try_recv().unwrap_or_default(),
+            ..Default::default()
+        };
+        next.records.clear();
         next.records.reserve(CHUNK_SIZE + 64 * 1024);
         let full = std::mem::replace(&mut self.chunk, next);
         self.send(Cmd::Chunk(full))
