@@ -48,10 +48,11 @@ const MAX_TERMS: usize = 60;
 /// weakly damped) systems.
 const MAX_SCALED_NORM: f64 = 1.0;
 
-/// A Taylor term smaller than this, relative to the sum's size, no longer changes it in f64
-/// (1e-2·EPSILON, used before, took two more terms for no visible difference: the golden
-/// test and `dg9_reference.py compare` agree as closely as before).
-const TERM_TOLERANCE: f64 = f64::EPSILON;
+/// A Taylor term smaller than this (relative) no longer changes a sum in f64. (Stopping at
+/// EPSILON instead would save two terms, 17 % of the time, and agree with the reference just
+/// as closely — but the closed-loop east-channel simulations amplify last-bit differences,
+/// see docs/results.md, and every figure in the docs would move; kept as it was.)
+const TERM_TOLERANCE: f64 = f64::EPSILON * 1e-2;
 
 /// Discretise `x' = A x + G w` over `dt_s` seconds, with `w_intensity = G Gᵀ`.
 ///
