@@ -633,12 +633,20 @@ pub fn process(
     }
 }
 
-/// The first heading source in the file: a DG record or an IMU sample (None: neither) —
-/// the first one decoded in file order, so only the start of the log is read.
+/// The log's heading source: from its summary, DG if a DG channel has messages, else IMU if
+/// an IMU channel has; without a summary that says either (a truncated recording), the first
+/// DG or IMU record decoded in file order, so only the start of the log is read. None: neither.
 fn heading_source(
     input: &Path,
     topics: &dgkf_reader::Topics,
 ) -> Result<Option<Role>, ProcessError> {
+    if let Some(roles) = dgkf_reader::info::summary_roles(input, topics) {
+        for role in [Role::Dg, Role::Imu] {
+            if roles.contains(&role) {
+                return Ok(Some(role));
+            }
+        }
+    }
     let mut stream = SampleStream::new(
         McapSource::open(input)?,
         StreamOptions {

@@ -67,3 +67,124 @@ pub fn summarize(path: &Path, topics: &Topics) -> Result<Vec<ChannelInfo>> {
     }
     Ok(by_id.into_values().collect())
 }
+
+/// The roles of the channels an MCAP's summary lists with at least one message (by the same
+/// rules as the stream: configured topics, else schema names). `None` when the file has no
+/// readable summary (a truncated recording, say): then only reading it tells.
+pub fn summary_roles(path: &Path, topics: &Topics) -> Option<std::collections::BTreeSet<Role>> {
+    use std::io::{Read, Seek, SeekFrom};
+    // Footer: opcode, length, summary start, summary offset start, CRC; then the magic.
+    const FOOTER: u64 = 1 + 8 + 8 + 8 + 4;
+    let mut f = std::fs::File::open(path).ok()?;
+    let len = f.metadata().ok()?.len();
+    let tail = FOOTER + mcap::MAGIC.len() as u64;
+    if len < tail + mcap::MAGIC.len() as u64 {
+        return None;
+    }
+    let mut end = vec![0u8; tail as usize];
+    f.seek(SeekFrom::Start(len - tail)).ok()?;
+    f.read_exact(&mut end).ok()?;
+    if end[0] != mcap::records::op::FOOTER || end[FOOTER as usize..] != mcap::MAGIC[..] {
+        return None;
+    }
+    let summary_start = u64::from_le_bytes(end[9..17].try_into().ok()?);
+    let summary_len = (len - tail).checked_sub(summary_start)?;
+    if summary_start == 0 || summary_len > 64 << 20 {
+        return None;
+    }
+    let mut summary = vec![0u8; summary_len as usize];
+    f.seek(SeekFrom::Start(summary_start)).ok()?;
+    f.read_exact(&mut summary).ok()?;
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    let mut channels: Vec<(u16, String, u16)> = Vec::new();
+    let mut counts: Option<BTreeMap<u16, u64>> = None;
+    let mut at = 0usize;
+    while at < summary.len() {
+        let rest = &summary[at..];
+        let op = *rest.first()?;
+        let n = usize::try_from(u64::from_le_bytes(rest.get(1..9)?.try_into().ok()?)).ok()?;
+        let body = rest.get(9..9usize.checked_add(n)?)?;
+        match mcap::parse_record(op, body).ok()? {
+            mcap::records::Record::Schema { header, .. } => {
+                schemas.insert(header.id, header.name);
+            }
+            mcap::records::Record::Channel(c) => channels.push((c.id, c.topic, c.schema_id)),
+            mcap::records::Record::Statistics(s) => counts = Some(s.channel_message_counts),
+            _ => {}
+        }
+        at += 9 + n;
+    }
+    if channels.is_empty() {
+        return None;
+    }
+    let mut finder = RoleFinder::new(topics.clone());
+    let mut roles = std::collections::BTreeSet::new();
+    for (id, topic, schema_id) in channels {
+        if counts
+            .as_ref()
+            .is_some_and(|c| c.get(&id).copied().unwrap_or(0) == 0)
+        {
+            continue;
+        }
+        let schema = schemas.get(&schema_id).map(String::as_str).unwrap_or("");
+        if let Some(role) = finder.assign(&topic, schema) {
+            roles.insert(role);
+        }
+    }
+    Some(roles)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An MCAP with a DG channel (with or without messages) and an IMU channel with one.
+    fn log(dg_messages: usize) -> Vec<u8> {
+        let mut buf = Vec::new();
+        let mut w = mcap::Writer::new(std::io::Cursor::new(&mut buf)).unwrap();
+        let dg = w
+            .add_schema("dgkf.DirectionalGyro", "jsonschema", b"{}")
+            .unwrap();
+        let dg = w.add_channel(dg, "/dg", "json", &BTreeMap::new()).unwrap();
+        let imu = w.add_schema("sensor_msgs/msg/Imu", "ros2msg", b"").unwrap();
+        let imu = w.add_channel(imu, "/imu", "cdr", &BTreeMap::new()).unwrap();
+        let header = |channel_id| mcap::records::MessageHeader {
+            channel_id,
+            sequence: 0,
+            log_time: 1,
+            publish_time: 1,
+        };
+        w.write_to_known_channel(&header(imu), b"x").unwrap();
+        for _ in 0..dg_messages {
+            w.write_to_known_channel(&header(dg), b"{}").unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        buf
+    }
+
+    fn roles_of(bytes: &[u8]) -> Option<std::collections::BTreeSet<Role>> {
+        let dir = std::env::temp_dir().join(format!("dgkf-summary-roles-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(format!("{}.mcap", bytes.len()));
+        std::fs::write(&p, bytes).unwrap();
+        let r = summary_roles(&p, &Topics::default());
+        std::fs::remove_file(&p).unwrap();
+        r
+    }
+
+    #[test]
+    fn roles_come_from_the_summary_and_empty_channels_do_not_count() {
+        let both = roles_of(&log(2)).unwrap();
+        assert!(both.contains(&Role::Dg) && both.contains(&Role::Imu));
+        let imu_only = roles_of(&log(0)).unwrap();
+        assert!(!imu_only.contains(&Role::Dg) && imu_only.contains(&Role::Imu));
+        // No summary readable: the caller must read the log itself.
+        let full = log(2);
+        assert_eq!(roles_of(&full[..full.len() - 20]), None);
+        assert_eq!(
+            roles_of(b"not an mcap at all, long enough to have a tail"),
+            None
+        );
+    }
+}

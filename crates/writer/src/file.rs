@@ -37,6 +37,12 @@ pub const CHUNK_SIZE: usize = 768 * 1024;
 /// zstd level of our chunks (level 1: the fastest of the standard levels).
 const ZSTD_LEVEL: i32 = 1;
 
+/// zstd hash table size (log2 entries) for our chunks: level 1 uses 14; on dgkf's JSON output
+/// 12 compresses ~10 % faster and 2.5 % smaller (`zstd -b1 --zstd=hlog=12` on the decompressed
+/// chunks of a `process --smooth` output: 506 vs 460 MB/s, ratio 4.48 vs 4.37), the table
+/// staying in L1/L2 cache.
+const ZSTD_HASH_LOG: u32 = 12;
+
 /// Per channel, the (log time ns, offset in the chunk's records) of its messages.
 pub type ChunkMessageIndex = BTreeMap<u16, Vec<(u64, u64)>>;
 
@@ -181,7 +187,11 @@ impl<W: Write> FileSink<W> {
             metadata_indexes: Vec::new(),
             channel_message_counts: BTreeMap::new(),
             message_bounds: None,
-            compressor: zstd::bulk::Compressor::new(ZSTD_LEVEL)?,
+            compressor: {
+                let mut c = zstd::bulk::Compressor::new(ZSTD_LEVEL)?;
+                c.set_parameter(zstd::zstd_safe::CParameter::HashLog(ZSTD_HASH_LOG))?;
+                c
+            },
             compressed: Vec::new(),
             scratch: Vec::new(),
             recycle: None,
