@@ -740,9 +740,10 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     let gamma_index = model.gamma_index();
     let names = model.state_names();
 
-    // Three stages: a reader thread reads, decompresses and decodes; this thread filters (and
-    // smooths); a writer thread serialises, compresses and writes. Items cross in batches
-    // over bounded channels, so memory stays bounded whatever the log's length.
+    // Stages: a reader thread reads, decompresses and decodes; this thread filters (and
+    // smooths); a writer thread serialises into chunks, which the MCAP writer's own thread
+    // compresses and writes. Items cross in batches over bounded channels, so memory stays
+    // bounded whatever the log's length.
     let progress = Progress::new(&path, stream.progress_bytes().1);
     let (produced, written) = std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRecord<N, M>>>(BATCHES_IN_FLIGHT);
@@ -873,9 +874,10 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     })
 }
 
-/// Records per batch sent to the writer thread.
+/// Items per batch sent from the reader and to the writer thread (small enough that the
+/// writer starts early, large enough that wake-ups stay rare).
 const BATCH: usize = 256;
-/// Batches queued at most between the two threads.
+/// Batches queued at most between two threads.
 const BATCHES_IN_FLIGHT: usize = 16;
 
 /// What the writer thread is asked to write.
@@ -948,20 +950,7 @@ fn write_loop<const N: usize, const M: usize>(
                     m.publish_time_ns,
                     &m.data,
                 )?,
-                OutRecord::Chunk(c) => {
-                    let c = *c;
-                    let raw = dgkf_writer::RawChunk {
-                        record: c.record,
-                        message_start_time: c.message_start_time,
-                        message_end_time: c.message_end_time,
-                        uncompressed_size: c.uncompressed_size,
-                        compressed_size: c.compressed_size,
-                        compression: c.compression,
-                        index: c.index,
-                    };
-                    out.mcap
-                        .copy_chunk(raw, c.max_id, &c.channels, &c.schemas)?
-                }
+                OutRecord::Chunk(c) => out.mcap.copy_chunk(c)?,
                 OutRecord::Skipped(s) => out.log_skipped(&s)?,
                 OutRecord::Forward {
                     time_ns,

@@ -14,6 +14,8 @@
 use std::collections::BTreeMap;
 use std::io::{self, Write};
 
+use dgkf_reader::InputChunk;
+
 /// MCAP opcodes used here.
 mod op {
     pub const HEADER: u8 = 0x01;
@@ -45,25 +47,6 @@ const ZSTD_HASH_LOG: u32 = 12;
 
 /// Per channel, the (log time ns, offset in the chunk's records) of its messages.
 pub type ChunkMessageIndex = BTreeMap<u16, Vec<(u64, u64)>>;
-
-/// A chunk record taken as it is from another MCAP file.
-#[derive(Clone, Debug, Default)]
-pub struct RawChunk {
-    /// The whole record: opcode, length and body, exactly as read.
-    pub record: Vec<u8>,
-    /// Earliest message log time in the chunk, ns.
-    pub message_start_time: u64,
-    /// Latest message log time in the chunk, ns.
-    pub message_end_time: u64,
-    /// Length of the chunk's records once decompressed, bytes.
-    pub uncompressed_size: u64,
-    /// Compressed length of the records, bytes.
-    pub compressed_size: u64,
-    /// The chunk's compression ("", "zstd" or "lz4").
-    pub compression: String,
-    /// Message index of the chunk (rebuilt by the reader from the records it decoded).
-    pub index: ChunkMessageIndex,
-}
 
 struct SchemaRecord {
     id: u16,
@@ -334,7 +317,7 @@ impl<W: Write> FileSink<W> {
         Ok(())
     }
 
-    fn raw_chunk(&mut self, chunk: &RawChunk) -> io::Result<()> {
+    fn raw_chunk(&mut self, chunk: &InputChunk) -> io::Result<()> {
         let chunk_start = self.pos;
         self.emit(&chunk.record)?;
         for (&channel, entries) in &chunk.index {
@@ -478,7 +461,7 @@ enum Cmd {
     Schema(SchemaRecord),
     Channel(ChannelRecord),
     Chunk(OpenChunk),
-    Raw(RawChunk),
+    Raw(Box<InputChunk>),
     Metadata(String, BTreeMap<String, String>),
     /// Write the summary and hand the stream back (without it the stream is abandoned).
     Finish,
@@ -635,7 +618,7 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
 
     /// Copies a chunk record read from another file, as it is. Every channel its messages use
     /// must have been declared here with the same id (and its schema with the same id).
-    pub fn raw_chunk(&mut self, chunk: RawChunk) -> io::Result<()> {
+    pub fn raw_chunk(&mut self, chunk: Box<InputChunk>) -> io::Result<()> {
         self.send(Cmd::Raw(chunk))
     }
 
@@ -827,7 +810,7 @@ mod tests {
                 .into_iter()
                 .map(|(ch, e)| (ch.id, e.iter().map(|e| (e.log_time, e.offset)).collect()))
                 .collect();
-            w.raw_chunk(RawChunk {
+            w.raw_chunk(Box::new(InputChunk {
                 record,
                 message_start_time: c.message_start_time,
                 message_end_time: c.message_end_time,
@@ -835,7 +818,10 @@ mod tests {
                 compressed_size: c.compressed_size,
                 compression: c.compression.clone(),
                 index,
-            })
+                channels: Vec::new(),
+                schemas: Vec::new(),
+                max_id: 9,
+            }))
             .unwrap();
             w.message(100, k as u32, c.message_start_time, 0, b"own")
                 .unwrap();

@@ -10,7 +10,7 @@ pub mod schemas;
 pub mod validate;
 
 pub use atomic::AtomicFile;
-pub use file::{ChunkedWriter, RawChunk};
+pub use file::ChunkedWriter;
 pub use messages::Time;
 
 use std::collections::BTreeMap;
@@ -266,20 +266,14 @@ impl<W: Write + Send + 'static> McapOut<W> {
     /// Copies an input chunk as it is (still compressed), declaring its channels and schemas
     /// with their own ids first. Only in a [`OwnIds::Reserved`] output and for a chunk
     /// [`verbatim_ok`] accepts.
-    pub fn copy_chunk(
-        &mut self,
-        chunk: RawChunk,
-        max_id: u16,
-        channels: &[std::sync::Arc<mcap::Channel<'static>>],
-        schemas: &[std::sync::Arc<mcap::Schema<'static>>],
-    ) -> Result<()> {
-        if self.channel_ids.mode != OwnIds::Reserved || !verbatim_ok(max_id) {
-            return Err(WriteError::ReservedId(max_id));
+    pub fn copy_chunk(&mut self, chunk: Box<dgkf_reader::InputChunk>) -> Result<()> {
+        if self.channel_ids.mode != OwnIds::Reserved || !verbatim_ok(chunk.max_id) {
+            return Err(WriteError::ReservedId(chunk.max_id));
         }
-        for s in schemas {
+        for s in &chunk.schemas {
             self.input_schema(s)?;
         }
-        for c in channels {
+        for c in &chunk.channels {
             self.input_channel(c)?;
         }
         self.inner.raw_chunk(chunk)?;
