@@ -791,7 +791,15 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         Ok::<_, WriteError>((produced.and_then(|p| flushed.map(|_| p)), written))
     })?;
     // A writer failure explains a producer's "writer stopped" error, so it comes first.
-    let mut out = written?;
+    // A failed write of the stream names the output file.
+    let at_output = |e: WriteError| match e {
+        WriteError::Stream(source) => WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        },
+        other => other,
+    };
+    let mut out = written.map_err(at_output)?;
     let (summary, stream) = produced?;
     drop(progress);
 
@@ -802,8 +810,8 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     meta.insert("config".to_string(), settings.source.to_toml());
     meta.insert("input".to_string(), input_name.clone());
     meta.insert("smooth".to_string(), options.smooth.to_string());
-    out.mcap.metadata("dgkf", meta)?;
-    out.mcap.finish()?.commit()?;
+    out.mcap.metadata("dgkf", meta).map_err(at_output)?;
+    out.mcap.finish().map_err(at_output)?.commit()?;
 
     let channels = stream
         .stats()
