@@ -766,6 +766,7 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
         let mut sink = Batcher {
             tx,
             batch: Vec::with_capacity(BATCH),
+            bytes: 0,
         };
         let produced = produce(
             model,
@@ -887,6 +888,9 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
 const BATCH: usize = 256;
 /// Batches queued at most between two threads.
 const BATCHES_IN_FLIGHT: usize = 16;
+/// A batch is sent early once it carries this many bytes of passed-through messages or chunks
+/// (a log of camera images would otherwise queue gigabytes).
+const BATCH_BYTES: usize = 1 << 20;
 
 /// What the writer thread is asked to write.
 enum OutRecord<const N: usize, const M: usize> {
@@ -919,6 +923,8 @@ enum OutRecord<const N: usize, const M: usize> {
 struct Batcher<const N: usize, const M: usize> {
     tx: std::sync::mpsc::SyncSender<Vec<OutRecord<N, M>>>,
     batch: Vec<OutRecord<N, M>>,
+    /// Bytes of passed-through data in the batch.
+    bytes: usize,
 }
 
 /// The writer thread stopped (its own error is reported instead).
@@ -928,8 +934,13 @@ fn writer_stopped() -> ProcessError {
 
 impl<const N: usize, const M: usize> Batcher<N, M> {
     fn send(&mut self, r: OutRecord<N, M>) -> Result<(), ProcessError> {
+        self.bytes += match &r {
+            OutRecord::Copy(m) => m.data.len(),
+            OutRecord::Chunk(c) => c.record.len(),
+            _ => 0,
+        };
         self.batch.push(r);
-        if self.batch.len() >= BATCH {
+        if self.batch.len() >= BATCH || self.bytes >= BATCH_BYTES {
             self.flush()?;
         }
         Ok(())
@@ -938,6 +949,7 @@ impl<const N: usize, const M: usize> Batcher<N, M> {
         if self.batch.is_empty() {
             return Ok(());
         }
+        self.bytes = 0;
         let b = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
         self.tx.send(b).map_err(|_| writer_stopped())
     }
@@ -1466,6 +1478,7 @@ fn read_loop(
     passthrough: bool,
 ) -> SampleStream {
     let mut batch = Vec::with_capacity(BATCH);
+    let mut bytes = 0;
     // The messages of the last chunk read went through with it.
     let mut chunk_copied = false;
     let mut transforms = 0;
@@ -1485,12 +1498,14 @@ fn read_loop(
                         .map(|s| Ok(ReadItem::Skipped(s))),
                 );
                 if passthrough && !(raw.chunked && chunk_copied) {
+                    bytes += raw.data.len();
                     batch.push(Ok(ReadItem::Item(dgkf_reader::Item::Raw(raw))));
                 }
             }
             Ok(dgkf_reader::Item::Chunk(c)) => {
                 chunk_copied = dgkf_writer::verbatim_ok(c.max_id);
                 if chunk_copied {
+                    bytes += c.record.len();
                     batch.push(Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))));
                 }
             }
@@ -1503,12 +1518,14 @@ fn read_loop(
             }
             Err(e) => batch.push(Err(e)),
         }
-        if (batch.len() >= BATCH || failed)
-            && tx
+        if batch.len() >= BATCH || bytes >= BATCH_BYTES || failed {
+            bytes = 0;
+            if tx
                 .send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH)))
                 .is_err()
-        {
-            return stream;
+            {
+                return stream;
+            }
         }
         if failed {
             return stream;

@@ -1,6 +1,7 @@
 //! Long inputs (issue 3): peak memory must not grow with log length. Simulates a 10 min and a
 //! 3 h log and processes both with `--smooth`; the peak RSS the binary reports (`peak_rss_kb`,
-//! Linux VmHWM) may differ by less than 2× while the input grows 18×.
+//! Linux VmHWM) may differ by less than 2× while the input grows 18×. And large pass-through
+//! data does not pile up between the threads (the second test).
 //!
 //! Ignored by default (it writes ~100 MB of temporary files and wants an optimised build);
 //! `.ci/run` runs it: `cargo test --release --test memory -- --ignored`.
@@ -41,5 +42,73 @@ fn peak_memory_does_not_grow_with_log_length() {
     assert!(
         (long_rss as f64) < 2.0 * short_rss as f64,
         "peak RSS grew from {short_rss} kB to {long_rss} kB"
+    );
+}
+
+/// Large pass-through data (issue 2's bounded memory): the shipped sample after 120
+/// incompressible 1 MB messages on a camera-like channel, in 1 MB chunks (a ~125 MB log). The
+/// chunks travel between the threads in batches bounded in bytes as well as items (batches of
+/// 256 items alone would carry all 120 chunks at once), so the peak stays under half the
+/// log's size.
+#[test]
+#[ignore = "long: run by .ci/run with --release"]
+fn large_pass_through_data_stays_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("big.mcap");
+    let buf = std::fs::read(root().join("data/sample.mcap")).unwrap();
+    let f = std::io::BufWriter::new(std::fs::File::create(&input).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .chunk_size(Some(1 << 20))
+        .create(f)
+        .unwrap();
+    let cam_schema = w.add_schema("raw", "", b"").unwrap();
+    let cam = w
+        .add_channel(cam_schema, "/camera", "raw", &Default::default())
+        .unwrap();
+    let mut ids = std::collections::BTreeMap::new();
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut image = vec![0u8; 1 << 20];
+    for (n, m) in mcap::MessageStream::new(&buf).unwrap().enumerate() {
+        let m = m.unwrap();
+        let id = *ids.entry(m.channel.id).or_insert_with(|| {
+            let s = m.channel.schema.as_ref().unwrap();
+            let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
+            w.add_channel(
+                sid,
+                &m.channel.topic,
+                &m.channel.message_encoding,
+                &Default::default(),
+            )
+            .unwrap()
+        });
+        let header = |channel_id| mcap::records::MessageHeader {
+            channel_id,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        for _ in 0..if n == 0 { 120 } else { 0 } {
+            for b in image.chunks_exact_mut(8) {
+                // xorshift64: incompressible bytes.
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                b.copy_from_slice(&state.to_le_bytes());
+            }
+            w.write_to_known_channel(&header(cam), &image).unwrap();
+        }
+        w.write_to_known_channel(&header(id), &m.data).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+    let size_kb = std::fs::metadata(&input).unwrap().len() / 1024;
+    let out = dir.path().join("big.out.mcap");
+    let r = process(&input, &out, &["--smooth"]);
+    let rss = r["peak_rss_kb"].as_u64().expect("peak_rss_kb (Linux)");
+    eprintln!("log {size_kb} kB with 1 MB pass-through messages: peak {rss} kB");
+    assert_eq!(r["channels"]["/camera"]["messages"], 120);
+    assert!(
+        rss < size_kb / 2,
+        "peak RSS {rss} kB for a {size_kb} kB log"
     );
 }
