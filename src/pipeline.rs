@@ -763,11 +763,7 @@ fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
                 read_loop(stream, read_tx, bar, !options.no_passthrough)
             })
             .map_err(spawn_err)?;
-        let mut sink = Batcher {
-            tx,
-            batch: Vec::with_capacity(BATCH),
-            bytes: 0,
-        };
+        let mut sink = Batcher::new(tx);
         let produced = produce(
             model,
             &mut source,
@@ -919,27 +915,56 @@ enum OutRecord<const N: usize, const M: usize> {
     },
 }
 
-/// The producer's end of the channel.
-struct Batcher<const N: usize, const M: usize> {
-    tx: std::sync::mpsc::SyncSender<Vec<OutRecord<N, M>>>,
-    batch: Vec<OutRecord<N, M>>,
+/// How many bytes of passed-through data a batched item carries (batches are bounded by both
+/// items and bytes).
+trait Weigh {
+    fn bytes(&self) -> usize;
+}
+
+impl<const N: usize, const M: usize> Weigh for OutRecord<N, M> {
+    fn bytes(&self) -> usize {
+        match self {
+            OutRecord::Copy(m) => m.data.len(),
+            OutRecord::Chunk(c) => c.record.len(),
+            _ => 0,
+        }
+    }
+}
+
+impl Weigh for Result<ReadItem, ReadError> {
+    fn bytes(&self) -> usize {
+        match self {
+            Ok(ReadItem::Item(dgkf_reader::Item::Raw(m))) => m.data.len(),
+            Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))) => c.record.len(),
+            _ => 0,
+        }
+    }
+}
+
+/// The sending end of a channel between two threads, in batches.
+struct Batcher<T> {
+    tx: std::sync::mpsc::SyncSender<Vec<T>>,
+    batch: Vec<T>,
     /// Bytes of passed-through data in the batch.
     bytes: usize,
 }
 
-/// The writer thread stopped (its own error is reported instead).
+/// The receiving thread stopped (its own error is reported instead).
 fn writer_stopped() -> ProcessError {
     ProcessError::WriterStopped
 }
 
-impl<const N: usize, const M: usize> Batcher<N, M> {
-    fn send(&mut self, r: OutRecord<N, M>) -> Result<(), ProcessError> {
-        self.bytes += match &r {
-            OutRecord::Copy(m) => m.data.len(),
-            OutRecord::Chunk(c) => c.record.len(),
-            _ => 0,
-        };
-        self.batch.push(r);
+impl<T: Weigh> Batcher<T> {
+    fn new(tx: std::sync::mpsc::SyncSender<Vec<T>>) -> Self {
+        Batcher {
+            tx,
+            batch: Vec::with_capacity(BATCH),
+            bytes: 0,
+        }
+    }
+    fn send(&mut self, item: T) -> Result<(), ProcessError> {
+        self.bytes += item.bytes();
+        self.batch.push(item);
         if self.batch.len() >= BATCH || self.bytes >= BATCH_BYTES {
             self.flush()?;
         }
@@ -1114,7 +1139,7 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     model: &Mo,
     source: &mut S,
     reader: ReaderStage<'_>,
-    sink: &mut Batcher<N, M>,
+    sink: &mut Batcher<OutRecord<N, M>>,
     settings: &Settings,
     options: &ProcessOptions,
     path: &Path,
@@ -1173,7 +1198,7 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
 
     let mut handle_epoch = |(e, extra): (Epoch, EpochExtra),
                             source: &mut S,
-                            sink: &mut Batcher<N, M>,
+                            sink: &mut Batcher<OutRecord<N, M>>,
                             truth_track: &mut TruthTrack,
                             outages: &Outages|
      -> Result<(), ProcessError> {
@@ -1477,12 +1502,12 @@ fn read_loop(
     bar: indicatif::ProgressBar,
     passthrough: bool,
 ) -> SampleStream {
-    let mut batch = Vec::with_capacity(BATCH);
-    let mut bytes = 0;
+    let mut out = Batcher::new(tx);
     // The messages of the last chunk read went through with it.
     let mut chunk_copied = false;
     let mut transforms = 0;
     let mut items = 0u64;
+    let mut now = Vec::new();
     while let Some(item) = stream.next() {
         items += 1;
         if items.is_multiple_of(4096) {
@@ -1491,49 +1516,38 @@ fn read_loop(
         let failed = item.is_err();
         match item {
             Ok(dgkf_reader::Item::Raw(raw)) => {
-                batch.extend(
+                now.extend(
                     stream
                         .take_skipped()
                         .into_iter()
                         .map(|s| Ok(ReadItem::Skipped(s))),
                 );
                 if passthrough && !(raw.chunked && chunk_copied) {
-                    bytes += raw.data.len();
-                    batch.push(Ok(ReadItem::Item(dgkf_reader::Item::Raw(raw))));
+                    now.push(Ok(ReadItem::Item(dgkf_reader::Item::Raw(raw))));
                 }
             }
             Ok(dgkf_reader::Item::Chunk(c)) => {
                 chunk_copied = dgkf_writer::verbatim_ok(c.max_id);
                 if chunk_copied {
-                    bytes += c.record.len();
-                    batch.push(Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))));
+                    now.push(Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))));
                 }
             }
             Ok(item) => {
                 if stream.transforms().len() != transforms {
                     transforms = stream.transforms().len();
-                    batch.push(Ok(ReadItem::Transforms(stream.transforms().to_vec())));
+                    now.push(Ok(ReadItem::Transforms(stream.transforms().to_vec())));
                 }
-                batch.push(Ok(ReadItem::Item(item)));
+                now.push(Ok(ReadItem::Item(item)));
             }
-            Err(e) => batch.push(Err(e)),
+            Err(e) => now.push(Err(e)),
         }
-        if batch.len() >= BATCH || bytes >= BATCH_BYTES || failed {
-            bytes = 0;
-            if tx
-                .send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH)))
-                .is_err()
-            {
-                return stream;
-            }
-        }
-        if failed {
+        // The filter has gone (its error is reported), or the log has failed: stop here.
+        if now.drain(..).any(|i| out.send(i).is_err()) || failed {
+            let _ = out.flush();
             return stream;
         }
     }
-    if !batch.is_empty() {
-        let _ = tx.send(batch);
-    }
+    let _ = out.flush();
     stream
 }
 
@@ -1574,7 +1588,7 @@ impl Drop for Progress {
 /// messages by log time through the chunk indexes; within a chunk the messages are in order.)
 fn smooth_out<T: Tape, const N: usize, const M: usize>(
     smoother: RtsSmoother<T, N, AUX>,
-    sink: &mut Batcher<N, M>,
+    sink: &mut Batcher<OutRecord<N, M>>,
     path: &Path,
     gamma_index: usize,
     outages: &Outages,
@@ -1586,7 +1600,7 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
         source,
     };
     let mut block = Vec::with_capacity(SMOOTHED_BLOCK);
-    let send = |block: &mut Vec<OutRecord<N, M>>, sink: &mut Batcher<N, M>| {
+    let send = |block: &mut Vec<OutRecord<N, M>>, sink: &mut Batcher<OutRecord<N, M>>| {
         for r in block.drain(..).rev() {
             sink.send(r)?;
         }
