@@ -98,12 +98,8 @@ pub fn summary_roles(path: &Path, topics: &Topics) -> Option<std::collections::B
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
     let mut channels: Vec<(u16, String, u16)> = Vec::new();
     let mut counts: Option<BTreeMap<u16, u64>> = None;
-    let mut at = 0usize;
-    while at < summary.len() {
-        let rest = &summary[at..];
-        let op = *rest.first()?;
-        let n = usize::try_from(u64::from_le_bytes(rest.get(1..9)?.try_into().ok()?)).ok()?;
-        let body = rest.get(9..9usize.checked_add(n)?)?;
+    for record in crate::source::framed_records(&summary) {
+        let (_, op, body) = record.ok()?;
         match mcap::parse_record(op, body).ok()? {
             mcap::records::Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -112,7 +108,6 @@ pub fn summary_roles(path: &Path, topics: &Topics) -> Option<std::collections::B
             mcap::records::Record::Statistics(s) => counts = Some(s.channel_message_counts),
             _ => {}
         }
-        at += 9 + n;
     }
     if channels.is_empty() {
         return None;

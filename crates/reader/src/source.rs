@@ -359,20 +359,8 @@ impl ChunkParts<'_> {
         let mut channel_ids = BTreeSet::new();
         let mut schemas = Vec::new();
         let mut max_id = 0u16;
-        let mut at = 0usize;
-        while at < records.len() {
-            let rest = &records[at..];
-            if rest.len() < 9 {
-                return Err(McapError::UnexpectedEoc);
-            }
-            let op = rest[0];
-            let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
-            let Some(body) = usize::try_from(len)
-                .ok()
-                .and_then(|len| rest.get(9..9usize.checked_add(len)?))
-            else {
-                return Err(McapError::UnexpectedEoc);
-            };
+        for record in framed_records(records) {
+            let (at, op, body) = record?;
             match mcap::parse_record(op, body)? {
                 Record::Schema { header, data } => {
                     max_id = max_id.max(header.id);
@@ -419,7 +407,6 @@ impl ChunkParts<'_> {
                 }
                 _ => {}
             }
-            at += 9 + body.len();
         }
         if !capture {
             return Ok(None);
@@ -446,6 +433,31 @@ impl ChunkParts<'_> {
     }
 }
 
+/// The records laid end to end in `buf` (a chunk's decompressed records, a summary section):
+/// `(offset, opcode, body)` each; a record cut short is an error, and the last item.
+pub(crate) fn framed_records(
+    buf: &[u8],
+) -> impl Iterator<Item = std::result::Result<(usize, u8, &[u8]), McapError>> {
+    let mut at = 0usize;
+    std::iter::from_fn(move || {
+        if at >= buf.len() {
+            return None;
+        }
+        let rest = &buf[at..];
+        let body = rest.get(1..9).and_then(|len| {
+            let len = usize::try_from(u64::from_le_bytes(len.try_into().ok()?)).ok()?;
+            rest.get(9..9usize.checked_add(len)?)
+        });
+        let Some(body) = body else {
+            at = buf.len();
+            return Some(Err(McapError::UnexpectedEoc));
+        };
+        let item = (at, rest[0], body);
+        at += 9 + body.len();
+        Some(Ok(item))
+    })
+}
+
 impl Iterator for McapSource {
     type Item = Result<RawMessage>;
 
@@ -458,5 +470,35 @@ impl Iterator for McapSource {
                 Err(e) => return Some(Err(e)),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn framed_records_walk_a_buffer_and_stop_at_a_cut_record() {
+        let mut buf = vec![0x0F];
+        buf.extend_from_slice(&4u64.to_le_bytes());
+        buf.extend_from_slice(&[1, 2, 3, 4]);
+        buf.push(0x0C);
+        buf.extend_from_slice(&0u64.to_le_bytes());
+        let whole: Vec<_> = framed_records(&buf).map(|r| r.unwrap()).collect();
+        assert_eq!(
+            whole,
+            vec![(0, 0x0F, &[1u8, 2, 3, 4][..]), (13, 0x0C, &[][..])]
+        );
+        // A length running past the end, then a header cut short: one error each, and the end.
+        let mut long = buf.clone();
+        long.push(0x05);
+        long.extend_from_slice(&100u64.to_le_bytes());
+        let items: Vec<_> = framed_records(&long).collect();
+        assert_eq!(items.len(), 3);
+        assert!(matches!(items[2], Err(McapError::UnexpectedEoc)));
+        let cut = &buf[..buf.len() - 3];
+        let items: Vec<_> = framed_records(cut).collect();
+        assert!(items[0].is_ok() && items[1].is_err() && items.len() == 2);
+        assert_eq!(framed_records(&u64::MAX.to_le_bytes()).count(), 1);
     }
 }
