@@ -70,23 +70,7 @@ fn large_pass_through_data_stays_bounded() {
     let mut image = vec![0u8; 1 << 20];
     for (n, m) in mcap::MessageStream::new(&buf).unwrap().enumerate() {
         let m = m.unwrap();
-        let id = *ids.entry(m.channel.id).or_insert_with(|| {
-            let s = m.channel.schema.as_ref().unwrap();
-            let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
-            w.add_channel(
-                sid,
-                &m.channel.topic,
-                &m.channel.message_encoding,
-                &Default::default(),
-            )
-            .unwrap()
-        });
-        let header = |channel_id| mcap::records::MessageHeader {
-            channel_id,
-            sequence: m.sequence,
-            log_time: m.log_time,
-            publish_time: m.publish_time,
-        };
+        let id = copied_channel(&mut w, &mut ids, &m.channel);
         for _ in 0..if n == 0 { 120 } else { 0 } {
             for b in image.chunks_exact_mut(8) {
                 // xorshift64: incompressible bytes.
@@ -95,9 +79,9 @@ fn large_pass_through_data_stays_bounded() {
                 state ^= state << 17;
                 b.copy_from_slice(&state.to_le_bytes());
             }
-            w.write_to_known_channel(&header(cam), &image).unwrap();
+            put(&mut w, cam, 0, m.log_time, &image);
         }
-        w.write_to_known_channel(&header(id), &m.data).unwrap();
+        put(&mut w, id, m.sequence, m.log_time, &m.data);
     }
     w.finish().unwrap();
     drop(w);

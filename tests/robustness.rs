@@ -30,21 +30,10 @@ fn rewrite(
     for m in mcap::MessageStream::new(&buf).unwrap() {
         let m = m.unwrap();
         let topic = m.channel.topic.clone();
-        let id = *ids.entry(topic.clone()).or_insert_with(|| {
-            let s = m.channel.schema.as_ref().unwrap();
-            let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
-            w.add_channel(sid, &topic, &m.channel.message_encoding, &BTreeMap::new())
-                .unwrap()
-        });
+        let id = copied_channel(&mut w, &mut ids, &m.channel);
         let i = index.entry(topic.clone()).or_default();
         for (t, data) in edit(&topic, *i, m.log_time, &m.data) {
-            let header = mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: 0,
-                log_time: t,
-                publish_time: t,
-            };
-            w.write_to_known_channel(&header, &data).unwrap();
+            put(&mut w, id, 0, t, &data);
         }
         *i += 1;
     }

@@ -115,15 +115,7 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
         let fx = w
             .add_channel(fx_schema, "/gnss/fix", "cdr", &BTreeMap::new())
             .unwrap();
-        let mut put = |ch: u16, t: u64, data: &[u8]| {
-            let h = mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: 0,
-                log_time: t,
-                publish_time: t,
-            };
-            w.write_to_known_channel(&h, data).unwrap();
-        };
+        let mut put = |ch: u16, t: u64, data: &[u8]| put(&mut w, ch, 0, t, data);
         let mut n = 0;
         for m in mcap::MessageStream::new(&buf).unwrap() {
             let m = m.unwrap();

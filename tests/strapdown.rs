@@ -456,34 +456,15 @@ fn fixes_recorded_after_their_velocities_still_count() {
         let mut held: Option<(u16, u64, Vec<u8>)> = None;
         for m in mcap::MessageStream::new(&buf).unwrap() {
             let m = m.unwrap();
-            let id = *ids.entry(m.channel.topic.clone()).or_insert_with(|| {
-                let s = m.channel.schema.as_ref().unwrap();
-                let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
-                w.add_channel(
-                    sid,
-                    &m.channel.topic,
-                    &m.channel.message_encoding,
-                    &BTreeMap::new(),
-                )
-                .unwrap()
-            });
-            let mut put = |id: u16, t: u64, data: &[u8]| {
-                let h = mcap::records::MessageHeader {
-                    channel_id: id,
-                    sequence: 0,
-                    log_time: t,
-                    publish_time: t,
-                };
-                w.write_to_known_channel(&h, data).unwrap();
-            };
+            let id = copied_channel(&mut w, &mut ids, &m.channel);
             if m.channel.topic == "/gnss/fix" {
                 held = Some((id, m.log_time, m.data.to_vec()));
                 continue;
             }
-            put(id, m.log_time, &m.data);
+            put(&mut w, id, 0, m.log_time, &m.data);
             if m.channel.topic == "/gnss/fix_velocity" {
                 if let Some((fid, t, data)) = held.take() {
-                    put(fid, t, &data);
+                    put(&mut w, fid, 0, t, &data);
                 }
             }
         }

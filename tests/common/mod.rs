@@ -154,3 +154,41 @@ impl GammaConsistency {
         c
     }
 }
+
+/// The id in `w` of the input channel `ch` (keyed by topic), its schema and channel added on
+/// first use — for tests that rewrite a log.
+pub fn copied_channel<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    ids: &mut BTreeMap<String, u16>,
+    ch: &mcap::Channel,
+) -> u16 {
+    if let Some(&id) = ids.get(&ch.topic) {
+        return id;
+    }
+    let sid = match &ch.schema {
+        Some(s) => w.add_schema(&s.name, &s.encoding, &s.data).unwrap(),
+        None => 0,
+    };
+    let id = w
+        .add_channel(sid, &ch.topic, &ch.message_encoding, &BTreeMap::new())
+        .unwrap();
+    ids.insert(ch.topic.clone(), id);
+    id
+}
+
+/// Writes `data` on `channel` at log = publish time `t_ns`, with `sequence`.
+pub fn put<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    channel: u16,
+    sequence: u32,
+    t_ns: u64,
+    data: &[u8],
+) {
+    let header = mcap::records::MessageHeader {
+        channel_id: channel,
+        sequence,
+        log_time: t_ns,
+        publish_time: t_ns,
+    };
+    w.write_to_known_channel(&header, data).unwrap();
+}
