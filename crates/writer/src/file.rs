@@ -133,6 +133,16 @@ fn put_map(
     b[at..at + 4].copy_from_slice(&len.to_le_bytes());
     Ok(())
 }
+/// A map from channel id to a u64 (statistics' counts, a chunk index's offsets).
+fn put_id_map(b: &mut Vec<u8>, m: &BTreeMap<u16, u64>) -> io::Result<()> {
+    put_map(b, |b| {
+        for (&id, &v) in m {
+            put_u16(b, id);
+            put_u64(b, v);
+        }
+        Ok(())
+    })
+}
 fn put_string_map(b: &mut Vec<u8>, m: &BTreeMap<String, String>) -> io::Result<()> {
     put_map(b, |b| {
         for (k, v) in m {
@@ -393,13 +403,7 @@ impl<W: Write> FileSink<W> {
             put_u32(b, self.chunk_indexes.len() as u32);
             put_u64(b, start);
             put_u64(b, end);
-            put_map(b, |b| {
-                for (&c, &n) in &self.channel_message_counts {
-                    put_u16(b, c);
-                    put_u64(b, n);
-                }
-                Ok(())
-            })
+            put_id_map(b, &self.channel_message_counts)
         })?;
         group(&mut s, op::STATISTICS, at);
         let at = s.len();
@@ -409,13 +413,7 @@ impl<W: Write> FileSink<W> {
                 put_u64(b, c.message_end_time);
                 put_u64(b, c.chunk_start_offset);
                 put_u64(b, c.chunk_length);
-                put_map(b, |b| {
-                    for (&ch, &o) in &c.message_index_offsets {
-                        put_u16(b, ch);
-                        put_u64(b, o);
-                    }
-                    Ok(())
-                })?;
+                put_id_map(b, &c.message_index_offsets)?;
                 put_u64(b, c.message_index_length);
                 put_bytes(b, c.compression.as_bytes())?;
                 put_u64(b, c.compressed_size);
