@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use criterion::{criterion_group, BatchSize, Criterion, Throughput};
-use dgkf::{process, Config, ProcessOptions};
+use dgkf_engine::{process, Config, ProcessOptions};
 use dgkf_reader::{McapSource, SampleStream, StreamOptions};
 
 fn decode_all(path: &Path) -> usize {

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use dgkf::config::{Config, Settings};
-use dgkf::{process, ProcessOptions};
+use dgkf_engine::config::{Config, Settings};
+use dgkf_engine::{process, ProcessOptions};
 
 /// Post-process directional-gyro / IMU and GNSS logs (MCAP) into corrected heading tracks.
 #[derive(Debug, Parser)]
@@ -292,7 +292,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             json,
         } => {
             let settings = settings(config.as_deref())?;
-            let text = dgkf::pipeline::observability_text(
+            let text = dgkf_engine::pipeline::observability_text(
                 &settings,
                 latitude_deg,
                 speed_mps,

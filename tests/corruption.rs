@@ -85,7 +85,7 @@ fn corrupted_inputs_never_panic_or_hang() {
     let drive_bytes = std::fs::read(shared().join("data/drive_0708.mcap")).unwrap();
     // The real drive is large: use its first 400 kB plus its summary-bearing tail as the base
     // for reader-only variants, and the whole file for a few.
-    let settings = dgkf::Config::default().settings("default").unwrap();
+    let settings = dgkf_engine::Config::default().settings("default").unwrap();
     let variant = dir.path().join("variant.mcap");
     let out = dir.path().join("out.mcap");
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
@@ -107,11 +107,11 @@ fn corrupted_inputs_never_panic_or_hang() {
             let processed = if on_drive {
                 Err("no roles".to_string())
             } else {
-                dgkf::process(
+                dgkf_engine::process(
                     &variant,
                     &out,
                     &settings,
-                    &dgkf::ProcessOptions {
+                    &dgkf_engine::ProcessOptions {
                         smooth: i % 2 == 0,
                         ..Default::default()
                     },

@@ -137,3 +137,9 @@ impl Epoch {
         self.gnss.is_some()
     }
 }
+
+/// DG records further apart than this are not interpolated across, ns.
+pub const MAX_DG_GAP_NS: i64 = 1_000_000_000;
+/// With no GNSS record for this long, coast (predict-only) epochs are made at this interval
+/// (at DG record or IMU sample times), ns.
+pub const COAST_INTERVAL_NS: i64 = 1_000_000_000;

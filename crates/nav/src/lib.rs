@@ -16,7 +16,11 @@
 #![deny(missing_docs)]
 
 pub mod mounting;
+pub mod software_dg;
+pub mod source;
 pub mod strapdown;
 
 pub use mounting::Mounting;
+pub use software_dg::{SoftwareDg, SoftwareDgSettings};
+pub use source::{EpochExtra, EpochSource, SourceCounts};
 pub use strapdown::{level_from_specific_force, Earth, Strapdown};

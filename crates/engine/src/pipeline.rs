@@ -12,7 +12,7 @@ use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
 use dgkf_filter::observability::{analyse, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
-use dgkf_reader::epochs::{heading_difference_deg, lerp_heading_deg, Dropped};
+use dgkf_reader::epochs::{heading_difference_deg, lerp_heading_deg};
 use dgkf_reader::samples::{ChannelStats, Role, Skipped};
 use dgkf_reader::{
     Epoch, EpochAssembler, McapSource, ReadError, Sample, SampleStream, StreamOptions,
@@ -23,6 +23,8 @@ use serde::Serialize;
 
 use crate::config::{ModelKind, Settings};
 use crate::tape::FileTape;
+use dgkf_core::epoch::{COAST_INTERVAL_NS, MAX_DG_GAP_NS};
+use dgkf_nav::{EpochExtra, EpochSource};
 
 /// How `process` runs.
 #[derive(Clone, Debug, Default)]
@@ -440,11 +442,6 @@ pub fn peak_rss_kb() -> Option<u64> {
 pub const OBS_EVERY: usize = 100;
 /// Relative tolerance of the observability rank.
 pub const OBS_TOLERANCE: f64 = 1e-9;
-/// DG records further apart than this are not interpolated across, ns.
-pub const MAX_DG_GAP_NS: i64 = 1_000_000_000;
-/// With no GNSS record for this long, coast (predict-only) epochs are written at this
-/// interval at DG record times, ns.
-pub const COAST_INTERVAL_NS: i64 = 1_000_000_000;
 
 const RAD2DEG: f64 = 180.0 / std::f64::consts::PI;
 const RAD2ARCMIN: f64 = RAD2DEG * 60.0;
@@ -628,7 +625,7 @@ pub fn process(
             Ins {
                 params: settings.ins,
             },
-            crate::software_dg::SoftwareDg::new(settings.software)
+            dgkf_nav::SoftwareDg::new(settings.software)
         ),
     }
 }
@@ -1079,61 +1076,6 @@ fn named_components(names: &[&'static str], d: &[f64]) -> BTreeMap<&'static str,
         .collect()
 }
 
-/// What a heading source adds to an epoch beyond the DG record (the software DG's).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct EpochExtra {
-    /// Body → platform rotation, row-major.
-    pub body_to_platform: [f64; 9],
-    /// Zero-angular-rate update (residual rad/s, sigma rad/s).
-    pub zero_rate: Option<(f64, f64)>,
-    /// Horizontal acceleration (east, north) from the mechanisation, m/s²; `None` = from GNSS
-    /// velocity differences.
-    pub accel_enu_mps2: Option<[f64; 2]>,
-    /// A GNSS position measurement: mechanised minus GNSS (north, east) m, and sigma m.
-    pub position_residual: Option<([f64; 2], f64)>,
-    /// First epoch of a software DG: the attitude at levelling, heading-corrected, row-major.
-    pub levelled_attitude: Option<[f64; 9]>,
-}
-
-/// Turns samples into epochs: the DG's records interpolated at GNSS epochs
-/// ([`EpochAssembler`]), or a software DG mechanised from IMU samples, which also takes the
-/// filter's estimate back after every epoch (closed loop).
-pub(crate) trait EpochSource {
-    /// Feeds one sample (in time order).
-    fn push(&mut self, sample: &Sample);
-    /// The next ready epoch.
-    fn pop(&mut self) -> Option<(Epoch, EpochExtra)>;
-    /// Static transforms seen so far (the IMU mounting).
-    fn transforms(&mut self, _transforms: &[dgkf_reader::cdr::RosTransform]) {}
-    /// End of input: releases what waits, and counts what could not be used.
-    fn finish(&mut self, _gnss: &mut GnssReport) {}
-    /// Does the source take the estimate back after each epoch (and the filter reset)?
-    fn closed_loop(&self) -> bool {
-        false
-    }
-    /// Applies the estimate as a correction (closed-loop sources).
-    fn feedback(&mut self, _x: &[f64]) {}
-}
-
-impl EpochSource for EpochAssembler {
-    fn push(&mut self, sample: &Sample) {
-        EpochAssembler::push(self, sample)
-    }
-    fn pop(&mut self) -> Option<(Epoch, EpochExtra)> {
-        EpochAssembler::pop(self).map(|e| (e, EpochExtra::default()))
-    }
-    fn finish(&mut self, gnss: &mut GnssReport) {
-        EpochAssembler::finish(self);
-        for (_, why) in self.take_dropped() {
-            match why {
-                Dropped::BeforeFirstDg => gnss.dropped_before_first_dg += 1,
-                Dropped::AfterLastDg => gnss.dropped_after_last_dg += 1,
-                Dropped::DgGap => gnss.dropped_in_dg_gap += 1,
-            }
-        }
-    }
-}
-
 /// Reads, filters and (optionally) smooths, sending everything to be written to `sink`.
 fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
     model: &Mo,
@@ -1346,7 +1288,12 @@ fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
             source: std::io::Error::other("the reader thread panicked"),
         })
     })?;
-    source.finish(&mut gnss);
+    let counts = source.finish();
+    gnss.dropped_before_first_dg = counts.dropped_before_first_dg;
+    gnss.dropped_after_last_dg = counts.dropped_after_last_dg;
+    gnss.dropped_in_dg_gap = counts.dropped_in_dg_gap;
+    gnss.position_updates = counts.position_updates;
+    gnss.outliers_rejected = counts.outliers_rejected;
 
     let claimed = stream.claimed();
     let looked_for = |what: &str, schemas: &str, topic: &Option<String>| {

@@ -333,7 +333,7 @@ pub struct Settings {
     /// The software DG's error model (`ins`; `[imu]`, defaults for a consumer MEMS IMU).
     pub ins: dgkf_filter::ins::InsParams,
     /// The software DG's thresholds, mounting and GNSS position use.
-    pub software: SoftwareDgSettings,
+    pub software: dgkf_nav::SoftwareDgSettings,
     /// GNSS velocity sigma used when a record has none, m/s.
     pub default_velocity_sigma_mps: f64,
     /// Gate in sigma (0 = off).
@@ -348,42 +348,6 @@ pub struct Settings {
     pub gnss_time_offset_ns: i64,
     /// The configuration these settings came from (written into the output's metadata).
     pub source: Config,
-}
-
-/// How the software DG turns an IMU log into epochs (`[imu]`, `[mounting]`, `[gnss]`), SI.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SoftwareDgSettings {
-    /// GNSS speed above which the course initialises the heading, m/s.
-    pub align_speed_mps: f64,
-    /// Largest course rate at which the course is taken as the initial heading, deg/s.
-    pub align_max_course_rate_degps: f64,
-    /// GNSS speed below which the vehicle counts as stopped, m/s.
-    pub stop_speed_mps: f64,
-    /// The mounting from `[mounting]` (None: from `/tf_static`, else identity).
-    pub mounting: Option<dgkf_nav::Mounting>,
-    /// Use GNSS positions as measurements (`[gnss] use_positions`).
-    pub use_positions: bool,
-    /// Positions whose horizontal sigma exceeds this are not used, m.
-    pub position_sigma_max_m: f64,
-    /// GNSS velocity outlier threshold, m/s (None: no check).
-    pub outlier_velocity_mps: Option<f64>,
-    /// The GNSS antenna relative to the IMU in base_link (FLU), m.
-    pub lever_arm_m: [f64; 3],
-}
-
-impl Default for SoftwareDgSettings {
-    fn default() -> Self {
-        SoftwareDgSettings {
-            align_speed_mps: 5.0,
-            align_max_course_rate_degps: 2.0,
-            stop_speed_mps: 0.2,
-            mounting: None,
-            use_positions: true,
-            position_sigma_max_m: 0.5,
-            outlier_velocity_mps: Some(2.0),
-            lever_arm_m: [0.0; 3],
-        }
-    }
 }
 
 /// A configuration problem, naming the file.
@@ -551,8 +515,8 @@ impl Config {
     }
 
     /// The software DG's thresholds, mounting and position use.
-    fn software_dg(&self) -> Result<SoftwareDgSettings, String> {
-        let d = SoftwareDgSettings::default();
+    fn software_dg(&self) -> Result<dgkf_nav::SoftwareDgSettings, String> {
+        let d = dgkf_nav::SoftwareDgSettings::default();
         let align = check_opt("[imu] align_speed_mps", self.imu.align_speed_mps, true)?
             .unwrap_or(d.align_speed_mps);
         let stop = check_opt("[imu] stop_speed_mps", self.imu.stop_speed_mps, false)?
@@ -602,7 +566,7 @@ impl Config {
                 "[gnss] antenna_lever_arm_m must be finite and within 100 m, got {lever_arm:?}"
             ));
         }
-        Ok(SoftwareDgSettings {
+        Ok(dgkf_nav::SoftwareDgSettings {
             lever_arm_m: lever_arm,
             outlier_velocity_mps: outlier,
             align_max_course_rate_degps: align_rate,
@@ -781,7 +745,7 @@ mod tests {
         assert_eq!(sw.outlier_velocity_mps, None);
         assert_eq!(sw.lever_arm_m, [1.0, 0.5, 1.2]);
         assert_eq!(
-            SoftwareDgSettings::default().outlier_velocity_mps,
+            dgkf_nav::SoftwareDgSettings::default().outlier_velocity_mps,
             Some(2.0)
         );
         assert_eq!(s.imu_time_offset_ns, -125_000_000);

@@ -15,12 +15,12 @@
 use std::collections::VecDeque;
 
 use dgkf_filter::ins::idx;
-use dgkf_nav::{level_from_specific_force, Mounting, Strapdown};
 use dgkf_reader::{DgAt, Epoch, GnssSample, ImuSample, Sample};
 use nalgebra::Vector3;
 
-use crate::config::SoftwareDgSettings;
-use crate::pipeline::{EpochExtra, EpochSource, COAST_INTERVAL_NS};
+use crate::source::{EpochExtra, EpochSource, SourceCounts};
+use crate::{level_from_specific_force, Mounting, Strapdown};
+use dgkf_core::epoch::COAST_INTERVAL_NS;
 
 /// The outlier check applies within this of the last measured epoch, ns.
 const OUTLIER_RECENT_NS: i64 = 2_000_000_000;
@@ -48,6 +48,42 @@ struct Interval {
     specific_force_enu: Vector3<f64>,
     z_rate_residual: f64,
     n: usize,
+}
+
+/// How the software DG turns an IMU log into epochs (`[imu]`, `[mounting]`, `[gnss]`), SI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoftwareDgSettings {
+    /// GNSS speed above which the course initialises the heading, m/s.
+    pub align_speed_mps: f64,
+    /// Largest course rate at which the course is taken as the initial heading, deg/s.
+    pub align_max_course_rate_degps: f64,
+    /// GNSS speed below which the vehicle counts as stopped, m/s.
+    pub stop_speed_mps: f64,
+    /// The mounting from `[mounting]` (None: from `/tf_static`, else identity).
+    pub mounting: Option<Mounting>,
+    /// Use GNSS positions as measurements (`[gnss] use_positions`).
+    pub use_positions: bool,
+    /// Positions whose horizontal sigma exceeds this are not used, m.
+    pub position_sigma_max_m: f64,
+    /// GNSS velocity outlier threshold, m/s (None: no check).
+    pub outlier_velocity_mps: Option<f64>,
+    /// The GNSS antenna relative to the IMU in base_link (FLU), m.
+    pub lever_arm_m: [f64; 3],
+}
+
+impl Default for SoftwareDgSettings {
+    fn default() -> Self {
+        SoftwareDgSettings {
+            align_speed_mps: 5.0,
+            align_max_course_rate_degps: 2.0,
+            stop_speed_mps: 0.2,
+            mounting: None,
+            use_positions: true,
+            position_sigma_max_m: 0.5,
+            outlier_velocity_mps: Some(2.0),
+            lever_arm_m: [0.0; 3],
+        }
+    }
 }
 
 /// The software DG.
@@ -359,9 +395,12 @@ impl EpochSource for SoftwareDg {
     fn pop(&mut self) -> Option<(Epoch, EpochExtra)> {
         self.ready.pop_front()
     }
-    fn finish(&mut self, gnss: &mut crate::pipeline::GnssReport) {
-        gnss.position_updates = self.positions_used;
-        gnss.outliers_rejected = self.outliers;
+    fn finish(&mut self) -> SourceCounts {
+        SourceCounts {
+            position_updates: self.positions_used,
+            outliers_rejected: self.outliers,
+            ..Default::default()
+        }
     }
     fn transforms(&mut self, transforms: &[dgkf_reader::cdr::RosTransform]) {
         if let (false, Some(t)) = (self.mounting_fixed, transforms.first()) {
