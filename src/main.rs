@@ -292,7 +292,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             json,
         } => {
             let settings = settings(config.as_deref())?;
-            let text = dgkf_engine::pipeline::observability_text(
+            let text = dgkf_engine::observability::observability_text(
                 &settings,
                 latitude_deg,
                 speed_mps,

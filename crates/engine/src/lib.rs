@@ -2,12 +2,20 @@
 //! records or the software DG), estimates (forward Kalman filter, RTS smoother) and writes the
 //! output MCAP and the report. The CLI (`src/main.rs`) only parses flags and calls in.
 
+mod batch;
 pub mod config;
-pub mod pipeline;
+mod estimate;
+pub mod observability;
+mod process;
+mod progress;
+mod read;
+pub mod report;
 pub mod tape;
+mod write;
 
 pub use config::{Config, Settings};
-pub use pipeline::{process, ProcessError, ProcessOptions, Report};
+pub use process::{process, ProcessError, ProcessOptions};
+pub use report::Report;
 
 /// The tool's version.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,0 +1,145 @@
+//! `dgkf observability`: a model's observability at one operating point.
+
+use std::collections::BTreeMap;
+
+use dgkf_filter::dg15::{Dg15, Dg15Consistent, Dg15Params};
+use dgkf_filter::dg9::{Dg9, Dg9Consistent};
+use dgkf_filter::ins::Ins;
+use dgkf_filter::model::{EpochInput, Model};
+use dgkf_filter::observability::{analyse, Observability};
+
+use crate::config::{ModelKind, Settings};
+use crate::estimate::OBS_TOLERANCE;
+use crate::report::named_components;
+
+/// `dgkf observability`: the model's observability at one operating point, as text or JSON.
+pub fn observability_text(
+    settings: &Settings,
+    latitude_deg: f64,
+    speed_mps: f64,
+    heading_deg: f64,
+    accel_east_mps2: f64,
+    accel_north_mps2: f64,
+    json: bool,
+) -> String {
+    let psi = heading_deg.to_radians();
+    let e = EpochInput {
+        latitude_rad: latitude_deg.to_radians(),
+        gnss_velocity_north_mps: speed_mps * psi.cos(),
+        gnss_velocity_east_mps: speed_mps * psi.sin(),
+        gnss_velocity_sigma_mps: settings.default_velocity_sigma_mps,
+        accel_east_mps2,
+        accel_north_mps2,
+        ..Default::default()
+    };
+    fn at<Mo: Model<N, M>, const N: usize, const M: usize>(
+        m: &Mo,
+        e: &EpochInput,
+    ) -> (Observability<N>, [&'static str; N]) {
+        let scale = m.initial_covariance().diagonal().map(f64::sqrt);
+        let h = m.measurement(e).h;
+        (
+            analyse(&m.system_matrix(e), &h, &scale, OBS_TOLERANCE),
+            m.state_names(),
+        )
+    }
+    let params = settings.params;
+    let params15 = Dg15Params {
+        dg: params,
+        east: settings.east,
+    };
+    let name = settings.kind.name();
+    // (rank, tolerance, singular values, per-state observability, named null directions)
+    fn summary<const N: usize>((o, names): (Observability<N>, [&'static str; N])) -> ObsSummary {
+        let dirs = o
+            .unobservable_directions
+            .iter()
+            .map(|d| named_components(&names, d.as_slice()))
+            .collect();
+        ObsSummary {
+            rank: o.rank,
+            tolerance: o.tolerance,
+            singular_values: o.singular_values,
+            states: names.iter().copied().zip(o.state_observable).collect(),
+            dirs,
+        }
+    }
+    let o = match settings.kind {
+        ModelKind::Dg9 => summary(at(&Dg9 { params }, &e)),
+        ModelKind::Dg9Consistent => summary(at(&Dg9Consistent { params }, &e)),
+        ModelKind::Dg15 => summary(at(&Dg15 { params: params15 }, &e)),
+        ModelKind::Dg15Consistent => summary(at(&Dg15Consistent { params: params15 }, &e)),
+        ModelKind::Ins => summary(at(
+            &Ins {
+                params: settings.ins,
+            },
+            &EpochInput {
+                body_to_platform: level_heading(heading_deg),
+                ..e
+            },
+        )),
+    };
+    let dirs = &o.dirs;
+    let names: Vec<&str> = o.states.iter().map(|s| s.0).collect();
+    if json {
+        let v = serde_json::json!({
+            "model": name,
+            "latitude_deg": latitude_deg, "speed_mps": speed_mps, "heading_deg": heading_deg,
+            "accel_east_mps2": accel_east_mps2, "accel_north_mps2": accel_north_mps2,
+            "rank": o.rank, "states_total": names.len(), "tolerance": o.tolerance,
+            "scaling": "states scaled by their prior sigmas",
+            "singular_values": o.singular_values,
+            "states": o.states.iter().map(|(n, ob)| serde_json::json!({"name": n, "observable": ob})).collect::<Vec<_>>(),
+            "unobservable_directions": dirs,
+        });
+        return format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default());
+    }
+    let mut s = format!(
+        "model {name} at latitude {latitude_deg} deg, speed {speed_mps} m/s, heading {heading_deg} deg\n\
+         rank {} of {} (states scaled by prior sigmas, singular values <= {:e} x largest are zero)\n",
+        o.rank,
+        names.len(),
+        o.tolerance
+    );
+    s.push_str("singular values:");
+    for v in &o.singular_values {
+        s.push_str(&format!(" {v:.3e}"));
+    }
+    s.push('\n');
+    for &(n, ob) in &o.states {
+        s.push_str(&format!(
+            "  {n:<8} {}\n",
+            if ob {
+                "observable"
+            } else {
+                "NOT observable alone"
+            }
+        ));
+    }
+    for (i, d) in dirs.iter().enumerate() {
+        let parts: Vec<String> = d.iter().map(|(n, v)| format!("{v:+.4} {n}")).collect();
+        s.push_str(&format!(
+            "unobservable direction {}: {}\n",
+            i + 1,
+            parts.join(" ")
+        ));
+    }
+    s
+}
+
+/// What `dgkf observability` prints, for any model size.
+struct ObsSummary {
+    rank: usize,
+    tolerance: f64,
+    singular_values: Vec<f64>,
+    states: Vec<(&'static str, bool)>,
+    dirs: Vec<BTreeMap<&'static str, f64>>,
+}
+
+/// `C_nb` of a level body at `heading_deg` (FLU body, ENU platform), row-major.
+fn level_heading(heading_deg: f64) -> [f64; 9] {
+    let (s, c) = heading_deg.to_radians().sin_cos();
+    dgkf_filter::ins::row_major(&nalgebra::Matrix3::new(
+        s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0,
+    ))
+}

@@ -1,0 +1,344 @@
+//! `dgkf process`: MCAP in → epochs → forward filter (+ RTS smoother) → MCAP out, streaming,
+//! on three threads (read, estimate, write) joined by bounded channels of batches.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use dgkf_core::epoch::{COAST_INTERVAL_NS, MAX_DG_GAP_NS};
+use dgkf_filter::dg15::{Dg15, Dg15Consistent, Dg15Params};
+use dgkf_filter::dg9::{Dg9, Dg9Consistent};
+use dgkf_filter::ins::Ins;
+use dgkf_filter::kalman::Estimate;
+use dgkf_filter::model::Model;
+use dgkf_filter::observability::Observability;
+use dgkf_filter::FilterError;
+use dgkf_nav::EpochSource;
+use dgkf_reader::samples::{ChannelStats, Role};
+use dgkf_reader::{EpochAssembler, McapSource, ReadError, SampleStream, StreamOptions};
+use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
+
+use crate::batch::Batcher;
+use crate::config::{ModelKind, Settings};
+use crate::estimate::{produce, OBS_TOLERANCE};
+use crate::progress::Progress;
+use crate::read::{heading_source, read_loop, ReaderStage};
+use crate::report::*;
+use crate::write::{write_loop, Channels, Out, OutRecord, RAD2ARCMIN};
+
+/// How `process` runs.
+#[derive(Clone, Debug, Default)]
+pub struct ProcessOptions {
+    /// Run the RTS smoother and write `/dgkf/smoothed/*`.
+    pub smooth: bool,
+    /// Do not copy input channels to the output.
+    pub no_passthrough: bool,
+    /// Turn the first bad record into an error.
+    pub strict: bool,
+    /// GNSS outages to cut in: `(start s, duration s)` from the first GNSS record; GNSS
+    /// records inside are dropped (the filter coasts), as peer tools offer for testing.
+    pub gnss_outages: Vec<(f64, f64)>,
+}
+
+/// Why `process` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// Reading the input failed.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// Writing the output failed.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// A numerical failure at an epoch.
+    #[error("{path}: at epoch t = {time_s:.3} s")]
+    Filter {
+        /// Input file.
+        path: PathBuf,
+        /// Epoch time, s.
+        time_s: f64,
+        /// Cause.
+        #[source]
+        source: FilterError,
+    },
+    /// A role the model needs has no channel.
+    #[error("{path}: {missing}; channels in the file: {channels}")]
+    MissingRole {
+        /// Input file.
+        path: PathBuf,
+        /// The roles not found and what was looked for.
+        missing: String,
+        /// What the file has (topic and schema).
+        channels: String,
+    },
+    /// The writer thread ended early (its error is reported in its place).
+    #[error("the output writer stopped")]
+    WriterStopped,
+    /// The model needs the DG's east channel and a record has none.
+    #[error("{path}: model {model} needs the DG's east channel (accel_east_mps2 and velocity_east_mps in every dgkf.DirectionalGyro record), the records at t = {time_s:.3} s have none; use kind \"dg9\" or \"dg9-consistent\" for this log")]
+    NoEastChannel {
+        /// Input file.
+        path: PathBuf,
+        /// The model kind.
+        model: &'static str,
+        /// Epoch time, s (sensor time).
+        time_s: f64,
+    },
+    /// Both roles exist but no GNSS epoch could be paired with DG records.
+    #[error("{path}: no usable epoch: {reason}")]
+    NoEpochs {
+        /// Input file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Runs `process` on `input`, writing `output` (atomically) and returning the report.
+pub fn process(
+    input: &Path,
+    output: &Path,
+    settings: &Settings,
+    options: &ProcessOptions,
+) -> Result<Report, ProcessError> {
+    let params = settings.params;
+    let params15 = Dg15Params {
+        dg: params,
+        east: settings.east,
+    };
+    // A strapdown IMU log (an IMU channel and no DG channel) is processed by the software DG
+    // whatever the configured DG model; the DG models need a DG.
+    let strapdown = settings.kind == ModelKind::Ins
+        || heading_source(input, &settings.topics)? == Some(Role::Imu);
+    let kind = if strapdown {
+        ModelKind::Ins
+    } else {
+        settings.kind
+    };
+    let name = kind.name();
+    let dg = || EpochAssembler::new(MAX_DG_GAP_NS, COAST_INTERVAL_NS);
+    // One call per model type (run is generic over the model's size).
+    macro_rules! go {
+        ($model:expr, $source:expr) => {
+            run(&$model, $source, name, input, output, settings, options)
+        };
+    }
+    match kind {
+        ModelKind::Dg9 => go!(Dg9 { params }, dg()),
+        ModelKind::Dg9Consistent => go!(Dg9Consistent { params }, dg()),
+        ModelKind::Dg15 => go!(Dg15 { params: params15 }, dg()),
+        ModelKind::Dg15Consistent => go!(Dg15Consistent { params: params15 }, dg()),
+        ModelKind::Ins => go!(
+            Ins {
+                params: settings.ins,
+            },
+            dgkf_nav::SoftwareDg::new(settings.software)
+        ),
+    }
+}
+
+pub(crate) fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
+    model: &Mo,
+    mut source: S,
+    kind_name: &'static str,
+    input: &Path,
+    output: &Path,
+    settings: &Settings,
+    options: &ProcessOptions,
+) -> Result<Report, ProcessError> {
+    let path = input.to_path_buf();
+    let mut mcap_source = McapSource::open(input)?;
+    // Input chunks are copied into the output as they are (still compressed).
+    mcap_source.capture_chunks(!options.no_passthrough);
+    let stream = SampleStream::new(
+        mcap_source,
+        StreamOptions {
+            topics: settings.topics.clone(),
+            strict: options.strict,
+            imu_time_offset_ns: settings.imu_time_offset_ns,
+            gnss_time_offset_ns: settings.gnss_time_offset_ns,
+            ..Default::default()
+        },
+    );
+    let input_name = input
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut mcap = McapOut::with_ids(AtomicFile::create(output)?, OwnIds::Reserved)?;
+    let ch = Channels {
+        fwd_heading: mcap.channel("/dgkf/forward/heading", "dgkf.Heading")?,
+        fwd_state: mcap.channel("/dgkf/forward/state", "dgkf.ErrorState")?,
+        innovation: mcap.channel("/dgkf/innovation", "dgkf.Innovation")?,
+        location: mcap.channel("/dgkf/location", "foxglove.LocationFix")?,
+        pose: mcap.channel("/dgkf/pose", "foxglove.PoseInFrame")?,
+        log: mcap.channel("/dgkf/log", "foxglove.Log")?,
+        smoothed: if options.smooth {
+            Some((
+                mcap.channel("/dgkf/smoothed/heading", "dgkf.Heading")?,
+                mcap.channel("/dgkf/smoothed/state", "dgkf.ErrorState")?,
+            ))
+        } else {
+            None
+        },
+    };
+    let out = Out {
+        mcap,
+        ch,
+        origin: None,
+        input_name: &input_name,
+    };
+    let gamma_index = model.gamma_index();
+    let names = model.state_names();
+
+    // Stages: a reader thread reads, decompresses and decodes; this thread filters (and
+    // smooths); a writer thread serialises into chunks, which the MCAP writer's own thread
+    // compresses and writes. Items cross in batches over bounded channels, so memory stays
+    // bounded whatever the log's length.
+    let progress = Progress::new(&path, stream.progress_bytes().1);
+    let (produced, written) = std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRecord<N, M>>>(BATCHES_IN_FLIGHT);
+        let spawn_err = |source| WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        };
+        let writer = std::thread::Builder::new()
+            .name("dgkf-writer".into())
+            .spawn_scoped(scope, move || write_loop(out, rx, gamma_index))
+            .map_err(spawn_err)?;
+        let (read_tx, read_rx) = std::sync::mpsc::sync_channel(BATCHES_IN_FLIGHT);
+        let bar = progress.0.clone();
+        let reader = std::thread::Builder::new()
+            .name("dgkf-reader".into())
+            .spawn_scoped(scope, move || {
+                read_loop(stream, read_tx, bar, !options.no_passthrough)
+            })
+            .map_err(spawn_err)?;
+        let mut sink = Batcher::new(tx);
+        let produced = produce(
+            model,
+            &mut source,
+            ReaderStage {
+                rx: read_rx,
+                handle: reader,
+                progress: &progress,
+            },
+            &mut sink,
+            settings,
+            options,
+            &path,
+        );
+        let flushed = sink.flush();
+        drop(sink);
+        let written = writer.join().unwrap_or_else(|_| {
+            Err(WriteError::Io {
+                path: output.to_path_buf(),
+                source: std::io::Error::other("the writer thread panicked"),
+            })
+        });
+        Ok::<_, WriteError>((produced.and_then(|p| flushed.map(|_| p)), written))
+    })?;
+    // A writer failure explains a producer's "writer stopped" error, so it comes first.
+    // A failed write of the stream names the output file.
+    let at_output = |e: WriteError| match e {
+        WriteError::Stream(source) => WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        },
+        other => other,
+    };
+    let mut out = written.map_err(at_output)?;
+    let (summary, stream) = produced?;
+    drop(progress);
+
+    let mut meta = BTreeMap::new();
+    meta.insert("version".to_string(), crate::VERSION.to_string());
+    meta.insert("model".to_string(), kind_name.to_string());
+    meta.insert("state_names".to_string(), names.join(","));
+    meta.insert("config".to_string(), settings.source.to_toml());
+    meta.insert("input".to_string(), input_name.clone());
+    meta.insert("smooth".to_string(), options.smooth.to_string());
+    out.mcap.metadata("dgkf", meta).map_err(at_output)?;
+    out.mcap.finish().map_err(at_output)?.commit()?;
+
+    let channels = stream
+        .stats()
+        .iter()
+        .map(|(topic, st): (&String, &ChannelStats)| {
+            (
+                topic.clone(),
+                ChannelReport {
+                    role: st.role.map(Role::name),
+                    messages: st.messages,
+                    used: st.used,
+                    skipped: st.skipped.clone(),
+                },
+            )
+        })
+        .collect();
+    let Summary {
+        epochs,
+        truth,
+        gnss,
+        first_ns: t_first,
+        last_ns: t_last,
+        last,
+        worst: (worst_obs, worst_t),
+        rank_max,
+        evaluated,
+    } = summary;
+    let gi = gamma_index;
+    let sigma = last.sigma();
+    Ok(Report {
+        version: crate::VERSION,
+        input: input.display().to_string(),
+        output: output.display().to_string(),
+        model: kind_name,
+        state_names: names.to_vec(),
+        epochs,
+        smoothed: options.smooth,
+        time_span_s: [t_first as f64 * 1e-9, t_last as f64 * 1e-9],
+        observability: ObservabilityReport {
+            rank: worst_obs.rank,
+            rank_max,
+            states_total: N,
+            tolerance: OBS_TOLERANCE,
+            scaling: "states scaled by their prior sigmas",
+            evaluated_epochs: evaluated,
+            worst_at_s: (worst_t - t_first) as f64 * 1e-9,
+            states: names
+                .iter()
+                .zip(worst_obs.state_observable)
+                .map(|(&name, observable)| StateObservability { name, observable })
+                .collect(),
+            unobservable_directions: worst_obs
+                .unobservable_directions
+                .iter()
+                .map(|d| named_components(&names, d.as_slice()))
+                .collect(),
+        },
+        gnss,
+        channels,
+        final_estimate: FinalReport {
+            gamma_arcmin: last.x[gi] * RAD2ARCMIN,
+            gamma_sigma_arcmin: sigma[gi] * RAD2ARCMIN,
+            x: last.x.iter().copied().collect(),
+            sigma: sigma.iter().copied().collect(),
+        },
+        truth,
+        peak_rss_kb: peak_rss_kb(),
+    })
+}
+
+/// Batches queued at most between two threads.
+pub(crate) const BATCHES_IN_FLIGHT: usize = 16;
+
+/// What the forward pass found, for the report.
+pub(crate) struct Summary<const N: usize> {
+    pub(crate) epochs: usize,
+    pub(crate) truth: Option<TruthReport>,
+    pub(crate) gnss: GnssReport,
+    pub(crate) first_ns: i64,
+    pub(crate) last_ns: i64,
+    pub(crate) last: Estimate<N>,
+    pub(crate) worst: (Observability<N>, i64),
+    pub(crate) rank_max: usize,
+    pub(crate) evaluated: usize,
+}

@@ -1,0 +1,372 @@
+//! The run report (`--report`): its JSON types, and the error statistics against truth.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use dgkf_reader::epochs::{heading_difference_deg, lerp_heading_deg};
+
+use crate::estimate::Outages;
+
+/// Per-state observability in the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct StateObservability {
+    /// State name.
+    pub name: &'static str,
+    /// Whether its direction is observable.
+    pub observable: bool,
+}
+
+/// The report's observability section.
+#[derive(Clone, Debug, Serialize)]
+pub struct ObservabilityReport {
+    /// Lowest scaled rank over the evaluated epochs (the log's worst case).
+    pub rank: usize,
+    /// Highest scaled rank over the evaluated epochs.
+    pub rank_max: usize,
+    /// Number of states.
+    pub states_total: usize,
+    /// Relative singular-value tolerance.
+    pub tolerance: f64,
+    /// How states were scaled.
+    pub scaling: &'static str,
+    /// Epochs evaluated (every `OBS_EVERY`-th).
+    pub evaluated_epochs: usize,
+    /// Time of the worst epoch, s since the first epoch.
+    pub worst_at_s: f64,
+    /// States at the worst epoch.
+    pub states: Vec<StateObservability>,
+    /// Unobservable directions at the worst epoch, as (state, component) pairs in scaled units
+    /// (components below 1e-6 omitted).
+    pub unobservable_directions: Vec<BTreeMap<&'static str, f64>>,
+}
+
+/// GNSS epoch accounting.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct GnssReport {
+    /// Measured epochs (a GNSS record paired with the DG).
+    pub epochs: usize,
+    /// Coast epochs written inside GNSS outages (prediction only).
+    pub coast_epochs: usize,
+    /// Updates rejected by the gate.
+    pub rejected: usize,
+    /// NIS threshold of the gate (None = off).
+    pub gate_nis: Option<f64>,
+    /// Mean NIS over accepted updates.
+    pub nis_mean: f64,
+    /// Longest interval between consecutive epochs, s.
+    pub longest_gap_s: f64,
+    /// GNSS records without a DG record before them.
+    pub dropped_before_first_dg: usize,
+    /// GNSS records after the last DG record.
+    pub dropped_after_last_dg: usize,
+    /// GNSS records inside a DG gap.
+    pub dropped_in_dg_gap: usize,
+    /// GNSS records dropped by `--gnss-outage`.
+    pub dropped_in_outages: usize,
+    /// Epochs with a GNSS position measurement (IMU logs; `[gnss] use_positions`).
+    pub position_updates: usize,
+    /// GNSS records rejected as outliers by the software DG (IMU logs; `[imu]
+    /// outlier_velocity_mps`).
+    pub outliers_rejected: usize,
+    /// The `--gnss-outage` windows, `[start s, duration s]` from the first GNSS record.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub outages_s: Vec<[f64; 2]>,
+}
+
+/// Per-channel counts in the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct ChannelReport {
+    /// Role, if any.
+    pub role: Option<&'static str>,
+    /// Messages read.
+    pub messages: u64,
+    /// Messages decoded and used.
+    pub used: u64,
+    /// Skipped messages by reason.
+    pub skipped: BTreeMap<String, u64>,
+}
+
+/// Heading error against `/truth` of one track.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TruthMetric {
+    /// RMS over all epochs with truth, arcmin.
+    pub rms_arcmin: f64,
+    /// Mean |error| over the last 50 s of epochs, arcmin (the paper's figure).
+    pub mean_abs_last_50s_arcmin: f64,
+    /// 95th percentile of |error| over all epochs with truth, arcmin, to within 1 % (a
+    /// logarithmic histogram keeps the memory bounded: the bin's upper edge is reported).
+    pub p95_arcmin: f64,
+    /// Epochs compared.
+    pub epochs: usize,
+    /// RMS over the epochs inside `--gnss-outage` windows, arcmin.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outage_rms_arcmin: Option<f64>,
+    /// Epochs inside those windows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outage_epochs: Option<usize>,
+}
+
+/// `truth` in the report (present when the input has `/truth`).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TruthReport {
+    /// The DG's own reading.
+    pub raw: TruthMetric,
+    /// The forward-corrected heading.
+    pub forward: TruthMetric,
+    /// The smoothed heading (with `--smooth`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub smoothed: Option<TruthMetric>,
+}
+
+/// Accumulates heading errors (epochs in time order) for a [`TruthMetric`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ErrorStats {
+    pub(crate) sum_sq: f64,
+    pub(crate) n: usize,
+    /// (time, |error|) of the epochs in the last [`Self::WINDOW_NS`] before `newest_ns`.
+    pub(crate) last: std::collections::VecDeque<(i64, f64)>,
+    /// The latest epoch time added, ns.
+    pub(crate) newest_ns: i64,
+    /// Outage windows were given (the outage metric is reported even when empty).
+    pub(crate) outages_given: bool,
+    pub(crate) outage_sum_sq: f64,
+    pub(crate) outage_n: usize,
+    /// |error| counts in logarithmic bins ([`AbsHistogram`]).
+    pub(crate) histogram: AbsHistogram,
+}
+
+/// Counts of |x| in logarithmic bins: bin k holds `(LOW·RATIO^(k−1), LOW·RATIO^k]`, bin 0
+/// everything up to `LOW`, the last everything above; quantiles come back as the upper edge of
+/// their bin (at most 1 % high), in a fixed ~20 kB whatever the log's length.
+#[derive(Clone, Debug)]
+pub(crate) struct AbsHistogram {
+    pub(crate) counts: Vec<u64>,
+    pub(crate) n: u64,
+    pub(crate) max: f64,
+}
+
+impl AbsHistogram {
+    const LOW: f64 = 1e-6;
+    const RATIO: f64 = 1.01;
+    /// Bins up to LOW·RATIO^BINS ≈ 1e5 (arcmin: far beyond any heading error).
+    const BINS: usize = 2546;
+
+    pub(crate) fn add(&mut self, x: f64) {
+        let a = x.abs();
+        if a.is_nan() {
+            return;
+        }
+        let k = if a <= Self::LOW {
+            0
+        } else {
+            ((a / Self::LOW).ln() / Self::RATIO.ln()).ceil() as usize
+        };
+        self.counts[k.min(Self::BINS)] += 1;
+        self.n += 1;
+        self.max = self.max.max(a);
+    }
+
+    /// The `q` quantile (0..1): the upper edge of the bin where the count reaches `q·n`
+    /// (never above the largest value seen); None when empty.
+    pub(crate) fn quantile(&self, q: f64) -> Option<f64> {
+        let target = ((q * self.n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (k, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if c > 0 && seen >= target {
+                // The overflow bin has no upper edge: the largest value is.
+                if k == Self::BINS {
+                    return Some(self.max);
+                }
+                let edge = Self::LOW * Self::RATIO.powi(k as i32);
+                return Some(edge.min(self.max));
+            }
+        }
+        None
+    }
+}
+
+impl Default for AbsHistogram {
+    fn default() -> Self {
+        AbsHistogram {
+            counts: vec![0; Self::BINS + 1],
+            n: 0,
+            max: 0.0,
+        }
+    }
+}
+
+impl ErrorStats {
+    const WINDOW_NS: i64 = 50_000_000_000;
+
+    pub(crate) fn new(outages: &Outages) -> Self {
+        ErrorStats {
+            outages_given: !outages.windows_s.is_empty(),
+            ..Default::default()
+        }
+    }
+
+    /// Adds `estimate − truth` (deg, wrapped) at `time_ns`, also to the outage metric when
+    /// `in_outage`; NaN truth is skipped. Epochs may come in any order (the smoother's come
+    /// in blocks, latest block first).
+    pub(crate) fn add(&mut self, time_ns: i64, estimate_deg: f64, truth_deg: f64, in_outage: bool) {
+        if !truth_deg.is_finite() {
+            return;
+        }
+        let err_arcmin = heading_difference_deg(estimate_deg, truth_deg) * 60.0;
+        self.sum_sq += err_arcmin * err_arcmin;
+        self.n += 1;
+        self.histogram.add(err_arcmin);
+        if in_outage {
+            self.outage_sum_sq += err_arcmin * err_arcmin;
+            self.outage_n += 1;
+        }
+        if self.n == 1 || time_ns > self.newest_ns {
+            self.newest_ns = time_ns;
+        }
+        let window_start = self.newest_ns - Self::WINDOW_NS;
+        if time_ns >= window_start {
+            self.last.push_back((time_ns, err_arcmin.abs()));
+        }
+        while self.last.front().is_some_and(|&(t, _)| t < window_start) {
+            self.last.pop_front();
+        }
+    }
+
+    pub(crate) fn metric(&self) -> Option<TruthMetric> {
+        (self.n > 0).then(|| TruthMetric {
+            rms_arcmin: (self.sum_sq / self.n as f64).sqrt(),
+            mean_abs_last_50s_arcmin: self.last.iter().map(|e| e.1).sum::<f64>()
+                / self.last.len() as f64,
+            p95_arcmin: self.histogram.quantile(0.95).unwrap_or(f64::NAN),
+            epochs: self.n,
+            outage_rms_arcmin: (self.outage_n > 0)
+                .then(|| (self.outage_sum_sq / self.outage_n as f64).sqrt()),
+            outage_epochs: self.outages_given.then_some(self.outage_n),
+        })
+    }
+}
+
+/// The true heading at epoch times, interpolated between `/truth` records. It keeps the records
+/// back to the oldest epoch not yet handled: coast epochs inside a GNSS outage are handled
+/// only when the outage ends (bounded by the outage's length, like the coast epochs).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct TruthTrack {
+    pub(crate) records: std::collections::VecDeque<(i64, f64)>,
+}
+
+impl TruthTrack {
+    pub(crate) fn push(&mut self, time_ns: i64, heading_deg: f64) {
+        self.records.push_back((time_ns, heading_deg));
+    }
+
+    /// The heading at `t` (epochs come in time order), or NaN when `t` is outside the records;
+    /// records before the one at or just before `t` are dropped.
+    pub(crate) fn at(&mut self, t: i64) -> f64 {
+        while self.records.len() >= 2 && self.records[1].0 <= t {
+            self.records.pop_front();
+        }
+        match (self.records.front(), self.records.get(1)) {
+            (Some(&(t0, h0)), _) if t0 == t => h0,
+            (Some(&(t0, h0)), Some(&(t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
+                lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64)
+            }
+            _ => f64::NAN,
+        }
+    }
+}
+
+/// The final estimate.
+#[derive(Clone, Debug, Serialize)]
+pub struct FinalReport {
+    /// Forward gamma at the last epoch, arcmin.
+    pub gamma_arcmin: f64,
+    /// Its sigma, arcmin.
+    pub gamma_sigma_arcmin: f64,
+    /// Forward state at the last epoch (SI).
+    pub x: Vec<f64>,
+    /// Its sigma (SI).
+    pub sigma: Vec<f64>,
+}
+
+/// The report JSON of one run (INTERFACES.md: `epochs`, `observability.rank`,
+/// `observability.states`, …).
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// Tool version.
+    pub version: &'static str,
+    /// Input file.
+    pub input: String,
+    /// Output file.
+    pub output: String,
+    /// Model kind.
+    pub model: &'static str,
+    /// State names.
+    pub state_names: Vec<&'static str>,
+    /// Epochs written: measured plus coast.
+    pub epochs: usize,
+    /// Whether smoothing ran.
+    pub smoothed: bool,
+    /// First and last epoch time, s (sensor time).
+    pub time_span_s: [f64; 2],
+    /// Observability.
+    pub observability: ObservabilityReport,
+    /// GNSS accounting.
+    pub gnss: GnssReport,
+    /// Per input topic.
+    pub channels: BTreeMap<String, ChannelReport>,
+    /// Final forward estimate.
+    #[serde(rename = "final")]
+    pub final_estimate: FinalReport,
+    /// Heading errors against `/truth` (simulated logs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<TruthReport>,
+    /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
+    pub peak_rss_kb: Option<u64>,
+}
+
+/// The process's peak resident set size, kB, from `/proc/self/status` (Linux only).
+pub fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Names the non-negligible components of a direction.
+pub(crate) fn named_components(names: &[&'static str], d: &[f64]) -> BTreeMap<&'static str, f64> {
+    names
+        .iter()
+        .zip(d.iter())
+        .filter(|(_, v)| v.abs() >= 1e-6)
+        .map(|(&n, &v)| (n, v))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AbsHistogram;
+
+    #[test]
+    pub(crate) fn histogram_quantiles_are_at_most_one_percent_high() {
+        let mut h = AbsHistogram::default();
+        assert_eq!(h.quantile(0.95), None);
+        // |x| counts: the signs do not matter.
+        for k in 1..=1000 {
+            h.add(if k % 2 == 0 { k as f64 } else { -(k as f64) });
+        }
+        let p95 = h.quantile(0.95).unwrap();
+        assert!((950.0..=950.0 * 1.01).contains(&p95), "{p95}");
+        let p50 = h.quantile(0.5).unwrap();
+        assert!((500.0..=505.0).contains(&p50), "{p50}");
+        // Never above the largest value; tiny and huge values land in the end bins.
+        assert_eq!(h.quantile(1.0), Some(1000.0));
+        let mut z = AbsHistogram::default();
+        for x in [0.0, 1e-9, f64::NAN, 1e9] {
+            z.add(x);
+        }
+        assert_eq!(z.n, 3);
+        assert_eq!(z.quantile(0.5), Some(1e-6));
+        assert_eq!(z.quantile(1.0), Some(1e9));
+    }
+}
