@@ -1,17 +1,24 @@
-//! The estimate stage: epochs from the source through the forward filter (and into the
-//! smoother's tape), the observability checks and the GNSS accounting; then the backward pass.
+//! The estimate stage: epochs from the source through the forward filter (and onto the
+//! smoother's tape), the observability checks, the GNSS accounting and the truth metrics; then
+//! the backward pass.
 
 use std::path::Path;
 
+use dgkf_core::epoch::MAX_DG_GAP_NS;
+use dgkf_core::units::{ns_to_s, seconds};
+use dgkf_core::Epoch;
 use dgkf_filter::gate::nis_threshold;
-use dgkf_filter::kalman::Estimate;
+use dgkf_filter::ins::row_major;
+use dgkf_filter::kalman::{Estimate, UpdateOutcome};
 use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
 use dgkf_filter::observability::{analyse, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
-use dgkf_nav::{EpochExtra, EpochSource};
+use dgkf_filter::FilterError;
+use dgkf_nav::EpochSource;
 use dgkf_reader::samples::Role;
-use dgkf_reader::{Epoch, ReadError, SampleStream};
+use dgkf_reader::{ReadError, Sample, SampleStream};
 use dgkf_writer::WriteError;
+use nalgebra::SVector;
 
 use crate::batch::Batcher;
 use crate::config::Settings;
@@ -19,8 +26,7 @@ use crate::process::{ProcessError, ProcessOptions, Summary};
 use crate::read::{ReadItem, ReaderStage};
 use crate::report::{ErrorStats, GnssReport, TruthReport, TruthTrack};
 use crate::tape::FileTape;
-use crate::write::{corrected_heading_deg, OutRecord, AUX, AUX_RAW_HEADING, AUX_TRUTH_HEADING};
-use dgkf_core::epoch::MAX_DG_GAP_NS;
+use crate::write::{corrected_heading_deg, OutRecord, Track};
 
 /// The `--gnss-outage` windows, anchored at the first GNSS record once it is seen.
 #[derive(Clone, Debug, Default)]
@@ -35,7 +41,7 @@ impl Outages {
         let Some(first) = self.first_gnss_ns else {
             return false;
         };
-        let rel_s = (t_ns - first) as f64 * 1e-9;
+        let rel_s = ns_to_s(t_ns - first);
         self.windows_s
             .iter()
             .any(|&(start, duration)| rel_s >= start && rel_s < start + duration)
@@ -48,21 +54,341 @@ pub const OBS_EVERY: usize = 100;
 /// Relative tolerance of the observability rank.
 pub const OBS_TOLERANCE: f64 = 1e-9;
 
-pub(crate) fn epoch_input(e: &Epoch, default_sigma: f64) -> EpochInput {
+/// Smoothed epochs per block sent to the writer.
+const SMOOTHED_BLOCK: usize = 1024;
+
+/// The model's input at an epoch.
+pub(crate) fn epoch_input(e: &Epoch) -> EpochInput {
+    let platform = e.platform.as_ref();
     EpochInput {
         time_ns: e.time_ns,
-        time_s: dgkf_reader::epochs::seconds(e.time_ns),
-        latitude_rad: e.gnss.latitude_deg.to_radians(),
-        gnss_velocity_north_mps: e.gnss.velocity_north_mps,
-        gnss_velocity_east_mps: e.gnss.velocity_east_mps,
-        gnss_velocity_sigma_mps: e.gnss.velocity_sigma_mps.unwrap_or(default_sigma),
+        time_s: seconds(e.time_ns),
+        latitude_rad: e.nav.latitude_deg.to_radians(),
+        gnss_velocity_north_mps: e.nav.velocity_north_mps(),
+        gnss_velocity_east_mps: e.nav.velocity_east_mps(),
+        gnss_velocity_sigma_mps: e.gnss.map_or(f64::NAN, |g| g.velocity_sigma_mps),
         dg_accel_mps2: e.dg.accel_mps2,
         dg_velocity_mps: e.dg.velocity_mps,
         control: e.dg.control,
-        accel_east_mps2: 0.0,
-        dg_accel_east_mps2: e.dg.east.map_or(0.0, |a| a[0]),
-        dg_velocity_east_mps: e.dg.east.map_or(0.0, |a| a[1]),
-        ..Default::default()
+        accel_east_mps2: e.accel_en_mps2[0],
+        accel_north_mps2: e.accel_en_mps2[1],
+        dg_accel_east_mps2: e.dg.east.map_or(0.0, |c| c.accel_mps2),
+        dg_velocity_east_mps: e.dg.east.map_or(0.0, |c| c.velocity_mps),
+        body_to_platform: platform.map_or([0.0; 9], |p| row_major(&p.body_to_platform)),
+        zero_rate: platform
+            .and_then(|p| p.zero_rate)
+            .map(|z| (z.residual_radps, z.sigma_radps)),
+        position_residual: e
+            .gnss
+            .and_then(|g| g.position_residual)
+            .map(|p| ([p.north_m, p.east_m], p.sigma_m)),
+        levelled_attitude: platform
+            .and_then(|p| p.levelled_attitude)
+            .map(|m| row_major(&m)),
+    }
+}
+
+/// The worst observability over the log, checked every [`OBS_EVERY`] measured epochs.
+struct ObservabilityWatch<const N: usize> {
+    scale: SVector<f64, N>,
+    worst: Option<(Observability<N>, i64)>,
+    rank_max: usize,
+    evaluated: usize,
+}
+
+impl<const N: usize> ObservabilityWatch<N> {
+    fn check<Mo: Model<N, M>, const M: usize>(&mut self, model: &Mo, e: &EpochInput) {
+        let o = analyse(
+            &model.system_matrix(e),
+            &model.measurement(e).h,
+            &self.scale,
+            OBS_TOLERANCE,
+        );
+        self.rank_max = self.rank_max.max(o.rank);
+        self.evaluated += 1;
+        if self.worst.as_ref().is_none_or(|(w, _)| o.rank < w.rank) {
+            self.worst = Some((o, e.time_ns));
+        }
+    }
+}
+
+/// The forward pass over the log: filter, tape, accounting.
+struct Estimator<'a, Mo, const N: usize, const M: usize> {
+    model: &'a Mo,
+    kf: ForwardFilter<'a, Mo, N, M>,
+    smoother: Option<RtsSmoother<FileTape, N, { Track::LEN }>>,
+    settings: &'a Settings,
+    path: &'a Path,
+    smooth: bool,
+    gnss: GnssReport,
+    nis_sum: f64,
+    epochs: usize,
+    truth: TruthTrack,
+    outages: Outages,
+    raw_err: ErrorStats,
+    fwd_err: ErrorStats,
+    last_measured_ns: Option<i64>,
+    span_ns: Option<(i64, i64)>,
+    observability: ObservabilityWatch<N>,
+    last: Option<Estimate<N>>,
+}
+
+impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M> {
+    fn new(
+        model: &'a Mo,
+        closed_loop: bool,
+        settings: &'a Settings,
+        options: &ProcessOptions,
+        path: &'a Path,
+    ) -> Result<Self, ProcessError> {
+        // The software DG is not gated here: on real logs its innovations carry more than the
+        // receiver's sigma (an unrecorded lever arm, IMU/GNSS timing), so a chi-square gate
+        // rejects good updates by the hundred; it rejects gross GNSS errors itself, against the
+        // mechanisation (`[imu] outlier_velocity_mps`, docs/strapdown.md).
+        let gate_nis = if closed_loop {
+            None
+        } else {
+            nis_threshold(settings.gate_sigma, M)
+        };
+        let smoother = if options.smooth {
+            let tape =
+                FileTape::new(record_len(N, Track::LEN)).map_err(|source| WriteError::Io {
+                    path: std::env::temp_dir(),
+                    source,
+                })?;
+            Some(RtsSmoother::new(tape))
+        } else {
+            None
+        };
+        let outages = Outages {
+            windows_s: options.gnss_outages.clone(),
+            first_gnss_ns: None,
+        };
+        let gnss = GnssReport {
+            gate_nis,
+            outages_s: outages.windows_s.iter().map(|&(a, d)| [a, d]).collect(),
+            ..Default::default()
+        };
+        Ok(Estimator {
+            model,
+            kf: ForwardFilter::new(model, gate_nis),
+            smoother,
+            settings,
+            path,
+            smooth: options.smooth,
+            gnss,
+            nis_sum: 0.0,
+            epochs: 0,
+            truth: TruthTrack::default(),
+            raw_err: ErrorStats::new(&outages),
+            fwd_err: ErrorStats::new(&outages),
+            outages,
+            last_measured_ns: None,
+            span_ns: None,
+            observability: ObservabilityWatch {
+                scale: model.initial_covariance().diagonal().map(f64::sqrt),
+                worst: None,
+                rank_max: 0,
+                evaluated: 0,
+            },
+            last: None,
+        })
+    }
+
+    fn filter_error(&self, time_ns: i64) -> impl Fn(FilterError) -> ProcessError + '_ {
+        move |source| ProcessError::Filter {
+            path: self.path.to_path_buf(),
+            time_s: ns_to_s(time_ns),
+            source,
+        }
+    }
+
+    /// A decoded sample: truth is tracked, GNSS inside an outage window dropped, the rest fed
+    /// to the source, and every epoch it then has ready estimated.
+    fn sample<S: EpochSource>(
+        &mut self,
+        sample: Sample,
+        source: &mut S,
+        sink: &mut Batcher<OutRecord<N, M>>,
+    ) -> Result<(), ProcessError> {
+        match &sample {
+            Sample::Truth(t) => self.truth.push(t.time_ns, t.heading_deg),
+            Sample::Gnss(g) => {
+                self.outages.first_gnss_ns.get_or_insert(g.time_ns);
+                if self.outages.contains(g.time_ns) {
+                    self.gnss.dropped_in_outages += 1;
+                    return Ok(());
+                }
+            }
+            _ => {}
+        }
+        source.push(&sample);
+        while let Some(e) = source.pop() {
+            self.epoch(e, source, sink)?;
+        }
+        Ok(())
+    }
+
+    /// One epoch: the filter step (and the closed loop's feedback), the accounting, the
+    /// forward records and the smoother's tape.
+    fn epoch<S: EpochSource>(
+        &mut self,
+        mut e: Epoch,
+        source: &mut S,
+        sink: &mut Batcher<OutRecord<N, M>>,
+    ) -> Result<(), ProcessError> {
+        if self.model.uses_east_channel() && e.dg.east.is_none() {
+            return Err(ProcessError::NoEastChannel {
+                path: self.path.to_path_buf(),
+                model: self.settings.kind.name(),
+                time_s: ns_to_s(e.time_ns),
+            });
+        }
+        let ei = epoch_input(&e);
+        let step = self
+            .kf
+            .step_with(&ei, e.measured())
+            .map_err(self.filter_error(e.time_ns))?;
+        if source.closed_loop() {
+            // The correction goes into the mechanisation; the filter restarts from zero error.
+            // The posterior written and smoothed below is the pre-reset one.
+            source.feedback(self.kf.take_state().as_slice());
+        }
+        self.epochs += 1;
+        self.span_ns = Some(
+            self.span_ns
+                .map_or((e.time_ns, e.time_ns), |(a, _)| (a, e.time_ns)),
+        );
+        if e.measured() && self.gnss.epochs.is_multiple_of(OBS_EVERY) {
+            self.observability.check(self.model, &ei);
+        }
+        self.account(e.time_ns, step.update.as_ref());
+
+        let post = step.posterior;
+        e.truth_heading_deg = self.truth.at(e.time_ns);
+        let track = Track::of(&e);
+        let gamma_rad = post.x[self.model.gamma_index()];
+        let in_outage = self.outages.contains(e.time_ns);
+        self.raw_err.add(
+            e.time_ns,
+            track.raw_heading_deg,
+            track.truth_heading_deg,
+            in_outage,
+        );
+        self.fwd_err.add(
+            e.time_ns,
+            corrected_heading_deg(track.raw_heading_deg, gamma_rad),
+            track.truth_heading_deg,
+            in_outage,
+        );
+        if let Some(s) = self.smoother.as_mut() {
+            s.push(
+                e.time_ns,
+                step.transition.as_ref().map(|(phi, prior)| (phi, prior)),
+                &post,
+                track.to_tape(),
+            )
+            .map_err(|source| ProcessError::Filter {
+                path: self.path.to_path_buf(),
+                time_s: ns_to_s(e.time_ns),
+                source,
+            })?;
+        }
+        sink.send(OutRecord::Forward {
+            time_ns: e.time_ns,
+            x: post.x.into(),
+            sigma: post.sigma().into(),
+            update: step
+                .update
+                .map(|u| (u.innovation.into(), u.nis, u.rejected)),
+            track,
+            best: !self.smooth,
+        })?;
+        self.last = Some(post);
+        Ok(())
+    }
+
+    /// GNSS accounting of one epoch: measured or coasted, rejected, NIS, longest gap.
+    fn account(&mut self, time_ns: i64, update: Option<&UpdateOutcome<M>>) {
+        let Some(u) = update else {
+            self.gnss.coast_epochs += 1;
+            return;
+        };
+        if let Some(previous) = self.last_measured_ns {
+            self.gnss.longest_gap_s = self.gnss.longest_gap_s.max(ns_to_s(time_ns - previous));
+        }
+        self.last_measured_ns = Some(time_ns);
+        self.gnss.epochs += 1;
+        if u.rejected {
+            self.gnss.rejected += 1;
+        } else {
+            self.nis_sum += u.nis;
+        }
+    }
+
+    /// End of input: what the source could not use, the errors that explain an empty result,
+    /// the backward pass, the summary.
+    fn finish<S: EpochSource>(
+        mut self,
+        source: &mut S,
+        stream: &SampleStream,
+        sink: &mut Batcher<OutRecord<N, M>>,
+        progress: &crate::progress::Progress,
+    ) -> Result<Summary<N>, ProcessError> {
+        let counts = source.finish();
+        let gnss = &mut self.gnss;
+        gnss.dropped_before_first_dg = counts.dropped_before_first_dg;
+        gnss.dropped_after_last_dg = counts.dropped_after_last_dg;
+        gnss.dropped_in_dg_gap = counts.dropped_in_dg_gap;
+        gnss.position_updates = counts.position_updates;
+        gnss.outliers_rejected = counts.outliers_rejected;
+        if let Some(e) = missing_roles(stream, self.settings, source.closed_loop(), self.path) {
+            return Err(e);
+        }
+        let (Some((first_ns, last_ns)), Some(last), Some(worst)) =
+            (self.span_ns, self.last, self.observability.worst.take())
+        else {
+            return Err(ProcessError::NoEpochs {
+                path: self.path.to_path_buf(),
+                reason: no_epochs_reason(&self.gnss, self.settings, source.closed_loop()),
+            });
+        };
+        let accepted = self.gnss.epochs - self.gnss.rejected;
+        self.gnss.nis_mean = if accepted > 0 {
+            self.nis_sum / accepted as f64
+        } else {
+            0.0
+        };
+        progress.phase("smoothing");
+        let smoothed_err = match self.smoother.take() {
+            Some(sm) => Some(smooth_out::<_, N, M>(
+                sm,
+                sink,
+                self.path,
+                self.model.gamma_index(),
+                &self.outages,
+            )?),
+            None => None,
+        };
+        let truth = match (self.raw_err.metric(), self.fwd_err.metric()) {
+            (Some(raw), Some(forward)) => Some(TruthReport {
+                raw,
+                forward,
+                smoothed: smoothed_err.and_then(|s| s.metric()),
+            }),
+            _ => None,
+        };
+        Ok(Summary {
+            epochs: self.epochs,
+            truth,
+            gnss: self.gnss,
+            first_ns,
+            last_ns,
+            last,
+            worst,
+            rank_max: self.observability.rank_max,
+            evaluated: self.observability.evaluated,
+        })
     }
 }
 
@@ -76,172 +402,7 @@ pub(crate) fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: 
     options: &ProcessOptions,
     path: &Path,
 ) -> Result<(Summary<N>, SampleStream), ProcessError> {
-    let progress = reader.progress;
-    let filter_err = |time_ns: i64| {
-        move |source| ProcessError::Filter {
-            path: path.to_path_buf(),
-            time_s: time_ns as f64 * 1e-9,
-            source,
-        }
-    };
-    // The software DG is not gated here: on real logs its innovations carry more than the
-    // receiver's sigma (an unrecorded lever arm, IMU/GNSS timing), so a chi-square gate rejects
-    // good updates by the hundred; it rejects gross GNSS errors itself, against the
-    // mechanisation (`[imu] outlier_velocity_mps`, docs/strapdown.md).
-    let gate_nis = if source.closed_loop() {
-        None
-    } else {
-        nis_threshold(settings.gate_sigma, M)
-    };
-    let mut kf = ForwardFilter::new(model, gate_nis);
-    let mut smoother = if options.smooth {
-        let tape = FileTape::new(record_len(N, AUX)).map_err(|source| WriteError::Io {
-            path: std::env::temp_dir(),
-            source,
-        })?;
-        Some(RtsSmoother::<_, N, AUX>::new(tape))
-    } else {
-        None
-    };
-    let scale = model.initial_covariance().diagonal().map(f64::sqrt);
-
-    let mut gnss = GnssReport {
-        gate_nis,
-        ..Default::default()
-    };
-    let mut nis_sum = 0.0;
-    let mut accel = dgkf_filter::accel::AccelFromGnss::new(settings.accel_filter_tau_s);
-    let mut accel_north = dgkf_filter::accel::AccelFromGnss::new(settings.accel_filter_tau_s);
-    let needs_east = model.uses_east_channel();
-    let mut epochs = 0usize;
-    let mut truth_track = TruthTrack::default();
-    let mut outages = Outages {
-        windows_s: options.gnss_outages.clone(),
-        first_gnss_ns: None,
-    };
-    gnss.outages_s = outages.windows_s.iter().map(|&(a, d)| [a, d]).collect();
-    let (mut raw_err, mut fwd_err) = (ErrorStats::new(&outages), ErrorStats::new(&outages));
-    let mut last_measured: Option<i64> = None;
-    let mut first_last: Option<(i64, i64)> = None;
-    let mut worst: Option<(Observability<N>, i64)> = None;
-    let mut rank_max = 0;
-    let mut evaluated = 0;
-    let mut last_estimate: Option<Estimate<N>> = None;
-
-    let mut handle_epoch = |(e, extra): (Epoch, EpochExtra),
-                            source: &mut S,
-                            sink: &mut Batcher<OutRecord<N, M>>,
-                            truth_track: &mut TruthTrack,
-                            outages: &Outages|
-     -> Result<(), ProcessError> {
-        let e = &e;
-        if needs_east && e.dg.east.is_none() {
-            return Err(ProcessError::NoEastChannel {
-                path: path.to_path_buf(),
-                model: settings.kind.name(),
-                time_s: e.time_ns as f64 * 1e-9,
-            });
-        }
-        let mut ei = epoch_input(e, settings.default_velocity_sigma_mps);
-        ei.body_to_platform = extra.body_to_platform;
-        ei.zero_rate = extra.zero_rate;
-        ei.position_residual = extra.position_residual;
-        ei.levelled_attitude = extra.levelled_attitude;
-        (ei.accel_east_mps2, ei.accel_north_mps2) = if let Some([a_e, a_n]) = extra.accel_enu_mps2 {
-            (a_e, a_n)
-        } else if e.measured {
-            (
-                accel.update(ei.time_s, ei.gnss_velocity_east_mps),
-                accel_north.update(ei.time_s, ei.gnss_velocity_north_mps),
-            )
-        } else {
-            (accel.current(), accel_north.current())
-        };
-        let step = kf
-            .step_with(&ei, e.measured)
-            .map_err(filter_err(ei.time_ns))?;
-        if source.closed_loop() {
-            // The correction goes into the mechanisation; the filter restarts from zero error.
-            // The posterior written and smoothed below is the pre-reset one.
-            source.feedback(kf.take_state().as_slice());
-        }
-        epochs += 1;
-        first_last =
-            Some(first_last.map_or((ei.time_ns, ei.time_ns), |(first, _)| (first, ei.time_ns)));
-        if e.measured && gnss.epochs.is_multiple_of(OBS_EVERY) {
-            let o = analyse(
-                &model.system_matrix(&ei),
-                &model.measurement(&ei).h,
-                &scale,
-                OBS_TOLERANCE,
-            );
-            rank_max = rank_max.max(o.rank);
-            evaluated += 1;
-            if worst.as_ref().is_none_or(|(w, _)| o.rank < w.rank) {
-                worst = Some((o, ei.time_ns));
-            }
-        }
-        match &step.update {
-            Some(u) => {
-                if let Some(previous) = last_measured {
-                    let gap_s = (ei.time_ns - previous) as f64 * 1e-9;
-                    gnss.longest_gap_s = gnss.longest_gap_s.max(gap_s);
-                }
-                last_measured = Some(ei.time_ns);
-                gnss.epochs += 1;
-                if u.rejected {
-                    gnss.rejected += 1;
-                } else {
-                    nis_sum += u.nis;
-                }
-            }
-            None => gnss.coast_epochs += 1,
-        }
-        let post = step.posterior;
-        let truth_heading = truth_track.at(ei.time_ns);
-        let gi = model.gamma_index();
-        let in_outage = outages.contains(ei.time_ns);
-        raw_err.add(ei.time_ns, e.dg.heading_deg, truth_heading, in_outage);
-        fwd_err.add(
-            ei.time_ns,
-            corrected_heading_deg(e.dg.heading_deg, post.x[gi]),
-            truth_heading,
-            in_outage,
-        );
-        let aux = [
-            e.dg.heading_deg,
-            e.gnss.latitude_deg,
-            e.gnss.longitude_deg,
-            e.gnss.altitude_m,
-            e.gnss.velocity_east_mps,
-            e.gnss.velocity_north_mps,
-            e.gnss.velocity_up_mps,
-            if e.measured { 1.0 } else { 0.0 },
-            truth_heading,
-        ];
-        if let Some(s) = smoother.as_mut() {
-            s.push(
-                ei.time_ns,
-                step.transition.as_ref().map(|(phi, prior)| (phi, prior)),
-                &post,
-                aux,
-            )
-            .map_err(filter_err(ei.time_ns))?;
-        }
-        sink.send(OutRecord::Forward {
-            time_ns: ei.time_ns,
-            x: post.x.into(),
-            sigma: post.sigma().into(),
-            update: step
-                .update
-                .map(|u| (u.innovation.into(), u.nis, u.rejected)),
-            aux,
-            best: !options.smooth,
-        })?;
-        last_estimate = Some(post);
-        Ok(())
-    };
-
+    let mut estimator = Estimator::new(model, source.closed_loop(), settings, options, path)?;
     let mut transforms = Vec::new();
     for item in reader.rx.iter().flatten() {
         match item? {
@@ -250,25 +411,10 @@ pub(crate) fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: 
             ReadItem::Item(dgkf_reader::Item::Raw(raw)) => sink.send(OutRecord::Copy(raw))?,
             ReadItem::Item(dgkf_reader::Item::Chunk(c)) => sink.send(OutRecord::Chunk(c))?,
             ReadItem::Item(dgkf_reader::Item::Sample(sample)) => {
-                if let dgkf_reader::Sample::Truth(t) = &sample {
-                    truth_track.push(t.time_ns, t.heading_deg);
-                }
-                if let dgkf_reader::Sample::Gnss(g) = &sample {
-                    if outages.first_gnss_ns.is_none() {
-                        outages.first_gnss_ns = Some(g.time_ns);
-                    }
-                    if outages.contains(g.time_ns) {
-                        gnss.dropped_in_outages += 1;
-                        continue;
-                    }
-                }
-                if matches!(sample, dgkf_reader::Sample::Imu(_)) {
+                if matches!(sample, Sample::Imu(_)) {
                     source.transforms(&transforms);
                 }
-                source.push(&sample);
-                while let Some(e) = source.pop() {
-                    handle_epoch(e, source, sink, &mut truth_track, &outages)?;
-                }
+                estimator.sample(sample, source, sink)?;
             }
         }
     }
@@ -278,13 +424,17 @@ pub(crate) fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: 
             source: std::io::Error::other("the reader thread panicked"),
         })
     })?;
-    let counts = source.finish();
-    gnss.dropped_before_first_dg = counts.dropped_before_first_dg;
-    gnss.dropped_after_last_dg = counts.dropped_after_last_dg;
-    gnss.dropped_in_dg_gap = counts.dropped_in_dg_gap;
-    gnss.position_updates = counts.position_updates;
-    gnss.outliers_rejected = counts.outliers_rejected;
+    let summary = estimator.finish(source, &stream, sink, reader.progress)?;
+    Ok((summary, stream))
+}
 
+/// The error for a log without a channel the run needs, listing what the file has.
+fn missing_roles(
+    stream: &SampleStream,
+    settings: &Settings,
+    closed_loop: bool,
+    path: &Path,
+) -> Option<ProcessError> {
     let claimed = stream.claimed();
     let looked_for = |what: &str, schemas: &str, topic: &Option<String>| {
         let by_topic = topic
@@ -301,7 +451,7 @@ pub(crate) fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: 
             &settings.topics.gnss,
         ));
     }
-    if source.closed_loop() {
+    if closed_loop {
         if !claimed.contains_key(&Role::Imu) {
             missing.push(looked_for(
                 "IMU",
@@ -323,98 +473,58 @@ pub(crate) fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: 
             ),
         });
     }
-    if !missing.is_empty() {
-        let channels: Vec<String> = stream
-            .stats()
-            .iter()
-            .map(|(t, st)| {
-                format!(
-                    "{t} ({})",
-                    if st.schema.is_empty() {
-                        "no schema"
-                    } else {
-                        &st.schema
-                    }
-                )
-            })
-            .collect();
-        return Err(ProcessError::MissingRole {
-            path: path.to_path_buf(),
-            missing: missing.join(" and "),
-            channels: if channels.is_empty() {
-                "none".into()
-            } else {
-                channels.join(", ")
-            },
-        });
+    if missing.is_empty() {
+        return None;
     }
-    let (Some((first_ns, last_ns)), Some(last), Some(worst)) = (first_last, last_estimate, worst)
-    else {
-        return Err(ProcessError::NoEpochs {
-            path: path.to_path_buf(),
-            reason: if source.closed_loop() {
-                format!(
-                    "the GNSS speed never exceeded {} m/s ([imu] align_speed_mps) on a steady course, so the software DG never took its initial heading from the GNSS course",
-                    settings.software.align_speed_mps
-                )
-            } else {
-                format!(
-                    "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",
-                    gnss.dropped_before_first_dg,
-                    gnss.dropped_after_last_dg,
-                    gnss.dropped_in_dg_gap,
-                    MAX_DG_GAP_NS as f64 * 1e-9
-                )
-            },
-        });
-    };
-    let accepted = gnss.epochs - gnss.rejected;
-    gnss.nis_mean = if accepted > 0 {
-        nis_sum / accepted as f64
-    } else {
-        0.0
-    };
-    progress.phase("smoothing");
-    let smoothed_err = match smoother {
-        Some(sm) => Some(smooth_out::<_, N, M>(
-            sm,
-            sink,
-            path,
-            model.gamma_index(),
-            &outages,
-        )?),
-        None => None,
-    };
-    let truth = match (raw_err.metric(), fwd_err.metric()) {
-        (Some(raw), Some(forward)) => Some(TruthReport {
-            raw,
-            forward,
-            smoothed: smoothed_err.and_then(|s| s.metric()),
-        }),
-        _ => None,
-    };
-    Ok((
-        Summary {
-            epochs,
-            truth,
-            gnss,
-            first_ns,
-            last_ns,
-            last,
-            worst,
-            rank_max,
-            evaluated,
+    let channels: Vec<String> = stream
+        .stats()
+        .iter()
+        .map(|(t, st)| {
+            format!(
+                "{t} ({})",
+                if st.schema.is_empty() {
+                    "no schema"
+                } else {
+                    &st.schema
+                }
+            )
+        })
+        .collect();
+    Some(ProcessError::MissingRole {
+        path: path.to_path_buf(),
+        missing: missing.join(" and "),
+        channels: if channels.is_empty() {
+            "none".into()
+        } else {
+            channels.join(", ")
         },
-        stream,
-    ))
+    })
+}
+
+/// Why a log with every channel gave no epoch.
+fn no_epochs_reason(gnss: &GnssReport, settings: &Settings, closed_loop: bool) -> String {
+    if closed_loop {
+        format!(
+            "the GNSS speed never exceeded {} m/s ([imu] align_speed_mps) on a steady course, so the software DG never took its initial heading from the GNSS course",
+            settings.software.align_speed_mps
+        )
+    } else {
+        format!(
+            "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",
+            gnss.dropped_before_first_dg,
+            gnss.dropped_after_last_dg,
+            gnss.dropped_in_dg_gap,
+            ns_to_s(MAX_DG_GAP_NS)
+        )
+    }
 }
 
 /// Backward pass: smoothed epochs come out last-to-first. They go to the writer in blocks of
 /// [`SMOOTHED_BLOCK`] epochs, each block in time order, the latest block first — so the
 /// writer serialises while the backward pass goes on, in bounded memory. (MCAP readers order
 /// messages by log time through the chunk indexes; within a chunk the messages are in order.)
-pub(crate) fn smooth_out<T: Tape, const N: usize, const M: usize>(
-    smoother: RtsSmoother<T, N, AUX>,
+fn smooth_out<T: Tape, const N: usize, const M: usize>(
+    smoother: RtsSmoother<T, N, { Track::LEN }>,
     sink: &mut Batcher<OutRecord<N, M>>,
     path: &Path,
     gamma_index: usize,
@@ -436,17 +546,18 @@ pub(crate) fn smooth_out<T: Tape, const N: usize, const M: usize>(
     for s in smoother.finish().map_err(filter_err)? {
         let s = s.map_err(filter_err)?;
         let x = s.estimate.x;
+        let track = Track::from_tape(&s.aux);
         errors.add(
             s.time_ns,
-            corrected_heading_deg(s.aux[AUX_RAW_HEADING], x[gamma_index]),
-            s.aux[AUX_TRUTH_HEADING],
+            corrected_heading_deg(track.raw_heading_deg, x[gamma_index]),
+            track.truth_heading_deg,
             outages.contains(s.time_ns),
         );
         block.push(OutRecord::Smoothed {
             time_ns: s.time_ns,
             x: x.into(),
             sigma: s.estimate.sigma().into(),
-            aux: s.aux,
+            track,
         });
         if block.len() == SMOOTHED_BLOCK {
             send(&mut block, sink)?;
@@ -455,6 +566,3 @@ pub(crate) fn smooth_out<T: Tape, const N: usize, const M: usize>(
     send(&mut block, sink)?;
     Ok(errors)
 }
-
-/// Smoothed epochs per block sent to the writer.
-pub(crate) const SMOOTHED_BLOCK: usize = 1024;

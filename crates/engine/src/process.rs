@@ -12,9 +12,10 @@ use dgkf_filter::kalman::Estimate;
 use dgkf_filter::model::Model;
 use dgkf_filter::observability::Observability;
 use dgkf_filter::FilterError;
+use dgkf_nav::EpochAssembler;
 use dgkf_nav::EpochSource;
 use dgkf_reader::samples::{ChannelStats, Role};
-use dgkf_reader::{EpochAssembler, McapSource, ReadError, SampleStream, StreamOptions};
+use dgkf_reader::{McapSource, ReadError, SampleStream, StreamOptions};
 use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
 
 use crate::batch::Batcher;
@@ -23,7 +24,8 @@ use crate::estimate::{produce, OBS_TOLERANCE};
 use crate::progress::Progress;
 use crate::read::{heading_source, read_loop, ReaderStage};
 use crate::report::*;
-use crate::write::{write_loop, Channels, Out, OutRecord, RAD2ARCMIN};
+use crate::write::{write_loop, Channels, Out, OutRecord};
+use dgkf_core::units::RAD2ARCMIN;
 
 /// How `process` runs.
 #[derive(Clone, Debug, Default)]
@@ -114,7 +116,14 @@ pub fn process(
         settings.kind
     };
     let name = kind.name();
-    let dg = || EpochAssembler::new(MAX_DG_GAP_NS, COAST_INTERVAL_NS);
+    let dg = || {
+        EpochAssembler::new(
+            MAX_DG_GAP_NS,
+            COAST_INTERVAL_NS,
+            settings.default_velocity_sigma_mps,
+            settings.accel_filter_tau_s,
+        )
+    };
     // One call per model type (run is generic over the model's size).
     macro_rules! go {
         ($model:expr, $source:expr) => {
@@ -130,7 +139,7 @@ pub fn process(
             Ins {
                 params: settings.ins,
             },
-            dgkf_nav::SoftwareDg::new(settings.software)
+            dgkf_nav::SoftwareDg::new(settings.software, settings.default_velocity_sigma_mps)
         ),
     }
 }

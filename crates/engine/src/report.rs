@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use dgkf_reader::epochs::{heading_difference_deg, lerp_heading_deg};
+use dgkf_core::units::{heading_difference_deg, lerp_heading_deg};
 
 use crate::estimate::Outages;
 
@@ -208,12 +208,18 @@ impl ErrorStats {
     }
 
     /// Adds `estimate − truth` (deg, wrapped) at `time_ns`, also to the outage metric when
-    /// `in_outage`; NaN truth is skipped. Epochs may come in any order (the smoother's come
+    /// `in_outage`; epochs without truth are skipped. Epochs may come in any order (the smoother's come
     /// in blocks, latest block first).
-    pub(crate) fn add(&mut self, time_ns: i64, estimate_deg: f64, truth_deg: f64, in_outage: bool) {
-        if !truth_deg.is_finite() {
+    pub(crate) fn add(
+        &mut self,
+        time_ns: i64,
+        estimate_deg: f64,
+        truth_deg: Option<f64>,
+        in_outage: bool,
+    ) {
+        let Some(truth_deg) = truth_deg else {
             return;
-        }
+        };
         let err_arcmin = heading_difference_deg(estimate_deg, truth_deg) * 60.0;
         self.sum_sq += err_arcmin * err_arcmin;
         self.n += 1;
@@ -261,18 +267,18 @@ impl TruthTrack {
         self.records.push_back((time_ns, heading_deg));
     }
 
-    /// The heading at `t` (epochs come in time order), or NaN when `t` is outside the records;
-    /// records before the one at or just before `t` are dropped.
-    pub(crate) fn at(&mut self, t: i64) -> f64 {
+    /// The heading at `t` (epochs come in time order), or None when `t` is outside the
+    /// records; records before the one at or just before `t` are dropped.
+    pub(crate) fn at(&mut self, t: i64) -> Option<f64> {
         while self.records.len() >= 2 && self.records[1].0 <= t {
             self.records.pop_front();
         }
         match (self.records.front(), self.records.get(1)) {
-            (Some(&(t0, h0)), _) if t0 == t => h0,
+            (Some(&(t0, h0)), _) if t0 == t => Some(h0),
             (Some(&(t0, h0)), Some(&(t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
-                lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64)
+                Some(lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64))
             }
-            _ => f64::NAN,
+            _ => None,
         }
     }
 }

@@ -1,15 +1,12 @@
 //! The write stage: what the writer thread is asked to write, and how each epoch becomes
 //! the output channels' messages.
 
+use dgkf_core::earth::Spherical;
+use dgkf_core::units::{RAD2ARCMIN, RAD2DEG};
+use dgkf_core::{Epoch, NavState};
 use dgkf_reader::samples::Skipped;
 use dgkf_writer::messages::{self, Heading, Time};
 use dgkf_writer::{AtomicFile, McapOut, WriteError};
-
-pub(crate) const RAD2DEG: f64 = 180.0 / std::f64::consts::PI;
-
-pub(crate) const RAD2ARCMIN: f64 = RAD2DEG * 60.0;
-
-pub(crate) const EARTH_RADIUS_FOR_POSE_M: f64 = 6_371_000.0;
 
 /// The corrected heading `raw − γ̂` (deg, in [0, 360)) — the one formula behind the heading
 /// channels and the truth metrics.
@@ -17,28 +14,63 @@ pub(crate) fn corrected_heading_deg(raw_heading_deg: f64, gamma_rad: f64) -> f64
     (raw_heading_deg - gamma_rad * RAD2DEG).rem_euclid(360.0)
 }
 
-/// Numbers carried through the smoother with each epoch.
-pub(crate) const AUX: usize = 9;
+/// What the output records carry of an epoch beside its estimate: the DG's raw heading, where
+/// the vehicle was, whether GNSS measured it, and the true heading when the log has one. The
+/// smoother's tape stores it with each epoch ([`Track::to_tape`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Track {
+    pub(crate) raw_heading_deg: f64,
+    pub(crate) nav: NavState,
+    pub(crate) measured: bool,
+    pub(crate) truth_heading_deg: Option<f64>,
+}
 
-pub(crate) const AUX_RAW_HEADING: usize = 0;
+impl Track {
+    /// f64s per track on the smoother's tape.
+    pub(crate) const LEN: usize = 9;
 
-pub(crate) const AUX_LAT: usize = 1;
+    pub(crate) fn of(e: &Epoch) -> Self {
+        Track {
+            raw_heading_deg: e.dg.heading_deg,
+            nav: e.nav,
+            measured: e.measured(),
+            truth_heading_deg: e.truth_heading_deg,
+        }
+    }
 
-pub(crate) const AUX_LON: usize = 2;
+    /// The tape's encoding: raw heading, latitude, longitude, altitude, velocity east, north,
+    /// up, 1/0 for measured/coast, true heading or NaN.
+    pub(crate) fn to_tape(self) -> [f64; Self::LEN] {
+        let n = &self.nav;
+        let [ve, vn, vu] = n.velocity_enu_mps;
+        [
+            self.raw_heading_deg,
+            n.latitude_deg,
+            n.longitude_deg,
+            n.altitude_m,
+            ve,
+            vn,
+            vu,
+            if self.measured { 1.0 } else { 0.0 },
+            self.truth_heading_deg.unwrap_or(f64::NAN),
+        ]
+    }
 
-pub(crate) const AUX_ALT: usize = 3;
-
-pub(crate) const AUX_VE: usize = 4;
-
-pub(crate) const AUX_VN: usize = 5;
-
-pub(crate) const AUX_VU: usize = 6;
-
-/// 1.0 for a measured epoch, 0.0 for a coast epoch.
-pub(crate) const AUX_MEASURED: usize = 7;
-
-/// True heading at the epoch from `/truth`, deg (NaN without truth).
-pub(crate) const AUX_TRUTH_HEADING: usize = 8;
+    /// Decodes [`Track::to_tape`].
+    pub(crate) fn from_tape(a: &[f64; Self::LEN]) -> Self {
+        Track {
+            raw_heading_deg: a[0],
+            nav: NavState {
+                latitude_deg: a[1],
+                longitude_deg: a[2],
+                altitude_m: a[3],
+                velocity_enu_mps: [a[4], a[5], a[6]],
+            },
+            measured: a[7] != 0.0,
+            truth_heading_deg: (!a[8].is_nan()).then_some(a[8]),
+        }
+    }
+}
 
 pub(crate) struct Channels {
     pub(crate) fwd_heading: u16,
@@ -100,15 +132,16 @@ impl Out<'_> {
         &mut self,
         time_ns: i64,
         heading_deg: f64,
-        aux: &[f64; AUX],
+        track: &Track,
     ) -> Result<(), WriteError> {
-        if aux[AUX_MEASURED] == 0.0 {
+        if !track.measured {
             return Ok(());
         }
         let t = Time::from_ns(time_ns);
         let log_ns = time_ns.max(0) as u64;
         let heading = heading_deg.to_radians();
-        let (lat, lon, alt) = (aux[AUX_LAT], aux[AUX_LON], aux[AUX_ALT]);
+        let n = &track.nav;
+        let (lat, lon, alt) = (n.latitude_deg, n.longitude_deg, n.altitude_m);
         let fix = messages::LocationFix {
             timestamp: t,
             frame_id: "gnss",
@@ -119,17 +152,17 @@ impl Out<'_> {
             position_covariance_type: 0,
             heading,
             velocity: messages::Vector3 {
-                x: aux[AUX_VE],
-                y: aux[AUX_VN],
-                z: aux[AUX_VU],
+                x: n.velocity_enu_mps[0],
+                y: n.velocity_enu_mps[1],
+                z: n.velocity_enu_mps[2],
             },
         };
         self.mcap.json(self.ch.location, log_ns, &fix)?;
         let o = *self.origin.get_or_insert([lat, lon, alt]);
         // Local ENU about the first fix (flat-Earth, metres).
         let position = messages::Vector3 {
-            x: (lon - o[1]).to_radians() * o[0].to_radians().cos() * EARTH_RADIUS_FOR_POSE_M,
-            y: (lat - o[0]).to_radians() * EARTH_RADIUS_FOR_POSE_M,
+            x: (lon - o[1]).to_radians() * o[0].to_radians().cos() * Spherical::DEFAULT.radius_m,
+            y: (lat - o[0]).to_radians() * Spherical::DEFAULT.radius_m,
             z: alt - o[2],
         };
         let pose = messages::PoseInFrame {
@@ -175,7 +208,7 @@ pub(crate) enum OutRecord<const N: usize, const M: usize> {
         sigma: [f64; N],
         /// Innovation, NIS, rejected (None for a coast epoch).
         update: Option<([f64; M], f64, bool)>,
-        aux: [f64; AUX],
+        track: Track,
         best: bool,
     },
     /// A smoothed epoch (heading, state, location, pose).
@@ -183,7 +216,7 @@ pub(crate) enum OutRecord<const N: usize, const M: usize> {
         time_ns: i64,
         x: [f64; N],
         sigma: [f64; N],
-        aux: [f64; AUX],
+        track: Track,
     },
 }
 
@@ -209,7 +242,7 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                     x,
                     sigma,
                     update,
-                    aux,
+                    track,
                     best,
                 } => {
                     let channels = (out.ch.fwd_heading, out.ch.fwd_state);
@@ -219,7 +252,7 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                         &x,
                         &sigma,
                         gamma_index,
-                        aux[AUX_RAW_HEADING],
+                        track.raw_heading_deg,
                     )?;
                     if let Some((innovation, nis, rejected)) = update {
                         out.mcap.json(
@@ -234,14 +267,14 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                         )?;
                     }
                     if best {
-                        out.location_and_pose(time_ns, heading, &aux)?;
+                        out.location_and_pose(time_ns, heading, &track)?;
                     }
                 }
                 OutRecord::Smoothed {
                     time_ns,
                     x,
                     sigma,
-                    aux,
+                    track,
                 } => {
                     let channels = out
                         .ch
@@ -253,9 +286,9 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                         &x,
                         &sigma,
                         gamma_index,
-                        aux[AUX_RAW_HEADING],
+                        track.raw_heading_deg,
                     )?;
-                    out.location_and_pose(time_ns, heading, &aux)?;
+                    out.location_and_pose(time_ns, heading, &track)?;
                 }
             }
         }

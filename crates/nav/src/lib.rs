@@ -15,12 +15,14 @@
 
 #![deny(missing_docs)]
 
+pub mod assembler;
 pub mod mounting;
 pub mod software_dg;
 pub mod source;
 pub mod strapdown;
 
+pub use assembler::{interpolate, Dropped, EpochAssembler};
 pub use mounting::Mounting;
 pub use software_dg::{SoftwareDg, SoftwareDgSettings};
-pub use source::{EpochExtra, EpochSource, SourceCounts};
+pub use source::{EpochSource, SourceCounts};
 pub use strapdown::{level_from_specific_force, Earth, Strapdown};

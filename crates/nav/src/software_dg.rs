@@ -14,13 +14,17 @@
 
 use std::collections::VecDeque;
 
+use dgkf_core::epoch::COAST_INTERVAL_NS;
+use dgkf_core::units::heading_difference_deg;
+use dgkf_core::{
+    DgReading, EastChannel, Epoch, GnssMeasurement, NavState, Platform, PositionResidual, ZeroRate,
+};
 use dgkf_filter::ins::idx;
-use dgkf_reader::{DgAt, Epoch, GnssSample, ImuSample, Sample};
+use dgkf_reader::{GnssSample, ImuSample, Sample};
 use nalgebra::Vector3;
 
-use crate::source::{EpochExtra, EpochSource, SourceCounts};
+use crate::source::{EpochSource, SourceCounts};
 use crate::{level_from_specific_force, Mounting, Strapdown};
-use dgkf_core::epoch::COAST_INTERVAL_NS;
 
 /// The outlier check applies within this of the last measured epoch, ns.
 const OUTLIER_RECENT_NS: i64 = 2_000_000_000;
@@ -89,6 +93,8 @@ impl Default for SoftwareDgSettings {
 /// The software DG.
 pub struct SoftwareDg {
     settings: SoftwareDgSettings,
+    /// GNSS velocity sigma for records without one, m/s.
+    default_velocity_sigma_mps: f64,
     mounting: Mounting,
     mounting_fixed: bool,
     level: (Vector3<f64>, Vector3<f64>, usize),
@@ -101,7 +107,7 @@ pub struct SoftwareDg {
     aligned: bool,
     interval: Interval,
     last_epoch_ns: Option<i64>,
-    ready: VecDeque<(Epoch, EpochExtra)>,
+    ready: VecDeque<Epoch>,
     /// Epochs with a GNSS position measurement.
     positions_used: usize,
     /// GNSS records rejected as outliers.
@@ -118,10 +124,12 @@ pub struct SoftwareDg {
 
 impl SoftwareDg {
     /// A software DG; its mounting is `settings.mounting`, else `/tf_static`'s when it comes,
-    /// else the identity.
-    pub fn new(settings: SoftwareDgSettings) -> Self {
+    /// else the identity. GNSS records without a velocity sigma get
+    /// `default_velocity_sigma_mps`.
+    pub fn new(settings: SoftwareDgSettings, default_velocity_sigma_mps: f64) -> Self {
         SoftwareDg {
             settings,
+            default_velocity_sigma_mps,
             mounting_fixed: settings.mounting.is_some(),
             mounting: settings.mounting.unwrap_or_else(Mounting::identity),
             level: (Vector3::zeros(), Vector3::zeros(), 0),
@@ -221,15 +229,15 @@ impl SoftwareDg {
         // A coast epoch every second without GNSS (after alignment).
         if let (true, Some(last)) = (self.aligned, self.last_epoch_ns) {
             if s.time_ns - last >= COAST_INTERVAL_NS {
-                let mut g = self.latest_gnss.expect("aligned on a GNSS record");
                 let sd = self.sd.as_ref().expect("levelled");
-                g.time_ns = s.time_ns;
-                g.latitude_deg = sd.latitude_rad.to_degrees();
-                g.longitude_deg = sd.longitude_rad.to_degrees();
-                g.velocity_north_mps = sd.velocity_enu_mps.y;
-                g.velocity_east_mps = sd.velocity_enu_mps.x;
-                g.position_sigma_m = None;
-                self.epoch(g, false);
+                // Where the mechanisation is: no GNSS record to say otherwise.
+                let nav = NavState {
+                    latitude_deg: sd.latitude_rad.to_degrees(),
+                    longitude_deg: sd.longitude_rad.to_degrees(),
+                    altitude_m: sd.height_m,
+                    velocity_enu_mps: sd.velocity_enu_mps.into(),
+                };
+                self.epoch(s.time_ns, nav, None);
             }
         }
     }
@@ -241,7 +249,7 @@ impl SoftwareDg {
         let course_rate = previous.map_or(f64::INFINITY, |p| {
             let dt = (g.time_ns - p.time_ns) as f64 * 1e-9;
             let before = p.velocity_east_mps.atan2(p.velocity_north_mps).to_degrees();
-            let d = dgkf_reader::epochs::heading_difference_deg(course, before).abs();
+            let d = heading_difference_deg(course, before).abs();
             if dt > 0.0 {
                 d / dt
             } else {
@@ -266,7 +274,7 @@ impl SoftwareDg {
             }
             // Heading from the course: γ = reading − course, removed from the platform; the
             // velocity integrated with the unknown heading is replaced by GNSS's.
-            let gamma = dgkf_reader::epochs::heading_difference_deg(sd.heading_deg(), course);
+            let gamma = heading_difference_deg(sd.heading_deg(), course);
             let psi = Vector3::new(0.0, 0.0, gamma.to_radians());
             sd.remove_platform_error(&psi);
             // The levelled attitude, turned like the platform, for the first epoch's prior.
@@ -302,10 +310,11 @@ impl SoftwareDg {
             }
         }
         self.last_measured_ns = Some(g.time_ns);
-        self.epoch(*g, true);
+        self.epoch(g.time_ns, g.nav(), Some(g));
     }
 
-    fn epoch(&mut self, g: GnssSample, measured: bool) {
+    /// An epoch at `time_ns`: measured with GNSS record `fix`, or a coast epoch (`None`).
+    fn epoch(&mut self, time_ns: i64, nav: NavState, fix: Option<&GnssSample>) {
         let sd = self.sd.as_ref().expect("levelled");
         let n = self.interval.n.max(1) as f64;
         let f = if self.interval.n > 0 {
@@ -316,7 +325,7 @@ impl SoftwareDg {
         // The mechanisation stands at the last IMU sample, up to one IMU interval before the
         // epoch: velocity and position are carried forward to the epoch's time.
         let lag_s = self.previous.map_or(0.0, |(t, _, _)| {
-            (g.time_ns - t).clamp(0, 50_000_000) as f64 * 1e-9
+            (time_ns - t).clamp(0, 50_000_000) as f64 * 1e-9
         });
         // The antenna's offset and velocity from the IMU's: C_nb r and C_nb (ω_nb × r).
         let (arm_enu, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &self.rate_nb_b, sd);
@@ -324,63 +333,70 @@ impl SoftwareDg {
             sd.velocity_enu_mps.x + sd.specific_force_enu_mps2.x * lag_s + v_arm.x,
             sd.velocity_enu_mps.y + sd.specific_force_enu_mps2.y * lag_s + v_arm.y,
         );
-        let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
-        let zero_rate = (measured && speed < self.settings.stop_speed_mps && self.interval.n > 0)
-            .then(|| {
-                (
-                    self.interval.z_rate_residual / n,
-                    GYRO_SAMPLE_SIGMA_RADPS / n.sqrt(),
-                )
+        let zero_rate = fix
+            .filter(|g| {
+                let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
+                speed < self.settings.stop_speed_mps && self.interval.n > 0
+            })
+            .map(|_| ZeroRate {
+                residual_radps: self.interval.z_rate_residual / n,
+                sigma_radps: GYRO_SAMPLE_SIGMA_RADPS / n.sqrt(),
             });
-        let position_residual = match g.position_sigma_m {
-            Some(sigma)
-                if measured
-                    && self.settings.use_positions
-                    && sigma <= self.settings.position_sigma_max_m =>
-            {
+        let position_residual = fix
+            .and_then(|g| g.position_sigma_m.map(|sigma| (g, sigma)))
+            .filter(|&(_, sigma)| {
+                self.settings.use_positions && sigma <= self.settings.position_sigma_max_m
+            })
+            .map(|(g, sigma_m)| {
                 let (r_n, r_e) = sd.earth.radii_m(sd.latitude_rad);
                 let h = sd.height_m;
-                let north = (sd.latitude_rad - g.latitude_deg.to_radians()) * (r_n + h)
-                    + sd.velocity_enu_mps.y * lag_s
-                    + arm_enu.y;
-                let east = (sd.longitude_rad - g.longitude_deg.to_radians())
-                    * (r_e + h)
-                    * sd.latitude_rad.cos()
-                    + sd.velocity_enu_mps.x * lag_s
-                    + arm_enu.x;
-                Some(([north, east], sigma))
-            }
-            _ => None,
-        };
+                PositionResidual {
+                    north_m: (sd.latitude_rad - g.latitude_deg.to_radians()) * (r_n + h)
+                        + sd.velocity_enu_mps.y * lag_s
+                        + arm_enu.y,
+                    east_m: (sd.longitude_rad - g.longitude_deg.to_radians())
+                        * (r_e + h)
+                        * sd.latitude_rad.cos()
+                        + sd.velocity_enu_mps.x * lag_s
+                        + arm_enu.x,
+                    sigma_m,
+                }
+            });
         self.positions_used += usize::from(position_residual.is_some());
-        let body_to_platform = dgkf_filter::ins::row_major(&sd.c_nb());
-        let epoch = Epoch {
-            time_ns: g.time_ns,
-            gnss: g,
-            dg: DgAt {
+        self.ready.push_back(Epoch {
+            time_ns,
+            nav,
+            gnss: fix.map(|g| GnssMeasurement {
+                velocity_north_mps: g.velocity_north_mps,
+                velocity_east_mps: g.velocity_east_mps,
+                velocity_sigma_mps: g
+                    .velocity_sigma_mps
+                    .unwrap_or(self.default_velocity_sigma_mps),
+                position_residual,
+            }),
+            dg: DgReading {
                 heading_deg: sd.heading_deg(),
                 accel_mps2: f.y,
                 velocity_mps: v_n,
                 control: [0.0; 3],
-                east: Some([f.x, v_e]),
+                east: Some(EastChannel {
+                    accel_mps2: f.x,
+                    velocity_mps: v_e,
+                }),
             },
-            measured,
-        };
-        self.ready.push_back((
-            epoch,
-            EpochExtra {
-                body_to_platform,
+            accel_en_mps2: [f.x, f.y],
+            platform: Some(Platform {
+                body_to_platform: sd.c_nb(),
                 zero_rate,
-                accel_enu_mps2: Some([f.x, f.y]),
-                position_residual,
                 levelled_attitude: self
                     .levelled
                     .take()
-                    .map(|q| dgkf_filter::ins::row_major(&q.to_rotation_matrix().into_inner())),
-            },
-        ));
+                    .map(|q| q.to_rotation_matrix().into_inner()),
+            }),
+            truth_heading_deg: None,
+        });
         self.interval = Interval::default();
-        self.last_epoch_ns = Some(g.time_ns);
+        self.last_epoch_ns = Some(time_ns);
     }
 }
 
@@ -392,7 +408,7 @@ impl EpochSource for SoftwareDg {
             _ => {}
         }
     }
-    fn pop(&mut self) -> Option<(Epoch, EpochExtra)> {
+    fn pop(&mut self) -> Option<Epoch> {
         self.ready.pop_front()
     }
     fn finish(&mut self) -> SourceCounts {

@@ -1,16 +1,14 @@
 //! Reads MCAP logs for dgkf: streams the file record by record (never the whole file),
 //! decodes the native `dgkf.*` JSON channels, finds each channel's role by schema name (or by
 //! a configured topic), puts samples in sensor-time order and pairs GNSS epochs with the
-//! directional-gyro record interpolated at their time.
+//! directional-gyro record interpolated at their time (crates/nav pairs them into epochs).
 #![deny(missing_docs)]
 
 pub mod cdr;
-pub mod epochs;
 pub mod info;
 pub mod samples;
 pub mod source;
 
-pub use epochs::{DgAt, Epoch, EpochAssembler};
 pub use samples::{
     ChannelStats, DgSample, GnssSample, ImuSample, Item, Role, RoleFinder, Sample, SampleStream,
     StreamOptions, Topics, TruthSample,

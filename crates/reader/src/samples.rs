@@ -4,6 +4,7 @@ use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::path::PathBuf;
 
+use dgkf_core::{DgReading, EastChannel, NavState};
 use serde::Deserialize;
 
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
@@ -147,17 +148,9 @@ impl Topics {
 pub struct DgSample {
     /// Sensor time, ns.
     pub time_ns: i64,
-    /// DG heading reading, deg clockwise from north in [0, 360).
-    pub heading_deg: f64,
-    /// Accelerometer along H, m/s².
-    pub accel_mps2: f64,
-    /// Integrator output along H, m/s.
-    pub velocity_mps: f64,
-    /// Applied control `[beta rad/s, gamma rad/s, velocity m/s²]` (zero when absent).
-    pub control: [f64; 3],
-    /// The east channel when the record has one: `[accelerometer m/s², integrator m/s]` along
-    /// the horizontal axis orthogonal to H (`accel_east_mps2`, `velocity_east_mps`).
-    pub east: Option<[f64; 2]>,
+    /// The reading (heading in [0, 360), zero control when absent, the east channel when the
+    /// record has both `accel_east_mps2` and `velocity_east_mps`).
+    pub dg: DgReading,
 }
 
 /// A GNSS velocity record.
@@ -183,6 +176,22 @@ pub struct GnssSample {
     /// (a NavSatFix at the same time with a known covariance, or the native
     /// `position_sigma_m`); None: the position only gives the latitude.
     pub position_sigma_m: Option<f64>,
+}
+
+impl GnssSample {
+    /// Where the record says the vehicle is.
+    pub fn nav(&self) -> NavState {
+        NavState {
+            latitude_deg: self.latitude_deg,
+            longitude_deg: self.longitude_deg,
+            altitude_m: self.altitude_m,
+            velocity_enu_mps: [
+                self.velocity_east_mps,
+                self.velocity_north_mps,
+                self.velocity_up_mps,
+            ],
+        }
+    }
 }
 
 /// A simulator truth record.
@@ -465,7 +474,10 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                 m.velocity_east_mps.unwrap_or(0.0),
             ])?;
             let east = match (m.accel_east_mps2, m.velocity_east_mps) {
-                (Some(a), Some(v)) => Some([a, v]),
+                (Some(accel_mps2), Some(velocity_mps)) => Some(EastChannel {
+                    accel_mps2,
+                    velocity_mps,
+                }),
                 (None, None) => None,
                 _ => {
                     return Err(Bad::new(
@@ -475,12 +487,14 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
                 }
             };
             Ok(Sample::Dg(DgSample {
-                east,
                 time_ns: m.timestamp.ns()?,
-                heading_deg: m.heading_deg.rem_euclid(360.0),
-                accel_mps2: m.accel_mps2,
-                velocity_mps: m.velocity_mps,
-                control: [c.beta_radps, c.gamma_radps, c.velocity_mps2],
+                dg: DgReading {
+                    heading_deg: m.heading_deg.rem_euclid(360.0),
+                    accel_mps2: m.accel_mps2,
+                    velocity_mps: m.velocity_mps,
+                    control: [c.beta_radps, c.gamma_radps, c.velocity_mps2],
+                    east,
+                },
             }))
         }
         Role::Gnss => {
@@ -1011,13 +1025,13 @@ mod tests {
             panic!()
         };
         assert_eq!(s.time_ns, 1_000_000_500);
-        assert_eq!(s.heading_deg, 350.0);
-        assert_eq!(s.control, [0.0; 3]);
+        assert_eq!(s.dg.heading_deg, 350.0);
+        assert_eq!(s.dg.control, [0.0; 3]);
         let d = br#"{"timestamp":{"sec":1,"nsec":0},"heading_deg":10,"accel_mps2":0,"velocity_mps":3,"control":{"beta_radps":1e-5,"gamma_radps":2e-5,"velocity_mps2":3e-3}}"#;
         let Sample::Dg(s) = decode(Role::Dg, "json", d).unwrap() else {
             panic!()
         };
-        assert_eq!(s.control, [1e-5, 2e-5, 3e-3]);
+        assert_eq!(s.dg.control, [1e-5, 2e-5, 3e-3]);
     }
 
     #[test]

@@ -15,12 +15,14 @@ pub mod rng;
 
 use std::path::Path;
 
+use dgkf_core::units::seconds;
+use dgkf_core::{DgReading, EastChannel};
 use dgkf_filter::accel::AccelFromGnss;
 use dgkf_filter::dg15::{self, Dg15, Dg15Consistent, Dg15Params, EastParams};
 use dgkf_filter::dg9::{Dg9, Dg9Consistent, DgParams};
 use dgkf_filter::disc::discretize;
 use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
-use dgkf_reader::epochs::{interpolate, seconds};
+use dgkf_nav::interpolate;
 use dgkf_reader::{DgSample, GnssSample};
 use dgkf_writer::messages::Time;
 use dgkf_writer::{AtomicFile, McapOut};
@@ -777,34 +779,36 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         let u = [k[0] * x[0], k[1] * x[1], k[2] * x[2]];
         let mut dg = DgSample {
             time_ns: t_ns,
-            heading_deg: (heading + xt[1].to_degrees()).rem_euclid(360.0),
-            accel_mps2: params.gravity_mps2 * xt[0]
-                + xt[7]
-                + xt[8]
-                + rng.normal() * params.accel_noise_sigma_mps2,
-            velocity_mps: match scenario.integrator {
-                Integrator::Projection => vn * xt[1].cos() - ve * xt[1].sin() + xt[2],
-                Integrator::Linearised => vn - ve * xt[1] + xt[2],
-                Integrator::Physical => vn + xt[2],
+            dg: DgReading {
+                heading_deg: (heading + xt[1].to_degrees()).rem_euclid(360.0),
+                accel_mps2: params.gravity_mps2 * xt[0]
+                    + xt[7]
+                    + xt[8]
+                    + rng.normal() * params.accel_noise_sigma_mps2,
+                velocity_mps: match scenario.integrator {
+                    Integrator::Projection => vn * xt[1].cos() - ve * xt[1].sin() + xt[2],
+                    Integrator::Linearised => vn - ve * xt[1] + xt[2],
+                    Integrator::Physical => vn + xt[2],
+                },
+                control: if closed { device_u } else { u },
+                // The east channel: accelerometer g·alpha + dae_c + dae_r + noise along the axis
+                // orthogonal to H, integrator v·e (+ dv_e) in the same three truths.
+                east: east.then(|| {
+                    use dg15::idx::{ALPHA, DAE_C, DAE_R, DV_E};
+                    let g = xt[1];
+                    EastChannel {
+                        accel_mps2: params.gravity_mps2 * xt[ALPHA]
+                            + xt[DAE_C]
+                            + xt[DAE_R]
+                            + rng.normal() * params15.east.accel_noise_sigma_mps2,
+                        velocity_mps: match scenario.integrator {
+                            Integrator::Projection => ve * g.cos() + vn * g.sin() + xt[DV_E],
+                            Integrator::Linearised => ve + vn * g + xt[DV_E],
+                            Integrator::Physical => ve + xt[DV_E],
+                        },
+                    }
+                }),
             },
-            control: if closed { device_u } else { u },
-            // The east channel: accelerometer g·alpha + dae_c + dae_r + noise along the axis
-            // orthogonal to H, integrator v·e (+ dv_e) in the same three truths.
-            east: east.then(|| {
-                use dg15::idx::{ALPHA, DAE_C, DAE_R, DV_E};
-                let g = xt[1];
-                [
-                    params.gravity_mps2 * xt[ALPHA]
-                        + xt[DAE_C]
-                        + xt[DAE_R]
-                        + rng.normal() * params15.east.accel_noise_sigma_mps2,
-                    match scenario.integrator {
-                        Integrator::Projection => ve * g.cos() + vn * g.sin() + xt[DV_E],
-                        Integrator::Linearised => ve + vn * g + xt[DV_E],
-                        Integrator::Physical => ve + xt[DV_E],
-                    },
-                ]
-            }),
         };
         if let (Some(g), Some(prev)) = (gnss_now.take(), previous_dg) {
             // A device epoch: the DG as `process` interpolates it, the filter step, the new
@@ -825,7 +829,10 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 accel_east_mps2: 0.0,
                 ..Default::default()
             };
-            let [dg_accel_east_mps2, dg_velocity_east_mps] = at.east.unwrap_or_default();
+            let EastChannel {
+                accel_mps2: dg_accel_east_mps2,
+                velocity_mps: dg_velocity_east_mps,
+            } = at.east.unwrap_or_default();
             let e = EpochInput {
                 accel_east_mps2: device_accel.update(seconds(t_ns), g.velocity_east_mps),
                 accel_north_mps2: device_accel_north.update(seconds(t_ns), g.velocity_north_mps),
@@ -841,7 +848,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
                 0.0
             };
             device_u = [kc[0] * xh[0] - comp, kc[1] * xh[1], kc[2] * xh[2]];
-            dg.control = device_u;
+            dg.dg.control = device_u;
             let held = interpolate(&prev, &dg, t_ns).control;
             device.set_last_control(held);
             anchor = Some((t_ns, x_ctrl, EpochInput { control: held, ..e }));
@@ -861,16 +868,16 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         previous_dg = Some(dg);
         let mut rec = serde_json::json!({
             "timestamp": Time::from_ns(t_ns),
-            "heading_deg": dg.heading_deg,
-            "accel_mps2": dg.accel_mps2,
-            "velocity_mps": dg.velocity_mps,
+            "heading_deg": dg.dg.heading_deg,
+            "accel_mps2": dg.dg.accel_mps2,
+            "velocity_mps": dg.dg.velocity_mps,
         });
-        if let Some([a, v]) = dg.east {
-            rec["accel_east_mps2"] = a.into();
-            rec["velocity_east_mps"] = v.into();
+        if let Some(east) = dg.dg.east {
+            rec["accel_east_mps2"] = east.accel_mps2.into();
+            rec["velocity_east_mps"] = east.velocity_mps.into();
         }
         if k != [0.0; 3] || closed {
-            let c = dg.control;
+            let c = dg.dg.control;
             rec["control"] =
                 serde_json::json!({"beta_radps": c[0], "gamma_radps": c[1], "velocity_mps2": c[2]});
         }

@@ -1,36 +1,15 @@
-//! Pairs each GNSS epoch with the directional-gyro record interpolated at its time.
+//! The hardware DG's epoch source: each GNSS record paired with the DG record interpolated
+//! at its time, coast epochs inside GNSS outages, and the vehicle acceleration from GNSS
+//! velocity differences that the consistent-form models read.
 
 use std::collections::VecDeque;
 
-use crate::samples::{DgSample, GnssSample, Sample};
+use dgkf_core::units::{lerp_heading_deg, seconds};
+use dgkf_core::{DgReading, EastChannel, Epoch, GnssMeasurement};
+use dgkf_filter::accel::AccelFromGnss;
+use dgkf_reader::{DgSample, GnssSample, Sample};
 
-/// The DG record linearly interpolated at a GNSS epoch (heading across the 0/360 wrap).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DgAt {
-    /// Heading reading, deg in [0, 360).
-    pub heading_deg: f64,
-    /// Accelerometer along H, m/s².
-    pub accel_mps2: f64,
-    /// Integrator output, m/s.
-    pub velocity_mps: f64,
-    /// Control `[beta rad/s, gamma rad/s, velocity m/s²]`.
-    pub control: [f64; 3],
-    /// East channel `[accelerometer m/s², integrator m/s]` when both records have one.
-    pub east: Option<[f64; 2]>,
-}
-
-/// A GNSS epoch with the DG interpolated at its time.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Epoch {
-    /// Epoch time, ns.
-    pub time_ns: i64,
-    /// The GNSS record at the epoch; for a coast epoch the last one before it.
-    pub gnss: GnssSample,
-    /// The DG at that time.
-    pub dg: DgAt,
-    /// False for a coast epoch (no GNSS record: predict only).
-    pub measured: bool,
-}
+use crate::source::{EpochSource, SourceCounts};
 
 /// Why a GNSS record produced no epoch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -43,31 +22,14 @@ pub enum Dropped {
     DgGap,
 }
 
-/// A sensor time in seconds as the model uses it: `sec + nsec·1e-9` in f64, exactly as
-/// the reference implementation computes it, so that interpolation weights and intervals
-/// agree to the last bit (MODEL.md "Discretisation"; the f64 rounding, ~2e-7 s at today's
-/// Unix times, is far below any effect on the estimate, but not below the 1e-4 arcmin bar of
-/// a state-by-state comparison).
-pub fn seconds(time_ns: i64) -> f64 {
-    time_ns.div_euclid(1_000_000_000) as f64 + time_ns.rem_euclid(1_000_000_000) as f64 * 1e-9
-}
-
-/// `a − b` in degrees, wrapped to [−180, 180).
-pub fn heading_difference_deg(a: f64, b: f64) -> f64 {
-    (a - b + 180.0).rem_euclid(360.0) - 180.0
-}
-
-/// The heading a fraction `w` of the way from `a` to `b` (deg) the short way round, in [0, 360).
-pub fn lerp_heading_deg(a: f64, b: f64, w: f64) -> f64 {
-    (a + w * heading_difference_deg(b, a)).rem_euclid(360.0)
-}
-
-/// Linear interpolation of two DG records at `t_ns` (`a.time_ns ≤ t_ns ≤ b.time_ns`).
-pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
+/// Linear interpolation of two DG records at `t_ns` (`a.time_ns ≤ t_ns ≤ b.time_ns`), the
+/// heading across the 0/360 wrap; the east channel only when both records have one.
+pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgReading {
     let (ta, tb, t) = (seconds(a.time_ns), seconds(b.time_ns), seconds(t_ns));
     let w = if tb > ta { (t - ta) / (tb - ta) } else { 1.0 };
     let lerp = |x: f64, y: f64| x + w * (y - x);
-    DgAt {
+    let (a, b) = (&a.dg, &b.dg);
+    DgReading {
         heading_deg: lerp_heading_deg(a.heading_deg, b.heading_deg, w),
         accel_mps2: lerp(a.accel_mps2, b.accel_mps2),
         velocity_mps: lerp(a.velocity_mps, b.velocity_mps),
@@ -77,7 +39,10 @@ pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
             lerp(a.control[2], b.control[2]),
         ],
         east: match (a.east, b.east) {
-            (Some(x), Some(y)) => Some([lerp(x[0], y[0]), lerp(x[1], y[1])]),
+            (Some(x), Some(y)) => Some(EastChannel {
+                accel_mps2: lerp(x.accel_mps2, y.accel_mps2),
+                velocity_mps: lerp(x.velocity_mps, y.velocity_mps),
+            }),
             _ => None,
         },
     }
@@ -89,6 +54,8 @@ pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgAt {
 pub struct EpochAssembler {
     max_dg_gap_ns: i64,
     coast_interval_ns: i64,
+    default_velocity_sigma_mps: f64,
+    /// The last epoch's time and the GNSS record it was (coast epochs hold its position).
     last_epoch: Option<(i64, GnssSample)>,
     /// Coast epochs wait for the next GNSS epoch: only gaps *between* GNSS records are
     /// coasted (after the last record nothing is written).
@@ -97,26 +64,37 @@ pub struct EpochAssembler {
     waiting: VecDeque<GnssSample>,
     ready: VecDeque<Epoch>,
     dropped: Vec<(GnssSample, Dropped)>,
+    /// Vehicle acceleration (east, north) from GNSS velocity differences.
+    accel: [AccelFromGnss; 2],
 }
 
 impl EpochAssembler {
     /// An assembler that refuses to interpolate across DG gaps longer than `max_dg_gap_ns`
     /// and, when no GNSS record comes for `coast_interval_ns`, emits a coast epoch at the next
-    /// DG record (and every `coast_interval_ns` after), so outages are coasted through.
-    pub fn new(max_dg_gap_ns: i64, coast_interval_ns: i64) -> Self {
+    /// DG record (and every `coast_interval_ns` after), so outages are coasted through. GNSS
+    /// records without a velocity sigma get `default_velocity_sigma_mps`; the acceleration is
+    /// low-passed with time constant `accel_filter_tau_s`.
+    pub fn new(
+        max_dg_gap_ns: i64,
+        coast_interval_ns: i64,
+        default_velocity_sigma_mps: f64,
+        accel_filter_tau_s: f64,
+    ) -> Self {
         EpochAssembler {
             max_dg_gap_ns,
             coast_interval_ns,
+            default_velocity_sigma_mps,
             last_epoch: None,
             coasting: VecDeque::new(),
             previous_dg: None,
             waiting: VecDeque::new(),
             ready: VecDeque::new(),
             dropped: Vec::new(),
+            accel: [AccelFromGnss::new(accel_filter_tau_s); 2],
         }
     }
 
-    /// Feeds one sample (in time order). Truth samples are ignored here.
+    /// Feeds one sample (in time order). Truth and IMU samples are ignored here.
     pub fn push(&mut self, s: &Sample) {
         match s {
             Sample::Gnss(g) => {
@@ -139,9 +117,17 @@ impl EpochAssembler {
                         self.ready.append(&mut self.coasting);
                         self.ready.push_back(Epoch {
                             time_ns: g.time_ns,
-                            gnss: g,
+                            nav: g.nav(),
+                            gnss: Some(GnssMeasurement {
+                                velocity_north_mps: g.velocity_north_mps,
+                                velocity_east_mps: g.velocity_east_mps,
+                                velocity_sigma_mps: g
+                                    .velocity_sigma_mps
+                                    .unwrap_or(self.default_velocity_sigma_mps),
+                                position_residual: None,
+                            }),
                             dg: interpolate(&a, d, g.time_ns),
-                            measured: true,
+                            ..Default::default()
                         });
                         self.last_epoch = Some((g.time_ns, g));
                     }
@@ -151,15 +137,10 @@ impl EpochAssembler {
                     if self.waiting.is_empty() && d.time_ns - t_last >= self.coast_interval_ns {
                         self.coasting.push_back(Epoch {
                             time_ns: d.time_ns,
-                            gnss: g,
-                            dg: DgAt {
-                                heading_deg: d.heading_deg,
-                                accel_mps2: d.accel_mps2,
-                                velocity_mps: d.velocity_mps,
-                                control: d.control,
-                                east: d.east,
-                            },
-                            measured: false,
+                            nav: g.nav(),
+                            gnss: None,
+                            dg: d.dg,
+                            ..Default::default()
                         });
                         self.last_epoch = Some((d.time_ns, g));
                     }
@@ -179,14 +160,48 @@ impl EpochAssembler {
         }
     }
 
-    /// The next complete epoch.
+    /// The next complete epoch, with the vehicle acceleration from the GNSS velocities up to
+    /// it (held at a coast epoch).
     pub fn pop(&mut self) -> Option<Epoch> {
-        self.ready.pop_front()
+        let mut e = self.ready.pop_front()?;
+        let [east, north] = &mut self.accel;
+        e.accel_en_mps2 = match &e.gnss {
+            Some(g) => {
+                let t = seconds(e.time_ns);
+                [
+                    east.update(t, g.velocity_east_mps),
+                    north.update(t, g.velocity_north_mps),
+                ]
+            }
+            None => [east.current(), north.current()],
+        };
+        Some(e)
     }
 
     /// Takes the GNSS records dropped since the last call.
     pub fn take_dropped(&mut self) -> Vec<(GnssSample, Dropped)> {
         std::mem::take(&mut self.dropped)
+    }
+}
+
+impl EpochSource for EpochAssembler {
+    fn push(&mut self, sample: &Sample) {
+        EpochAssembler::push(self, sample)
+    }
+    fn pop(&mut self) -> Option<Epoch> {
+        EpochAssembler::pop(self)
+    }
+    fn finish(&mut self) -> SourceCounts {
+        EpochAssembler::finish(self);
+        let mut counts = SourceCounts::default();
+        for (_, why) in self.take_dropped() {
+            match why {
+                Dropped::BeforeFirstDg => counts.dropped_before_first_dg += 1,
+                Dropped::AfterLastDg => counts.dropped_after_last_dg += 1,
+                Dropped::DgGap => counts.dropped_in_dg_gap += 1,
+            }
+        }
+        counts
     }
 }
 
@@ -197,11 +212,13 @@ mod tests {
     fn dg(t: i64, h: f64) -> DgSample {
         DgSample {
             time_ns: t,
-            heading_deg: h,
-            accel_mps2: t as f64,
-            velocity_mps: 0.0,
-            control: [0.0, 1.0, 0.0],
-            east: None,
+            dg: DgReading {
+                heading_deg: h,
+                accel_mps2: t as f64,
+                velocity_mps: 0.0,
+                control: [0.0, 1.0, 0.0],
+                east: None,
+            },
         }
     }
     fn gnss(t: i64) -> GnssSample {
@@ -229,7 +246,7 @@ mod tests {
 
     #[test]
     fn coasts_through_gnss_outages() {
-        let mut a = EpochAssembler::new(100, 30);
+        let mut a = EpochAssembler::new(100, 30, 0.1, 0.0);
         a.push(&Sample::Dg(dg(0, 10.0)));
         a.push(&Sample::Gnss(gnss(5)));
         for t in (10..=100).step_by(10) {
@@ -242,7 +259,7 @@ mod tests {
         }
         a.finish();
         let times: Vec<(i64, bool)> = std::iter::from_fn(|| a.pop())
-            .map(|e| (e.time_ns, e.measured))
+            .map(|e| (e.time_ns, e.measured()))
             .collect();
         // Coasted inside the gap; nothing after the last GNSS record.
         assert_eq!(
@@ -259,7 +276,7 @@ mod tests {
 
     #[test]
     fn pairs_and_drops() {
-        let mut a = EpochAssembler::new(100, i64::MAX);
+        let mut a = EpochAssembler::new(100, i64::MAX, 0.1, 0.0);
         a.push(&Sample::Gnss(gnss(0)));
         a.push(&Sample::Dg(dg(1, 10.0)));
         a.push(&Sample::Gnss(gnss(5)));
@@ -269,7 +286,7 @@ mod tests {
         a.push(&Sample::Gnss(gnss(600)));
         a.finish();
         let e = a.pop().unwrap();
-        assert_eq!(e.gnss.time_ns, 5);
+        assert_eq!(e.time_ns, 5);
         assert!((e.dg.heading_deg - 14.0).abs() < 1e-12);
         assert!(a.pop().is_none());
         let d: Vec<_> = a.take_dropped().into_iter().map(|x| x.1).collect();
