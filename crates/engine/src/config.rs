@@ -2,8 +2,10 @@
 
 use std::path::Path;
 
+use dgkf_core::units::{ARCMIN, DEG, DEG_PER_H as DEG_H, RT_H};
 use dgkf_filter::dg15::EastParams;
 use dgkf_filter::dg9::DgParams;
+pub use dgkf_filter::kind::ModelKind;
 use serde::{Deserialize, Serialize};
 
 /// The whole configuration file.
@@ -98,9 +100,9 @@ pub struct MountingSection {
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelSection {
-    /// Model name: `dg9` (the seed paper's 9-state model), `dg9-consistent`, `dg15` and
-    /// `dg15-consistent` (with the east channel).
-    pub kind: String,
+    /// The model: `dg9` (the seed paper's 9-state model), `dg9-consistent`, `dg15` and
+    /// `dg15-consistent` (with the east channel), `ins` (strapdown IMU logs).
+    pub kind: ModelKind,
     /// Gravity, m/s².
     pub gravity_mps2: f64,
     /// Earth radius, m.
@@ -113,7 +115,7 @@ impl Default for ModelSection {
     fn default() -> Self {
         let p = DgParams::default();
         ModelSection {
-            kind: "dg9".into(),
+            kind: ModelKind::default(),
             gravity_mps2: p.gravity_mps2,
             earth_radius_m: p.earth_radius_m,
             earth_rate_radps: p.earth_rate_radps,
@@ -150,14 +152,17 @@ pub struct GyroSection {
 }
 
 impl Default for GyroSection {
+    /// [`DgParams::default`] in the section's units (the conversions round-trip exactly:
+    /// `defaults_come_from_the_models` checks it).
     fn default() -> Self {
+        let p = DgParams::default();
         GyroSection {
-            x_random_sigma_deg_h: 0.5,
-            x_random_tau_s: 300.0,
-            z_random_sigma_deg_h: 0.5,
-            z_random_tau_s: 300.0,
-            x_systematic_sigma0_deg_h: 2.0,
-            z_systematic_sigma0_deg_h: 2.0,
+            x_random_sigma_deg_h: p.gyro_x_random_sigma_radps / DEG_H,
+            x_random_tau_s: p.gyro_x_random_tau_s,
+            z_random_sigma_deg_h: p.gyro_z_random_sigma_radps / DEG_H,
+            z_random_tau_s: p.gyro_z_random_tau_s,
+            x_systematic_sigma0_deg_h: p.gyro_x_systematic_sigma0_radps / DEG_H,
+            z_systematic_sigma0_deg_h: p.gyro_z_systematic_sigma0_radps / DEG_H,
             y_random_sigma_deg_h: None,
             y_random_tau_s: None,
             y_systematic_sigma0_deg_h: None,
@@ -180,12 +185,14 @@ pub struct AccelSection {
 }
 
 impl Default for AccelSection {
+    /// [`DgParams::default`]'s accelerometer.
     fn default() -> Self {
+        let p = DgParams::default();
         AccelSection {
-            random_sigma_mps2: 0.002,
-            random_tau_s: 100.0,
-            systematic_sigma0_mps2: 0.01,
-            noise_sigma_mps2: 0.01,
+            random_sigma_mps2: p.accel_random_sigma_mps2,
+            random_tau_s: p.accel_random_tau_s,
+            systematic_sigma0_mps2: p.accel_systematic_sigma0_mps2,
+            noise_sigma_mps2: p.accel_noise_sigma_mps2,
         }
     }
 }
@@ -230,13 +237,15 @@ pub struct GnssSection {
 }
 
 impl Default for GnssSection {
+    /// The software DG's position use from [`dgkf_nav::SoftwareDgSettings::default`].
     fn default() -> Self {
+        let d = dgkf_nav::SoftwareDgSettings::default();
         GnssSection {
             velocity_sigma_mps: 0.1,
             gate_sigma: 5.0,
             accel_filter_tau_s: 1.0,
-            use_positions: true,
-            position_sigma_max_m: 0.5,
+            use_positions: d.use_positions,
+            position_sigma_max_m: d.position_sigma_max_m,
             time_offset_s: 0.0,
             antenna_lever_arm_m: [0.0; 3],
         }
@@ -262,11 +271,13 @@ pub struct InitialSection {
 }
 
 impl Default for InitialSection {
+    /// [`DgParams::default`]'s priors in the section's units.
     fn default() -> Self {
+        let p = DgParams::default();
         InitialSection {
-            beta_sigma_arcmin: 10.0,
-            gamma_sigma_arcmin: 120.0,
-            velocity_sigma_mps: 0.1,
+            beta_sigma_arcmin: p.initial_beta_sigma_rad / ARCMIN,
+            gamma_sigma_arcmin: p.initial_gamma_sigma_rad / ARCMIN,
+            velocity_sigma_mps: p.initial_velocity_sigma_mps,
             alpha_sigma_arcmin: None,
             east_velocity_sigma_mps: None,
         }
@@ -290,35 +301,6 @@ pub struct TopicsSection {
     /// Truth topic.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<String>,
-}
-
-/// The model kinds this build implements.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ModelKind {
-    /// The seed's 9-state model, paper form.
-    Dg9,
-    /// The same states in the consistent form (acceleration coupling, no γ in y2).
-    Dg9Consistent,
-    /// dg9 plus the east channel, paper form.
-    Dg15,
-    /// dg9 plus the east channel, consistent form.
-    Dg15Consistent,
-    /// The software DG of a strapdown IMU (issue 6): consistent form, both channels,
-    /// body-fixed IMU errors. Chosen automatically for IMU logs.
-    Ins,
-}
-
-impl ModelKind {
-    /// The `[model] kind` name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ModelKind::Dg9 => "dg9",
-            ModelKind::Dg9Consistent => "dg9-consistent",
-            ModelKind::Dg15 => "dg15",
-            ModelKind::Dg15Consistent => "dg15-consistent",
-            ModelKind::Ins => "ins",
-        }
-    }
 }
 
 /// A validated configuration, in SI units.
@@ -380,11 +362,6 @@ pub enum ConfigError {
     },
 }
 
-const DEG_H: f64 = std::f64::consts::PI / 180.0 / 3600.0;
-const DEG: f64 = std::f64::consts::PI / 180.0;
-/// √h in √s.
-const RT_H: f64 = 60.0;
-
 /// An optional key checked by [`check`] (None stays None).
 fn check_opt(key: &str, v: Option<f64>, positive: bool) -> Result<Option<f64>, String> {
     v.map(|v| check(key, v, positive)).transpose()
@@ -412,7 +389,17 @@ fn check(key: &str, v: f64, positive: bool) -> Result<f64, String> {
         Err(format!("{key} must be {what}, got {v}"))
     }
 }
-const ARCMIN: f64 = std::f64::consts::PI / 180.0 / 60.0;
+
+impl Settings {
+    /// The parameters of every model kind.
+    pub fn model_params(&self) -> dgkf_filter::kind::ModelParams {
+        dgkf_filter::kind::ModelParams {
+            dg: self.params,
+            east: self.east,
+            ins: self.ins,
+        }
+    }
+}
 
 impl Config {
     /// Reads and parses a TOML file.
@@ -588,18 +575,7 @@ impl Config {
             path: name.to_string(),
             message,
         };
-        let kind = match self.model.kind.as_str() {
-            "dg9" => ModelKind::Dg9,
-            "dg9-consistent" => ModelKind::Dg9Consistent,
-            "dg15" => ModelKind::Dg15,
-            "dg15-consistent" => ModelKind::Dg15Consistent,
-            "ins" => ModelKind::Ins,
-            other => {
-                return Err(invalid(format!(
-                "[model] kind = \"{other}\" is not known (available: \"dg9\", \"dg9-consistent\", \"dg15\", \"dg15-consistent\", \"ins\")"
-            )))
-            }
-        };
+        let kind = self.model.kind;
         let params = DgParams {
             gravity_mps2: self.model.gravity_mps2,
             earth_radius_m: self.model.earth_radius_m,
@@ -707,6 +683,28 @@ mod tests {
     }
 
     #[test]
+    fn defaults_come_from_the_models() {
+        let s = Config::default().settings("default").unwrap();
+        assert_eq!(s.params, DgParams::default());
+        assert_eq!(s.east, EastParams::like(&DgParams::default()));
+        assert_eq!(s.ins, dgkf_filter::ins::InsParams::default());
+        assert_eq!(s.software, dgkf_nav::SoftwareDgSettings::default());
+        // The sections show the defaults in their own units, as written in INTERFACES.md.
+        let c = Config::default();
+        assert_eq!(
+            [
+                c.gyro.x_random_sigma_deg_h,
+                c.gyro.x_systematic_sigma0_deg_h
+            ],
+            [0.5, 2.0]
+        );
+        assert_eq!(
+            [c.initial.beta_sigma_arcmin, c.initial.gamma_sigma_arcmin],
+            [10.0, 120.0]
+        );
+    }
+
+    #[test]
     fn defaults_and_units() {
         let c = Config::parse("[gyro]\nx_random_sigma_deg_h = 0.7\n", "c").unwrap();
         let s = c.settings("c").unwrap();
@@ -800,8 +798,9 @@ mod tests {
 
     #[test]
     fn bad_values_are_errors() {
-        let c = Config::parse("[model]\nkind = \"dg99\"\n", "c").unwrap();
-        assert!(c.settings("c").unwrap_err().to_string().contains("dg99"));
+        let e = Config::parse("[model]\nkind = \"dg99\"\n", "c").unwrap_err();
+        let e = e.to_string();
+        assert!(e.contains("dg99") && e.contains("dg15-consistent"), "{e}");
         let c = Config::parse("[accel]\nrandom_tau_s = 0.0\n", "c").unwrap();
         assert!(c.settings("c").is_err());
         let c = Config::parse("[initial]\ngamma_sigma_arcmin = 0.0\n", "c").unwrap();

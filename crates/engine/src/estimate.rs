@@ -205,10 +205,10 @@ impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M
 
     /// A decoded sample: truth is tracked, GNSS inside an outage window dropped, the rest fed
     /// to the source, and every epoch it then has ready estimated.
-    fn sample<S: EpochSource>(
+    fn sample(
         &mut self,
         sample: Sample,
-        source: &mut S,
+        source: &mut dyn EpochSource,
         sink: &mut Batcher<OutRecord<N, M>>,
     ) -> Result<(), ProcessError> {
         match &sample {
@@ -231,10 +231,10 @@ impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M
 
     /// One epoch: the filter step (and the closed loop's feedback), the accounting, the
     /// forward records and the smoother's tape.
-    fn epoch<S: EpochSource>(
+    fn epoch(
         &mut self,
         mut e: Epoch,
-        source: &mut S,
+        source: &mut dyn EpochSource,
         sink: &mut Batcher<OutRecord<N, M>>,
     ) -> Result<(), ProcessError> {
         if self.model.uses_east_channel() && e.dg.east.is_none() {
@@ -328,9 +328,9 @@ impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M
 
     /// End of input: what the source could not use, the errors that explain an empty result,
     /// the backward pass, the summary.
-    fn finish<S: EpochSource>(
+    fn finish(
         mut self,
-        source: &mut S,
+        source: &mut dyn EpochSource,
         stream: &SampleStream,
         sink: &mut Batcher<OutRecord<N, M>>,
         progress: &crate::progress::Progress,
@@ -393,9 +393,9 @@ impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M
 }
 
 /// Reads, filters and (optionally) smooths, sending everything to be written to `sink`.
-pub(crate) fn produce<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
+pub(crate) fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
     model: &Mo,
-    source: &mut S,
+    source: &mut dyn EpochSource,
     reader: ReaderStage<'_>,
     sink: &mut Batcher<OutRecord<N, M>>,
     settings: &Settings,

@@ -2,13 +2,11 @@
 
 use std::collections::BTreeMap;
 
-use dgkf_filter::dg15::{Dg15, Dg15Consistent, Dg15Params};
-use dgkf_filter::dg9::{Dg9, Dg9Consistent};
-use dgkf_filter::ins::Ins;
+use dgkf_filter::kind::ModelVisitor;
 use dgkf_filter::model::{EpochInput, Model};
-use dgkf_filter::observability::{analyse, Observability};
+use dgkf_filter::observability::analyse;
 
-use crate::config::{ModelKind, Settings};
+use crate::config::Settings;
 use crate::estimate::OBS_TOLERANCE;
 use crate::report::named_components;
 
@@ -30,55 +28,14 @@ pub fn observability_text(
         gnss_velocity_sigma_mps: settings.default_velocity_sigma_mps,
         accel_east_mps2,
         accel_north_mps2,
+        // A level platform at the heading (the strapdown model's; the DG models ignore it).
+        body_to_platform: level_heading(heading_deg),
         ..Default::default()
     };
-    fn at<Mo: Model<N, M>, const N: usize, const M: usize>(
-        m: &Mo,
-        e: &EpochInput,
-    ) -> (Observability<N>, [&'static str; N]) {
-        let scale = m.initial_covariance().diagonal().map(f64::sqrt);
-        let h = m.measurement(e).h;
-        (
-            analyse(&m.system_matrix(e), &h, &scale, OBS_TOLERANCE),
-            m.state_names(),
-        )
-    }
-    let params = settings.params;
-    let params15 = Dg15Params {
-        dg: params,
-        east: settings.east,
-    };
     let name = settings.kind.name();
-    // (rank, tolerance, singular values, per-state observability, named null directions)
-    fn summary<const N: usize>((o, names): (Observability<N>, [&'static str; N])) -> ObsSummary {
-        let dirs = o
-            .unobservable_directions
-            .iter()
-            .map(|d| named_components(&names, d.as_slice()))
-            .collect();
-        ObsSummary {
-            rank: o.rank,
-            tolerance: o.tolerance,
-            singular_values: o.singular_values,
-            states: names.iter().copied().zip(o.state_observable).collect(),
-            dirs,
-        }
-    }
-    let o = match settings.kind {
-        ModelKind::Dg9 => summary(at(&Dg9 { params }, &e)),
-        ModelKind::Dg9Consistent => summary(at(&Dg9Consistent { params }, &e)),
-        ModelKind::Dg15 => summary(at(&Dg15 { params: params15 }, &e)),
-        ModelKind::Dg15Consistent => summary(at(&Dg15Consistent { params: params15 }, &e)),
-        ModelKind::Ins => summary(at(
-            &Ins {
-                params: settings.ins,
-            },
-            &EpochInput {
-                body_to_platform: level_heading(heading_deg),
-                ..e
-            },
-        )),
-    };
+    let o = settings
+        .kind
+        .visit(&settings.model_params(), AtOperatingPoint(&e));
     let dirs = &o.dirs;
     let names: Vec<&str> = o.states.iter().map(|s| s.0).collect();
     if json {
@@ -125,6 +82,34 @@ pub fn observability_text(
         ));
     }
     s
+}
+
+/// The observability of a model at one epoch, named.
+struct AtOperatingPoint<'e>(&'e EpochInput);
+
+impl ModelVisitor for AtOperatingPoint<'_> {
+    type Output = ObsSummary;
+    fn visit<Mo: Model<N, M>, const N: usize, const M: usize>(self, m: &Mo) -> ObsSummary {
+        let scale = m.initial_covariance().diagonal().map(f64::sqrt);
+        let o = analyse(
+            &m.system_matrix(self.0),
+            &m.measurement(self.0).h,
+            &scale,
+            OBS_TOLERANCE,
+        );
+        let names = m.state_names();
+        ObsSummary {
+            rank: o.rank,
+            tolerance: o.tolerance,
+            dirs: o
+                .unobservable_directions
+                .iter()
+                .map(|d| named_components(&names, d.as_slice()))
+                .collect(),
+            singular_values: o.singular_values,
+            states: names.iter().copied().zip(o.state_observable).collect(),
+        }
+    }
 }
 
 /// What `dgkf observability` prints, for any model size.

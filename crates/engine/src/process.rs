@@ -5,15 +5,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use dgkf_core::epoch::{COAST_INTERVAL_NS, MAX_DG_GAP_NS};
-use dgkf_filter::dg15::{Dg15, Dg15Consistent, Dg15Params};
-use dgkf_filter::dg9::{Dg9, Dg9Consistent};
-use dgkf_filter::ins::Ins;
 use dgkf_filter::kalman::Estimate;
+use dgkf_filter::kind::ModelVisitor;
 use dgkf_filter::model::Model;
 use dgkf_filter::observability::Observability;
 use dgkf_filter::FilterError;
-use dgkf_nav::EpochAssembler;
 use dgkf_nav::EpochSource;
+use dgkf_nav::{EpochAssembler, SoftwareDg};
 use dgkf_reader::samples::{ChannelStats, Role};
 use dgkf_reader::{McapSource, ReadError, SampleStream, StreamOptions};
 use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
@@ -101,52 +99,78 @@ pub fn process(
     settings: &Settings,
     options: &ProcessOptions,
 ) -> Result<Report, ProcessError> {
-    let params = settings.params;
-    let params15 = Dg15Params {
-        dg: params,
-        east: settings.east,
-    };
     // A strapdown IMU log (an IMU channel and no DG channel) is processed by the software DG
     // whatever the configured DG model; the DG models need a DG.
     let strapdown = settings.kind == ModelKind::Ins
         || heading_source(input, &settings.topics)? == Some(Role::Imu);
-    let kind = if strapdown {
-        ModelKind::Ins
+    let (kind, source): (_, Box<dyn EpochSource>) = if strapdown {
+        (
+            ModelKind::Ins,
+            Box::new(SoftwareDg::new(
+                settings.software,
+                settings.default_velocity_sigma_mps,
+            )),
+        )
     } else {
-        settings.kind
-    };
-    let name = kind.name();
-    let dg = || {
-        EpochAssembler::new(
-            MAX_DG_GAP_NS,
-            COAST_INTERVAL_NS,
-            settings.default_velocity_sigma_mps,
-            settings.accel_filter_tau_s,
+        (
+            settings.kind,
+            Box::new(EpochAssembler::new(
+                MAX_DG_GAP_NS,
+                COAST_INTERVAL_NS,
+                settings.default_velocity_sigma_mps,
+                settings.accel_filter_tau_s,
+            )),
         )
     };
-    // One call per model type (run is generic over the model's size).
-    macro_rules! go {
-        ($model:expr, $source:expr) => {
-            run(&$model, $source, name, input, output, settings, options)
-        };
-    }
-    match kind {
-        ModelKind::Dg9 => go!(Dg9 { params }, dg()),
-        ModelKind::Dg9Consistent => go!(Dg9Consistent { params }, dg()),
-        ModelKind::Dg15 => go!(Dg15 { params: params15 }, dg()),
-        ModelKind::Dg15Consistent => go!(Dg15Consistent { params: params15 }, dg()),
-        ModelKind::Ins => go!(
-            Ins {
-                params: settings.ins,
-            },
-            dgkf_nav::SoftwareDg::new(settings.software, settings.default_velocity_sigma_mps)
-        ),
+    kind.visit(
+        &settings.model_params(),
+        Run {
+            source,
+            kind,
+            input,
+            output,
+            settings,
+            options,
+        },
+    )
+}
+
+/// `process` with the kind's model.
+struct Run<'a> {
+    source: Box<dyn EpochSource>,
+    kind: ModelKind,
+    input: &'a Path,
+    output: &'a Path,
+    settings: &'a Settings,
+    options: &'a ProcessOptions,
+}
+
+impl ModelVisitor for Run<'_> {
+    type Output = Result<Report, ProcessError>;
+    fn visit<Mo: Model<N, M>, const N: usize, const M: usize>(self, model: &Mo) -> Self::Output {
+        let Run {
+            mut source,
+            kind,
+            input,
+            output,
+            settings,
+            options,
+        } = self;
+        run(
+            model,
+            source.as_mut(),
+            kind.name(),
+            input,
+            output,
+            settings,
+            options,
+        )
     }
 }
 
-pub(crate) fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usize>(
+pub(crate) fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     model: &Mo,
-    mut source: S,
+    source: &mut dyn EpochSource,
     kind_name: &'static str,
     input: &Path,
     output: &Path,
@@ -223,7 +247,7 @@ pub(crate) fn run<Mo: Model<N, M>, S: EpochSource, const N: usize, const M: usiz
         let mut sink = Batcher::new(tx);
         let produced = produce(
             model,
-            &mut source,
+            source,
             ReaderStage {
                 rx: read_rx,
                 handle: reader,

@@ -25,6 +25,7 @@ pub mod disc;
 pub mod gate;
 pub mod ins;
 pub mod kalman;
+pub mod kind;
 pub mod model;
 pub mod observability;
 pub mod smoother;
