@@ -1,0 +1,57 @@
+//! `dgkf info`.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use crate::{input_err, settings, Failure};
+
+/// The flags of `dgkf info`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Input MCAP.
+    pub input: PathBuf,
+    /// TOML configuration (for [topics] overrides).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<(), Failure> {
+    let Args { input, config } = args;
+    let settings = settings(config.as_deref())?;
+    let channels =
+        dgkf_reader::info::summarize(&input, &settings.topics).map_err(|e| input_err(e.into()))?;
+    let mut out = std::io::stdout().lock();
+    let (first, last) = channels.iter().fold((u64::MAX, 0), |(a, b), c| {
+        (a.min(c.first_ns), b.max(c.last_ns))
+    });
+    let _ = writeln!(out, "{}", input.display());
+    if channels.is_empty() {
+        let _ = writeln!(out, "no messages");
+        return Ok(());
+    }
+    let _ = writeln!(
+        out,
+        "time span: {:.3} s ({:.3} .. {:.3} s log time)",
+        (last - first) as f64 * 1e-9,
+        first as f64 * 1e-9,
+        last as f64 * 1e-9
+    );
+    let _ = writeln!(
+        out,
+        "{:<28} {:<46} {:>9} {:>9} {:>8}  role",
+        "topic", "schema (encoding)", "messages", "rate Hz", "span s"
+    );
+    for c in &channels {
+        let _ = writeln!(
+            out,
+            "{:<28} {:<46} {:>9} {:>9.2} {:>8.1}  {}",
+            c.topic,
+            format!("{} ({})", c.schema, c.encoding),
+            c.messages,
+            c.rate_hz(),
+            (c.last_ns - c.first_ns) as f64 * 1e-9,
+            c.role.map(|r| r.name()).unwrap_or("-")
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,56 @@
+//! `dgkf observability`.
+
+use std::path::PathBuf;
+
+use crate::{settings, Failure};
+
+/// The flags of `dgkf observability`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// TOML configuration.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Latitude, deg.
+    #[arg(long, default_value_t = 50.0, allow_negative_numbers = true)]
+    pub latitude_deg: f64,
+    /// Speed, m/s.
+    #[arg(long, default_value_t = 20.0)]
+    pub speed_mps: f64,
+    /// Heading, deg clockwise from north.
+    #[arg(long, default_value_t = 45.0, allow_negative_numbers = true)]
+    pub heading_deg: f64,
+    /// Vehicle east acceleration, m/s² (matters for the consistent-form model).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    accel_east_mps2: f64,
+    /// Vehicle north acceleration, m/s² (matters for the consistent form with the east
+    /// channel, `dg15-consistent`).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    accel_north_mps2: f64,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: Args) -> Result<(), Failure> {
+    let Args {
+        config,
+        latitude_deg,
+        speed_mps,
+        heading_deg,
+        accel_east_mps2,
+        accel_north_mps2,
+        json,
+    } = args;
+    let settings = settings(config.as_deref())?;
+    let text = dgkf_engine::observability::observability_text(
+        &settings,
+        latitude_deg,
+        speed_mps,
+        heading_deg,
+        accel_east_mps2,
+        accel_north_mps2,
+        json,
+    );
+    print!("{text}");
+    Ok(())
+}

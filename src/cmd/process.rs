@@ -1,0 +1,112 @@
+//! `dgkf process`.
+
+use std::path::Path;
+
+use dgkf_engine::{process, ProcessOptions};
+use std::path::PathBuf;
+
+use crate::{input_err, settings, Failure};
+
+/// The flags of `dgkf process`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Input MCAP log.
+    pub input: PathBuf,
+    /// Output MCAP (default: INPUT.corrected.mcap beside the input).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// TOML configuration (every key optional; see docs/usage.md).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Also run the RTS smoother over the whole log (/dgkf/smoothed/*).
+    #[arg(long)]
+    pub smooth: bool,
+    /// Write the run report (JSON) here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Do not copy the input channels into the output.
+    #[arg(long)]
+    pub no_passthrough: bool,
+    /// Fail on the first bad record instead of skipping it.
+    #[arg(long)]
+    pub strict: bool,
+    /// Drop GNSS records in a window START:DURATION (seconds from the first GNSS record)
+    /// to test dead reckoning; repeatable.
+    #[arg(
+        long = "gnss-outage",
+        value_name = "START:DURATION",
+        value_parser = parse_outage,
+        allow_hyphen_values = true
+    )]
+    pub gnss_outage: Vec<(f64, f64)>,
+}
+
+/// `START:DURATION` in seconds (start ≥ 0, duration > 0).
+pub(crate) fn parse_outage(s: &str) -> Result<(f64, f64), String> {
+    let (a, d) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}` is not START:DURATION (seconds)"))?;
+    let num = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("`{v}` in `{s}` is not a number of seconds"))
+    };
+    let (start, duration) = (num(a)?, num(d)?);
+    if !(start.is_finite() && start >= 0.0 && duration.is_finite() && duration > 0.0) {
+        return Err(format!(
+            "`{s}`: START must be >= 0 and DURATION > 0 (seconds)"
+        ));
+    }
+    Ok((start, duration))
+}
+
+pub(crate) fn default_output(input: &Path) -> PathBuf {
+    let stem = input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    input.with_file_name(format!("{stem}.corrected.mcap"))
+}
+
+pub fn run(args: Args) -> Result<(), Failure> {
+    let Args {
+        input,
+        output,
+        config,
+        smooth,
+        report,
+        no_passthrough,
+        strict,
+        gnss_outage,
+    } = args;
+    let settings = settings(config.as_deref())?;
+    let output = output.unwrap_or_else(|| default_output(&input));
+    if output == input {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "the output {} would overwrite the input",
+            output.display()
+        )));
+    }
+    let options = ProcessOptions {
+        smooth,
+        no_passthrough,
+        strict,
+        gnss_outages: gnss_outage,
+    };
+    let rep = process(&input, &output, &settings, &options).map_err(|e| input_err(e.into()))?;
+    if let Some(path) = report {
+        let text = serde_json::to_vec_pretty(&rep).map_err(|e| input_err(e.into()))?;
+        dgkf_writer::atomic::write_all(&path, &text).map_err(|e| input_err(e.into()))?;
+    }
+    eprintln!(
+            "dgkf: {} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin, wrote {}",
+            rep.epochs,
+            rep.gnss.epochs,
+            rep.gnss.coast_epochs,
+            rep.gnss.rejected,
+            rep.final_estimate.gamma_arcmin,
+            rep.final_estimate.gamma_sigma_arcmin,
+            output.display()
+        );
+    Ok(())
+}
