@@ -58,7 +58,7 @@ fn real_drive_decodes_every_ros_channel() {
 }
 
 fn twist(stamp_ns: i64, ve: f64, vn: f64, var: f64) -> Vec<u8> {
-    let mut w = dgkf_reader::cdr::CdrWriter::default();
+    let mut w = dgkf_writer::CdrWriter::default();
     w.header(stamp_ns, "gnss");
     for v in [ve, vn, 0.0, 0.0, 0.0, 0.0] {
         w.f64(v);
@@ -70,7 +70,7 @@ fn twist(stamp_ns: i64, ve: f64, vn: f64, var: f64) -> Vec<u8> {
 }
 
 fn fix(stamp_ns: i64, lat: f64, lon: f64) -> Vec<u8> {
-    let mut w = dgkf_reader::cdr::CdrWriter::default();
+    let mut w = dgkf_writer::CdrWriter::default();
     w.header(stamp_ns, "gnss")
         .u8(2)
         .u16(1)

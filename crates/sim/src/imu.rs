@@ -11,8 +11,8 @@
 use std::path::Path;
 
 use dgkf_nav::{Earth, Mounting};
-use dgkf_reader::cdr::CdrWriter;
 use dgkf_writer::messages::Time;
+use dgkf_writer::CdrWriter;
 use dgkf_writer::{AtomicFile, McapOut};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

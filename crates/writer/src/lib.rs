@@ -4,12 +4,14 @@
 #![deny(missing_docs)]
 
 pub mod atomic;
+pub mod cdr;
 pub mod file;
 pub mod messages;
 pub mod schemas;
 pub mod validate;
 
 pub use atomic::AtomicFile;
+pub use cdr::CdrWriter;
 pub use file::ChunkedWriter;
 pub use messages::Time;
 
