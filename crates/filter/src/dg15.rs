@@ -529,23 +529,105 @@ mod tests {
         assert!(!o9.state_observable[idx::GAMMA]);
     }
 
-    /// The generic forward filter runs the 15-state model unchanged.
+    /// One Kalman step done independently of `disc` and `kalman`: the Van Loan block
+    /// exponentials (nalgebra's Padé `exp`) for `Phi`, `Qd` and `∫expm(As) ds`, then the
+    /// textbook update `K = P⁻Hᵀ S⁻¹`, `P⁺ = (I − KH) P⁻`, with A, Q and B u from the previous
+    /// epoch and H, R, y from this one.
+    fn reference_step<Mo: Model<N, M>>(
+        m: &Mo,
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+        prev: &EpochInput,
+        e: &EpochInput,
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        let dt = e.time_s - prev.time_s;
+        let a = m.system_matrix(prev);
+        let mut van_loan = SMatrix::<f64, { 2 * N }, { 2 * N }>::zeros();
+        van_loan.fixed_view_mut::<N, N>(0, 0).copy_from(&(-a * dt));
+        van_loan
+            .fixed_view_mut::<N, N>(0, N)
+            .copy_from(&(m.noise_intensity() * dt));
+        van_loan
+            .fixed_view_mut::<N, N>(N, N)
+            .copy_from(&(a.transpose() * dt));
+        let f = van_loan.exp();
+        let phi: SMatrix<f64, N, N> = f.fixed_view::<N, N>(N, N).transpose();
+        let qd = phi * f.fixed_view::<N, N>(0, N);
+        let mut integ = SMatrix::<f64, { 2 * N }, { 2 * N }>::zeros();
+        integ.fixed_view_mut::<N, N>(0, 0).copy_from(&(a * dt));
+        integ
+            .fixed_view_mut::<N, N>(0, N)
+            .copy_from(&(SMatrix::<f64, N, N>::identity() * dt));
+        let gamma: SMatrix<f64, N, N> = integ.exp().fixed_view::<N, N>(0, N).into();
+        let x_prior = phi * x + gamma * m.control(prev);
+        let p_prior = phi * p * phi.transpose() + qd;
+        let meas = m.measurement(e);
+        let s = meas.h * p_prior * meas.h.transpose() + meas.r;
+        let k = p_prior * meas.h.transpose() * s.try_inverse().unwrap();
+        let x_post = x_prior + k * (meas.y - meas.h * x_prior);
+        let p_post = (SMatrix::<f64, N, N>::identity() - k * meas.h) * p_prior;
+        (x_post, p_post)
+    }
+
+    /// The generic forward filter runs the 15-state models unchanged: over epochs whose A, H, y
+    /// and control change (heading, speed and acceleration vary), every posterior equals an
+    /// independent step from the same previous posterior — which fails if the filter used this
+    /// epoch's A or control instead of the previous one's, dropped Qd or Gamma u, or mixed up a
+    /// 15-state block. Measured: |Δx| ≤ 1.3e-13 σ, |ΔP_ij| ≤ 8.7e-16 σ_i σ_j (the series
+    /// against Padé, Joseph against the short form); the bounds leave ×100 for round-off.
     #[test]
     fn forward_filter_runs_the_east_channel_models() {
-        let m = Dg15 {
-            params: Dg15Params::default(),
-        };
-        let mut f = ForwardFilter::new(&m, None);
-        for k in 0..50 {
-            let t = k as f64 * 0.1;
-            let e = EpochInput {
-                time_ns: (t * 1e9) as i64,
-                time_s: t,
-                ..epoch(10.0, 15.0)
-            };
-            let s = f.step(&e).unwrap();
-            let p = s.posterior.p;
-            assert!((p - p.transpose()).amax() < 1e-18);
+        let p = Dg15Params::default();
+        fn check<Mo: Model<N, M>>(m: &Mo) -> (f64, f64, f64) {
+            let mut f = ForwardFilter::new(m, None);
+            let mut prev: Option<(EpochInput, SVector<f64, N>, SMatrix<f64, N, N>)> = None;
+            let (mut worst_x, mut worst_p) = (0.0f64, 0.0f64);
+            let mut gamma_sigma_first = 0.0;
+            for k in 0..50 {
+                let t = k as f64 * 0.1;
+                let mut e = EpochInput {
+                    time_ns: (t * 1e9).round() as i64,
+                    time_s: t,
+                    dg_velocity_mps: 0.05 * (k as f64 * 0.7).sin(),
+                    dg_velocity_east_mps: -0.03 * (k as f64 * 0.4).cos(),
+                    dg_accel_mps2: 1e-3 * (k as f64 * 0.9).sin(),
+                    dg_accel_east_mps2: -2e-3 * (k as f64 * 0.3).cos(),
+                    ..epoch(10.0 + 3.0 * t, 15.0 + t)
+                };
+                e.accel_north_mps2 = 0.5 * (t * 0.8).sin();
+                e.control = [1e-5 * t, -2e-5, 3e-4 * (t * 0.5).cos()];
+                let s = f.step(&e).unwrap();
+                let (x, pp) = (s.posterior.x, s.posterior.p);
+                if let Some((pe, px, ppp)) = &prev {
+                    let (xr, pr) = reference_step(m, px, ppp, pe, &e);
+                    let sig = pr.diagonal().map(f64::sqrt);
+                    for i in 0..N {
+                        worst_x = worst_x.max((x[i] - xr[i]).abs() / sig[i]);
+                        for j in 0..N {
+                            worst_p =
+                                worst_p.max((pp[(i, j)] - pr[(i, j)]).abs() / (sig[i] * sig[j]));
+                        }
+                    }
+                } else {
+                    gamma_sigma_first = pp[(idx::GAMMA, idx::GAMMA)].sqrt();
+                }
+                prev = Some((e, x, pp));
+            }
+            let gamma_sigma_last = prev.unwrap().2[(idx::GAMMA, idx::GAMMA)].sqrt();
+            (worst_x, worst_p, gamma_sigma_last / gamma_sigma_first)
+        }
+        for (name, (dx, dp, shrink)) in [
+            ("dg15", check(&Dg15 { params: p })),
+            ("dg15-consistent", check(&Dg15Consistent { params: p })),
+        ] {
+            eprintln!("{name}: max |Δx|/σ {dx:.1e}, max |ΔP_ij|/(σ_i σ_j) {dp:.1e}, σ_γ ratio {shrink:.3}");
+            assert!(
+                dx < 1e-11,
+                "{name}: x differs from the reference by {dx} sigma"
+            );
+            assert!(dp < 1e-13, "{name}: P differs from the reference by {dp}");
+            // The filter learns heading from the east channel's geometry: σ_γ shrinks.
+            assert!(shrink < 0.99, "{name}: sigma_gamma ratio {shrink}");
         }
     }
 }
