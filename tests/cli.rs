@@ -411,10 +411,12 @@ fn gnss_outage_windows_are_cut_in_and_scored() {
 }
 
 /// `dgkf simulate` writes strapdown IMU logs in both encodings (issue 6's simulator part);
-/// `info` finds their roles, and the independent reader decodes both the same way.
+/// `info` finds their roles, and `process` decodes both the same way: the same seed gives the
+/// same truth (read with the independent mcap crate) and the same headings, epoch by epoch.
 #[test]
 fn imu_log_scenarios_in_both_encodings() {
     let dir = tempfile::tempdir().unwrap();
+    let mut runs = Vec::new();
     for (name, imu_topic, gnss_topic) in [
         ("imu-drive", "/imu", "/gnss"),
         ("imu-drive-ros", "/imu/data", "/gnss/fix_velocity"),
@@ -442,6 +444,42 @@ fn imu_log_scenarios_in_both_encodings() {
                 "{name}: {topic} as {role}\n{info}"
             );
         }
+        let processed = dir.path().join(format!("{name}.out.mcap"));
+        process(&out, &processed, &["--smooth"]);
+        runs.push((read_mcap(&out).0, read_mcap(&processed).0));
+    }
+    let [(log_json, out_json), (log_ros, out_ros)] = &runs[..] else {
+        unreachable!()
+    };
+    let truth = |log: &std::collections::BTreeMap<String, ChannelData>| {
+        log["/truth"]
+            .messages
+            .iter()
+            .map(|(t, m)| (*t, m.to_string()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(truth(log_json), truth(log_ros), "/truth differs");
+    // Not bit for bit: the ROS readings are in the sensor frame and rotated by /tf_static on
+    // reading, the native ones were rotated by the simulator, so the IMU inputs differ by a few
+    // ulp, and 289 s of strapdown filtering grows that to (measured, seed 2) 7.2e-7 arcmin
+    // forward, 4.3e-7 smoothed. The bound, 1e-4 arcmin, leaves ×100 for round-off and is far
+    // below the 0.1′ to which docs/strapdown.md says the encodings agree; an encoding that
+    // lost a field, a frame or a sample moves the heading by arcminutes.
+    for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
+        let (a, b) = (&out_json[topic].messages, &out_ros[topic].messages);
+        assert_eq!(a.len(), b.len(), "{topic}: epochs");
+        assert!(a.len() > 1000, "{topic}: {} epochs", a.len());
+        let mut worst = 0.0f64;
+        for ((_, x), (_, y)) in a.iter().zip(b) {
+            assert_eq!(time_ns(x), time_ns(y), "{topic}: epoch times");
+            let d = (x["heading_deg"].as_f64().unwrap() - y["heading_deg"].as_f64().unwrap()
+                + 180.0)
+                .rem_euclid(360.0)
+                - 180.0;
+            worst = worst.max(d.abs() * 60.0);
+        }
+        eprintln!("{topic}: native vs ROS 2, max |Δ heading| {worst:.1e} arcmin");
+        assert!(worst < 1e-4, "{topic}: encodings differ by {worst} arcmin");
     }
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "encoding = \"xml\"\nlegs = []\n").unwrap();
