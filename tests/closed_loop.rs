@@ -47,8 +47,11 @@ fn replay_reproduces_the_devices_own_estimates() {
             worst = worst.max((xd[i] - xr[i]).abs() / s[i]);
         }
     }
+    // Round-off only (the device runs the same ForwardFilter on the same records): measured
+    // 4.4e-13 σ; docs/model.md quotes it. The bound leaves ×20.
+    eprintln!("replay vs device: max |Δx|/σ {worst:.1e}");
     assert!(
-        worst < 1e-9,
+        worst < 1e-11,
         "replay differs from the device by {worst} sigma"
     );
     // The control is recorded in every /dg record and is not zero.
@@ -83,13 +86,20 @@ fn open_and_closed_loop_give_the_same_corrected_heading() {
             &headings(&out_open, topic, "heading_deg"),
             &headings(&out_closed, topic, "heading_deg"),
         );
-        assert!(d < 1e-6, "{topic}: corrected headings differ by {d} arcmin");
+        // Exact model: the loops differ by round-off only, measured 6.8e-12 arcmin (forward
+        // and smoothed); docs/model.md quotes it. The bound leaves ×15.
+        eprintln!("{topic}: open vs closed loop, max |Δ heading| {d:.1e} arcmin");
+        assert!(
+            d < 1e-10,
+            "{topic}: corrected headings differ by {d} arcmin"
+        );
     }
     // …while the DG itself was steered: its raw readings differ by far more.
     let raw = max_diff_arcmin(
         &headings(&out_open, "/dgkf/forward/heading", "raw_heading_deg"),
         &headings(&out_closed, "/dgkf/forward/heading", "raw_heading_deg"),
     );
+    eprintln!("raw DG headings, open vs closed loop: max |Δ| {raw:.1} arcmin");
     assert!(raw > 10.0, "raw headings differ by only {raw} arcmin");
 }
 
