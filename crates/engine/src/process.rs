@@ -12,18 +12,17 @@ use dgkf_filter::observability::Observability;
 use dgkf_filter::FilterError;
 use dgkf_nav::EpochSource;
 use dgkf_nav::{EpochAssembler, SoftwareDg};
-use dgkf_reader::samples::{ChannelStats, Role};
+use dgkf_reader::samples::Role;
 use dgkf_reader::{McapSource, ReadError, SampleStream, StreamOptions};
-use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
+use dgkf_writer::WriteError;
 
 use crate::batch::Batcher;
 use crate::config::{ModelKind, Settings};
-use crate::estimate::{produce, OBS_TOLERANCE};
+use crate::estimate::produce;
 use crate::progress::Progress;
 use crate::read::{heading_source, read_loop, ReaderStage};
-use crate::report::*;
-use crate::write::{write_loop, Channels, Out, OutRecord};
-use dgkf_core::units::RAD2ARCMIN;
+use crate::report::{GnssReport, Report, TruthReport};
+use crate::write::{write_loop, Out, OutRecord};
 
 /// How `process` runs.
 #[derive(Clone, Debug, Default)]
@@ -168,6 +167,8 @@ impl ModelVisitor for Run<'_> {
     }
 }
 
+/// One run: the three stages on their threads, then the output's metadata, the commit of the
+/// output file and the report.
 pub(crate) fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     model: &Mo,
     source: &mut dyn EpochSource,
@@ -177,11 +178,61 @@ pub(crate) fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
     settings: &Settings,
     options: &ProcessOptions,
 ) -> Result<Report, ProcessError> {
-    let path = input.to_path_buf();
+    let stream = open_stream(input, settings, options)?;
+    let input_name = input
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let out = Out::create(output, &input_name, options.smooth)?;
+    let progress = Progress::new(input, stream.progress_bytes().1);
+    let (produced, written) = run_stages(
+        model, source, stream, out, &progress, output, settings, options, input,
+    )?;
+    // A writer failure explains a producer's "writer stopped" error, so it comes first.
+    // A failed write of the stream names the output file.
+    let at_output = |e: WriteError| match e {
+        WriteError::Stream(source) => WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        },
+        other => other,
+    };
+    let mut out = written.map_err(at_output)?;
+    let (summary, stream) = produced?;
+    drop(progress);
+
+    let names = model.state_names();
+    let mut meta = BTreeMap::new();
+    meta.insert("version".to_string(), crate::VERSION.to_string());
+    meta.insert("model".to_string(), kind_name.to_string());
+    meta.insert("state_names".to_string(), names.join(","));
+    meta.insert("config".to_string(), settings.source.to_toml());
+    meta.insert("input".to_string(), input_name.clone());
+    meta.insert("smooth".to_string(), options.smooth.to_string());
+    out.mcap.metadata("dgkf", meta).map_err(at_output)?;
+    out.mcap.finish().map_err(at_output)?.commit()?;
+    Ok(Report::new(
+        summary,
+        &stream,
+        &names,
+        model.gamma_index(),
+        kind_name,
+        input,
+        output,
+        options.smooth,
+    ))
+}
+
+/// The input's sample stream (input chunks captured for pass-through unless asked not to).
+fn open_stream(
+    input: &Path,
+    settings: &Settings,
+    options: &ProcessOptions,
+) -> Result<SampleStream, ProcessError> {
     let mut mcap_source = McapSource::open(input)?;
     // Input chunks are copied into the output as they are (still compressed).
     mcap_source.capture_chunks(!options.no_passthrough);
-    let stream = SampleStream::new(
+    Ok(SampleStream::new(
         mcap_source,
         StreamOptions {
             topics: settings.topics.clone(),
@@ -190,43 +241,33 @@ pub(crate) fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             gnss_time_offset_ns: settings.gnss_time_offset_ns,
             ..Default::default()
         },
-    );
-    let input_name = input
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let mut mcap = McapOut::with_ids(AtomicFile::create(output)?, OwnIds::Reserved)?;
-    let ch = Channels {
-        fwd_heading: mcap.channel("/dgkf/forward/heading", "dgkf.Heading")?,
-        fwd_state: mcap.channel("/dgkf/forward/state", "dgkf.ErrorState")?,
-        innovation: mcap.channel("/dgkf/innovation", "dgkf.Innovation")?,
-        location: mcap.channel("/dgkf/location", "foxglove.LocationFix")?,
-        pose: mcap.channel("/dgkf/pose", "foxglove.PoseInFrame")?,
-        log: mcap.channel("/dgkf/log", "foxglove.Log")?,
-        smoothed: if options.smooth {
-            Some((
-                mcap.channel("/dgkf/smoothed/heading", "dgkf.Heading")?,
-                mcap.channel("/dgkf/smoothed/state", "dgkf.ErrorState")?,
-            ))
-        } else {
-            None
-        },
-    };
-    let out = Out {
-        mcap,
-        ch,
-        origin: None,
-        input_name: &input_name,
-    };
-    let gamma_index = model.gamma_index();
-    let names = model.state_names();
+    ))
+}
 
-    // Stages: a reader thread reads, decompresses and decodes; this thread filters (and
-    // smooths); a writer thread serialises into chunks, which the MCAP writer's own thread
-    // compresses and writes. Items cross in batches over bounded channels, so memory stays
-    // bounded whatever the log's length.
-    let progress = Progress::new(&path, stream.progress_bytes().1);
-    let (produced, written) = std::thread::scope(|scope| {
+/// What the estimate stage returns (with the stream, for its statistics), and the writer.
+type Stages<'p, const N: usize> = (
+    Result<(Summary<N>, SampleStream), ProcessError>,
+    Result<Out<'p>, WriteError>,
+);
+
+/// Stages: a reader thread reads, decompresses and decodes; this thread estimates (and
+/// smooths); a writer thread serialises into chunks, which the MCAP writer's own thread
+/// compresses and writes. Items cross in batches over bounded channels, so memory stays
+/// bounded whatever the log's length.
+#[allow(clippy::too_many_arguments)]
+fn run_stages<'p, Mo: Model<N, M>, const N: usize, const M: usize>(
+    model: &Mo,
+    source: &mut dyn EpochSource,
+    stream: SampleStream,
+    out: Out<'p>,
+    progress: &Progress,
+    output: &Path,
+    settings: &Settings,
+    options: &ProcessOptions,
+    input: &Path,
+) -> Result<Stages<'p, N>, WriteError> {
+    let gamma_index = model.gamma_index();
+    std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRecord<N, M>>>(BATCHES_IN_FLIGHT);
         let spawn_err = |source| WriteError::Io {
             path: output.to_path_buf(),
@@ -251,12 +292,12 @@ pub(crate) fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
             ReaderStage {
                 rx: read_rx,
                 handle: reader,
-                progress: &progress,
+                progress,
             },
             &mut sink,
             settings,
             options,
-            &path,
+            input,
         );
         let flushed = sink.flush();
         drop(sink);
@@ -266,97 +307,7 @@ pub(crate) fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
                 source: std::io::Error::other("the writer thread panicked"),
             })
         });
-        Ok::<_, WriteError>((produced.and_then(|p| flushed.map(|_| p)), written))
-    })?;
-    // A writer failure explains a producer's "writer stopped" error, so it comes first.
-    // A failed write of the stream names the output file.
-    let at_output = |e: WriteError| match e {
-        WriteError::Stream(source) => WriteError::Io {
-            path: output.to_path_buf(),
-            source,
-        },
-        other => other,
-    };
-    let mut out = written.map_err(at_output)?;
-    let (summary, stream) = produced?;
-    drop(progress);
-
-    let mut meta = BTreeMap::new();
-    meta.insert("version".to_string(), crate::VERSION.to_string());
-    meta.insert("model".to_string(), kind_name.to_string());
-    meta.insert("state_names".to_string(), names.join(","));
-    meta.insert("config".to_string(), settings.source.to_toml());
-    meta.insert("input".to_string(), input_name.clone());
-    meta.insert("smooth".to_string(), options.smooth.to_string());
-    out.mcap.metadata("dgkf", meta).map_err(at_output)?;
-    out.mcap.finish().map_err(at_output)?.commit()?;
-
-    let channels = stream
-        .stats()
-        .iter()
-        .map(|(topic, st): (&String, &ChannelStats)| {
-            (
-                topic.clone(),
-                ChannelReport {
-                    role: st.role.map(Role::name),
-                    messages: st.messages,
-                    used: st.used,
-                    skipped: st.skipped.clone(),
-                },
-            )
-        })
-        .collect();
-    let Summary {
-        epochs,
-        truth,
-        gnss,
-        first_ns: t_first,
-        last_ns: t_last,
-        last,
-        worst: (worst_obs, worst_t),
-        rank_max,
-        evaluated,
-    } = summary;
-    let gi = gamma_index;
-    let sigma = last.sigma();
-    Ok(Report {
-        version: crate::VERSION,
-        input: input.display().to_string(),
-        output: output.display().to_string(),
-        model: kind_name,
-        state_names: names.to_vec(),
-        epochs,
-        smoothed: options.smooth,
-        time_span_s: [t_first as f64 * 1e-9, t_last as f64 * 1e-9],
-        observability: ObservabilityReport {
-            rank: worst_obs.rank,
-            rank_max,
-            states_total: N,
-            tolerance: OBS_TOLERANCE,
-            scaling: "states scaled by their prior sigmas",
-            evaluated_epochs: evaluated,
-            worst_at_s: (worst_t - t_first) as f64 * 1e-9,
-            states: names
-                .iter()
-                .zip(worst_obs.state_observable)
-                .map(|(&name, observable)| StateObservability { name, observable })
-                .collect(),
-            unobservable_directions: worst_obs
-                .unobservable_directions
-                .iter()
-                .map(|d| named_components(&names, d.as_slice()))
-                .collect(),
-        },
-        gnss,
-        channels,
-        final_estimate: FinalReport {
-            gamma_arcmin: last.x[gi] * RAD2ARCMIN,
-            gamma_sigma_arcmin: sigma[gi] * RAD2ARCMIN,
-            x: last.x.iter().copied().collect(),
-            sigma: sigma.iter().copied().collect(),
-        },
-        truth,
-        peak_rss_kb: peak_rss_kb(),
+        Ok((produced.and_then(|p| flushed.map(|_| p)), written))
     })
 }
 

@@ -4,9 +4,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use dgkf_core::units::{heading_difference_deg, lerp_heading_deg};
+use dgkf_core::units::{heading_difference_deg, lerp_heading_deg, ns_to_s, RAD2ARCMIN};
 
-use crate::estimate::Outages;
+use crate::estimate::{Outages, OBS_TOLERANCE};
 
 /// Per-state observability in the report.
 #[derive(Clone, Debug, Serialize)]
@@ -330,6 +330,89 @@ pub struct Report {
     pub truth: Option<TruthReport>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
+}
+
+impl Report {
+    /// The report of a finished run.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new<const N: usize>(
+        summary: crate::process::Summary<N>,
+        stream: &dgkf_reader::SampleStream,
+        names: &[&'static str; N],
+        gamma_index: usize,
+        kind_name: &'static str,
+        input: &std::path::Path,
+        output: &std::path::Path,
+        smoothed: bool,
+    ) -> Report {
+        let channels = stream
+            .stats()
+            .iter()
+            .map(|(topic, st)| {
+                (
+                    topic.clone(),
+                    ChannelReport {
+                        role: st.role.map(dgkf_reader::Role::name),
+                        messages: st.messages,
+                        used: st.used,
+                        skipped: st.skipped.clone(),
+                    },
+                )
+            })
+            .collect();
+        let crate::process::Summary {
+            epochs,
+            truth,
+            gnss,
+            first_ns: t_first,
+            last_ns: t_last,
+            last,
+            worst: (worst_obs, worst_t),
+            rank_max,
+            evaluated,
+        } = summary;
+        let gi = gamma_index;
+        let sigma = last.sigma();
+        Report {
+            version: crate::VERSION,
+            input: input.display().to_string(),
+            output: output.display().to_string(),
+            model: kind_name,
+            state_names: names.to_vec(),
+            epochs,
+            smoothed,
+            time_span_s: [ns_to_s(t_first), ns_to_s(t_last)],
+            observability: ObservabilityReport {
+                rank: worst_obs.rank,
+                rank_max,
+                states_total: N,
+                tolerance: OBS_TOLERANCE,
+                scaling: "states scaled by their prior sigmas",
+                evaluated_epochs: evaluated,
+                worst_at_s: ns_to_s(worst_t - t_first),
+                states: names
+                    .iter()
+                    .zip(worst_obs.state_observable)
+                    .map(|(&name, observable)| StateObservability { name, observable })
+                    .collect(),
+                unobservable_directions: worst_obs
+                    .unobservable_directions
+                    .iter()
+                    .map(|d| named_components(names, d.as_slice()))
+                    .collect(),
+            },
+            gnss,
+            channels,
+            final_estimate: FinalReport {
+                gamma_arcmin: last.x[gi] * RAD2ARCMIN,
+                gamma_sigma_arcmin: sigma[gi] * RAD2ARCMIN,
+                x: last.x.iter().copied().collect(),
+                sigma: sigma.iter().copied().collect(),
+            },
+            truth,
+            peak_rss_kb: peak_rss_kb(),
+        }
+    }
 }
 
 /// The process's peak resident set size, kB, from `/proc/self/status` (Linux only).

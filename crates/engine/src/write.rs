@@ -6,7 +6,7 @@ use dgkf_core::units::{RAD2ARCMIN, RAD2DEG};
 use dgkf_core::{Epoch, NavState};
 use dgkf_reader::samples::Skipped;
 use dgkf_writer::messages::{self, Heading, Time};
-use dgkf_writer::{AtomicFile, McapOut, WriteError};
+use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
 
 /// The corrected heading `raw − γ̂` (deg, in [0, 360)) — the one formula behind the heading
 /// channels and the truth metrics.
@@ -90,7 +90,38 @@ pub(crate) struct Out<'p> {
     pub(crate) input_name: &'p str,
 }
 
-impl Out<'_> {
+impl<'p> Out<'p> {
+    /// The output file (written to a temporary name until committed) and its channels.
+    pub(crate) fn create(
+        output: &std::path::Path,
+        input_name: &'p str,
+        smooth: bool,
+    ) -> Result<Self, WriteError> {
+        let mut mcap = McapOut::with_ids(AtomicFile::create(output)?, OwnIds::Reserved)?;
+        let ch = Channels {
+            fwd_heading: mcap.channel("/dgkf/forward/heading", "dgkf.Heading")?,
+            fwd_state: mcap.channel("/dgkf/forward/state", "dgkf.ErrorState")?,
+            innovation: mcap.channel("/dgkf/innovation", "dgkf.Innovation")?,
+            location: mcap.channel("/dgkf/location", "foxglove.LocationFix")?,
+            pose: mcap.channel("/dgkf/pose", "foxglove.PoseInFrame")?,
+            log: mcap.channel("/dgkf/log", "foxglove.Log")?,
+            smoothed: if smooth {
+                Some((
+                    mcap.channel("/dgkf/smoothed/heading", "dgkf.Heading")?,
+                    mcap.channel("/dgkf/smoothed/state", "dgkf.ErrorState")?,
+                ))
+            } else {
+                None
+            },
+        };
+        Ok(Out {
+            mcap,
+            ch,
+            origin: None,
+            input_name,
+        })
+    }
+
     pub(crate) fn heading_and_state<const N: usize>(
         &mut self,
         channels: (u16, u16),
