@@ -108,8 +108,12 @@ mod tests {
     fn wgs84_values() {
         let e = Wgs84::default();
         assert!((e.gravity_mps2(0.0, 0.0) - 9.780_325).abs() < 1e-6);
+        assert!((e.gravity_mps2(std::f64::consts::FRAC_PI_2, 0.0) - 9.832_185).abs() < 1e-5);
         let (r_n, r_e) = e.radii_m(0.0);
         assert!((r_e - 6_378_137.0).abs() < 1e-6 && (r_n - 6_335_439.3).abs() < 1.0);
+        // Moving east at 20 m/s on the equator: the platform turns about north at v/R.
+        let w = e.transport_rate_enu_radps(0.0, 0.0, &Vector3::new(20.0, 0.0, 0.0));
+        assert!((w.y - 20.0 / 6_378_137.0).abs() < 1e-15 && w.x == 0.0);
         assert_eq!(Spherical::default().radius_m, 6_371_000.0);
     }
 }

@@ -18,5 +18,6 @@
 pub mod mounting;
 pub mod strapdown;
 
+pub use dgkf_core::earth::Wgs84 as Earth; // TODO(issue 12): remove when src/ moves
 pub use mounting::Mounting;
-pub use strapdown::{level_from_specific_force, Earth, Strapdown};
+pub use strapdown::{level_from_specific_force, Strapdown};

@@ -16,69 +16,8 @@
 //! (zero, or GNSS's), and the height comes from GNSS — the seed's DG has no vertical channel
 //! and a free inertial vertical channel diverges.
 
+use dgkf_core::earth::Wgs84;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-
-/// WGS-84 Earth: radii of curvature, normal gravity, rotation rate.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Earth {
-    /// Semi-major axis, m.
-    pub semi_major_axis_m: f64,
-    /// First eccentricity squared.
-    pub eccentricity_sq: f64,
-    /// Rotation rate Ω, rad/s.
-    pub rate_radps: f64,
-}
-
-impl Default for Earth {
-    fn default() -> Self {
-        Earth {
-            semi_major_axis_m: 6_378_137.0,
-            eccentricity_sq: 6.694_379_990_14e-3,
-            rate_radps: 7.292_115e-5,
-        }
-    }
-}
-
-impl Earth {
-    /// Meridian (north–south) and prime-vertical (east–west) radii of curvature at latitude
-    /// `lat_rad`, m.
-    pub fn radii_m(&self, lat_rad: f64) -> (f64, f64) {
-        let s2 = lat_rad.sin().powi(2);
-        let w = (1.0 - self.eccentricity_sq * s2).sqrt();
-        let r_e = self.semi_major_axis_m / w;
-        let r_n = self.semi_major_axis_m * (1.0 - self.eccentricity_sq) / (w * w * w);
-        (r_n, r_e)
-    }
-
-    /// Normal gravity (Somigliana, with the free-air gradient), m/s².
-    pub fn gravity_mps2(&self, lat_rad: f64, height_m: f64) -> f64 {
-        let s2 = lat_rad.sin().powi(2);
-        9.780_325_335_9 * (1.0 + 0.001_931_852_652_41 * s2)
-            / (1.0 - self.eccentricity_sq * s2).sqrt()
-            - 3.086e-6 * height_m
-    }
-
-    /// Earth rate in the platform frame (ENU), rad/s.
-    pub fn rate_enu_radps(&self, lat_rad: f64) -> Vector3<f64> {
-        Vector3::new(
-            0.0,
-            self.rate_radps * lat_rad.cos(),
-            self.rate_radps * lat_rad.sin(),
-        )
-    }
-
-    /// Transport rate of the platform (ENU) for velocity `v_enu` at latitude and height, rad/s.
-    pub fn transport_rate_enu_radps(
-        &self,
-        lat_rad: f64,
-        height_m: f64,
-        v_enu: &Vector3<f64>,
-    ) -> Vector3<f64> {
-        let (r_n, r_e) = self.radii_m(lat_rad);
-        let (rn, re) = (r_n + height_m, r_e + height_m);
-        Vector3::new(-v_enu.y / rn, v_enu.x / re, v_enu.x * lat_rad.tan() / re)
-    }
-}
 
 /// The mechanised state: attitude of the body on the virtual platform, velocity, position.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,7 +33,7 @@ pub struct Strapdown {
     /// Height (from GNSS), m.
     pub height_m: f64,
     /// The Earth model.
-    pub earth: Earth,
+    pub earth: Wgs84,
     /// The last specific force resolved on the platform (ENU), m/s²: the virtual DG's
     /// horizontal-correction accelerometers are its x (east) and y (north, H) components.
     pub specific_force_enu_mps2: Vector3<f64>,
@@ -114,7 +53,7 @@ impl Strapdown {
             latitude_rad,
             longitude_rad,
             height_m,
-            earth: Earth::default(),
+            earth: Wgs84::default(),
             specific_force_enu_mps2: Vector3::zeros(),
         }
     }
@@ -320,17 +259,5 @@ mod tests {
         );
         sd.remove_platform_error(&psi);
         assert!(sd.q_nb.angle_to(&q) < 1e-15);
-    }
-
-    #[test]
-    fn earth_model_numbers() {
-        let e = Earth::default();
-        assert!((e.gravity_mps2(0.0, 0.0) - 9.780_325).abs() < 1e-6);
-        assert!((e.gravity_mps2(std::f64::consts::FRAC_PI_2, 0.0) - 9.832_185).abs() < 1e-5);
-        let (r_n, r_e) = e.radii_m(0.0);
-        assert!((r_e - 6_378_137.0).abs() < 1e-6 && (r_n - 6_335_439.3).abs() < 1.0);
-        // Moving east at 20 m/s on the equator: the platform turns about north at v/R.
-        let w = e.transport_rate_enu_radps(0.0, 0.0, &Vector3::new(20.0, 0.0, 0.0));
-        assert!((w.y - 20.0 / 6_378_137.0).abs() < 1e-15 && w.x == 0.0);
     }
 }

@@ -10,7 +10,8 @@
 
 use std::path::Path;
 
-use dgkf_nav::{Earth, Mounting};
+use dgkf_core::earth::Wgs84;
+use dgkf_nav::Mounting;
 use dgkf_reader::cdr::CdrWriter;
 use dgkf_writer::messages::Time;
 use dgkf_writer::{AtomicFile, McapOut};
@@ -320,7 +321,7 @@ pub fn simulate_imu(
             message,
         })?;
     let mut rng = Rng::new(seed);
-    let earth = Earth::default();
+    let earth = Wgs84::default();
     let ros = scenario.encoding == "ros2";
     let [mr, mp, my] = scenario.mounting_rpy_deg;
     let mounting = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
