@@ -15,6 +15,8 @@
 //! y2 = dv_n - v_E gamma - dv_gnss               (integrator minus GNSS north velocity)
 //! ```
 
+use dgkf_core::earth::Spherical;
+use dgkf_core::units::{ARCMIN, DEG_PER_H};
 use nalgebra::{SMatrix, SVector};
 
 use crate::model::{EpochInput, Measurement, Model};
@@ -88,16 +90,13 @@ pub struct DgParams {
     pub initial_velocity_sigma_mps: f64,
 }
 
-const DEG_PER_H: f64 = std::f64::consts::PI / 180.0 / 3600.0;
-const ARCMIN: f64 = std::f64::consts::PI / 180.0 / 60.0;
-
 impl Default for DgParams {
     /// The defaults documented in INTERFACES.md.
     fn default() -> Self {
         DgParams {
-            gravity_mps2: 9.80665,
-            earth_radius_m: 6_371_000.0,
-            earth_rate_radps: 7.292115e-5,
+            gravity_mps2: Spherical::DEFAULT.gravity_mps2,
+            earth_radius_m: Spherical::DEFAULT.radius_m,
+            earth_rate_radps: Spherical::DEFAULT.rate_radps,
             gyro_x_random_sigma_radps: 0.5 * DEG_PER_H,
             gyro_x_random_tau_s: 300.0,
             gyro_z_random_sigma_radps: 0.5 * DEG_PER_H,

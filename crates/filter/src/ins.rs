@@ -28,6 +28,8 @@
 //! is never read as tilt. The platform's computed rotation is `C_n'b = R(−ψ) C_nb`, `ψ = (β,
 //! −α, γ)` — see `dgkf_nav::Strapdown::remove_platform_error`.
 
+use dgkf_core::earth::Spherical;
+use dgkf_core::units::{DEG, RT_H};
 use nalgebra::{Matrix3, SMatrix, SVector};
 
 use crate::model::{EpochInput, Measurement, Model};
@@ -100,20 +102,21 @@ pub struct InsParams {
 impl Default for InsParams {
     /// A consumer MEMS IMU after levelling at rest and a GNSS-course heading.
     fn default() -> Self {
-        let deg = std::f64::consts::PI / 180.0;
         InsParams {
-            gravity_mps2: 9.80665,
-            earth_radius_m: 6_371_000.0,
-            earth_rate_radps: 7.292115e-5,
-            gyro_noise_rad_per_rt_s: [0.02 * deg; 3],
+            gravity_mps2: Spherical::DEFAULT.gravity_mps2,
+            earth_radius_m: Spherical::DEFAULT.radius_m,
+            earth_rate_radps: Spherical::DEFAULT.rate_radps,
+            gyro_noise_rad_per_rt_s: [0.02 * DEG; 3],
             accel_noise_mps_per_rt_s: 0.02,
-            gyro_bias_walk_radps_per_rt_s: 10.0 * deg / 3600.0 / 60.0,
+            gyro_bias_walk_radps_per_rt_s: 10.0 * DEG / 3600.0 / RT_H,
             accel_bias_walk_mps2_per_rt_s: 1e-4,
-            initial_tilt_sigma_rad: 0.1 * deg,
-            initial_heading_sigma_rad: 0.3 * deg,
+            initial_tilt_sigma_rad: 0.1 * DEG,
+            initial_heading_sigma_rad: 0.3 * DEG,
             initial_velocity_sigma_mps: 0.2,
             initial_position_sigma_m: 1.0,
-            initial_gyro_bias_sigma_radps: 20.0 * deg / 3600.0,
+            // `a * DEG / 3600.0` is `(a·(π/180))/3600`, which can differ from `a * DEG_PER_H` in
+            // the last bit: kept as measured.
+            initial_gyro_bias_sigma_radps: 20.0 * DEG / 3600.0,
             initial_accel_bias_sigma_mps2: 0.05,
         }
     }
