@@ -11,6 +11,7 @@
 use std::path::Path;
 
 use dgkf_core::earth::Wgs84;
+use dgkf_core::units::DEG_PER_H;
 use dgkf_nav::Mounting;
 use dgkf_reader::cdr::CdrWriter;
 use dgkf_writer::messages::Time;
@@ -361,8 +362,7 @@ pub fn simulate_imu(
     let gnss_every = (scenario.imu_rate_hz / scenario.gnss_rate_hz)
         .round()
         .max(1.0) as usize;
-    let deg_h = std::f64::consts::PI / 180.0 / 3600.0;
-    let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * deg_h;
+    let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * DEG_PER_H;
     let bias_a = Vector3::from(scenario.accel_bias_mps2);
     // Vibration: amplitude √2 · RMS, a random phase per axis (drawn first, so the noise that
     // follows is the same draw sequence whatever the amplitudes).

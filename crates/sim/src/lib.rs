@@ -15,12 +15,13 @@ pub mod rng;
 
 use std::path::Path;
 
+use dgkf_core::units::{seconds, ARCMIN, DEG_PER_H};
 use dgkf_filter::accel::AccelFromGnss;
 use dgkf_filter::dg15::{self, Dg15, Dg15Consistent, Dg15Params, EastParams};
 use dgkf_filter::dg9::{Dg9, Dg9Consistent, DgParams};
 use dgkf_filter::disc::discretize;
 use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
-use dgkf_reader::epochs::{interpolate, seconds};
+use dgkf_reader::epochs::interpolate;
 use dgkf_reader::{DgSample, GnssSample};
 use dgkf_writer::messages::Time;
 use dgkf_writer::{AtomicFile, McapOut};
@@ -476,15 +477,13 @@ impl Scenario {
 
     /// The error model as dg9 parameters (SI).
     pub fn params(&self) -> DgParams {
-        const DEG_H: f64 = std::f64::consts::PI / 180.0 / 3600.0;
-        const ARCMIN: f64 = std::f64::consts::PI / 180.0 / 60.0;
         DgParams {
-            gyro_x_random_sigma_radps: self.gyro_random_sigma_deg_h[0] * DEG_H,
+            gyro_x_random_sigma_radps: self.gyro_random_sigma_deg_h[0] * DEG_PER_H,
             gyro_x_random_tau_s: self.gyro_random_tau_s[0],
-            gyro_z_random_sigma_radps: self.gyro_random_sigma_deg_h[1] * DEG_H,
+            gyro_z_random_sigma_radps: self.gyro_random_sigma_deg_h[1] * DEG_PER_H,
             gyro_z_random_tau_s: self.gyro_random_tau_s[1],
-            gyro_x_systematic_sigma0_radps: self.gyro_systematic_sigma_deg_h[0] * DEG_H,
-            gyro_z_systematic_sigma0_radps: self.gyro_systematic_sigma_deg_h[1] * DEG_H,
+            gyro_x_systematic_sigma0_radps: self.gyro_systematic_sigma_deg_h[0] * DEG_PER_H,
+            gyro_z_systematic_sigma0_radps: self.gyro_systematic_sigma_deg_h[1] * DEG_PER_H,
             accel_random_sigma_mps2: self.accel_random_sigma_mps2,
             accel_random_tau_s: self.accel_random_tau_s,
             accel_systematic_sigma0_mps2: self.accel_systematic_sigma_mps2,
