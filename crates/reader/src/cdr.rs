@@ -5,6 +5,8 @@
 //! option bytes), then the fields, each aligned to its own size relative to the end of the
 //! header. Strings are a u32 length (including the terminating NUL) and the bytes.
 
+use dgkf_core::units::NS_PER_S;
+
 /// Why a CDR message could not be decoded.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CdrError {
@@ -135,7 +137,7 @@ impl<'a> Cdr<'a> {
         let sec = self.i32()? as i64;
         let nsec = self.u32()? as i64;
         let frame = self.string()?;
-        Ok((sec * 1_000_000_000 + nsec, frame))
+        Ok((sec * NS_PER_S + nsec, frame))
     }
 }
 
@@ -353,8 +355,8 @@ impl CdrWriter {
     }
     /// Header.
     pub fn header(&mut self, stamp_ns: i64, frame: &str) -> &mut Self {
-        self.i32(stamp_ns.div_euclid(1_000_000_000) as i32)
-            .u32(stamp_ns.rem_euclid(1_000_000_000) as u32)
+        self.i32(stamp_ns.div_euclid(NS_PER_S) as i32)
+            .u32(stamp_ns.rem_euclid(NS_PER_S) as u32)
             .string(frame)
     }
     /// The bytes.

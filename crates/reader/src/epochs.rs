@@ -4,6 +4,8 @@ use std::collections::VecDeque;
 
 use crate::samples::{DgSample, GnssSample, Sample};
 
+pub use dgkf_core::units::{heading_difference_deg, lerp_heading_deg, seconds}; // TODO(issue 12): remove when src/ moves
+
 /// The DG record linearly interpolated at a GNSS epoch (heading across the 0/360 wrap).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DgAt {
@@ -41,25 +43,6 @@ pub enum Dropped {
     AfterLastDg,
     /// The bracketing DG records are further apart than the allowed gap.
     DgGap,
-}
-
-/// A sensor time in seconds as the model uses it: `sec + nsec·1e-9` in f64, exactly as
-/// the reference implementation computes it, so that interpolation weights and intervals
-/// agree to the last bit (MODEL.md "Discretisation"; the f64 rounding, ~2e-7 s at today's
-/// Unix times, is far below any effect on the estimate, but not below the 1e-4 arcmin bar of
-/// a state-by-state comparison).
-pub fn seconds(time_ns: i64) -> f64 {
-    time_ns.div_euclid(1_000_000_000) as f64 + time_ns.rem_euclid(1_000_000_000) as f64 * 1e-9
-}
-
-/// `a − b` in degrees, wrapped to [−180, 180).
-pub fn heading_difference_deg(a: f64, b: f64) -> f64 {
-    (a - b + 180.0).rem_euclid(360.0) - 180.0
-}
-
-/// The heading a fraction `w` of the way from `a` to `b` (deg) the short way round, in [0, 360).
-pub fn lerp_heading_deg(a: f64, b: f64, w: f64) -> f64 {
-    (a + w * heading_difference_deg(b, a)).rem_euclid(360.0)
 }
 
 /// Linear interpolation of two DG records at `t_ns` (`a.time_ns ≤ t_ns ≤ b.time_ns`).

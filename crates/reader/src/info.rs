@@ -32,7 +32,8 @@ impl ChannelInfo {
         if self.messages < 2 || self.last_ns <= self.first_ns {
             0.0
         } else {
-            (self.messages - 1) as f64 / ((self.last_ns - self.first_ns) as f64 * 1e-9)
+            (self.messages - 1) as f64
+                / dgkf_core::units::ns_to_s((self.last_ns - self.first_ns) as i64)
         }
     }
 }

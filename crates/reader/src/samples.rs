@@ -4,6 +4,7 @@ use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::path::PathBuf;
 
+use dgkf_core::units::NS_PER_S;
 use serde::Deserialize;
 
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
@@ -269,14 +270,14 @@ struct Time {
 
 impl Time {
     fn ns(&self) -> std::result::Result<i64, Bad> {
-        if !(0..1_000_000_000).contains(&self.nsec) {
+        if !(0..NS_PER_S).contains(&self.nsec) {
             return Err(Bad::new(
                 "out of range",
                 format!("timestamp nsec {} outside 0..1e9", self.nsec),
             ));
         }
         self.sec
-            .checked_mul(1_000_000_000)
+            .checked_mul(NS_PER_S)
             .and_then(|s| s.checked_add(self.nsec))
             .ok_or_else(|| Bad::new("out of range", format!("timestamp sec {}", self.sec)))
     }

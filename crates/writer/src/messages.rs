@@ -1,5 +1,6 @@
 //! The output message layouts (INTERFACES.md; Foxglove's for `foxglove.*`).
 
+use dgkf_core::units::NS_PER_S;
 use serde::Serialize;
 
 /// Time as `{sec, nsec}` (Foxglove's convention).
@@ -16,8 +17,8 @@ impl Time {
     pub fn from_ns(ns: i64) -> Time {
         let ns = ns.max(0);
         Time {
-            sec: u32::try_from(ns / 1_000_000_000).unwrap_or(u32::MAX),
-            nsec: (ns % 1_000_000_000) as u32,
+            sec: u32::try_from(ns / NS_PER_S).unwrap_or(u32::MAX),
+            nsec: (ns % NS_PER_S) as u32,
         }
     }
 }
