@@ -25,4 +25,4 @@ pub use assembler::{interpolate, Dropped, EpochAssembler};
 pub use mounting::Mounting;
 pub use software_dg::{SoftwareDg, SoftwareDgSettings};
 pub use source::{EpochSource, SourceCounts};
-pub use strapdown::{level_from_specific_force, Earth, Strapdown};
+pub use strapdown::{level_from_specific_force, Strapdown};

@@ -1,6 +1,8 @@
 //! ROS 2 CDR (XCDR1) encoding, little-endian, for the simulator's ROS logs and for tests:
 //! the writing half of `dgkf_reader::cdr` (which decodes, and holds the layout notes).
 
+use dgkf_core::units::NS_PER_S;
+
 /// Little-endian CDR encoder (for the simulator and tests): fields aligned to their own size
 /// relative to the end of the 4-byte encapsulation header, as `dgkf_reader::cdr::Cdr` reads them.
 #[derive(Debug)]
@@ -60,8 +62,8 @@ impl CdrWriter {
     }
     /// Header.
     pub fn header(&mut self, stamp_ns: i64, frame: &str) -> &mut Self {
-        self.i32(stamp_ns.div_euclid(1_000_000_000) as i32)
-            .u32(stamp_ns.rem_euclid(1_000_000_000) as u32)
+        self.i32(stamp_ns.div_euclid(NS_PER_S) as i32)
+            .u32(stamp_ns.rem_euclid(NS_PER_S) as u32)
             .string(frame)
     }
     /// The bytes.
