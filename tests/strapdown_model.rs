@@ -2,9 +2,10 @@
 //! (`dgkf_nav::Strapdown`): errors injected into the IMU readings grow in the mechanised
 //! platform exactly as the model's transition matrix predicts.
 
+use dgkf_core::{Epoch, NavState, Platform};
 use dgkf_filter::disc::discretize;
 use dgkf_filter::ins::{idx, Ins, InsParams, N};
-use dgkf_filter::model::{EpochInput, Model};
+use dgkf_filter::model::Model;
 use dgkf_nav::{level_from_specific_force, Strapdown};
 use nalgebra::{Rotation3, SVector, Vector3};
 
@@ -36,16 +37,23 @@ fn injected_sensor_errors_grow_as_the_model_predicts() {
         measured[idx::DV_N] = v.y;
         measured[idx::DV_E] = v.x;
 
-        let body_to_platform = dgkf_filter::ins::row_major(&q.to_rotation_matrix().into_inner());
+        let body_to_platform = q.to_rotation_matrix().into_inner();
         let ins = Ins {
             params: InsParams {
                 gravity_mps2: g,
                 ..InsParams::default()
             },
         };
-        let e = EpochInput {
-            latitude_rad: lat,
-            body_to_platform,
+        let e = Epoch {
+            nav: NavState {
+                latitude_deg: lat.to_degrees(),
+                ..Default::default()
+            },
+            platform: Some(Platform {
+                body_to_platform,
+                zero_rate: None,
+                levelled_attitude: None,
+            }),
             ..Default::default()
         };
         let d = discretize(

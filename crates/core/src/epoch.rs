@@ -132,6 +132,40 @@ pub struct Epoch {
 }
 
 impl Epoch {
+    /// A measured epoch at an operating point (observability, tests): at `latitude_deg`,
+    /// moving at (north, east) `velocity_ne_mps` as GNSS measures it with `sigma_mps`, the DG
+    /// reading zero.
+    pub fn at_operating_point(
+        latitude_deg: f64,
+        velocity_ne_mps: [f64; 2],
+        sigma_mps: f64,
+    ) -> Epoch {
+        let [north, east] = velocity_ne_mps;
+        Epoch {
+            nav: NavState {
+                latitude_deg,
+                velocity_enu_mps: [east, north, 0.0],
+                ..Default::default()
+            },
+            gnss: Some(GnssMeasurement {
+                velocity_north_mps: north,
+                velocity_east_mps: east,
+                velocity_sigma_mps: sigma_mps,
+                position_residual: None,
+            }),
+            ..Default::default()
+        }
+    }
+
+    /// The GNSS measurement of a measured epoch (operating points and tests; the filter
+    /// itself matches on [`Epoch::gnss`]).
+    ///
+    /// # Panics
+    /// At a coast epoch.
+    pub fn measured_gnss(&self) -> &GnssMeasurement {
+        self.gnss.as_ref().expect("a measured epoch")
+    }
+
     /// Is this a measured epoch (not a coast one)?
     pub fn measured(&self) -> bool {
         self.gnss.is_some()

@@ -5,12 +5,11 @@
 use std::path::Path;
 
 use dgkf_core::epoch::MAX_DG_GAP_NS;
-use dgkf_core::units::{ns_to_s, seconds};
-use dgkf_core::Epoch;
+use dgkf_core::units::ns_to_s;
+use dgkf_core::{Epoch, GnssMeasurement};
 use dgkf_filter::gate::nis_threshold;
-use dgkf_filter::ins::row_major;
 use dgkf_filter::kalman::{Estimate, UpdateOutcome};
-use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
+use dgkf_filter::model::{ForwardFilter, Model};
 use dgkf_filter::observability::{analyse, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
@@ -57,37 +56,6 @@ pub const OBS_TOLERANCE: f64 = 1e-9;
 /// Smoothed epochs per block sent to the writer.
 const SMOOTHED_BLOCK: usize = 1024;
 
-/// The model's input at an epoch.
-pub(crate) fn epoch_input(e: &Epoch) -> EpochInput {
-    let platform = e.platform.as_ref();
-    EpochInput {
-        time_ns: e.time_ns,
-        time_s: seconds(e.time_ns),
-        latitude_rad: e.nav.latitude_deg.to_radians(),
-        gnss_velocity_north_mps: e.nav.velocity_north_mps(),
-        gnss_velocity_east_mps: e.nav.velocity_east_mps(),
-        gnss_velocity_sigma_mps: e.gnss.map_or(f64::NAN, |g| g.velocity_sigma_mps),
-        dg_accel_mps2: e.dg.accel_mps2,
-        dg_velocity_mps: e.dg.velocity_mps,
-        control: e.dg.control,
-        accel_east_mps2: e.accel_en_mps2[0],
-        accel_north_mps2: e.accel_en_mps2[1],
-        dg_accel_east_mps2: e.dg.east.map_or(0.0, |c| c.accel_mps2),
-        dg_velocity_east_mps: e.dg.east.map_or(0.0, |c| c.velocity_mps),
-        body_to_platform: platform.map_or([0.0; 9], |p| row_major(&p.body_to_platform)),
-        zero_rate: platform
-            .and_then(|p| p.zero_rate)
-            .map(|z| (z.residual_radps, z.sigma_radps)),
-        position_residual: e
-            .gnss
-            .and_then(|g| g.position_residual)
-            .map(|p| ([p.north_m, p.east_m], p.sigma_m)),
-        levelled_attitude: platform
-            .and_then(|p| p.levelled_attitude)
-            .map(|m| row_major(&m)),
-    }
-}
-
 /// The worst observability over the log, checked every [`OBS_EVERY`] measured epochs.
 struct ObservabilityWatch<const N: usize> {
     scale: SVector<f64, N>,
@@ -97,10 +65,15 @@ struct ObservabilityWatch<const N: usize> {
 }
 
 impl<const N: usize> ObservabilityWatch<N> {
-    fn check<Mo: Model<N, M>, const M: usize>(&mut self, model: &Mo, e: &EpochInput) {
+    fn check<Mo: Model<N, M>, const M: usize>(
+        &mut self,
+        model: &Mo,
+        e: &Epoch,
+        g: &GnssMeasurement,
+    ) {
         let o = analyse(
             &model.system_matrix(e),
-            &model.measurement(e).h,
+            &model.measurement(e, g).h,
             &self.scale,
             OBS_TOLERANCE,
         );
@@ -244,11 +217,7 @@ impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M
                 time_s: ns_to_s(e.time_ns),
             });
         }
-        let ei = epoch_input(&e);
-        let step = self
-            .kf
-            .step_with(&ei, e.measured())
-            .map_err(self.filter_error(e.time_ns))?;
+        let step = self.kf.step(&e).map_err(self.filter_error(e.time_ns))?;
         if source.closed_loop() {
             // The correction goes into the mechanisation; the filter restarts from zero error.
             // The posterior written and smoothed below is the pre-reset one.
@@ -259,8 +228,11 @@ impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M
             self.span_ns
                 .map_or((e.time_ns, e.time_ns), |(a, _)| (a, e.time_ns)),
         );
-        if e.measured() && self.gnss.epochs.is_multiple_of(OBS_EVERY) {
-            self.observability.check(self.model, &ei);
+        if let Some(g) = e
+            .gnss
+            .filter(|_| self.gnss.epochs.is_multiple_of(OBS_EVERY))
+        {
+            self.observability.check(self.model, &e, &g);
         }
         self.account(e.time_ns, step.update.as_ref());
 

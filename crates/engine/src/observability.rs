@@ -2,8 +2,9 @@
 
 use std::collections::BTreeMap;
 
+use dgkf_core::{Epoch, Platform};
 use dgkf_filter::kind::ModelVisitor;
-use dgkf_filter::model::{EpochInput, Model};
+use dgkf_filter::model::Model;
 use dgkf_filter::observability::analyse;
 
 use crate::config::Settings;
@@ -21,17 +22,18 @@ pub fn observability_text(
     json: bool,
 ) -> String {
     let psi = heading_deg.to_radians();
-    let e = EpochInput {
-        latitude_rad: latitude_deg.to_radians(),
-        gnss_velocity_north_mps: speed_mps * psi.cos(),
-        gnss_velocity_east_mps: speed_mps * psi.sin(),
-        gnss_velocity_sigma_mps: settings.default_velocity_sigma_mps,
-        accel_east_mps2,
-        accel_north_mps2,
-        // A level platform at the heading (the strapdown model's; the DG models ignore it).
+    let mut e = Epoch::at_operating_point(
+        latitude_deg,
+        [speed_mps * psi.cos(), speed_mps * psi.sin()],
+        settings.default_velocity_sigma_mps,
+    );
+    e.accel_en_mps2 = [accel_east_mps2, accel_north_mps2];
+    // A level platform at the heading (the strapdown model's; the DG models ignore it).
+    e.platform = Some(Platform {
         body_to_platform: level_heading(heading_deg),
-        ..Default::default()
-    };
+        zero_rate: None,
+        levelled_attitude: None,
+    });
     let name = settings.kind.name();
     let o = settings
         .kind
@@ -85,7 +87,7 @@ pub fn observability_text(
 }
 
 /// The observability of a model at one epoch, named.
-struct AtOperatingPoint<'e>(&'e EpochInput);
+struct AtOperatingPoint<'e>(&'e Epoch);
 
 impl ModelVisitor for AtOperatingPoint<'_> {
     type Output = ObsSummary;
@@ -93,7 +95,7 @@ impl ModelVisitor for AtOperatingPoint<'_> {
         let scale = m.initial_covariance().diagonal().map(f64::sqrt);
         let o = analyse(
             &m.system_matrix(self.0),
-            &m.measurement(self.0).h,
+            &m.measurement(self.0, self.0.measured_gnss()).h,
             &scale,
             OBS_TOLERANCE,
         );
@@ -121,10 +123,8 @@ struct ObsSummary {
     dirs: Vec<BTreeMap<&'static str, f64>>,
 }
 
-/// `C_nb` of a level body at `heading_deg` (FLU body, ENU platform), row-major.
-fn level_heading(heading_deg: f64) -> [f64; 9] {
+/// `C_nb` of a level body at `heading_deg` (FLU body, ENU platform).
+fn level_heading(heading_deg: f64) -> nalgebra::Matrix3<f64> {
     let (s, c) = heading_deg.to_radians().sin_cos();
-    dgkf_filter::ins::row_major(&nalgebra::Matrix3::new(
-        s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0,
-    ))
+    nalgebra::Matrix3::new(s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0)
 }

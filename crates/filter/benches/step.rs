@@ -1,21 +1,16 @@
 //! One dg9 epoch: discretisation alone, and a full forward step (discretise, predict, update).
 use criterion::{criterion_group, criterion_main, Criterion};
+use dgkf_core::Epoch;
 use dgkf_filter::dg9::{Dg9, DgParams};
 use dgkf_filter::disc::discretize;
-use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
+use dgkf_filter::model::{ForwardFilter, Model};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let model = Dg9 {
         params: DgParams::default(),
     };
-    let e = EpochInput {
-        latitude_rad: 0.86,
-        gnss_velocity_north_mps: 14.0,
-        gnss_velocity_east_mps: 14.0,
-        gnss_velocity_sigma_mps: 0.1,
-        ..Default::default()
-    };
+    let e = Epoch::at_operating_point(0.86f64.to_degrees(), [14.0, 14.0], 0.1);
     let a = model.system_matrix(&e);
     let w = model.noise_intensity();
     c.bench_function("dg9_discretize_0.1s", |b| {
@@ -26,9 +21,8 @@ fn bench(c: &mut Criterion) {
         let mut k = 0i64;
         b.iter(|| {
             k += 1;
-            let e = EpochInput {
+            let e = Epoch {
                 time_ns: k * 100_000_000,
-                time_s: k as f64 * 0.1,
                 ..e
             };
             kf.step(black_box(&e)).unwrap()

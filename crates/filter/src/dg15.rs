@@ -28,7 +28,9 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::dg9::{self, DgParams};
-use crate::model::{EpochInput, Measurement, Model};
+use dgkf_core::{Epoch, GnssMeasurement};
+
+use crate::model::{Measurement, Model};
 
 /// Number of states.
 pub const N: usize = 15;
@@ -160,15 +162,15 @@ impl Dg15Params {
     }
 
     /// The A matrix shared by both forms (without the consistent form's acceleration terms).
-    pub fn base_system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    pub fn base_system_matrix(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         use idx::*;
         let p = &self.dg;
-        let (v_n, v_e) = (e.gnss_velocity_north_mps, e.gnss_velocity_east_mps);
-        let r = p.earth_radius_m;
-        let w_zeta = p.earth_rate_radps * e.latitude_rad.sin() + v_e * e.latitude_rad.tan() / r;
+        let (v_n, v_e) = (e.nav.velocity_north_mps(), e.nav.velocity_east_mps());
+        let (r, lat) = (p.earth_radius_m, e.nav.latitude_rad());
+        let w_zeta = p.earth_rate_radps * lat.sin() + v_e * lat.tan() / r;
         let mut a = SMatrix::<f64, N, N>::zeros();
         a.fixed_view_mut::<{ dg9::N }, { dg9::N }>(0, 0)
-            .copy_from(&p.base_system_matrix(e.latitude_rad, v_e));
+            .copy_from(&p.base_system_matrix(lat, v_e));
         // beta' = … − w_zeta alpha;  gamma' = … − (v_N/R) alpha
         a[(BETA, ALPHA)] = -w_zeta;
         a[(GAMMA, ALPHA)] = -v_n / r;
@@ -200,7 +202,7 @@ impl Dg15Params {
     }
 
     /// The measurement shared by both forms (without the paper form's `γ` terms).
-    fn base_measurement(&self, e: &EpochInput) -> Measurement<N, M> {
+    fn base_measurement(&self, e: &Epoch, gnss: &GnssMeasurement) -> Measurement<N, M> {
         use idx::*;
         let g = self.dg.gravity_mps2;
         let mut h = SMatrix::<f64, M, N>::zeros();
@@ -214,13 +216,14 @@ impl Dg15Params {
         h[(2, DAE_C)] = 1.0;
         h[(2, DAE_R)] = 1.0;
         h[(3, DV_E)] = 1.0;
+        let east = e.dg.east.unwrap_or_default();
         let y = SVector::<f64, M>::new(
-            e.dg_accel_mps2,
-            e.dg_velocity_mps - e.gnss_velocity_north_mps,
-            e.dg_accel_east_mps2,
-            e.dg_velocity_east_mps - e.gnss_velocity_east_mps,
+            e.dg.accel_mps2,
+            e.dg.velocity_mps - gnss.velocity_north_mps,
+            east.accel_mps2,
+            east.velocity_mps - gnss.velocity_east_mps,
         );
-        let v = e.gnss_velocity_sigma_mps.powi(2);
+        let v = gnss.velocity_sigma_mps.powi(2);
         let r = SMatrix::<f64, M, M>::from_diagonal(&SVector::<f64, M>::new(
             self.dg.accel_noise_sigma_mps2.powi(2),
             v,
@@ -230,7 +233,7 @@ impl Dg15Params {
         Measurement { y, h, r }
     }
 
-    fn control(&self, e: &EpochInput) -> SVector<f64, N> {
+    fn control(&self, e: &Epoch) -> SVector<f64, N> {
         let mut bu = SVector::<f64, N>::zeros();
         bu.fixed_rows_mut::<{ dg9::N }>(0)
             .copy_from(&self.dg.control(e));
@@ -270,7 +273,7 @@ macro_rules! common_model_items {
         fn noise_intensity(&self) -> SMatrix<f64, N, N> {
             self.params.noise_intensity()
         }
-        fn control(&self, e: &EpochInput) -> SVector<f64, N> {
+        fn control(&self, e: &Epoch) -> SVector<f64, N> {
             self.params.control(e)
         }
         fn uses_east_channel(&self) -> bool {
@@ -281,29 +284,30 @@ macro_rules! common_model_items {
 
 impl Model<N, M> for Dg15 {
     common_model_items!();
-    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    fn system_matrix(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         self.params.base_system_matrix(e)
     }
-    fn measurement(&self, e: &EpochInput) -> Measurement<N, M> {
-        let mut m = self.params.base_measurement(e);
+    fn measurement(&self, e: &Epoch, g: &GnssMeasurement) -> Measurement<N, M> {
+        let mut m = self.params.base_measurement(e, g);
         // y2 = dv_n − v_E γ;  y4 = dv_e + v_N γ
-        m.h[(1, idx::GAMMA)] = -e.gnss_velocity_east_mps;
-        m.h[(3, idx::GAMMA)] = e.gnss_velocity_north_mps;
+        m.h[(1, idx::GAMMA)] = -g.velocity_east_mps;
+        m.h[(3, idx::GAMMA)] = g.velocity_north_mps;
         m
     }
 }
 
 impl Model<N, M> for Dg15Consistent {
     common_model_items!();
-    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    fn system_matrix(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         let mut a = self.params.base_system_matrix(e);
         // dv_n' = … − a_E γ;  dv_e' = … + a_N γ
-        a[(idx::DV_N, idx::GAMMA)] = -e.accel_east_mps2;
-        a[(idx::DV_E, idx::GAMMA)] = e.accel_north_mps2;
+        let [a_e, a_n] = e.accel_en_mps2;
+        a[(idx::DV_N, idx::GAMMA)] = -a_e;
+        a[(idx::DV_E, idx::GAMMA)] = a_n;
         a
     }
-    fn measurement(&self, e: &EpochInput) -> Measurement<N, M> {
-        self.params.base_measurement(e)
+    fn measurement(&self, e: &Epoch, g: &GnssMeasurement) -> Measurement<N, M> {
+        self.params.base_measurement(e, g)
     }
 }
 
@@ -314,19 +318,21 @@ mod tests {
     use crate::disc::discretize;
     use crate::model::ForwardFilter;
     use crate::observability::analyse;
+    use dgkf_core::units::seconds;
+    use dgkf_core::EastChannel;
 
-    fn epoch(heading_deg: f64, speed: f64) -> EpochInput {
+    /// A measured epoch at `latitude_deg` moving at (north, east) `v_ne`, accelerating, with a
+    /// control applied.
+    fn epoch_at(latitude_deg: f64, v_ne: [f64; 2]) -> Epoch {
+        let mut e = Epoch::at_operating_point(latitude_deg, v_ne, 0.1);
+        e.accel_en_mps2 = [0.3, -0.2];
+        e.dg.control = [1e-5, -2e-5, 3e-4];
+        e
+    }
+
+    fn epoch(heading_deg: f64, speed: f64) -> Epoch {
         let psi = heading_deg.to_radians();
-        EpochInput {
-            latitude_rad: 50f64.to_radians(),
-            gnss_velocity_north_mps: speed * psi.cos(),
-            gnss_velocity_east_mps: speed * psi.sin(),
-            gnss_velocity_sigma_mps: 0.1,
-            accel_east_mps2: 0.3,
-            accel_north_mps2: -0.2,
-            control: [1e-5, -2e-5, 3e-4],
-            ..Default::default()
-        }
+        epoch_at(50.0, [speed * psi.cos(), speed * psi.sin()])
     }
 
     /// The shared block of A, H, Q and B u equals dg9's (paper and consistent forms).
@@ -344,8 +350,11 @@ mod tests {
         for (m15, m9) in pairs {
             let a15 = m15.system_matrix(&e);
             assert_eq!(a15.fixed_view::<9, 9>(0, 0), m9.system_matrix(&e));
-            let h15 = m15.measurement(&e).h;
-            assert_eq!(h15.fixed_view::<2, 9>(0, 0), m9.measurement(&e).h);
+            let h15 = m15.measurement(&e, e.measured_gnss()).h;
+            assert_eq!(
+                h15.fixed_view::<2, 9>(0, 0),
+                m9.measurement(&e, e.measured_gnss()).h
+            );
             // The H channel's measurements do not see the east states.
             assert_eq!(h15.fixed_view::<2, 6>(0, 9), SMatrix::<f64, 2, 6>::zeros());
             assert_eq!(
@@ -365,12 +374,7 @@ mod tests {
     #[test]
     fn shared_states_evolve_identically_when_the_east_channel_is_unused() {
         let p = Dg15Params::default();
-        let decoupled = EpochInput {
-            latitude_rad: 0.0,
-            gnss_velocity_north_mps: 0.0,
-            gnss_velocity_east_mps: 20.0,
-            ..epoch(90.0, 20.0)
-        };
+        let decoupled = epoch_at(0.0, [0.0, 20.0]);
         for (e, tolerance) in [(decoupled, 1e-12), (epoch(30.0, 20.0), 1e-4)] {
             let models: [(SMatrix<f64, N, N>, SMatrix<f64, 9, 9>); 2] = [
                 (
@@ -416,8 +420,8 @@ mod tests {
         let p = Dg15Params::default();
         let e = epoch(30.0, 20.0);
         let (v, a) = (
-            [e.gnss_velocity_east_mps, e.gnss_velocity_north_mps],
-            [e.accel_east_mps2, e.accel_north_mps2],
+            [e.nav.velocity_east_mps(), e.nav.velocity_north_mps()],
+            e.accel_en_mps2,
         );
         let along = |w: [f64; 2], g: f64| {
             (
@@ -433,7 +437,7 @@ mod tests {
         };
         let (dh_v, de_v) = dv(v);
         let (dh_a, de_a) = dv(a);
-        let h = Dg15 { params: p }.measurement(&e).h;
+        let h = Dg15 { params: p }.measurement(&e, e.measured_gnss()).h;
         assert!((h[(1, idx::GAMMA)] - dh_v).abs() < 1e-6);
         assert!((h[(3, idx::GAMMA)] - de_v).abs() < 1e-6);
         let a15 = Dg15Consistent { params: p }.system_matrix(&e);
@@ -456,10 +460,10 @@ mod tests {
         }
     }
 
-    fn obs<Mo: Model<N, M>>(m: &Mo, p: &Dg15Params, e: &EpochInput) -> usize {
+    fn obs<Mo: Model<N, M>>(m: &Mo, p: &Dg15Params, e: &Epoch) -> usize {
         analyse(
             &m.system_matrix(e),
-            &m.measurement(e).h,
+            &m.measurement(e, e.measured_gnss()).h,
             &p.prior_sigmas(),
             1e-9,
         )
@@ -474,17 +478,17 @@ mod tests {
         let m = Dg15 { params: p };
         let mut at_45 = epoch(45.0, 20.0);
         let mut north = epoch(0.0, 20.0);
-        at_45.accel_east_mps2 = 0.0;
-        north.accel_east_mps2 = 0.0;
+        at_45.accel_en_mps2[0] = 0.0;
+        north.accel_en_mps2[0] = 0.0;
         let (r45, r0) = (obs(&m, &p, &at_45), obs(&m, &p, &north));
         eprintln!("dg15 paper form: rank {r45} at 45°, {r0} at north");
         assert_eq!(r45, r0, "rank at 45° {r45}, at north {r0}");
         // dg9 loses two ranks there (7 → 5).
         let m9 = Dg9 { params: p.dg };
-        let r9 = |e: &EpochInput| {
+        let r9 = |e: &Epoch| {
             analyse(
                 &m9.system_matrix(e),
-                &m9.measurement(e).h,
+                &m9.measurement(e, e.measured_gnss()).h,
                 &p.dg.prior_sigmas(),
                 1e-9,
             )
@@ -500,19 +504,18 @@ mod tests {
         let p = Dg15Params::default();
         let m = Dg15Consistent { params: p };
         let mut e = epoch(0.0, 20.0);
-        e.accel_east_mps2 = 0.0;
-        e.accel_north_mps2 = 0.0;
+        e.accel_en_mps2 = [0.0, 0.0];
         let still = analyse(
             &m.system_matrix(&e),
-            &m.measurement(&e).h,
+            &m.measurement(&e, e.measured_gnss()).h,
             &p.prior_sigmas(),
             1e-9,
         );
         assert!(!still.state_observable[idx::GAMMA]);
-        e.accel_north_mps2 = 0.5;
+        e.accel_en_mps2[1] = 0.5;
         let accelerating = analyse(
             &m.system_matrix(&e),
-            &m.measurement(&e).h,
+            &m.measurement(&e, e.measured_gnss()).h,
             &p.prior_sigmas(),
             1e-9,
         );
@@ -522,7 +525,7 @@ mod tests {
         let m9 = Dg9Consistent { params: p.dg };
         let o9 = analyse(
             &m9.system_matrix(&e),
-            &m9.measurement(&e).h,
+            &m9.measurement(&e, e.measured_gnss()).h,
             &p.dg.prior_sigmas(),
             1e-9,
         );
@@ -537,10 +540,10 @@ mod tests {
         m: &Mo,
         x: &SVector<f64, N>,
         p: &SMatrix<f64, N, N>,
-        prev: &EpochInput,
-        e: &EpochInput,
+        prev: &Epoch,
+        e: &Epoch,
     ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
-        let dt = e.time_s - prev.time_s;
+        let dt = seconds(e.time_ns) - seconds(prev.time_ns);
         let a = m.system_matrix(prev);
         let mut van_loan = SMatrix::<f64, { 2 * N }, { 2 * N }>::zeros();
         van_loan.fixed_view_mut::<N, N>(0, 0).copy_from(&(-a * dt));
@@ -561,7 +564,7 @@ mod tests {
         let gamma: SMatrix<f64, N, N> = integ.exp().fixed_view::<N, N>(0, N).into();
         let x_prior = phi * x + gamma * m.control(prev);
         let p_prior = phi * p * phi.transpose() + qd;
-        let meas = m.measurement(e);
+        let meas = m.measurement(e, e.measured_gnss());
         let s = meas.h * p_prior * meas.h.transpose() + meas.r;
         let k = p_prior * meas.h.transpose() * s.try_inverse().unwrap();
         let x_post = x_prior + k * (meas.y - meas.h * x_prior);
@@ -580,22 +583,21 @@ mod tests {
         let p = Dg15Params::default();
         fn check<Mo: Model<N, M>>(m: &Mo) -> (f64, f64, f64) {
             let mut f = ForwardFilter::new(m, None);
-            let mut prev: Option<(EpochInput, SVector<f64, N>, SMatrix<f64, N, N>)> = None;
+            let mut prev: Option<(Epoch, SVector<f64, N>, SMatrix<f64, N, N>)> = None;
             let (mut worst_x, mut worst_p) = (0.0f64, 0.0f64);
             let mut gamma_sigma_first = 0.0;
             for k in 0..50 {
                 let t = k as f64 * 0.1;
-                let mut e = EpochInput {
-                    time_ns: (t * 1e9).round() as i64,
-                    time_s: t,
-                    dg_velocity_mps: 0.05 * (k as f64 * 0.7).sin(),
-                    dg_velocity_east_mps: -0.03 * (k as f64 * 0.4).cos(),
-                    dg_accel_mps2: 1e-3 * (k as f64 * 0.9).sin(),
-                    dg_accel_east_mps2: -2e-3 * (k as f64 * 0.3).cos(),
-                    ..epoch(10.0 + 3.0 * t, 15.0 + t)
-                };
-                e.accel_north_mps2 = 0.5 * (t * 0.8).sin();
-                e.control = [1e-5 * t, -2e-5, 3e-4 * (t * 0.5).cos()];
+                let mut e = epoch(10.0 + 3.0 * t, 15.0 + t);
+                e.time_ns = (t * 1e9).round() as i64;
+                e.dg.velocity_mps = 0.05 * (k as f64 * 0.7).sin();
+                e.dg.accel_mps2 = 1e-3 * (k as f64 * 0.9).sin();
+                e.dg.east = Some(EastChannel {
+                    accel_mps2: -2e-3 * (k as f64 * 0.3).cos(),
+                    velocity_mps: -0.03 * (k as f64 * 0.4).cos(),
+                });
+                e.accel_en_mps2[1] = 0.5 * (t * 0.8).sin();
+                e.dg.control = [1e-5 * t, -2e-5, 3e-4 * (t * 0.5).cos()];
                 let s = f.step(&e).unwrap();
                 let (x, pp) = (s.posterior.x, s.posterior.p);
                 if let Some((pe, px, ppp)) = &prev {

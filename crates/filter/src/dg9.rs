@@ -19,7 +19,9 @@ use dgkf_core::earth::Spherical;
 use dgkf_core::units::{ARCMIN, DEG_PER_H};
 use nalgebra::{SMatrix, SVector};
 
-use crate::model::{EpochInput, Measurement, Model};
+use dgkf_core::{Epoch, GnssMeasurement};
+
+use crate::model::{Measurement, Model};
 
 /// Number of states.
 pub const N: usize = 9;
@@ -171,11 +173,12 @@ impl DgParams {
     }
 
     /// `B u` with B = identity on rows beta, gamma, dv_n.
-    pub fn control(&self, e: &EpochInput) -> SVector<f64, N> {
+    pub fn control(&self, e: &Epoch) -> SVector<f64, N> {
+        let u = e.dg.control;
         let mut bu = SVector::<f64, N>::zeros();
-        bu[idx::BETA] = e.control[0];
-        bu[idx::GAMMA] = e.control[1];
-        bu[idx::DV_N] = e.control[2];
+        bu[idx::BETA] = u[0];
+        bu[idx::GAMMA] = u[1];
+        bu[idx::DV_N] = u[2];
         bu
     }
 
@@ -226,17 +229,17 @@ impl Model<N, M> for Dg9 {
     fn initial_covariance(&self) -> SMatrix<f64, N, N> {
         SMatrix::from_diagonal(&self.params.prior_sigmas().map(|s| s * s))
     }
-    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    fn system_matrix(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         self.params
-            .base_system_matrix(e.latitude_rad, e.gnss_velocity_east_mps)
+            .base_system_matrix(e.nav.latitude_rad(), e.nav.velocity_east_mps())
     }
     fn noise_intensity(&self) -> SMatrix<f64, N, N> {
         self.params.noise_intensity()
     }
-    fn control(&self, e: &EpochInput) -> SVector<f64, N> {
+    fn control(&self, e: &Epoch) -> SVector<f64, N> {
         self.params.control(e)
     }
-    fn measurement(&self, e: &EpochInput) -> Measurement<N, M> {
+    fn measurement(&self, e: &Epoch, g: &GnssMeasurement) -> Measurement<N, M> {
         use idx::*;
         let p = &self.params;
         let mut h = SMatrix::<f64, M, N>::zeros();
@@ -245,15 +248,12 @@ impl Model<N, M> for Dg9 {
         h[(0, DAN_C)] = 1.0;
         h[(0, DAN_R)] = 1.0;
         // y2 = dv_n - v_E gamma
-        h[(1, GAMMA)] = -e.gnss_velocity_east_mps;
+        h[(1, GAMMA)] = -g.velocity_east_mps;
         h[(1, DV_N)] = 1.0;
-        let y = SVector::<f64, M>::new(
-            e.dg_accel_mps2,
-            e.dg_velocity_mps - e.gnss_velocity_north_mps,
-        );
+        let y = SVector::<f64, M>::new(e.dg.accel_mps2, e.dg.velocity_mps - g.velocity_north_mps);
         let r = SMatrix::<f64, M, M>::from_diagonal(&SVector::<f64, M>::new(
             p.accel_noise_sigma_mps2.powi(2),
-            e.gnss_velocity_sigma_mps.powi(2),
+            g.velocity_sigma_mps.powi(2),
         ));
         Measurement { y, h, r }
     }
@@ -282,25 +282,25 @@ impl Model<N, M> for Dg9Consistent {
         }
         .initial_covariance()
     }
-    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    fn system_matrix(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         let mut a = self
             .params
-            .base_system_matrix(e.latitude_rad, e.gnss_velocity_east_mps);
+            .base_system_matrix(e.nav.latitude_rad(), e.nav.velocity_east_mps());
         // dv_n' = … − a_E γ
-        a[(idx::DV_N, idx::GAMMA)] = -e.accel_east_mps2;
+        a[(idx::DV_N, idx::GAMMA)] = -e.accel_en_mps2[0];
         a
     }
     fn noise_intensity(&self) -> SMatrix<f64, N, N> {
         self.params.noise_intensity()
     }
-    fn control(&self, e: &EpochInput) -> SVector<f64, N> {
+    fn control(&self, e: &Epoch) -> SVector<f64, N> {
         self.params.control(e)
     }
-    fn measurement(&self, e: &EpochInput) -> Measurement<N, M> {
+    fn measurement(&self, e: &Epoch, g: &GnssMeasurement) -> Measurement<N, M> {
         let mut m = Dg9 {
             params: self.params,
         }
-        .measurement(e);
+        .measurement(e, g);
         // y2 = dv_n − dv_gnss: no −v_E γ.
         m.h[(1, idx::GAMMA)] = 0.0;
         m
@@ -312,24 +312,18 @@ mod tests {
     use super::*;
     use crate::observability::analyse;
 
-    fn epoch(heading_deg: f64, speed: f64) -> EpochInput {
+    fn epoch(heading_deg: f64, speed: f64) -> Epoch {
         let psi = heading_deg.to_radians();
-        EpochInput {
-            latitude_rad: 50f64.to_radians(),
-            gnss_velocity_north_mps: speed * psi.cos(),
-            gnss_velocity_east_mps: speed * psi.sin(),
-            gnss_velocity_sigma_mps: 0.1,
-            ..Default::default()
-        }
+        Epoch::at_operating_point(50.0, [speed * psi.cos(), speed * psi.sin()], 0.1)
     }
 
-    fn obs(e: &EpochInput) -> crate::observability::Observability<N> {
+    fn obs(e: &Epoch) -> crate::observability::Observability<N> {
         let m = Dg9 {
             params: DgParams::default(),
         };
         analyse(
             &m.system_matrix(e),
-            &m.measurement(e).h,
+            &m.measurement(e, e.measured_gnss()).h,
             &m.params.prior_sigmas(),
             1e-9,
         )
@@ -347,12 +341,12 @@ mod tests {
         // wdx_c = (w_eta + v_E/R)·gamma that keeps beta' = 0.
         let p = DgParams::default();
         let s = p.prior_sigmas();
-        let v_e = e.gnss_velocity_east_mps;
+        let v_e = e.nav.velocity_east_mps();
         let mut expected = SVector::<f64, N>::zeros();
         expected[idx::GAMMA] = 1.0 / s[idx::GAMMA];
         expected[idx::DV_N] = v_e / s[idx::DV_N];
         expected[idx::WDX_C] =
-            (p.w_eta_radps(e.latitude_rad, v_e) + v_e / p.earth_radius_m) / s[idx::WDX_C];
+            (p.w_eta_radps(e.nav.latitude_rad(), v_e) + v_e / p.earth_radius_m) / s[idx::WDX_C];
         let expected = expected.normalize();
         let best = o
             .unobservable_directions
@@ -377,11 +371,21 @@ mod tests {
         };
         let scale = m.params.prior_sigmas();
         let mut e = epoch(45.0, 20.0);
-        let o = analyse(&m.system_matrix(&e), &m.measurement(&e).h, &scale, 1e-9);
+        let o = analyse(
+            &m.system_matrix(&e),
+            &m.measurement(&e, e.measured_gnss()).h,
+            &scale,
+            1e-9,
+        );
         assert_eq!(o.rank, 5, "{:?}", o.singular_values);
         assert!(!o.state_observable[idx::GAMMA]);
-        e.accel_east_mps2 = 0.5;
-        let o = analyse(&m.system_matrix(&e), &m.measurement(&e).h, &scale, 1e-9);
+        e.accel_en_mps2[0] = 0.5;
+        let o = analyse(
+            &m.system_matrix(&e),
+            &m.measurement(&e, e.measured_gnss()).h,
+            &scale,
+            1e-9,
+        );
         assert_eq!(o.rank, 8, "{:?}", o.singular_values);
         assert!(o.state_observable[idx::GAMMA]);
     }
@@ -393,7 +397,10 @@ mod tests {
         let e = epoch(0.0, 20.0);
         let (a, b) = (Dg9 { params: p }, Dg9Consistent { params: p });
         assert_eq!(a.system_matrix(&e), b.system_matrix(&e));
-        assert_eq!(a.measurement(&e).h, b.measurement(&e).h);
+        assert_eq!(
+            a.measurement(&e, e.measured_gnss()).h,
+            b.measurement(&e, e.measured_gnss()).h
+        );
     }
 
     #[test]

@@ -32,7 +32,9 @@ use dgkf_core::earth::Spherical;
 use dgkf_core::units::{DEG, RT_H};
 use nalgebra::{Matrix3, SMatrix, SVector};
 
-use crate::model::{EpochInput, Measurement, Model};
+use dgkf_core::{Epoch, GnssMeasurement, Platform};
+
+use crate::model::{Measurement, Model};
 
 /// Number of states.
 pub const N: usize = 12;
@@ -127,14 +129,10 @@ fn t_matrix() -> Matrix3<f64> {
     Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0)
 }
 
-/// `C_nb` of an epoch.
-pub fn c_nb(e: &EpochInput) -> Matrix3<f64> {
-    Matrix3::from_row_slice(&e.body_to_platform)
-}
-
-/// `C_nb` as [`EpochInput::body_to_platform`] holds it (row-major).
-pub fn row_major(c: &Matrix3<f64>) -> [f64; 9] {
-    std::array::from_fn(|i| c[(i / 3, i % 3)])
+/// `C_nb` of an epoch (zero without a strapdown platform).
+pub fn c_nb(e: &Epoch) -> Matrix3<f64> {
+    e.platform
+        .map_or_else(Matrix3::zeros, |p| p.body_to_platform)
 }
 
 /// The strapdown error model (`kind = "ins"`).
@@ -177,17 +175,19 @@ impl Model<N, M> for Ins {
     /// levelling. The prior is `x = T z`: `beta = −(C_L ba)_N / g + e_beta`, `alpha =
     /// −(C_L ba)_E / g + e_alpha`, `e` independent with the tilt sigma (what levelling leaves
     /// and the drift until the heading is known), everything else as `P0`.
-    fn initial_covariance_at(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    fn initial_covariance_at(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         let mut p0 = self.initial_covariance();
-        let speed = e.gnss_velocity_north_mps.hypot(e.gnss_velocity_east_mps);
-        if speed > 0.0 && e.gnss_velocity_sigma_mps.is_finite() {
-            let course_sigma = e.gnss_velocity_sigma_mps / speed;
+        let speed = e.nav.velocity_north_mps().hypot(e.nav.velocity_east_mps());
+        if let Some(g) = e
+            .gnss
+            .filter(|g| speed > 0.0 && g.velocity_sigma_mps.is_finite())
+        {
+            let course_sigma = g.velocity_sigma_mps / speed;
             p0[(idx::GAMMA, idx::GAMMA)] += course_sigma.min(1.0).powi(2);
         }
-        let Some(level) = e.levelled_attitude else {
+        let Some(c) = e.platform.and_then(|p| p.levelled_attitude) else {
             return p0;
         };
-        let c = Matrix3::from_row_slice(&level);
         let g = self.params.gravity_mps2;
         let mut t = SMatrix::<f64, N, N>::identity();
         for k in 0..2 {
@@ -197,11 +197,12 @@ impl Model<N, M> for Ins {
         let p = t * p0 * t.transpose();
         (p + p.transpose()) * 0.5
     }
-    fn system_matrix(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    fn system_matrix(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         use idx::*;
         let p = &self.params;
-        let (v_n, v_e) = (e.gnss_velocity_north_mps, e.gnss_velocity_east_mps);
-        let (r, lat) = (p.earth_radius_m, e.latitude_rad);
+        let (v_n, v_e) = (e.nav.velocity_north_mps(), e.nav.velocity_east_mps());
+        let (r, lat) = (p.earth_radius_m, e.nav.latitude_rad());
+        let [a_e, a_n] = e.accel_en_mps2;
         let w_eta = p.earth_rate_radps * lat.cos() + v_e / r;
         let w_zeta = p.earth_rate_radps * lat.sin() + v_e * lat.tan() / r;
         let mut a = SMatrix::<f64, N, N>::zeros();
@@ -214,9 +215,9 @@ impl Model<N, M> for Ins {
         a[(ALPHA, GAMMA)] = v_n / r;
         a[(ALPHA, DV_E)] = -1.0 / r;
         a[(DV_N, BETA)] = p.gravity_mps2;
-        a[(DV_N, GAMMA)] = -e.accel_east_mps2;
+        a[(DV_N, GAMMA)] = -a_e;
         a[(DV_E, ALPHA)] = p.gravity_mps2;
-        a[(DV_E, GAMMA)] = e.accel_north_mps2;
+        a[(DV_E, GAMMA)] = a_n;
         a[(DP_N, DV_N)] = 1.0;
         a[(DP_E, DV_E)] = 1.0;
         let c = c_nb(e);
@@ -235,12 +236,16 @@ impl Model<N, M> for Ins {
         a
     }
     fn noise_intensity(&self) -> SMatrix<f64, N, N> {
-        self.noise_intensity_at(&EpochInput {
-            body_to_platform: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        self.noise_intensity_at(&Epoch {
+            platform: Some(Platform {
+                body_to_platform: Matrix3::identity(),
+                zero_rate: None,
+                levelled_attitude: None,
+            }),
             ..Default::default()
         })
     }
-    fn noise_intensity_at(&self, e: &EpochInput) -> SMatrix<f64, N, N> {
+    fn noise_intensity_at(&self, e: &Epoch) -> SMatrix<f64, N, N> {
         let p = &self.params;
         let c = c_nb(e);
         let mut w = SMatrix::<f64, N, N>::zeros();
@@ -266,35 +271,35 @@ impl Model<N, M> for Ins {
         }
         w
     }
-    fn control(&self, _e: &EpochInput) -> SVector<f64, N> {
+    fn control(&self, _e: &Epoch) -> SVector<f64, N> {
         // Corrections are fed back by resetting the mechanisation, not as a known input.
         SVector::zeros()
     }
-    fn measurement(&self, e: &EpochInput) -> Measurement<N, M> {
+    fn measurement(&self, e: &Epoch, g: &GnssMeasurement) -> Measurement<N, M> {
         let mut h = SMatrix::<f64, M, N>::zeros();
         h[(0, idx::DV_N)] = 1.0;
         h[(1, idx::DV_E)] = 1.0;
-        let v = e.gnss_velocity_sigma_mps.powi(2);
-        let (zero_rate, zero_rate_var) = match e.zero_rate {
-            Some((residual, sigma)) => {
+        let v = g.velocity_sigma_mps.powi(2);
+        let (zero_rate, zero_rate_var) = match e.platform.and_then(|p| p.zero_rate) {
+            Some(z) => {
                 h[(2, idx::BG + 2)] = 1.0;
-                (residual, sigma * sigma)
+                (z.residual_radps, z.sigma_radps * z.sigma_radps)
             }
             // Masked: no information (H row zero, y = 0).
             None => (0.0, 1.0),
         };
-        let ([dp_n, dp_e], position_var) = match e.position_residual {
-            Some((residual, sigma)) => {
+        let ([dp_n, dp_e], position_var) = match g.position_residual {
+            Some(r) => {
                 h[(3, idx::DP_N)] = 1.0;
                 h[(4, idx::DP_E)] = 1.0;
-                (residual, sigma * sigma)
+                ([r.north_m, r.east_m], r.sigma_m * r.sigma_m)
             }
             None => ([0.0, 0.0], 1.0),
         };
         Measurement {
             y: SVector::<f64, M>::from([
-                e.dg_velocity_mps - e.gnss_velocity_north_mps,
-                e.dg_velocity_east_mps - e.gnss_velocity_east_mps,
+                e.dg.velocity_mps - g.velocity_north_mps,
+                e.dg.east.unwrap_or_default().velocity_mps - g.velocity_east_mps,
                 zero_rate,
                 dp_n,
                 dp_e,
@@ -320,18 +325,20 @@ mod tests {
     use crate::dg15::{self, Dg15Consistent, Dg15Params};
     use crate::disc::discretize;
 
-    fn epoch(c: Matrix3<f64>) -> EpochInput {
-        let body_to_platform = row_major(&c);
-        EpochInput {
-            latitude_rad: 0.7,
-            gnss_velocity_north_mps: 12.0,
-            gnss_velocity_east_mps: -5.0,
-            gnss_velocity_sigma_mps: 0.05,
-            accel_east_mps2: 0.4,
-            accel_north_mps2: -0.3,
-            body_to_platform,
-            ..Default::default()
-        }
+    fn epoch(c: Matrix3<f64>) -> Epoch {
+        let mut e = Epoch::at_operating_point(0.7f64.to_degrees(), [12.0, -5.0], 0.05);
+        e.accel_en_mps2 = [0.4, -0.3];
+        e.platform = Some(Platform {
+            body_to_platform: c,
+            zero_rate: None,
+            levelled_attitude: None,
+        });
+        e
+    }
+
+    /// The epoch's platform, to change.
+    fn platform(e: &mut Epoch) -> &mut Platform {
+        e.platform.as_mut().expect("a strapdown epoch")
     }
 
     fn yaw(heading_deg: f64) -> Matrix3<f64> {
@@ -397,11 +404,14 @@ mod tests {
             params: InsParams::default(),
         };
         let mut e = epoch(yaw(0.0));
-        let m = ins.measurement(&e);
+        let m = ins.measurement(&e, e.measured_gnss());
         assert_eq!(m.h.row(2).amax(), 0.0);
         assert_eq!(m.y[2], 0.0);
-        e.zero_rate = Some((1e-4, 1e-5));
-        let m = ins.measurement(&e);
+        platform(&mut e).zero_rate = Some(dgkf_core::ZeroRate {
+            residual_radps: 1e-4,
+            sigma_radps: 1e-5,
+        });
+        let m = ins.measurement(&e, e.measured_gnss());
         assert_eq!(m.h[(2, idx::BG + 2)], 1.0);
         assert_eq!(m.y[2], 1e-4);
         assert!((m.r[(2, 2)] - 1e-10).abs() < 1e-24);
@@ -413,10 +423,16 @@ mod tests {
             params: InsParams::default(),
         };
         let mut e = epoch(yaw(0.0));
-        let m = ins.measurement(&e);
+        let m = ins.measurement(&e, e.measured_gnss());
         assert_eq!(m.h.rows(3, 2).amax(), 0.0);
-        e.position_residual = Some(([0.03, -0.02], 0.01));
-        let m = ins.measurement(&e);
+        if let Some(g) = e.gnss.as_mut() {
+            g.position_residual = Some(dgkf_core::PositionResidual {
+                north_m: 0.03,
+                east_m: -0.02,
+                sigma_m: 0.01,
+            });
+        }
+        let m = ins.measurement(&e, e.measured_gnss());
         assert_eq!(m.h[(3, idx::DP_N)], 1.0);
         assert_eq!(m.h[(4, idx::DP_E)], 1.0);
         assert_eq!((m.y[3], m.y[4]), (0.03, -0.02));
@@ -438,7 +454,7 @@ mod tests {
         let p = ins.params;
         let c_l = yaw(30.0);
         let mut e = epoch(yaw(75.0));
-        e.levelled_attitude = Some(row_major(&c_l));
+        platform(&mut e).levelled_attitude = Some(c_l);
         let p0 = ins.initial_covariance_at(&e);
         let g = p.gravity_mps2;
         let mut l = SVector::<f64, N>::zeros();
@@ -456,7 +472,7 @@ mod tests {
         let mut plain = ins.initial_covariance();
         plain[(idx::GAMMA, idx::GAMMA)] = expected;
         let mut e2 = e;
-        e2.levelled_attitude = None;
+        platform(&mut e2).levelled_attitude = None;
         assert_eq!(ins.initial_covariance_at(&e2), plain);
     }
 

@@ -48,11 +48,6 @@ impl ModelKind {
         }
     }
 
-    /// Does the model read a DG's east channel?
-    pub fn uses_east_channel(self) -> bool {
-        matches!(self, ModelKind::Dg15 | ModelKind::Dg15Consistent)
-    }
-
     /// Builds the kind's model from `params` and hands it to `visitor`.
     pub fn visit<V: ModelVisitor>(self, params: &ModelParams, visitor: V) -> V::Output {
         let (dg, dg15) = (
@@ -133,15 +128,9 @@ mod tests {
                 (9, 2, false),
                 (15, 4, true),
                 (15, 4, true),
-                (12, 5, false)
+                (12, 5, true)
             ]
         );
-        for k in ModelKind::ALL {
-            assert_eq!(
-                k.visit(&ModelParams::default(), Sizes).2,
-                k.uses_east_channel()
-            );
-        }
     }
 
     #[test]

@@ -1,17 +1,17 @@
 //! The estimation core of dgkf: error-state models, their exact discretisation, the forward
 //! Kalman filter, the fixed-interval RTS smoother and observability analysis.
 //!
-//! No I/O happens here: callers hand in [`model::EpochInput`]s and get estimates back; the
+//! No I/O happens here: callers hand in [`dgkf_core::Epoch`]s and get estimates back; the
 //! smoother stores its per-epoch records on a caller-provided [`smoother::Tape`].
 //!
 //! ```
-//! use dgkf_filter::{dg9::{Dg9, DgParams}, model::{EpochInput, ForwardFilter}};
+//! use dgkf_core::Epoch;
+//! use dgkf_filter::{dg9::{Dg9, DgParams}, model::ForwardFilter};
 //! let model = Dg9 { params: DgParams::default() };
 //! let mut kf = ForwardFilter::new(&model, None);
-//! let mut e = EpochInput { gnss_velocity_sigma_mps: 0.1, ..Default::default() };
+//! let mut e = Epoch::at_operating_point(50.0, [0.0, 0.0], 0.1);
 //! for k in 0..10 {
 //!     e.time_ns = k * 100_000_000;
-//!     e.time_s = k as f64 * 0.1;
 //!     kf.step(&e).unwrap();
 //! }
 //! assert!(kf.estimate().sigma()[1] < DgParams::default().initial_gamma_sigma_rad * 1.01);

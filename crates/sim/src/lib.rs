@@ -16,12 +16,12 @@ pub mod rng;
 use std::path::Path;
 
 use dgkf_core::units::{seconds, ARCMIN, DEG_PER_H};
-use dgkf_core::{DgReading, EastChannel};
+use dgkf_core::{DgReading, EastChannel, Epoch, GnssMeasurement, NavState};
 use dgkf_filter::accel::AccelFromGnss;
 use dgkf_filter::dg15::{self, Dg15, Dg15Consistent, Dg15Params, EastParams};
 use dgkf_filter::dg9::{Dg9, Dg9Consistent, DgParams};
 use dgkf_filter::disc::discretize;
-use dgkf_filter::model::{EpochInput, ForwardFilter, Model};
+use dgkf_filter::model::{ForwardFilter, Model};
 use dgkf_nav::interpolate;
 use dgkf_reader::{DgSample, GnssSample};
 use dgkf_writer::messages::Time;
@@ -590,7 +590,7 @@ enum Device<'m> {
 
 impl Device<'_> {
     /// One epoch: the posterior state and sigma (the device's own size).
-    fn step(&mut self, e: &EpochInput) -> Result<(Vec<f64>, Vec<f64>), SimError> {
+    fn step(&mut self, e: &Epoch) -> Result<(Vec<f64>, Vec<f64>), SimError> {
         fn out<const N: usize>(p: dgkf_filter::kalman::Estimate<N>) -> (Vec<f64>, Vec<f64>) {
             (p.x.as_slice().to_vec(), p.sigma().as_slice().to_vec())
         }
@@ -610,7 +610,7 @@ impl Device<'_> {
         }
     }
     /// The device model's A and B u, truth-sized.
-    fn system(&self, e: &EpochInput) -> (SMatrix<f64, NT, NT>, SVector<f64, NT>) {
+    fn system(&self, e: &Epoch) -> (SMatrix<f64, NT, NT>, SVector<f64, NT>) {
         match self {
             Device::Paper(f) => (
                 embed_matrix(&f.model().system_matrix(e)),
@@ -652,7 +652,6 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
     } else {
         embed_matrix(&model.noise_intensity())
     };
-    let lat = scenario.latitude_deg.to_radians();
     let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
     let ch_dg = mcap.channel("/dg", "dgkf.DirectionalGyro")?;
     let ch_gnss = mcap.channel("/gnss", "dgkf.GnssVelocity")?;
@@ -696,7 +695,7 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
     };
     let mut x_ctrl = SVector::<f64, NT>::zeros();
     // (epoch time ns, x_ctrl at the epoch, the epoch's input, the control held from it)
-    let mut anchor: Option<(i64, SVector<f64, NT>, EpochInput)> = None;
+    let mut anchor: Option<(i64, SVector<f64, NT>, Epoch)> = None;
     let mut device_u = [0.0; 3];
     let mut previous_dg: Option<DgSample> = None;
     let mut gnss_now: Option<GnssSample> = None;
@@ -812,31 +811,23 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             // A device epoch: the DG as `process` interpolates it, the filter step, the new
             // control from the posterior, then the control `process` will read back.
             let at = interpolate(&prev, &dg, t_ns);
-            let e = EpochInput {
+            let e = Epoch {
                 time_ns: t_ns,
-                time_s: seconds(t_ns),
-                latitude_rad: g.latitude_deg.to_radians(),
-                gnss_velocity_north_mps: g.velocity_north_mps,
-                gnss_velocity_east_mps: g.velocity_east_mps,
-                gnss_velocity_sigma_mps: g
-                    .velocity_sigma_mps
-                    .unwrap_or(scenario.device_velocity_sigma_mps),
-                dg_accel_mps2: at.accel_mps2,
-                dg_velocity_mps: at.velocity_mps,
-                control: at.control,
-                accel_east_mps2: 0.0,
+                nav: g.nav(),
+                gnss: Some(GnssMeasurement {
+                    velocity_north_mps: g.velocity_north_mps,
+                    velocity_east_mps: g.velocity_east_mps,
+                    velocity_sigma_mps: g
+                        .velocity_sigma_mps
+                        .unwrap_or(scenario.device_velocity_sigma_mps),
+                    position_residual: None,
+                }),
+                dg: at,
+                accel_en_mps2: [
+                    device_accel.update(seconds(t_ns), g.velocity_east_mps),
+                    device_accel_north.update(seconds(t_ns), g.velocity_north_mps),
+                ],
                 ..Default::default()
-            };
-            let EastChannel {
-                accel_mps2: dg_accel_east_mps2,
-                velocity_mps: dg_velocity_east_mps,
-            } = at.east.unwrap_or_default();
-            let e = EpochInput {
-                accel_east_mps2: device_accel.update(seconds(t_ns), g.velocity_east_mps),
-                accel_north_mps2: device_accel_north.update(seconds(t_ns), g.velocity_north_mps),
-                dg_accel_east_mps2,
-                dg_velocity_east_mps,
-                ..e
             };
             let (xh, sigma) = device.step(&e)?;
             let kc = scenario.closed_loop_gains;
@@ -849,7 +840,9 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
             dg.dg.control = device_u;
             let held = interpolate(&prev, &dg, t_ns).control;
             device.set_last_control(held);
-            anchor = Some((t_ns, x_ctrl, EpochInput { control: held, ..e }));
+            let mut e_k = e;
+            e_k.dg.control = held;
+            anchor = Some((t_ns, x_ctrl, e_k));
             if let Some(ch) = ch_device {
                 mcap.json(
                     ch,
@@ -895,13 +888,17 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
         let h = scenario.dg_period_s / scenario.internal_substeps as f64;
         for j in 0..scenario.internal_substeps {
             let (_, [vn_j, ve_j], [an_j, ae_j]) = scenario.motion(t + j as f64 * h);
-            let e = EpochInput {
-                latitude_rad: lat,
-                gnss_velocity_north_mps: vn_j,
-                gnss_velocity_east_mps: ve_j,
-                accel_east_mps2: ae_j,
-                accel_north_mps2: an_j,
-                control: if physical && closed { device_u } else { u },
+            let e = Epoch {
+                nav: NavState {
+                    latitude_deg: scenario.latitude_deg,
+                    velocity_enu_mps: [ve_j, vn_j, 0.0],
+                    ..Default::default()
+                },
+                dg: DgReading {
+                    control: if physical && closed { device_u } else { u },
+                    ..Default::default()
+                },
+                accel_en_mps2: [ae_j, an_j],
                 ..Default::default()
             };
             let (a, bu) = match (east, physical) {
