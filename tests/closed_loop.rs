@@ -123,7 +123,7 @@ fn physical_integrator_breaks_the_paper_form_not_the_consistent_one() {
         ..Scenario::built_in("reference").unwrap()
     };
     let consistent_sc = Scenario {
-        device_model: "dg9-consistent".into(),
+        device_model: dgkf_filter::kind::ModelKind::Dg9Consistent,
         ..base.clone()
     };
     let metric =

@@ -26,7 +26,7 @@ fn run(
     let dir = tempfile::tempdir().unwrap();
     let sc = Scenario {
         integrator,
-        device_model: model.into(),
+        device_model: model.parse().unwrap(),
         ..Scenario::built_in(name).unwrap()
     };
     let mut t = Totals {

@@ -15,7 +15,7 @@ fn mean(v: &[f64]) -> f64 {
 fn forward_last_50s(name: &str, model: &str, seeds: std::ops::RangeInclusive<u64>) -> Vec<f64> {
     let dir = tempfile::tempdir().unwrap();
     let sc = Scenario {
-        device_model: model.into(),
+        device_model: model.parse().unwrap(),
         ..Scenario::built_in(name).unwrap()
     };
     seeds

@@ -88,7 +88,7 @@ impl<const N: usize> ObservabilityWatch<N> {
 /// The forward pass over the log: filter, tape, accounting.
 struct Estimator<'a, Mo, const N: usize, const M: usize> {
     model: &'a Mo,
-    kf: ForwardFilter<'a, Mo, N, M>,
+    kf: ForwardFilter<Mo, N, M>,
     smoother: Option<RtsSmoother<FileTape, N, { Track::LEN }>>,
     settings: &'a Settings,
     path: &'a Path,
@@ -106,7 +106,7 @@ struct Estimator<'a, Mo, const N: usize, const M: usize> {
     last: Option<Estimate<N>>,
 }
 
-impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M> {
+impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, Mo, N, M> {
     fn new(
         model: &'a Mo,
         closed_loop: bool,
@@ -365,7 +365,7 @@ impl<'a, Mo: Model<N, M>, const N: usize, const M: usize> Estimator<'a, Mo, N, M
 }
 
 /// Reads, filters and (optionally) smooths, sending everything to be written to `sink`.
-pub(crate) fn produce<Mo: Model<N, M>, const N: usize, const M: usize>(
+pub(crate) fn produce<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     model: &Mo,
     source: &mut dyn EpochSource,
     reader: ReaderStage<'_>,

@@ -91,7 +91,10 @@ struct AtOperatingPoint<'e>(&'e Epoch);
 
 impl ModelVisitor for AtOperatingPoint<'_> {
     type Output = ObsSummary;
-    fn visit<Mo: Model<N, M>, const N: usize, const M: usize>(self, m: &Mo) -> ObsSummary {
+    fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
+        self,
+        m: &Mo,
+    ) -> ObsSummary {
         let scale = m.initial_covariance().diagonal().map(f64::sqrt);
         let o = analyse(
             &m.system_matrix(self.0),

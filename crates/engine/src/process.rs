@@ -146,7 +146,10 @@ struct Run<'a> {
 
 impl ModelVisitor for Run<'_> {
     type Output = Result<Report, ProcessError>;
-    fn visit<Mo: Model<N, M>, const N: usize, const M: usize>(self, model: &Mo) -> Self::Output {
+    fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
+        self,
+        model: &Mo,
+    ) -> Self::Output {
         let Run {
             mut source,
             kind,
@@ -169,7 +172,7 @@ impl ModelVisitor for Run<'_> {
 
 /// One run: the three stages on their threads, then the output's metadata, the commit of the
 /// output file and the report.
-pub(crate) fn run<Mo: Model<N, M>, const N: usize, const M: usize>(
+pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     model: &Mo,
     source: &mut dyn EpochSource,
     kind_name: &'static str,
@@ -255,7 +258,7 @@ type Stages<'p, const N: usize> = (
 /// compresses and writes. Items cross in batches over bounded channels, so memory stays
 /// bounded whatever the log's length.
 #[allow(clippy::too_many_arguments)]
-fn run_stages<'p, Mo: Model<N, M>, const N: usize, const M: usize>(
+fn run_stages<'p, Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     model: &Mo,
     source: &mut dyn EpochSource,
     stream: SampleStream,

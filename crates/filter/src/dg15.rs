@@ -581,7 +581,7 @@ mod tests {
     #[test]
     fn forward_filter_runs_the_east_channel_models() {
         let p = Dg15Params::default();
-        fn check<Mo: Model<N, M>>(m: &Mo) -> (f64, f64, f64) {
+        fn check<Mo: Model<N, M> + Clone>(m: &Mo) -> (f64, f64, f64) {
             let mut f = ForwardFilter::new(m, None);
             let mut prev: Option<(Epoch, SVector<f64, N>, SMatrix<f64, N, N>)> = None;
             let (mut worst_x, mut worst_p) = (0.0f64, 0.0f64);

@@ -67,6 +67,17 @@ impl ModelKind {
     }
 }
 
+impl std::str::FromStr for ModelKind {
+    type Err = String;
+    /// A `[model] kind` name.
+    fn from_str(name: &str) -> Result<Self, String> {
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| format!("model kind `{name}` is not known"))
+    }
+}
+
 impl std::fmt::Display for ModelKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
@@ -100,7 +111,10 @@ pub trait ModelVisitor {
     /// What the visit returns.
     type Output;
     /// Called with the kind's model.
-    fn visit<Mo: Model<N, M>, const N: usize, const M: usize>(self, model: &Mo) -> Self::Output;
+    fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
+        self,
+        model: &Mo,
+    ) -> Self::Output;
 }
 
 #[cfg(test)]
@@ -110,7 +124,10 @@ mod tests {
     struct Sizes;
     impl ModelVisitor for Sizes {
         type Output = (usize, usize, bool);
-        fn visit<Mo: Model<N, M>, const N: usize, const M: usize>(self, m: &Mo) -> Self::Output {
+        fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
+            self,
+            m: &Mo,
+        ) -> Self::Output {
             (N, M, m.uses_east_channel())
         }
     }
@@ -139,6 +156,7 @@ mod tests {
             let text = serde_json::to_string(&k).unwrap();
             assert_eq!(text, format!("\"{}\"", k.name()));
             assert_eq!(serde_json::from_str::<ModelKind>(&text).unwrap(), k);
+            assert_eq!(k.name().parse::<ModelKind>(), Ok(k));
         }
     }
 }

@@ -69,18 +69,19 @@ pub struct Step<const N: usize, const M: usize> {
 /// Forward Kalman filter over a sequence of epochs (MODEL.md "Discretisation"):
 /// at the first epoch `x = 0, P = P0` and an update; afterwards predict over
 /// `dt = t_k - t_(k-1)` with A and u from epoch k-1, then update.
-pub struct ForwardFilter<'m, Mo, const N: usize, const M: usize> {
-    model: &'m Mo,
+pub struct ForwardFilter<Mo, const N: usize, const M: usize> {
+    model: Mo,
     estimate: Estimate<N>,
     previous: Option<Epoch>,
     gate_nis: Option<f64>,
 }
 
-impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, N, M> {
-    /// A filter at `x = 0, P = P0`. `gate_nis` is the NIS above which an update is rejected.
-    pub fn new(model: &'m Mo, gate_nis: Option<f64>) -> Self {
+impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, N, M> {
+    /// A filter of (a copy of) `model` at `x = 0, P = P0`. `gate_nis` is the NIS above which
+    /// an update is rejected.
+    pub fn new(model: &Mo, gate_nis: Option<f64>) -> Self {
         ForwardFilter {
-            model,
+            model: model.clone(),
             estimate: Estimate::new(model.initial_covariance()),
             previous: None,
             gate_nis,
@@ -88,8 +89,8 @@ impl<'m, Mo: Model<N, M>, const N: usize, const M: usize> ForwardFilter<'m, Mo, 
     }
 
     /// The model.
-    pub fn model(&self) -> &'m Mo {
-        self.model
+    pub fn model(&self) -> &Mo {
+        &self.model
     }
 
     /// The current estimate.

@@ -21,6 +21,7 @@ use dgkf_filter::accel::AccelFromGnss;
 use dgkf_filter::dg15::{self, Dg15, Dg15Consistent, Dg15Params, EastParams};
 use dgkf_filter::dg9::{Dg9, Dg9Consistent, DgParams};
 use dgkf_filter::disc::discretize;
+use dgkf_filter::kind::{ModelKind, ModelParams, ModelVisitor};
 use dgkf_filter::model::{ForwardFilter, Model};
 use dgkf_nav::interpolate;
 use dgkf_reader::{DgSample, GnssSample};
@@ -92,7 +93,7 @@ pub struct Scenario {
     pub internal_substeps: usize,
     /// The closed-loop device's model (and the replay config's kind): `dg9`, `dg9-consistent`,
     /// or with `east_channel`, `dg15` / `dg15-consistent`.
-    pub device_model: String,
+    pub device_model: ModelKind,
     /// Give the DG a second horizontal-correction channel along the axis orthogonal to H: the
     /// truth gets its six error states (docs/model.md, "The east channel"; same error class as
     /// the H channel) and each `/dg` record `accel_east_mps2` and `velocity_east_mps`.
@@ -175,7 +176,7 @@ impl Default for Scenario {
             start_from_rest_s: 0.0,
             integrator: Integrator::Projection,
             internal_substeps: 3,
-            device_model: "dg9".into(),
+            device_model: ModelKind::Dg9,
             east_channel: false,
             device_accel_tau_s: 1.0,
             dg_period_s: 0.05,
@@ -253,7 +254,7 @@ pub const BUILT_IN: [&str; 16] = [
 fn with_east(s: Scenario) -> Scenario {
     Scenario {
         east_channel: true,
-        device_model: "dg15".into(),
+        device_model: ModelKind::Dg15,
         ..s
     }
 }
@@ -354,7 +355,7 @@ impl Scenario {
                 speed_amplitude_mps: 5.0,
                 speed_period_s: 60.0,
                 integrator: Integrator::Physical,
-                device_model: "dg15-consistent".into(),
+                device_model: ModelKind::Dg15Consistent,
                 ..with_east(paper_basic())
             }),
             _ => None,
@@ -453,18 +454,20 @@ impl Scenario {
                 self.internal_substeps
             ));
         }
-        match (self.device_model.as_str(), self.east_channel) {
-            ("dg9" | "dg9-consistent", _) | ("dg15" | "dg15-consistent", true) => {}
-            ("dg15" | "dg15-consistent", false) => {
+        match (self.device_model, self.east_channel) {
+            (ModelKind::Dg9 | ModelKind::Dg9Consistent, _)
+            | (ModelKind::Dg15 | ModelKind::Dg15Consistent, true) => {}
+            (ModelKind::Dg15 | ModelKind::Dg15Consistent, false) => {
                 return Err(format!(
-                    "device_model {:?} needs east_channel = true",
+                    "device_model \"{}\" needs east_channel = true",
                     self.device_model
                 ))
             }
-            (other, _) => {
-                return Err(format!(
-                    "device_model must be \"dg9\", \"dg9-consistent\", \"dg15\" or \"dg15-consistent\", got {other:?}"
-                ))
+            (ModelKind::Ins, _) => {
+                return Err(
+                    "device_model must be \"dg9\", \"dg9-consistent\", \"dg15\" or \"dg15-consistent\", got \"ins\" (the device is a hardware DG)"
+                        .into(),
+                )
             }
         }
         if self.closed_loop() && (self.control_gains != [0.0; 3]) {
@@ -566,63 +569,57 @@ pub struct SimStats {
 /// The truth's state size: dg9's nine plus the east channel's six (zero without it).
 const NT: usize = dg15::N;
 
-/// A dg9-sized matrix in the top-left corner of a truth-sized one.
-fn embed_matrix(m: &SMatrix<f64, 9, 9>) -> SMatrix<f64, NT, NT> {
+/// A model-sized matrix in the top-left corner of a truth-sized one.
+fn embed_matrix<const N: usize>(m: &SMatrix<f64, N, N>) -> SMatrix<f64, NT, NT> {
     let mut out = SMatrix::<f64, NT, NT>::zeros();
-    out.fixed_view_mut::<9, 9>(0, 0).copy_from(m);
+    out.fixed_view_mut::<N, N>(0, 0).copy_from(m);
     out
 }
 
-/// A dg9-sized vector in the first rows of a truth-sized one.
-fn embed_vector(v: &SVector<f64, 9>) -> SVector<f64, NT> {
+/// A model-sized vector in the first rows of a truth-sized one.
+fn embed_vector<const N: usize>(v: &SVector<f64, N>) -> SVector<f64, NT> {
     let mut out = SVector::<f64, NT>::zeros();
-    out.fixed_rows_mut::<9>(0).copy_from(v);
+    out.fixed_rows_mut::<N>(0).copy_from(v);
     out
 }
 
-/// The closed-loop device's filter, in any of the four forms.
-enum Device<'m> {
-    Paper(ForwardFilter<'m, Dg9, 9, 2>),
-    Consistent(ForwardFilter<'m, Dg9Consistent, 9, 2>),
-    East(ForwardFilter<'m, Dg15, 15, 4>),
-    EastConsistent(ForwardFilter<'m, Dg15Consistent, 15, 4>),
+/// The closed-loop device's filter, of any model size.
+trait Device {
+    /// One epoch: the posterior state and sigma (the device's own size).
+    fn step(&mut self, e: &Epoch) -> Result<(Vec<f64>, Vec<f64>), SimError>;
+    /// The control the next prediction holds (what `process` reads back).
+    fn set_last_control(&mut self, u: [f64; 3]);
+    /// The device model's A and B u, truth-sized.
+    fn system(&self, e: &Epoch) -> (SMatrix<f64, NT, NT>, SVector<f64, NT>);
 }
 
-impl Device<'_> {
-    /// One epoch: the posterior state and sigma (the device's own size).
+impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> Device for ForwardFilter<Mo, N, M> {
     fn step(&mut self, e: &Epoch) -> Result<(Vec<f64>, Vec<f64>), SimError> {
-        fn out<const N: usize>(p: dgkf_filter::kalman::Estimate<N>) -> (Vec<f64>, Vec<f64>) {
-            (p.x.as_slice().to_vec(), p.sigma().as_slice().to_vec())
-        }
-        Ok(match self {
-            Device::Paper(f) => out(f.step(e)?.posterior),
-            Device::Consistent(f) => out(f.step(e)?.posterior),
-            Device::East(f) => out(f.step(e)?.posterior),
-            Device::EastConsistent(f) => out(f.step(e)?.posterior),
-        })
+        let p = ForwardFilter::step(self, e)?.posterior;
+        Ok((p.x.as_slice().to_vec(), p.sigma().as_slice().to_vec()))
     }
     fn set_last_control(&mut self, u: [f64; 3]) {
-        match self {
-            Device::Paper(f) => f.set_last_control(u),
-            Device::Consistent(f) => f.set_last_control(u),
-            Device::East(f) => f.set_last_control(u),
-            Device::EastConsistent(f) => f.set_last_control(u),
-        }
+        ForwardFilter::set_last_control(self, u)
     }
-    /// The device model's A and B u, truth-sized.
     fn system(&self, e: &Epoch) -> (SMatrix<f64, NT, NT>, SVector<f64, NT>) {
-        match self {
-            Device::Paper(f) => (
-                embed_matrix(&f.model().system_matrix(e)),
-                embed_vector(&f.model().control(e)),
-            ),
-            Device::Consistent(f) => (
-                embed_matrix(&f.model().system_matrix(e)),
-                embed_vector(&f.model().control(e)),
-            ),
-            Device::East(f) => (f.model().system_matrix(e), f.model().control(e)),
-            Device::EastConsistent(f) => (f.model().system_matrix(e), f.model().control(e)),
-        }
+        let m = self.model();
+        (
+            embed_matrix(&m.system_matrix(e)),
+            embed_vector(&m.control(e)),
+        )
+    }
+}
+
+/// Builds the device's filter for the scenario's `device_model` (the one model dispatch).
+struct MakeDevice;
+
+impl ModelVisitor for MakeDevice {
+    type Output = Box<dyn Device>;
+    fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
+        self,
+        model: &Mo,
+    ) -> Box<dyn Device> {
+        Box::new(ForwardFilter::new(model, None))
     }
 }
 
@@ -680,12 +677,14 @@ pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStat
     // the response of the truth to its control, x = x_free + x_ctrl, with x_ctrl propagated by
     // the filter's own discrete model (so the estimation error cannot depend on the control).
     let closed = scenario.closed_loop();
-    let mut device = match scenario.device_model.as_str() {
-        "dg9-consistent" => Device::Consistent(ForwardFilter::new(&consistent, None)),
-        "dg15" => Device::East(ForwardFilter::new(&model15, None)),
-        "dg15-consistent" => Device::EastConsistent(ForwardFilter::new(&consistent15, None)),
-        _ => Device::Paper(ForwardFilter::new(&model, None)),
-    };
+    let mut device = scenario.device_model.visit(
+        &ModelParams {
+            dg: params,
+            east: params15.east,
+            ins: Default::default(),
+        },
+        MakeDevice,
+    );
     let mut device_accel = AccelFromGnss::new(scenario.device_accel_tau_s);
     let mut device_accel_north = AccelFromGnss::new(scenario.device_accel_tau_s);
     let ch_device = if closed {
