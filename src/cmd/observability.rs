@@ -32,25 +32,18 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
-    let Args {
-        config,
-        latitude_deg,
-        speed_mps,
-        heading_deg,
-        accel_east_mps2,
-        accel_north_mps2,
-        json,
-    } = args;
-    let settings = settings(config.as_deref())?;
-    let text = dgkf_engine::observability::observability_text(
-        &settings,
-        latitude_deg,
-        speed_mps,
-        heading_deg,
-        accel_east_mps2,
-        accel_north_mps2,
-        json,
+    let settings = settings(args.config.as_deref())?;
+    print!(
+        "{}",
+        dgkf_engine::observability::observability_text(
+            &settings,
+            args.latitude_deg,
+            args.speed_mps,
+            args.heading_deg,
+            args.accel_east_mps2,
+            args.accel_north_mps2,
+            args.json,
+        )
     );
-    print!("{text}");
     Ok(())
 }

@@ -25,7 +25,7 @@ use crate::process::{ProcessError, ProcessOptions, Summary};
 use crate::read::{ReadItem, ReaderStage};
 use crate::report::{ErrorStats, GnssReport, TruthReport, TruthTrack};
 use crate::tape::FileTape;
-use crate::write::{corrected_heading_deg, OutRecord, Track};
+use crate::write::{corrected_heading_deg, Estimated, OutRecord, Track};
 
 /// The `--gnss-outage` windows, anchored at the first GNSS record once it is seen.
 #[derive(Clone, Debug, Default)]
@@ -267,13 +267,15 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             })?;
         }
         sink.send(OutRecord::Forward {
-            time_ns: e.time_ns,
-            x: post.x.into(),
-            sigma: post.sigma().into(),
+            est: Estimated {
+                time_ns: e.time_ns,
+                x: post.x.into(),
+                sigma: post.sigma().into(),
+                track,
+            },
             update: step
                 .update
                 .map(|u| (u.innovation.into(), u.nis, u.rejected)),
-            track,
             best: !self.smooth,
         })?;
         self.last = Some(post);
@@ -525,12 +527,12 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
             track.truth_heading_deg,
             outages.contains(s.time_ns),
         );
-        block.push(OutRecord::Smoothed {
+        block.push(OutRecord::Smoothed(Estimated {
             time_ns: s.time_ns,
             x: x.into(),
             sigma: s.estimate.sigma().into(),
             track,
-        });
+        }));
         if block.len() == SMOOTHED_BLOCK {
             send(&mut block, sink)?;
         }

@@ -122,15 +122,15 @@ impl<'p> Out<'p> {
         })
     }
 
+    /// The heading and state records of an estimate on `channels`; returns the heading.
     pub(crate) fn heading_and_state<const N: usize>(
         &mut self,
         channels: (u16, u16),
-        time_ns: i64,
-        est_x: &[f64; N],
-        est_sigma: &[f64; N],
+        est: &Estimated<N>,
         gamma_index: usize,
-        raw_heading_deg: f64,
     ) -> Result<f64, WriteError> {
+        let (time_ns, est_x, est_sigma) = (est.time_ns, &est.x, &est.sigma);
+        let raw_heading_deg = est.track.raw_heading_deg;
         let t = Time::from_ns(time_ns);
         let log_ns = time_ns.max(0) as u64;
         let gamma = est_x[gamma_index];
@@ -234,21 +234,21 @@ pub(crate) enum OutRecord<const N: usize, const M: usize> {
     Skipped(Skipped),
     /// A forward epoch (heading, state, innovation, and location/pose when it is the best).
     Forward {
-        time_ns: i64,
-        x: [f64; N],
-        sigma: [f64; N],
+        est: Estimated<N>,
         /// Innovation, NIS, rejected (None for a coast epoch).
         update: Option<([f64; M], f64, bool)>,
-        track: Track,
         best: bool,
     },
     /// A smoothed epoch (heading, state, location, pose).
-    Smoothed {
-        time_ns: i64,
-        x: [f64; N],
-        sigma: [f64; N],
-        track: Track,
-    },
+    Smoothed(Estimated<N>),
+}
+
+/// An estimate to write: the state and its sigma at an epoch, with the epoch's track.
+pub(crate) struct Estimated<const N: usize> {
+    pub(crate) time_ns: i64,
+    pub(crate) x: [f64; N],
+    pub(crate) sigma: [f64; N],
+    pub(crate) track: Track,
 }
 
 pub(crate) fn write_loop<const N: usize, const M: usize>(
@@ -268,29 +268,15 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                 )?,
                 OutRecord::Chunk(c) => out.mcap.copy_chunk(c)?,
                 OutRecord::Skipped(s) => out.log_skipped(&s)?,
-                OutRecord::Forward {
-                    time_ns,
-                    x,
-                    sigma,
-                    update,
-                    track,
-                    best,
-                } => {
+                OutRecord::Forward { est, update, best } => {
                     let channels = (out.ch.fwd_heading, out.ch.fwd_state);
-                    let heading = out.heading_and_state(
-                        channels,
-                        time_ns,
-                        &x,
-                        &sigma,
-                        gamma_index,
-                        track.raw_heading_deg,
-                    )?;
+                    let heading = out.heading_and_state(channels, &est, gamma_index)?;
                     if let Some((innovation, nis, rejected)) = update {
                         out.mcap.json(
                             out.ch.innovation,
-                            time_ns.max(0) as u64,
+                            est.time_ns.max(0) as u64,
                             &messages::Innovation {
-                                timestamp: Time::from_ns(time_ns),
+                                timestamp: Time::from_ns(est.time_ns),
                                 innovation: &innovation,
                                 nis,
                                 rejected,
@@ -298,28 +284,16 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                         )?;
                     }
                     if best {
-                        out.location_and_pose(time_ns, heading, &track)?;
+                        out.location_and_pose(est.time_ns, heading, &est.track)?;
                     }
                 }
-                OutRecord::Smoothed {
-                    time_ns,
-                    x,
-                    sigma,
-                    track,
-                } => {
+                OutRecord::Smoothed(est) => {
                     let channels = out
                         .ch
                         .smoothed
                         .expect("smoothed records only when smoothing");
-                    let heading = out.heading_and_state(
-                        channels,
-                        time_ns,
-                        &x,
-                        &sigma,
-                        gamma_index,
-                        track.raw_heading_deg,
-                    )?;
-                    out.location_and_pose(time_ns, heading, &track)?;
+                    let heading = out.heading_and_state(channels, &est, gamma_index)?;
+                    out.location_and_pose(est.time_ns, heading, &est.track)?;
                 }
             }
         }

@@ -5,7 +5,7 @@
 use std::collections::VecDeque;
 
 use dgkf_core::units::{lerp_heading_deg, seconds};
-use dgkf_core::{DgReading, EastChannel, Epoch, GnssMeasurement};
+use dgkf_core::{DgReading, EastChannel, Epoch};
 use dgkf_filter::accel::AccelFromGnss;
 use dgkf_reader::{DgSample, GnssSample, Sample};
 
@@ -118,14 +118,7 @@ impl EpochAssembler {
                         self.ready.push_back(Epoch {
                             time_ns: g.time_ns,
                             nav: g.nav(),
-                            gnss: Some(GnssMeasurement {
-                                velocity_north_mps: g.velocity_north_mps,
-                                velocity_east_mps: g.velocity_east_mps,
-                                velocity_sigma_mps: g
-                                    .velocity_sigma_mps
-                                    .unwrap_or(self.default_velocity_sigma_mps),
-                                position_residual: None,
-                            }),
+                            gnss: Some(g.measurement(self.default_velocity_sigma_mps)),
                             dg: interpolate(&a, d, g.time_ns),
                             ..Default::default()
                         });

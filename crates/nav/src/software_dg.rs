@@ -367,12 +367,8 @@ impl SoftwareDg {
             time_ns,
             nav,
             gnss: fix.map(|g| GnssMeasurement {
-                velocity_north_mps: g.velocity_north_mps,
-                velocity_east_mps: g.velocity_east_mps,
-                velocity_sigma_mps: g
-                    .velocity_sigma_mps
-                    .unwrap_or(self.default_velocity_sigma_mps),
                 position_residual,
+                ..g.measurement(self.default_velocity_sigma_mps)
             }),
             dg: DgReading {
                 heading_deg: sd.heading_deg(),

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, BinaryHeap};
 use std::path::PathBuf;
 
 use dgkf_core::units::NS_PER_S;
-use dgkf_core::{DgReading, EastChannel, NavState};
+use dgkf_core::{DgReading, EastChannel, GnssMeasurement, NavState};
 use serde::Deserialize;
 
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
@@ -180,6 +180,17 @@ pub struct GnssSample {
 }
 
 impl GnssSample {
+    /// The record as a velocity measurement (`default_sigma_mps` when it has no sigma of its
+    /// own; no position measurement).
+    pub fn measurement(&self, default_sigma_mps: f64) -> GnssMeasurement {
+        GnssMeasurement {
+            velocity_north_mps: self.velocity_north_mps,
+            velocity_east_mps: self.velocity_east_mps,
+            velocity_sigma_mps: self.velocity_sigma_mps.unwrap_or(default_sigma_mps),
+            position_residual: None,
+        }
+    }
+
     /// Where the record says the vehicle is.
     pub fn nav(&self) -> NavState {
         NavState {
