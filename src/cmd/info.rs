@@ -3,6 +3,8 @@
 use std::io::Write;
 use std::path::PathBuf;
 
+use dgkf_core::units::ns_to_s;
+
 use crate::{input_err, settings, Failure};
 
 /// The flags of `dgkf info`.
@@ -32,9 +34,9 @@ pub fn run(args: Args) -> Result<(), Failure> {
     let _ = writeln!(
         out,
         "time span: {:.3} s ({:.3} .. {:.3} s log time)",
-        (last - first) as f64 * 1e-9,
-        first as f64 * 1e-9,
-        last as f64 * 1e-9
+        ns_to_s((last - first) as i64),
+        ns_to_s(first as i64),
+        ns_to_s(last as i64)
     );
     let _ = writeln!(
         out,
@@ -49,7 +51,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
             format!("{} ({})", c.schema, c.encoding),
             c.messages,
             c.rate_hz(),
-            (c.last_ns - c.first_ns) as f64 * 1e-9,
+            ns_to_s((c.last_ns - c.first_ns) as i64),
             c.role.map(|r| r.name()).unwrap_or("-")
         );
     }

@@ -15,7 +15,7 @@
 use std::collections::VecDeque;
 
 use dgkf_core::epoch::COAST_INTERVAL_NS;
-use dgkf_core::units::heading_difference_deg;
+use dgkf_core::units::{heading_difference_deg, ns_to_s};
 use dgkf_core::{
     DgReading, EastChannel, Epoch, GnssMeasurement, NavState, Platform, PositionResidual, ZeroRate,
 };
@@ -213,7 +213,7 @@ impl SoftwareDg {
         // Each sample is rotated into base_link once; the interval up to this sample is
         // mechanised with the previous one's readings.
         if let Some((t_p, w_p, f_p)) = self.previous {
-            let dt = (s.time_ns - t_p) as f64 * 1e-9;
+            let dt = ns_to_s(s.time_ns - t_p);
             if dt > 0.0 && dt < 1.0 {
                 let w_p = w_p - self.gyro_bias_radps;
                 let f_p = f_p - self.accel_bias_mps2;
@@ -247,7 +247,7 @@ impl SoftwareDg {
         let course = g.velocity_east_mps.atan2(g.velocity_north_mps).to_degrees();
         // Course rate over the last two records (deg/s); unknown = turning.
         let course_rate = previous.map_or(f64::INFINITY, |p| {
-            let dt = (g.time_ns - p.time_ns) as f64 * 1e-9;
+            let dt = ns_to_s(g.time_ns - p.time_ns);
             let before = p.velocity_east_mps.atan2(p.velocity_north_mps).to_degrees();
             let d = heading_difference_deg(course, before).abs();
             if dt > 0.0 {
@@ -324,9 +324,9 @@ impl SoftwareDg {
         };
         // The mechanisation stands at the last IMU sample, up to one IMU interval before the
         // epoch: velocity and position are carried forward to the epoch's time.
-        let lag_s = self.previous.map_or(0.0, |(t, _, _)| {
-            (time_ns - t).clamp(0, 50_000_000) as f64 * 1e-9
-        });
+        let lag_s = self
+            .previous
+            .map_or(0.0, |(t, _, _)| ns_to_s((time_ns - t).clamp(0, 50_000_000)));
         // The antenna's offset and velocity from the IMU's: C_nb r and C_nb (ω_nb × r).
         let (arm_enu, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &self.rate_nb_b, sd);
         let (v_e, v_n) = (
