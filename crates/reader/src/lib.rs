@@ -5,15 +5,15 @@
 #![deny(missing_docs)]
 
 pub mod cdr;
+pub mod decode;
 pub mod info;
 pub mod samples;
 pub mod source;
+pub mod stream;
 
-pub use samples::{
-    ChannelStats, DgSample, GnssSample, ImuSample, Item, Role, RoleFinder, Sample, SampleStream,
-    StreamOptions, Topics, TruthSample,
-};
+pub use samples::{DgSample, GnssSample, ImuSample, Role, RoleFinder, Sample, Topics, TruthSample};
 pub use source::{InputChunk, McapSource, RawMessage, SourceItem};
+pub use stream::{ChannelStats, Item, SampleStream, StreamOptions};
 
 use std::path::PathBuf;
 

@@ -1,0 +1,430 @@
+//! Decoded samples in sensor-time order: a reorder window over the records as read, the
+//! per-channel statistics and the records skipped (and why).
+
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap};
+use std::path::PathBuf;
+
+use crate::decode::{decode, decode_ros, Ros};
+use crate::samples::{Bad, Role, RoleFinder, Sample, Topics};
+use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
+use crate::{ReadError, Result};
+
+/// Per-channel counts kept while streaming.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ChannelStats {
+    /// Schema name ("" when none).
+    pub schema: String,
+    /// Role of the channel, if it has one.
+    pub role: Option<Role>,
+    /// Messages seen.
+    pub messages: u64,
+    /// Messages decoded and used.
+    pub used: u64,
+    /// Skipped messages by reason.
+    pub skipped: BTreeMap<String, u64>,
+}
+
+/// A skipped record, for logs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skipped {
+    /// Topic.
+    pub topic: String,
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// Why.
+    pub reason: String,
+}
+
+/// Options of [`SampleStream`].
+#[derive(Clone, Debug)]
+pub struct StreamOptions {
+    /// Topic overrides.
+    pub topics: Topics,
+    /// Reordering window, ns: samples may arrive this much out of sensor-time order.
+    pub reorder_window_ns: i64,
+    /// Turn the first bad record into an error.
+    pub strict: bool,
+    /// Added to every IMU sample's time, ns.
+    pub imu_time_offset_ns: i64,
+    /// Added to every GNSS record's time, ns.
+    pub gnss_time_offset_ns: i64,
+}
+
+impl Default for StreamOptions {
+    fn default() -> Self {
+        StreamOptions {
+            topics: Topics::default(),
+            reorder_window_ns: 2_000_000_000,
+            strict: false,
+            imu_time_offset_ns: 0,
+            gnss_time_offset_ns: 0,
+        }
+    }
+}
+
+/// Decoded samples in sensor-time order, with the raw messages handed to an observer
+/// (for pass-through) as they are read.
+pub struct SampleStream {
+    source: McapSource,
+    options: StreamOptions,
+    /// Role per channel id (None = no role).
+    roles: BTreeMap<u16, Option<Role>>,
+    finder: RoleFinder,
+    stats: BTreeMap<String, ChannelStats>,
+    heap: BinaryHeap<Reverse<Queued>>,
+    arrival: u64,
+    newest_ns: i64,
+    emitted_ns: Option<i64>,
+    last_per_role: BTreeMap<Role, i64>,
+    skipped_log: Vec<Skipped>,
+    last_fix: Option<crate::cdr::RosFix>,
+    /// A queued GNSS velocity has no fix at its stamp yet.
+    awaiting_fix: bool,
+    transforms: Vec<crate::cdr::RosTransform>,
+    done: bool,
+}
+
+/// A sample in the reorder heap, ordered by (sensor time, arrival).
+#[derive(Clone, Copy, Debug)]
+struct Queued {
+    time_ns: i64,
+    arrival: u64,
+    sample: Sample,
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == std::cmp::Ordering::Equal
+    }
+}
+impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Queued {
+    /// At equal times truth comes first, so it is known when the epoch at that time is formed.
+    fn rank(&self) -> u8 {
+        match self.sample {
+            Sample::Truth(_) => 0,
+            _ => 1,
+        }
+    }
+}
+
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        (self.time_ns, self.rank(), self.arrival).cmp(&(other.time_ns, other.rank(), other.arrival))
+    }
+}
+
+impl SampleStream {
+    /// Bytes of the file read so far and its length (for progress).
+    pub fn progress_bytes(&self) -> (u64, u64) {
+        self.source.progress_bytes()
+    }
+
+    /// Streams `source` with `options`.
+    pub fn new(source: McapSource, options: StreamOptions) -> Self {
+        SampleStream {
+            source,
+            roles: BTreeMap::new(),
+            finder: RoleFinder::new(options.topics.clone()),
+            stats: BTreeMap::new(),
+            heap: BinaryHeap::new(),
+            arrival: 0,
+            newest_ns: i64::MIN,
+            emitted_ns: None,
+            last_per_role: BTreeMap::new(),
+            skipped_log: Vec::new(),
+            last_fix: None,
+            awaiting_fix: false,
+            transforms: Vec::new(),
+            done: false,
+            options,
+        }
+    }
+
+    /// Per-topic statistics so far.
+    pub fn stats(&self) -> &BTreeMap<String, ChannelStats> {
+        &self.stats
+    }
+
+    /// The topic that has each role.
+    pub fn claimed(&self) -> &BTreeMap<Role, String> {
+        self.finder.claimed()
+    }
+
+    /// Static transforms read so far (`/tf_static`).
+    pub fn transforms(&self) -> &[crate::cdr::RosTransform] {
+        &self.transforms
+    }
+
+    /// Takes the records skipped since the last call.
+    pub fn take_skipped(&mut self) -> Vec<Skipped> {
+        std::mem::take(&mut self.skipped_log)
+    }
+
+    /// The file being read.
+    pub fn path(&self) -> PathBuf {
+        self.source.path().to_path_buf()
+    }
+
+    fn role_of(&mut self, ch: &mcap::Channel<'static>) -> Option<Role> {
+        if let Some(r) = self.roles.get(&ch.id) {
+            return *r;
+        }
+        let schema_name = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        let role = self.finder.assign(&ch.topic, schema_name);
+        self.roles.insert(ch.id, role);
+        let st = self.stats.entry(ch.topic.clone()).or_default();
+        st.role = role;
+        st.schema = schema_name.to_string();
+        role
+    }
+
+    fn skip(&mut self, m: &RawMessage, bad: Bad) -> Result<()> {
+        let reason = bad.to_string();
+        if self.options.strict {
+            return Err(ReadError::BadRecord {
+                path: self.path(),
+                topic: m.channel.topic.clone(),
+                log_time_ns: m.log_time_ns,
+                reason,
+            });
+        }
+        let st = self.stats.entry(m.channel.topic.clone()).or_default();
+        // Count by kind, keep the detail in the log.
+        *st.skipped.entry(bad.kind.to_string()).or_default() += 1;
+        self.skipped_log.push(Skipped {
+            topic: m.channel.topic.clone(),
+            log_time_ns: m.log_time_ns,
+            reason,
+        });
+        Ok(())
+    }
+
+    /// Reads the next raw message, decoding it if it has a role. Returns the raw message so
+    /// the caller can copy it through; decoded samples are queued for [`Self::pop_ready`].
+    /// (Chunks, if the source captures them, are passed over.)
+    pub fn next_raw(&mut self) -> Option<Result<RawMessage>> {
+        loop {
+            match self.next_source_item()? {
+                Ok(SourceItem::Message(m)) => return Some(Ok(m)),
+                Ok(SourceItem::Chunk(_)) => {}
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+
+    /// The source's next item; a message is counted and decoded first if it has a role.
+    fn next_source_item(&mut self) -> Option<Result<SourceItem>> {
+        if self.done {
+            return None;
+        }
+        let m = match self.source.next_item() {
+            None => {
+                self.done = true;
+                return None;
+            }
+            Some(Err(e)) => {
+                self.done = true;
+                return Some(Err(e));
+            }
+            Some(Ok(SourceItem::Message(m))) => m,
+            Some(Ok(chunk)) => return Some(Ok(chunk)),
+        };
+        match self.stats.get_mut(&m.channel.topic) {
+            Some(st) => st.messages += 1,
+            None => {
+                self.stats
+                    .entry(m.channel.topic.clone())
+                    .or_default()
+                    .messages += 1;
+            }
+        }
+        if let Some(role) = self.role_of(&m.channel) {
+            if let Err(e) = self.accept(role, &m) {
+                self.done = true;
+                return Some(Err(e));
+            }
+        }
+        Some(Ok(SourceItem::Message(m)))
+    }
+
+    /// A fix recorded after the velocity records it belongs to: the queued GNSS samples
+    /// (within the reorder window) that found no fix at their stamp take this one's position.
+    fn attach_late_fix(&mut self, f: &crate::cdr::RosFix) {
+        let offset = self.options.gnss_time_offset_ns;
+        let mut queued = std::mem::take(&mut self.heap).into_vec();
+        for Reverse(q) in queued.iter_mut() {
+            if let Sample::Gnss(g) = &mut q.sample {
+                let sigma = f.horizontal_sigma_m(g.time_ns.saturating_sub(offset));
+                if let (None, Some(sigma)) = (g.position_sigma_m, sigma) {
+                    f.position_into(g);
+                    g.position_sigma_m = Some(sigma);
+                }
+            }
+        }
+        self.heap = BinaryHeap::from(queued);
+        self.awaiting_fix = false;
+    }
+
+    fn accept(&mut self, role: Role, m: &RawMessage) -> Result<()> {
+        let decoded = if m.channel.message_encoding == "cdr" {
+            decode_ros(role, &m.data)
+        } else {
+            decode(role, &m.channel.message_encoding, &m.data).map(Ros::Sample)
+        };
+        let sample = match decoded {
+            Ok(Ros::Sample(s)) => s,
+            Ok(Ros::Velocity(mut g)) => match &self.last_fix {
+                Some(f) => {
+                    f.position_into(&mut g);
+                    g.position_sigma_m = f.horizontal_sigma_m(g.time_ns);
+                    // Its own fix may still come (recorded after the velocity).
+                    self.awaiting_fix |= g.position_sigma_m.is_none() && f.stamp_ns < g.time_ns;
+                    Sample::Gnss(g)
+                }
+                None => {
+                    return self.skip(
+                        m,
+                        Bad::new(
+                            "no position yet",
+                            "GNSS velocity before the first valid NavSatFix",
+                        ),
+                    )
+                }
+            },
+            Ok(Ros::Fix(f)) => {
+                self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+                if self.awaiting_fix {
+                    self.attach_late_fix(&f);
+                }
+                self.last_fix = Some(f);
+                return Ok(());
+            }
+            Ok(Ros::Tf(t)) => {
+                self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+                self.transforms.extend(t);
+                return Ok(());
+            }
+            Err(reason) => return self.skip(m, reason),
+        };
+        let sample = match sample {
+            Sample::Imu(mut s) if self.options.imu_time_offset_ns != 0 => {
+                s.time_ns = s.time_ns.saturating_add(self.options.imu_time_offset_ns);
+                Sample::Imu(s)
+            }
+            Sample::Gnss(mut g) if self.options.gnss_time_offset_ns != 0 => {
+                g.time_ns = g.time_ns.saturating_add(self.options.gnss_time_offset_ns);
+                Sample::Gnss(g)
+            }
+            other => other,
+        };
+        let t = sample.time_ns();
+        if let Some(&last) = self.last_per_role.get(&role) {
+            if t == last {
+                return self.skip(
+                    m,
+                    Bad::new(
+                        "duplicate timestamp",
+                        format!("{t} ns repeats the previous record"),
+                    ),
+                );
+            }
+            if t < last {
+                return self.skip(
+                    m,
+                    Bad::new("timestamp backwards", format!("{t} ns after {last} ns")),
+                );
+            }
+        }
+        if self.emitted_ns.is_some_and(|e| t < e) {
+            return self.skip(
+                m,
+                Bad::new(
+                    "out of order",
+                    format!("{t} ns arrived after later samples were processed (beyond the reorder window)"),
+                ),
+            );
+        }
+        self.last_per_role.insert(role, t);
+        self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+        self.newest_ns = self.newest_ns.max(t);
+        self.heap.push(Reverse(Queued {
+            time_ns: t,
+            arrival: self.arrival,
+            sample,
+        }));
+        self.arrival += 1;
+        Ok(())
+    }
+
+    /// The next decoded sample in time order, reading as much of the file as that takes
+    /// (raw messages are not returned; use the iterator for those).
+    pub fn next_sample(&mut self) -> Option<Result<Sample>> {
+        loop {
+            match self.next()? {
+                Ok(Item::Sample(s)) => return Some(Ok(s)),
+                Ok(Item::Raw(_) | Item::Chunk(_)) => {}
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+
+    /// The decoded samples waiting in the reorder queue (in no particular order).
+    pub fn queued(&self) -> impl Iterator<Item = &Sample> {
+        self.heap.iter().map(|Reverse(q)| &q.sample)
+    }
+
+    /// The next sample whose time is settled (older than the newest by the reorder window,
+    /// or any sample once the file has been read to the end).
+    pub fn pop_ready(&mut self) -> Option<Sample> {
+        let t = self.heap.peek()?.0.time_ns;
+        if !self.done
+            && t > self
+                .newest_ns
+                .saturating_sub(self.options.reorder_window_ns)
+        {
+            return None;
+        }
+        let Reverse(q) = self.heap.pop()?;
+        self.emitted_ns = Some(q.time_ns);
+        Some(q.sample)
+    }
+}
+
+/// What [`SampleStream`] yields: every raw message as it is read (for pass-through) and every
+/// decoded sample once its time is settled, in sensor-time order.
+#[derive(Clone, Debug)]
+pub enum Item {
+    /// A message as stored in the file.
+    Raw(RawMessage),
+    /// A chunk as stored in the file, before its messages (when the source captures chunks).
+    Chunk(Box<InputChunk>),
+    /// A decoded sample.
+    Sample(Sample),
+}
+
+impl Iterator for SampleStream {
+    type Item = Result<Item>;
+
+    fn next(&mut self) -> Option<Result<Item>> {
+        if let Some(s) = self.pop_ready() {
+            return Some(Ok(Item::Sample(s)));
+        }
+        if self.done {
+            return None;
+        }
+        match self.next_source_item() {
+            Some(Ok(SourceItem::Message(m))) => Some(Ok(Item::Raw(m))),
+            Some(Ok(SourceItem::Chunk(c))) => Some(Ok(Item::Chunk(c))),
+            Some(Err(e)) => Some(Err(e)),
+            // End of file: the rest of the queue is settled now.
+            None => self.pop_ready().map(|s| Ok(Item::Sample(s))),
+        }
+    }
+}
