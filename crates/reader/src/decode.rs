@@ -5,6 +5,7 @@ use dgkf_core::units::NS_PER_S;
 use dgkf_core::{DgReading, EastChannel};
 use serde::Deserialize;
 
+use crate::cdr;
 use crate::samples::{Bad, DgSample, GnssSample, ImuSample, Role, Sample, TruthSample};
 
 #[derive(Deserialize)]
@@ -126,63 +127,71 @@ fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
 
 /// Decodes one ROS 2 CDR message of a known role.
 pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
-    use crate::cdr;
     match role {
-        Role::Gnss => {
-            let t = cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?;
-            finite(&t.linear)?;
-            let (ve, vn) = (t.linear[0], t.linear[1]);
-            let speed = ve.hypot(vn);
-            if speed > MAX_SPEED_MPS {
-                return Err(Bad::new(
-                    "out of range",
-                    format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
-                ));
-            }
-            // The north variance sets the y2 noise; non-positive means "unknown".
-            let var_n = t.covariance[7];
-            Ok(Ros::Velocity(GnssSample {
-                time_ns: t.stamp_ns,
-                latitude_deg: f64::NAN,
-                longitude_deg: f64::NAN,
-                altitude_m: f64::NAN,
-                velocity_north_mps: vn,
-                velocity_east_mps: ve,
-                velocity_up_mps: t.linear[2],
-                velocity_sigma_mps: (var_n.is_finite() && var_n > 0.0).then(|| var_n.sqrt()),
-                position_sigma_m: None,
-            }))
-        }
-        Role::GnssFix => {
-            let f = cdr::nav_sat_fix(data).map_err(cdr_bad)?;
-            finite(&[f.latitude_deg, f.longitude_deg, f.altitude_m])?;
-            if f.status < 0 {
-                return Err(Bad::new("no fix", format!("NavSatFix status {}", f.status)));
-            }
-            if f.latitude_deg.abs() > 90.0 {
-                return Err(Bad::new(
-                    "out of range",
-                    format!("latitude {} deg", f.latitude_deg),
-                ));
-            }
-            Ok(Ros::Fix(f))
-        }
-        Role::Imu => {
-            let m = cdr::imu(data).map_err(cdr_bad)?;
-            finite(&m.angular_velocity)?;
-            finite(&m.linear_acceleration)?;
-            Ok(Ros::Sample(Sample::Imu(ImuSample {
-                time_ns: m.stamp_ns,
-                angular_velocity_radps: m.angular_velocity,
-                linear_acceleration_mps2: m.linear_acceleration,
-            })))
-        }
+        Role::Gnss => ros_velocity(data),
+        Role::GnssFix => ros_fix(data),
+        Role::Imu => ros_imu(data),
         Role::Tf => Ok(Ros::Tf(cdr::tf_message(data).map_err(cdr_bad)?)),
         Role::Dg | Role::Truth => Err(Bad::new(
             "unsupported encoding",
             format!("{} has no ROS 2 form", role.schema()),
         )),
     }
+}
+
+/// A ROS GNSS velocity (ENU), still without a position (that comes from the fixes).
+fn ros_velocity(data: &[u8]) -> std::result::Result<Ros, Bad> {
+    let t = cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?;
+    finite(&t.linear)?;
+    let (ve, vn) = (t.linear[0], t.linear[1]);
+    let speed = ve.hypot(vn);
+    if speed > MAX_SPEED_MPS {
+        return Err(Bad::new(
+            "out of range",
+            format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
+        ));
+    }
+    // The north variance sets the y2 noise; non-positive means "unknown".
+    let var_n = t.covariance[7];
+    Ok(Ros::Velocity(GnssSample {
+        time_ns: t.stamp_ns,
+        latitude_deg: f64::NAN,
+        longitude_deg: f64::NAN,
+        altitude_m: f64::NAN,
+        velocity_north_mps: vn,
+        velocity_east_mps: ve,
+        velocity_up_mps: t.linear[2],
+        velocity_sigma_mps: (var_n.is_finite() && var_n > 0.0).then(|| var_n.sqrt()),
+        position_sigma_m: None,
+    }))
+}
+
+/// A ROS GNSS fix: one with a fix (status not negative) and a possible latitude.
+fn ros_fix(data: &[u8]) -> std::result::Result<Ros, Bad> {
+    let f = cdr::nav_sat_fix(data).map_err(cdr_bad)?;
+    finite(&[f.latitude_deg, f.longitude_deg, f.altitude_m])?;
+    if f.status < 0 {
+        return Err(Bad::new("no fix", format!("NavSatFix status {}", f.status)));
+    }
+    if f.latitude_deg.abs() > 90.0 {
+        return Err(Bad::new(
+            "out of range",
+            format!("latitude {} deg", f.latitude_deg),
+        ));
+    }
+    Ok(Ros::Fix(f))
+}
+
+/// A ROS IMU sample.
+fn ros_imu(data: &[u8]) -> std::result::Result<Ros, Bad> {
+    let m = cdr::imu(data).map_err(cdr_bad)?;
+    finite(&m.angular_velocity)?;
+    finite(&m.linear_acceleration)?;
+    Ok(Ros::Sample(Sample::Imu(ImuSample {
+        time_ns: m.stamp_ns,
+        angular_velocity_radps: m.angular_velocity,
+        linear_acceleration_mps2: m.linear_acceleration,
+    })))
 }
 
 /// Decodes one native JSON message of a known role.
@@ -196,141 +205,158 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
             ),
         ));
     }
-    let bad = |e: serde_json::Error| Bad::new("invalid json", format!("{}: {e}", role.schema()));
     match role {
-        Role::Dg => {
-            let m: DgJson = serde_json::from_slice(data).map_err(bad)?;
-            let c = m.control.unwrap_or_default();
-            finite(&[
-                m.heading_deg,
-                m.accel_mps2,
-                m.velocity_mps,
-                c.beta_radps,
-                c.gamma_radps,
-                c.velocity_mps2,
-                m.accel_east_mps2.unwrap_or(0.0),
-                m.velocity_east_mps.unwrap_or(0.0),
-            ])?;
-            let east = match (m.accel_east_mps2, m.velocity_east_mps) {
-                (Some(accel_mps2), Some(velocity_mps)) => Some(EastChannel {
-                    accel_mps2,
-                    velocity_mps,
-                }),
-                (None, None) => None,
-                _ => {
-                    return Err(Bad::new(
-                        "incomplete east channel",
-                        "accel_east_mps2 and velocity_east_mps must come together".to_string(),
-                    ))
-                }
-            };
-            Ok(Sample::Dg(DgSample {
-                time_ns: m.timestamp.ns()?,
-                dg: DgReading {
-                    heading_deg: m.heading_deg.rem_euclid(360.0),
-                    accel_mps2: m.accel_mps2,
-                    velocity_mps: m.velocity_mps,
-                    control: [c.beta_radps, c.gamma_radps, c.velocity_mps2],
-                    east,
-                },
-            }))
-        }
-        Role::Gnss => {
-            let m: GnssJson = serde_json::from_slice(data).map_err(bad)?;
-            finite(&[
-                m.latitude_deg,
-                m.longitude_deg,
-                m.altitude_m,
-                m.velocity_north_mps,
-                m.velocity_east_mps,
-                m.velocity_up_mps,
-                m.velocity_sigma_mps.unwrap_or(1.0),
-            ])?;
-            if m.latitude_deg.abs() > 90.0 || m.longitude_deg.abs() > 360.0 {
-                return Err(Bad::new(
-                    "out of range",
-                    format!(
-                        "latitude {} deg, longitude {} deg",
-                        m.latitude_deg, m.longitude_deg
-                    ),
-                ));
-            }
-            let speed = m.velocity_north_mps.hypot(m.velocity_east_mps);
-            if speed > MAX_SPEED_MPS {
-                return Err(Bad::new(
-                    "out of range",
-                    format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
-                ));
-            }
-            for (key, v) in [
-                ("velocity_sigma_mps", m.velocity_sigma_mps),
-                ("position_sigma_m", m.position_sigma_m),
-            ] {
-                if let Some(s) = v {
-                    if !(s.is_finite() && s > 0.0) {
-                        return Err(Bad::new(
-                            "out of range",
-                            format!("{key} {s} is not positive"),
-                        ));
-                    }
-                }
-            }
-            Ok(Sample::Gnss(GnssSample {
-                time_ns: m.timestamp.ns()?,
-                latitude_deg: m.latitude_deg,
-                longitude_deg: m.longitude_deg,
-                altitude_m: m.altitude_m,
-                velocity_north_mps: m.velocity_north_mps,
-                velocity_east_mps: m.velocity_east_mps,
-                velocity_up_mps: m.velocity_up_mps,
-                velocity_sigma_mps: m.velocity_sigma_mps,
-                position_sigma_m: m.position_sigma_m,
-            }))
-        }
-        Role::Truth => {
-            let m: TruthJson = serde_json::from_slice(data).map_err(bad)?;
-            if !matches!(m.x.len(), 0 | 9 | 15) {
-                return Err(Bad::new(
-                    "invalid json",
-                    format!("dgkf.Truth: x has {} numbers, expected 9 or 15", m.x.len()),
-                ));
-            }
-            finite(&m.x)?;
-            finite(&[m.heading_deg])?;
-            let mut x = [0.0; 15];
-            x[..m.x.len()].copy_from_slice(&m.x);
-            Ok(Sample::Truth(TruthSample {
-                time_ns: m.timestamp.ns()?,
-                heading_deg: m.heading_deg,
-                x,
-                states: m.x.len(),
-            }))
-        }
-        Role::Imu => {
-            let m: ImuJson = serde_json::from_slice(data).map_err(bad)?;
-            let w = [
-                m.angular_velocity.x,
-                m.angular_velocity.y,
-                m.angular_velocity.z,
-            ];
-            let f = [
-                m.linear_acceleration.x,
-                m.linear_acceleration.y,
-                m.linear_acceleration.z,
-            ];
-            finite(&w)?;
-            finite(&f)?;
-            Ok(Sample::Imu(ImuSample {
-                time_ns: m.timestamp.ns()?,
-                angular_velocity_radps: w,
-                linear_acceleration_mps2: f,
-            }))
-        }
+        Role::Dg => dg(data).map(Sample::Dg),
+        Role::Gnss => gnss(data).map(Sample::Gnss),
+        Role::Truth => truth(data).map(Sample::Truth),
+        Role::Imu => imu(data).map(Sample::Imu),
         Role::GnssFix | Role::Tf => Err(Bad::new(
             "unsupported encoding",
             format!("{} is read from ROS 2 CDR only", role.schema()),
         )),
     }
+}
+
+/// The JSON message of `role` (`invalid json` when it does not parse as one).
+fn json<'a, T: Deserialize<'a>>(role: Role, data: &'a [u8]) -> std::result::Result<T, Bad> {
+    serde_json::from_slice(data)
+        .map_err(|e| Bad::new("invalid json", format!("{}: {e}", role.schema())))
+}
+
+/// A native directional-gyro record: finite, the east channel whole or absent.
+fn dg(data: &[u8]) -> std::result::Result<DgSample, Bad> {
+    let m: DgJson = json(Role::Dg, data)?;
+    let c = m.control.unwrap_or_default();
+    finite(&[
+        m.heading_deg,
+        m.accel_mps2,
+        m.velocity_mps,
+        c.beta_radps,
+        c.gamma_radps,
+        c.velocity_mps2,
+        m.accel_east_mps2.unwrap_or(0.0),
+        m.velocity_east_mps.unwrap_or(0.0),
+    ])?;
+    let east = match (m.accel_east_mps2, m.velocity_east_mps) {
+        (Some(accel_mps2), Some(velocity_mps)) => Some(EastChannel {
+            accel_mps2,
+            velocity_mps,
+        }),
+        (None, None) => None,
+        _ => {
+            return Err(Bad::new(
+                "incomplete east channel",
+                "accel_east_mps2 and velocity_east_mps must come together".to_string(),
+            ))
+        }
+    };
+    Ok(DgSample {
+        time_ns: m.timestamp.ns()?,
+        dg: DgReading {
+            heading_deg: m.heading_deg.rem_euclid(360.0),
+            accel_mps2: m.accel_mps2,
+            velocity_mps: m.velocity_mps,
+            control: [c.beta_radps, c.gamma_radps, c.velocity_mps2],
+            east,
+        },
+    })
+}
+
+/// A native GNSS velocity record: finite, in range, with positive sigmas when it has them.
+fn gnss(data: &[u8]) -> std::result::Result<GnssSample, Bad> {
+    let m: GnssJson = json(Role::Gnss, data)?;
+    finite(&[
+        m.latitude_deg,
+        m.longitude_deg,
+        m.altitude_m,
+        m.velocity_north_mps,
+        m.velocity_east_mps,
+        m.velocity_up_mps,
+        m.velocity_sigma_mps.unwrap_or(1.0),
+    ])?;
+    if m.latitude_deg.abs() > 90.0 || m.longitude_deg.abs() > 360.0 {
+        return Err(Bad::new(
+            "out of range",
+            format!(
+                "latitude {} deg, longitude {} deg",
+                m.latitude_deg, m.longitude_deg
+            ),
+        ));
+    }
+    let speed = m.velocity_north_mps.hypot(m.velocity_east_mps);
+    if speed > MAX_SPEED_MPS {
+        return Err(Bad::new(
+            "out of range",
+            format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
+        ));
+    }
+    for (key, v) in [
+        ("velocity_sigma_mps", m.velocity_sigma_mps),
+        ("position_sigma_m", m.position_sigma_m),
+    ] {
+        if let Some(s) = v {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(Bad::new(
+                    "out of range",
+                    format!("{key} {s} is not positive"),
+                ));
+            }
+        }
+    }
+    Ok(GnssSample {
+        time_ns: m.timestamp.ns()?,
+        latitude_deg: m.latitude_deg,
+        longitude_deg: m.longitude_deg,
+        altitude_m: m.altitude_m,
+        velocity_north_mps: m.velocity_north_mps,
+        velocity_east_mps: m.velocity_east_mps,
+        velocity_up_mps: m.velocity_up_mps,
+        velocity_sigma_mps: m.velocity_sigma_mps,
+        position_sigma_m: m.position_sigma_m,
+    })
+}
+
+/// A native truth record: finite, with 0, 9 or 15 states.
+fn truth(data: &[u8]) -> std::result::Result<TruthSample, Bad> {
+    let m: TruthJson = json(Role::Truth, data)?;
+    if !matches!(m.x.len(), 0 | 9 | 15) {
+        return Err(Bad::new(
+            "invalid json",
+            format!("dgkf.Truth: x has {} numbers, expected 9 or 15", m.x.len()),
+        ));
+    }
+    finite(&m.x)?;
+    finite(&[m.heading_deg])?;
+    let mut x = [0.0; 15];
+    x[..m.x.len()].copy_from_slice(&m.x);
+    Ok(TruthSample {
+        time_ns: m.timestamp.ns()?,
+        heading_deg: m.heading_deg,
+        x,
+        states: m.x.len(),
+    })
+}
+
+/// A native IMU sample: finite.
+fn imu(data: &[u8]) -> std::result::Result<ImuSample, Bad> {
+    let m: ImuJson = json(Role::Imu, data)?;
+    let w = [
+        m.angular_velocity.x,
+        m.angular_velocity.y,
+        m.angular_velocity.z,
+    ];
+    let f = [
+        m.linear_acceleration.x,
+        m.linear_acceleration.y,
+        m.linear_acceleration.z,
+    ];
+    finite(&w)?;
+    finite(&f)?;
+    Ok(ImuSample {
+        time_ns: m.timestamp.ns()?,
+        angular_velocity_radps: w,
+        linear_acceleration_mps2: f,
+    })
 }
 
 #[cfg(test)]
