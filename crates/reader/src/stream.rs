@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, BinaryHeap};
 use std::path::PathBuf;
 
 use crate::decode::{decode, decode_ros, Ros};
-use crate::samples::{Bad, Role, RoleFinder, Sample, Topics};
+use crate::samples::{Bad, GnssSample, Role, RoleFinder, Sample, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result};
 
@@ -272,22 +272,13 @@ impl SampleStream {
         self.awaiting_fix = false;
     }
 
+    /// Decodes a message of `role` and queues its sample, or keeps what a fix or transform
+    /// gives; a message that cannot be used is skipped (an error in strict mode).
     fn accept(&mut self, role: Role, m: &RawMessage) -> Result<()> {
-        let decoded = if m.channel.message_encoding == "cdr" {
-            decode_ros(role, &m.data)
-        } else {
-            decode(role, &m.channel.message_encoding, &m.data).map(Ros::Sample)
-        };
-        let sample = match decoded {
+        let sample = match decode_message(role, m) {
             Ok(Ros::Sample(s)) => s,
-            Ok(Ros::Velocity(mut g)) => match &self.last_fix {
-                Some(f) => {
-                    f.position_into(&mut g);
-                    g.position_sigma_m = f.horizontal_sigma_m(g.time_ns);
-                    // Its own fix may still come (recorded after the velocity).
-                    self.awaiting_fix |= g.position_sigma_m.is_none() && f.stamp_ns < g.time_ns;
-                    Sample::Gnss(g)
-                }
+            Ok(Ros::Velocity(g)) => match self.positioned(g) {
+                Some(g) => Sample::Gnss(g),
                 None => {
                     return self.skip(
                         m,
@@ -299,7 +290,7 @@ impl SampleStream {
                 }
             },
             Ok(Ros::Fix(f)) => {
-                self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+                self.count_used(&m.channel.topic);
                 if self.awaiting_fix {
                     self.attach_late_fix(&f);
                 }
@@ -307,13 +298,33 @@ impl SampleStream {
                 return Ok(());
             }
             Ok(Ros::Tf(t)) => {
-                self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+                self.count_used(&m.channel.topic);
                 self.transforms.extend(t);
                 return Ok(());
             }
             Err(reason) => return self.skip(m, reason),
         };
-        let sample = match sample {
+        let sample = self.with_time_offset(sample);
+        if let Some(bad) = self.order_problem(role, sample.time_ns()) {
+            return self.skip(m, bad);
+        }
+        self.queue(role, &m.channel.topic, sample);
+        Ok(())
+    }
+
+    /// A ROS GNSS velocity with the latest fix's position (None before the first fix).
+    fn positioned(&mut self, mut g: GnssSample) -> Option<GnssSample> {
+        let f = self.last_fix.as_ref()?;
+        f.position_into(&mut g);
+        g.position_sigma_m = f.horizontal_sigma_m(g.time_ns);
+        // Its own fix may still come (recorded after the velocity).
+        self.awaiting_fix |= g.position_sigma_m.is_none() && f.stamp_ns < g.time_ns;
+        Some(g)
+    }
+
+    /// The sample with its sensor's configured time offset added.
+    fn with_time_offset(&self, sample: Sample) -> Sample {
+        match sample {
             Sample::Imu(mut s) if self.options.imu_time_offset_ns != 0 => {
                 s.time_ns = s.time_ns.saturating_add(self.options.imu_time_offset_ns);
                 Sample::Imu(s)
@@ -323,36 +334,42 @@ impl SampleStream {
                 Sample::Gnss(g)
             }
             other => other,
-        };
-        let t = sample.time_ns();
+        }
+    }
+
+    /// Why a sample of `role` at `t` ns cannot be queued: its time repeats or goes back from
+    /// the role's previous one, or a later sample has already left the queue.
+    fn order_problem(&self, role: Role, t: i64) -> Option<Bad> {
         if let Some(&last) = self.last_per_role.get(&role) {
             if t == last {
-                return self.skip(
-                    m,
-                    Bad::new(
-                        "duplicate timestamp",
-                        format!("{t} ns repeats the previous record"),
-                    ),
-                );
+                return Some(Bad::new(
+                    "duplicate timestamp",
+                    format!("{t} ns repeats the previous record"),
+                ));
             }
             if t < last {
-                return self.skip(
-                    m,
-                    Bad::new("timestamp backwards", format!("{t} ns after {last} ns")),
-                );
+                return Some(Bad::new(
+                    "timestamp backwards",
+                    format!("{t} ns after {last} ns"),
+                ));
             }
         }
         if self.emitted_ns.is_some_and(|e| t < e) {
-            return self.skip(
-                m,
-                Bad::new(
-                    "out of order",
-                    format!("{t} ns arrived after later samples were processed (beyond the reorder window)"),
+            return Some(Bad::new(
+                "out of order",
+                format!(
+                    "{t} ns arrived after later samples were processed (beyond the reorder window)"
                 ),
-            );
+            ));
         }
+        None
+    }
+
+    /// Queues a sample of `role` read from `topic`, for [`Self::pop_ready`].
+    fn queue(&mut self, role: Role, topic: &str, sample: Sample) {
+        let t = sample.time_ns();
         self.last_per_role.insert(role, t);
-        self.stats.entry(m.channel.topic.clone()).or_default().used += 1;
+        self.count_used(topic);
         self.newest_ns = self.newest_ns.max(t);
         self.heap.push(Reverse(Queued {
             time_ns: t,
@@ -360,7 +377,11 @@ impl SampleStream {
             sample,
         }));
         self.arrival += 1;
-        Ok(())
+    }
+
+    /// Counts a message of `topic` as used.
+    fn count_used(&mut self, topic: &str) {
+        self.stats.entry(topic.to_string()).or_default().used += 1;
     }
 
     /// The next decoded sample in time order, reading as much of the file as that takes
@@ -394,6 +415,16 @@ impl SampleStream {
         let Reverse(q) = self.heap.pop()?;
         self.emitted_ns = Some(q.time_ns);
         Some(q.sample)
+    }
+}
+
+/// Decodes a message of `role` by its encoding: `cdr` is ROS 2, anything else native JSON
+/// (which rejects encodings other than `json`).
+fn decode_message(role: Role, m: &RawMessage) -> std::result::Result<Ros, Bad> {
+    if m.channel.message_encoding == "cdr" {
+        decode_ros(role, &m.data)
+    } else {
+        decode(role, &m.channel.message_encoding, &m.data).map(Ros::Sample)
     }
 }
 
