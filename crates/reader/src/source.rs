@@ -222,139 +222,181 @@ impl McapSource {
                 Ok(event) => event,
                 Err(e) => return self.fail(e),
             };
-            match event {
-                LinearReadEvent::ReadRequest(need) => {
-                    // `Read` says retry on `Interrupted`; zero bytes would mean EOF.
-                    let n = loop {
-                        match std::io::Read::read(&mut self.file, self.reader.insert(need)) {
-                            Ok(n) => break n,
-                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                            Err(e) => return self.fail(McapError::Io(e)),
-                        }
-                    };
-                    self.reader.notify_read(n);
-                }
+            let done = match event {
+                LinearReadEvent::ReadRequest(need) => self.fill(need).map(|()| None),
                 // The summary repeats schemas and channels: not re-checked.
                 LinearReadEvent::Record { opcode, .. } if opcode == op::DATA_END => {
                     self.past_data_end = true;
+                    Ok(None)
                 }
-                LinearReadEvent::Record { .. } if self.past_data_end => {}
-                LinearReadEvent::Record { opcode, data: body } => {
-                    let record = match mcap::parse_record(opcode, body) {
-                        Ok(r) => r,
-                        Err(e) => return self.fail(e),
-                    };
-                    let done = match record {
-                        Record::Schema { header, data } => self
-                            .channels
-                            .add_schema(header, Cow::Owned(data.into_owned()))
-                            .map(|_| None),
-                        Record::Channel(c) => self.channels.add_channel(c).map(|_| None),
-                        Record::Message { header, data } => {
-                            match self.channels.get(header.channel_id) {
-                                Some(channel) => Ok(Some(RawMessage {
-                                    channel,
-                                    sequence: header.sequence,
-                                    log_time_ns: header.log_time,
-                                    publish_time_ns: header.publish_time,
-                                    data: data.into_owned(),
-                                    chunked: false,
-                                })),
-                                None => Err(McapError::UnknownChannel(
-                                    header.sequence,
-                                    header.channel_id,
-                                )),
-                            }
-                        }
-                        Record::Chunk { header, data } => {
-                            let mut parts = ChunkParts {
-                                channels: &mut self.channels,
-                                decompressor: &mut self.decompressor,
-                                scratch: &mut self.scratch,
-                                pending: &mut self.pending,
-                            };
-                            parts
-                                .read(body, header, &data, self.capture_chunks)
-                                .map(|c| {
-                                    self.chunk = c;
-                                    None
-                                })
-                        }
-                        _ => Ok(None),
-                    };
-                    match done {
-                        Ok(Some(m)) => return Some(Ok(SourceItem::Message(m))),
-                        Ok(None) => {}
-                        Err(e) => return self.fail(e),
-                    }
+                LinearReadEvent::Record { .. } if self.past_data_end => Ok(None),
+                LinearReadEvent::Record { opcode, data: body } => Records {
+                    channels: &mut self.channels,
+                    decompressor: &mut self.decompressor,
+                    scratch: &mut self.scratch,
+                    pending: &mut self.pending,
                 }
+                .record(opcode, body, self.capture_chunks),
+            };
+            match done {
+                Ok(Some(item)) => return Some(Ok(item)),
+                Ok(None) => {}
+                Err(e) => return self.fail(e),
             }
         }
     }
+
+    /// Reads what the reader asks for from the file (`need` bytes at most).
+    fn fill(&mut self, need: usize) -> std::result::Result<(), McapError> {
+        // `Read` says retry on `Interrupted`; zero bytes would mean EOF.
+        let n = loop {
+            match std::io::Read::read(&mut self.file, self.reader.insert(need)) {
+                Ok(n) => break n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(McapError::Io(e)),
+            }
+        };
+        self.reader.notify_read(n);
+        Ok(())
+    }
 }
 
-/// What reading one chunk needs from the source.
-struct ChunkParts<'s> {
+/// What reading a record needs from the source (all but the reader, which holds the record).
+struct Records<'s> {
     channels: &'s mut ChannelAccumulator<'static>,
     decompressor: &'s mut zstd::bulk::Decompressor<'static>,
     scratch: &'s mut Vec<u8>,
     pending: &'s mut VecDeque<RawMessage>,
 }
 
-impl ChunkParts<'_> {
+impl Records<'_> {
+    /// One record of the data section (`body` its body): schemas and channels are added, a
+    /// message is returned, a chunk is checked and its messages queued (the chunk itself is
+    /// returned when `capture`); other records are passed over.
+    fn record(
+        &mut self,
+        opcode: u8,
+        body: &[u8],
+        capture: bool,
+    ) -> std::result::Result<Option<SourceItem>, McapError> {
+        match mcap::parse_record(opcode, body)? {
+            Record::Schema { header, data } => self
+                .channels
+                .add_schema(header, Cow::Owned(data.into_owned()))
+                .map(|_| None),
+            Record::Channel(c) => self.channels.add_channel(c).map(|_| None),
+            Record::Message { header, data } => match self.channels.get(header.channel_id) {
+                Some(channel) => Ok(Some(SourceItem::Message(RawMessage {
+                    channel,
+                    sequence: header.sequence,
+                    log_time_ns: header.log_time,
+                    publish_time_ns: header.publish_time,
+                    data: data.into_owned(),
+                    chunked: false,
+                }))),
+                None => Err(McapError::UnknownChannel(
+                    header.sequence,
+                    header.channel_id,
+                )),
+            },
+            Record::Chunk { header, data } => Ok(self
+                .chunk(body, header, &data, capture)?
+                .map(SourceItem::Chunk)),
+            _ => Ok(None),
+        }
+    }
+
     /// Decompresses and checks one chunk, queues its messages, and returns the chunk as it is
     /// when `capture`.
     /// `body` is the whole record body, `data` its compressed records.
-    fn read(
+    fn chunk(
         &mut self,
         body: &[u8],
         header: mcap::records::ChunkHeader,
         data: &[u8],
         capture: bool,
     ) -> std::result::Result<Option<Box<InputChunk>>, McapError> {
-        let size = header.uncompressed_size;
-        if size > RECORD_LENGTH_LIMIT as u64 {
-            return Err(McapError::ChunkTooLarge(size));
+        let records = decompressed(self.decompressor, self.scratch, &header, data)?;
+        let contents = ChunkContents::read(records, capture, self.channels, self.pending)?;
+        if !capture {
+            return Ok(None);
         }
-        let size = size as usize;
-        let records: &[u8] = match header.compression.as_str() {
-            "" => data,
-            "zstd" => {
-                self.scratch.clear();
-                self.scratch.reserve(size);
-                self.decompressor
-                    .decompress_to_buffer(data, &mut *self.scratch)
-                    .map_err(|e| McapError::DecompressionError(e.to_string()))?;
-                &self.scratch[..]
-            }
-            "lz4" => {
-                self.scratch.clear();
-                let decoder = lz4::Decoder::new(data)
-                    .map_err(|e| McapError::DecompressionError(e.to_string()))?;
-                std::io::Read::read_to_end(
-                    &mut std::io::Read::take(decoder, size as u64 + 1),
-                    &mut *self.scratch,
-                )
+        Ok(Some(contents.into_chunk(body, header, self.channels)))
+    }
+}
+
+/// A chunk's records, decompressed (into `scratch` unless stored uncompressed) and checked
+/// against the chunk header's size and CRC.
+fn decompressed<'a>(
+    decompressor: &mut zstd::bulk::Decompressor<'static>,
+    scratch: &'a mut Vec<u8>,
+    header: &mcap::records::ChunkHeader,
+    data: &'a [u8],
+) -> std::result::Result<&'a [u8], McapError> {
+    let size = header.uncompressed_size;
+    if size > RECORD_LENGTH_LIMIT as u64 {
+        return Err(McapError::ChunkTooLarge(size));
+    }
+    let size = size as usize;
+    let records: &[u8] = match header.compression.as_str() {
+        "" => data,
+        "zstd" => {
+            scratch.clear();
+            scratch.reserve(size);
+            decompressor
+                .decompress_to_buffer(data, &mut *scratch)
                 .map_err(|e| McapError::DecompressionError(e.to_string()))?;
-                &self.scratch[..]
-            }
-            other => return Err(McapError::UnsupportedCompression(other.to_string())),
-        };
-        if records.len() != size {
-            return Err(McapError::DecompressionError(format!(
-                "chunk decompressed to {} bytes, its header says {size}",
-                records.len()
-            )));
+            &scratch[..]
         }
-        if header.uncompressed_crc != 0 {
-            let calculated = crc32fast::hash(records);
-            if calculated != header.uncompressed_crc {
-                return Err(McapError::BadChunkCrc {
-                    saved: header.uncompressed_crc,
-                    calculated,
-                });
-            }
+        "lz4" => {
+            scratch.clear();
+            let decoder = lz4::Decoder::new(data)
+                .map_err(|e| McapError::DecompressionError(e.to_string()))?;
+            std::io::Read::read_to_end(
+                &mut std::io::Read::take(decoder, size as u64 + 1),
+                &mut *scratch,
+            )
+            .map_err(|e| McapError::DecompressionError(e.to_string()))?;
+            &scratch[..]
         }
+        other => return Err(McapError::UnsupportedCompression(other.to_string())),
+    };
+    if records.len() != size {
+        return Err(McapError::DecompressionError(format!(
+            "chunk decompressed to {} bytes, its header says {size}",
+            records.len()
+        )));
+    }
+    if header.uncompressed_crc != 0 {
+        let calculated = crc32fast::hash(records);
+        if calculated != header.uncompressed_crc {
+            return Err(McapError::BadChunkCrc {
+                saved: header.uncompressed_crc,
+                calculated,
+            });
+        }
+    }
+    Ok(records)
+}
+
+/// What a chunk defines and indexes, as a writer needs it to copy the chunk through (the
+/// index, the channels and the schemas are collected only when capturing).
+struct ChunkContents {
+    index: BTreeMap<u16, Vec<(u64, u64)>>,
+    channel_ids: BTreeSet<u16>,
+    schemas: Vec<Arc<mcap::Schema<'static>>>,
+    max_id: u16,
+}
+
+impl ChunkContents {
+    /// Walks a chunk's decompressed records: adds its schemas and channels and queues its
+    /// messages.
+    fn read(
+        records: &[u8],
+        capture: bool,
+        channels: &mut ChannelAccumulator<'static>,
+        pending: &mut VecDeque<RawMessage>,
+    ) -> std::result::Result<Self, McapError> {
         let mut index: BTreeMap<u16, Vec<(u64, u64)>> = BTreeMap::new();
         let mut channel_ids = BTreeSet::new();
         let mut schemas = Vec::new();
@@ -372,15 +414,15 @@ impl ChunkParts<'_> {
                             data: Cow::Owned(data.to_vec()),
                         }));
                     }
-                    self.channels.add_schema_from_slice(header, &data)?;
+                    channels.add_schema_from_slice(header, &data)?;
                 }
                 Record::Channel(c) => {
                     max_id = max_id.max(c.id).max(c.schema_id);
                     channel_ids.insert(c.id);
-                    self.channels.add_channel(c)?;
+                    channels.add_channel(c)?;
                 }
                 Record::Message { header, data } => {
-                    let Some(channel) = self.channels.get(header.channel_id) else {
+                    let Some(channel) = channels.get(header.channel_id) else {
                         return Err(McapError::UnknownChannel(
                             header.sequence,
                             header.channel_id,
@@ -396,7 +438,7 @@ impl ChunkParts<'_> {
                             .or_default()
                             .push((header.log_time, at as u64));
                     }
-                    self.pending.push_back(RawMessage {
+                    pending.push_back(RawMessage {
                         channel,
                         sequence: header.sequence,
                         log_time_ns: header.log_time,
@@ -408,14 +450,32 @@ impl ChunkParts<'_> {
                 _ => {}
             }
         }
-        if !capture {
-            return Ok(None);
-        }
+        Ok(ChunkContents {
+            index,
+            channel_ids,
+            schemas,
+            max_id,
+        })
+    }
+
+    /// The chunk record as read (`body` its body), with its contents.
+    fn into_chunk(
+        self,
+        body: &[u8],
+        header: mcap::records::ChunkHeader,
+        channels: &ChannelAccumulator<'static>,
+    ) -> Box<InputChunk> {
+        let ChunkContents {
+            index,
+            channel_ids,
+            schemas,
+            max_id,
+        } = self;
         let mut record = Vec::with_capacity(9 + body.len());
         record.push(op::CHUNK);
         record.extend_from_slice(&(body.len() as u64).to_le_bytes());
         record.extend_from_slice(body);
-        Ok(Some(Box::new(InputChunk {
+        Box::new(InputChunk {
             compressed_size: header.compressed_size,
             record,
             message_start_time: header.message_start_time,
@@ -425,11 +485,11 @@ impl ChunkParts<'_> {
             index,
             channels: channel_ids
                 .into_iter()
-                .filter_map(|id| self.channels.get(id))
+                .filter_map(|id| channels.get(id))
                 .collect(),
             schemas,
             max_id,
-        })))
+        })
     }
 }
 
