@@ -16,6 +16,8 @@ use std::io::{self, Write};
 
 use dgkf_reader::InputChunk;
 
+mod summary;
+
 /// MCAP opcodes used here.
 mod op {
     pub const HEADER: u8 = 0x01;
@@ -370,84 +372,7 @@ impl<W: Write> FileSink<W> {
             put_u32(b, data_crc);
             Ok(())
         })?;
-        let summary_start = self.pos;
-        let mut s = Vec::new();
-        let mut offsets = Vec::new();
-        let mut group = |s: &mut Vec<u8>, opcode: u8, start: usize| {
-            if s.len() > start {
-                offsets.push((
-                    opcode,
-                    summary_start + start as u64,
-                    (s.len() - start) as u64,
-                ));
-            }
-        };
-        let at = s.len();
-        for r in &self.schemas {
-            put_record(&mut s, op::SCHEMA, |b| schema_body(b, r))?;
-        }
-        group(&mut s, op::SCHEMA, at);
-        let at = s.len();
-        for c in &self.channels {
-            put_record(&mut s, op::CHANNEL, |b| channel_body(b, c))?;
-        }
-        group(&mut s, op::CHANNEL, at);
-        let at = s.len();
-        let (start, end) = self.message_bounds.unwrap_or((0, 0));
-        put_record(&mut s, op::STATISTICS, |b| {
-            put_u64(b, self.channel_message_counts.values().sum());
-            put_u16(b, self.schemas.len() as u16);
-            put_u32(b, self.channels.len() as u32);
-            put_u32(b, 0); // attachments
-            put_u32(b, self.metadata_indexes.len() as u32);
-            put_u32(b, self.chunk_indexes.len() as u32);
-            put_u64(b, start);
-            put_u64(b, end);
-            put_id_map(b, &self.channel_message_counts)
-        })?;
-        group(&mut s, op::STATISTICS, at);
-        let at = s.len();
-        for c in &self.chunk_indexes {
-            put_record(&mut s, op::CHUNK_INDEX, |b| {
-                put_u64(b, c.message_start_time);
-                put_u64(b, c.message_end_time);
-                put_u64(b, c.chunk_start_offset);
-                put_u64(b, c.chunk_length);
-                put_id_map(b, &c.message_index_offsets)?;
-                put_u64(b, c.message_index_length);
-                put_bytes(b, c.compression.as_bytes())?;
-                put_u64(b, c.compressed_size);
-                put_u64(b, c.uncompressed_size);
-                Ok(())
-            })?;
-        }
-        group(&mut s, op::CHUNK_INDEX, at);
-        let at = s.len();
-        for (offset, length, name) in &self.metadata_indexes {
-            put_record(&mut s, op::METADATA_INDEX, |b| {
-                put_u64(b, *offset);
-                put_u64(b, *length);
-                put_bytes(b, name.as_bytes())
-            })?;
-        }
-        group(&mut s, op::METADATA_INDEX, at);
-        let summary_offset_start = summary_start + s.len() as u64;
-        for (opcode, start, length) in offsets {
-            put_record(&mut s, op::SUMMARY_OFFSET, |b| {
-                b.push(opcode);
-                put_u64(b, start);
-                put_u64(b, length);
-                Ok(())
-            })?;
-        }
-        // Footer: its CRC covers the summary and the footer up to the CRC field.
-        s.push(op::FOOTER);
-        put_u64(&mut s, 8 + 8 + 4);
-        put_u64(&mut s, summary_start);
-        put_u64(&mut s, summary_offset_start);
-        let summary_crc = crc32fast::hash(&s);
-        put_u32(&mut s, summary_crc);
-        s.extend_from_slice(mcap::MAGIC);
+        let s = self.summary()?;
         self.w.write_all(&s)?;
         self.w.flush()?;
         Ok(self.w)
