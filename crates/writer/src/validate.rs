@@ -19,46 +19,9 @@ fn check(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
     for (k, s) in obj {
         match k.as_str() {
             k if ANNOTATIONS.contains(&k) => {}
-            "type" => {
-                let t = s.as_str().ok_or("type must be a string")?;
-                let ok = match t {
-                    "object" => value.is_object(),
-                    "array" => value.is_array(),
-                    "string" => value.is_string(),
-                    "boolean" => value.is_boolean(),
-                    "number" => value.is_number(),
-                    "integer" => value.is_i64() || value.is_u64(),
-                    other => return Err(format!("{path}: unsupported type {other}")),
-                };
-                if !ok {
-                    return Err(format!("{path}: expected {t}, got {value}"));
-                }
-            }
-            "properties" => {
-                let props = s.as_object().ok_or("properties must be an object")?;
-                if let Some(v) = value.as_object() {
-                    for (name, sub) in props {
-                        if let Some(x) = v.get(name) {
-                            check(sub, x, &format!("{path}.{name}"))?;
-                        }
-                    }
-                    for name in v.keys() {
-                        if !props.contains_key(name) {
-                            return Err(format!("{path}: field {name} is not in the schema"));
-                        }
-                    }
-                }
-            }
-            "required" => {
-                if let Some(v) = value.as_object() {
-                    for r in s.as_array().ok_or("required must be an array")? {
-                        let r = r.as_str().ok_or("required entries must be strings")?;
-                        if !v.contains_key(r) {
-                            return Err(format!("{path}: missing required field {r}"));
-                        }
-                    }
-                }
-            }
+            "type" => check_type(s, value, path)?,
+            "properties" => check_properties(s, value, path)?,
+            "required" => check_required(s, value, path)?,
             "items" => {
                 if let Some(a) = value.as_array() {
                     for (i, x) in a.iter().enumerate() {
@@ -66,50 +29,115 @@ fn check(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
                     }
                 }
             }
-            "minItems" | "maxItems" => {
-                if let Some(a) = value.as_array() {
-                    let n = s.as_u64().ok_or("minItems/maxItems must be integers")? as usize;
-                    let bad = if k == "minItems" {
-                        a.len() < n
-                    } else {
-                        a.len() > n
-                    };
-                    if bad {
-                        return Err(format!("{path}: {} items violates {k} {n}", a.len()));
-                    }
-                }
-            }
-            "minimum" | "maximum" => {
-                if let (Some(x), Some(lim)) = (value.as_f64(), s.as_f64()) {
-                    let bad = if k == "minimum" { x < lim } else { x > lim };
-                    if bad {
-                        return Err(format!("{path}: {x} violates {k} {lim}"));
-                    }
-                }
-            }
-            "oneOf" => {
-                let alts = s.as_array().ok_or("oneOf must be an array")?;
-                let n = alts
-                    .iter()
-                    .filter(|a| check(a, value, path).is_ok())
-                    .count();
-                if n != 1 {
-                    return Err(format!(
-                        "{path}: {value} matches {n} of the oneOf alternatives"
-                    ));
-                }
-            }
-            "const" => {
-                let same = match (s.as_f64(), value.as_f64()) {
-                    (Some(a), Some(b)) => a == b,
-                    _ => s == value,
-                };
-                if !same {
-                    return Err(format!("{path}: expected {s}, got {value}"));
-                }
-            }
+            "minItems" | "maxItems" => check_item_count(k, s, value, path)?,
+            "minimum" | "maximum" => check_bound(k, s, value, path)?,
+            "oneOf" => check_one_of(s, value, path)?,
+            "const" => check_const(s, value, path)?,
             other => return Err(format!("{path}: schema keyword {other} is not supported")),
         }
+    }
+    Ok(())
+}
+
+/// `type`: one of the JSON types (`integer` for whole numbers only).
+fn check_type(s: &Value, value: &Value, path: &str) -> Result<(), String> {
+    let t = s.as_str().ok_or("type must be a string")?;
+    let ok = match t {
+        "object" => value.is_object(),
+        "array" => value.is_array(),
+        "string" => value.is_string(),
+        "boolean" => value.is_boolean(),
+        "number" => value.is_number(),
+        "integer" => value.is_i64() || value.is_u64(),
+        other => return Err(format!("{path}: unsupported type {other}")),
+    };
+    if !ok {
+        return Err(format!("{path}: expected {t}, got {value}"));
+    }
+    Ok(())
+}
+
+/// `properties`: each present field checked by its schema, and no field outside them.
+fn check_properties(s: &Value, value: &Value, path: &str) -> Result<(), String> {
+    let props = s.as_object().ok_or("properties must be an object")?;
+    if let Some(v) = value.as_object() {
+        for (name, sub) in props {
+            if let Some(x) = v.get(name) {
+                check(sub, x, &format!("{path}.{name}"))?;
+            }
+        }
+        for name in v.keys() {
+            if !props.contains_key(name) {
+                return Err(format!("{path}: field {name} is not in the schema"));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `required`: the fields an object must have.
+fn check_required(s: &Value, value: &Value, path: &str) -> Result<(), String> {
+    if let Some(v) = value.as_object() {
+        for r in s.as_array().ok_or("required must be an array")? {
+            let r = r.as_str().ok_or("required entries must be strings")?;
+            if !v.contains_key(r) {
+                return Err(format!("{path}: missing required field {r}"));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `minItems` or `maxItems` (`k`): bounds on an array's length.
+fn check_item_count(k: &str, s: &Value, value: &Value, path: &str) -> Result<(), String> {
+    if let Some(a) = value.as_array() {
+        let n = s.as_u64().ok_or("minItems/maxItems must be integers")? as usize;
+        let bad = if k == "minItems" {
+            a.len() < n
+        } else {
+            a.len() > n
+        };
+        if bad {
+            return Err(format!("{path}: {} items violates {k} {n}", a.len()));
+        }
+    }
+    Ok(())
+}
+
+/// `minimum` or `maximum` (`k`): bounds on a number.
+fn check_bound(k: &str, s: &Value, value: &Value, path: &str) -> Result<(), String> {
+    if let (Some(x), Some(lim)) = (value.as_f64(), s.as_f64()) {
+        let bad = if k == "minimum" { x < lim } else { x > lim };
+        if bad {
+            return Err(format!("{path}: {x} violates {k} {lim}"));
+        }
+    }
+    Ok(())
+}
+
+/// `oneOf`: exactly one of the alternatives matches.
+fn check_one_of(s: &Value, value: &Value, path: &str) -> Result<(), String> {
+    let alts = s.as_array().ok_or("oneOf must be an array")?;
+    let n = alts
+        .iter()
+        .filter(|a| check(a, value, path).is_ok())
+        .count();
+    if n != 1 {
+        return Err(format!(
+            "{path}: {value} matches {n} of the oneOf alternatives"
+        ));
+    }
+    Ok(())
+}
+
+/// `const`: the one allowed value (numbers compared as numbers).
+fn check_const(s: &Value, value: &Value, path: &str) -> Result<(), String> {
+    let same = match (s.as_f64(), value.as_f64()) {
+        (Some(a), Some(b)) => a == b,
+        _ => s == value,
+    };
+    if !same {
+        return Err(format!("{path}: expected {s}, got {value}"));
     }
     Ok(())
 }
