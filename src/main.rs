@@ -59,7 +59,26 @@ fn run(cli: Cli) -> Result<(), Failure> {
     }
 }
 
+/// On SIGINT, SIGTERM or SIGHUP: remove the temporary files of the outputs not yet committed
+/// and exit with 128 + the signal (130, 143, 129), as a shell reports a killed command.
+fn remove_outputs_on_signals() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let removed = dgkf_writer::atomic::remove_uncommitted();
+            eprintln!(
+                "dgkf: stopped by signal {signal}; {removed} unfinished output file(s) removed"
+            );
+            std::process::exit(128 + signal);
+        }
+    });
+}
+
 fn main() -> ExitCode {
+    remove_outputs_on_signals();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

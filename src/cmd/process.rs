@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use dgkf_engine::{process, ProcessOptions};
+use dgkf_engine::{check_outputs, process, ProcessOptions};
 use std::path::PathBuf;
 
 use crate::{input_err, settings, Failure};
@@ -81,23 +81,16 @@ pub fn run(args: Args) -> Result<(), Failure> {
     } = args;
     let settings = settings(config.as_deref())?;
     let output = output.unwrap_or_else(|| default_output(&input));
-    if output == input {
-        return Err(Failure::Usage(anyhow::anyhow!(
-            "the output {} would overwrite the input",
-            output.display()
-        )));
-    }
+    // Outputs that would destroy data are a usage error, before anything is read.
+    check_outputs(&input, &output, report.as_deref()).map_err(|e| Failure::Usage(e.into()))?;
     let options = ProcessOptions {
         smooth,
         no_passthrough,
         strict,
         gnss_outages: gnss_outage,
+        report,
     };
     let rep = process(&input, &output, &settings, &options).map_err(|e| input_err(e.into()))?;
-    if let Some(path) = report {
-        let text = serde_json::to_vec_pretty(&rep).map_err(|e| input_err(e.into()))?;
-        dgkf_writer::atomic::write_all(&path, &text).map_err(|e| input_err(e.into()))?;
-    }
     eprintln!(
             "dgkf: {} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin, wrote {}",
             rep.epochs,

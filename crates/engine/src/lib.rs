@@ -14,7 +14,7 @@ pub mod tape;
 mod write;
 
 pub use config::{Config, Settings};
-pub use process::{process, ProcessError, ProcessOptions};
+pub use process::{check_outputs, process, ProcessError, ProcessOptions};
 pub use report::Report;
 
 /// The tool's version.

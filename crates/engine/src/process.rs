@@ -14,7 +14,9 @@ use dgkf_nav::EpochSource;
 use dgkf_nav::{EpochAssembler, SoftwareDg};
 use dgkf_reader::samples::Role;
 use dgkf_reader::{McapSource, ReadError, SampleStream, StreamOptions};
-use dgkf_writer::WriteError;
+use std::io::Write;
+
+use dgkf_writer::{AtomicFile, WriteError};
 
 use crate::batch::Batcher;
 use crate::config::{ModelKind, Settings};
@@ -36,6 +38,61 @@ pub struct ProcessOptions {
     /// GNSS outages to cut in: `(start s, duration s)` from the first GNSS record; GNSS
     /// records inside are dropped (the filter coasts), as peer tools offer for testing.
     pub gnss_outages: Vec<(f64, f64)>,
+    /// Also write the report (JSON) here; committed together with the output MCAP.
+    pub report: Option<PathBuf>,
+}
+
+/// Refuses outputs that would destroy data: an output or report that is the input (another
+/// spelling, a hard link, a symlink to it), a report that is the output, a symlink or a special
+/// file as an output.
+pub fn check_outputs(
+    input: &Path,
+    output: &Path,
+    report: Option<&Path>,
+) -> Result<(), ProcessError> {
+    dgkf_writer::atomic::check_output(output, &[input])?;
+    if let Some(r) = report {
+        if dgkf_writer::atomic::same_file(r, output) {
+            return Err(WriteError::Refused {
+                path: r.to_path_buf(),
+                reason: format!("is the output MCAP {}", output.display()),
+            }
+            .into());
+        }
+        dgkf_writer::atomic::check_output(r, &[input])?;
+    }
+    Ok(())
+}
+
+/// Commits the finished output MCAP and the report together: both are written out under
+/// their temporary names first; if the report cannot be renamed into place after the MCAP was,
+/// the MCAP is removed again, so a run leaves both or neither.
+fn commit_together(
+    output: &Path,
+    mcap: AtomicFile,
+    report: &Report,
+    report_file: Option<AtomicFile>,
+) -> Result<(), ProcessError> {
+    let report_file = match report_file {
+        Some(mut f) => {
+            let text = serde_json::to_vec_pretty(report).map_err(WriteError::Json)?;
+            f.write_all(&text).map_err(|source| WriteError::Io {
+                path: f.path().to_path_buf(),
+                source,
+            })?;
+            f.flush_all()?;
+            Some(f)
+        }
+        None => None,
+    };
+    mcap.commit()?;
+    if let Some(f) = report_file {
+        if let Err(e) = f.commit() {
+            let _ = std::fs::remove_file(output);
+            return Err(e.into());
+        }
+    }
+    Ok(())
 }
 
 /// Why `process` failed.
@@ -98,6 +155,14 @@ pub fn process(
     settings: &Settings,
     options: &ProcessOptions,
 ) -> Result<Report, ProcessError> {
+    check_outputs(input, output, options.report.as_deref())?;
+    // The report's file is made first: a report that cannot be written (a missing folder, a
+    // read-only one) fails the run before it starts.
+    let report_file = options
+        .report
+        .as_ref()
+        .map(AtomicFile::create)
+        .transpose()?;
     // A strapdown IMU log (an IMU channel and no DG channel) is processed by the software DG
     // whatever the configured DG model; the DG models need a DG.
     let strapdown = settings.kind == ModelKind::Ins
@@ -121,7 +186,7 @@ pub fn process(
             )),
         )
     };
-    kind.visit(
+    let (report, mcap) = kind.visit(
         &settings.model_params(),
         Run {
             source,
@@ -131,7 +196,9 @@ pub fn process(
             settings,
             options,
         },
-    )
+    )?;
+    commit_together(output, mcap, &report, report_file)?;
+    Ok(report)
 }
 
 /// `process` with the kind's model.
@@ -145,7 +212,7 @@ struct Run<'a> {
 }
 
 impl ModelVisitor for Run<'_> {
-    type Output = Result<Report, ProcessError>;
+    type Output = Result<(Report, AtomicFile), ProcessError>;
     fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
         self,
         model: &Mo,
@@ -180,7 +247,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     output: &Path,
     settings: &Settings,
     options: &ProcessOptions,
-) -> Result<Report, ProcessError> {
+) -> Result<(Report, AtomicFile), ProcessError> {
     let stream = open_stream(input, settings, options)?;
     let input_name = input
         .file_name()
@@ -213,8 +280,8 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     meta.insert("input".to_string(), input_name.clone());
     meta.insert("smooth".to_string(), options.smooth.to_string());
     out.mcap.metadata("dgkf", meta).map_err(at_output)?;
-    out.mcap.finish().map_err(at_output)?.commit()?;
-    Ok(Report::new(
+    let file = out.mcap.finish().map_err(at_output)?;
+    let report = Report::new(
         summary,
         &stream,
         &names,
@@ -223,7 +290,8 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         input,
         output,
         options.smooth,
-    ))
+    );
+    Ok((report, file))
 }
 
 /// The input's sample stream (input chunks captured for pass-through unless asked not to).

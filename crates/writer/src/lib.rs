@@ -44,6 +44,14 @@ pub enum WriteError {
     /// More channels or schemas than the id range set aside for them.
     #[error("more than {0} channels or schemas of one kind in one output")]
     TooManyIds(usize),
+    /// An output path that must not be written.
+    #[error("refusing to write {path}: it {reason}")]
+    Refused {
+        /// The output.
+        path: std::path::PathBuf,
+        /// Why.
+        reason: String,
+    },
     /// A chunk that cannot be copied verbatim (its ids are in the range kept for our own).
     #[error("an input chunk uses channel or schema id {0}, in the range kept for dgkf's own")]
     ReservedId(u16),
