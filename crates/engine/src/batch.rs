@@ -1,11 +1,10 @@
 //! Batches between the threads: items cross bounded channels in batches bounded in count and
 //! in bytes of passed-through data.
 
-use dgkf_reader::ReadError;
+use crate::error::ProcessError;
 
-use crate::process::ProcessError;
-use crate::read::ReadItem;
-use crate::write::OutRecord;
+/// Batches queued at most between two threads.
+pub(crate) const BATCHES_IN_FLIGHT: usize = 16;
 
 /// Items per batch sent from the reader and to the writer thread (small enough that the
 /// writer starts early, large enough that wake-ups stay rare).
@@ -19,26 +18,6 @@ pub(crate) const BATCH_BYTES: usize = 1 << 20;
 /// items and bytes).
 pub(crate) trait Weigh {
     fn bytes(&self) -> usize;
-}
-
-impl<const N: usize, const M: usize> Weigh for OutRecord<N, M> {
-    fn bytes(&self) -> usize {
-        match self {
-            OutRecord::Copy(m) => m.data.len(),
-            OutRecord::Chunk(c) => c.record.len(),
-            _ => 0,
-        }
-    }
-}
-
-impl Weigh for Result<ReadItem, ReadError> {
-    fn bytes(&self) -> usize {
-        match self {
-            Ok(ReadItem::Item(dgkf_reader::Item::Raw(m))) => m.data.len(),
-            Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))) => c.record.len(),
-            _ => 0,
-        }
-    }
 }
 
 /// The sending end of a channel between two threads, in batches.

@@ -13,45 +13,22 @@ use dgkf_filter::model::{ForwardFilter, Model};
 use dgkf_filter::observability::{analyse, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
-use dgkf_nav::EpochSource;
 use dgkf_reader::samples::Role;
-use dgkf_reader::{ReadError, Sample, SampleStream};
+use dgkf_reader::{ReadError, SampleStream};
 use dgkf_writer::WriteError;
 use nalgebra::SVector;
 
 use crate::batch::Batcher;
 use crate::config::Settings;
-use crate::process::{ProcessError, ProcessOptions, Summary};
+use crate::epochs::{EpochStage, Outages};
+use crate::error::ProcessError;
 use crate::read::{ReadItem, ReaderStage};
-use crate::report::{ErrorStats, GnssReport, TruthReport, TruthTrack};
+use crate::report::{ErrorStats, GnssReport, Summary, TruthReport, OBS_TOLERANCE};
 use crate::tape::FileTape;
 use crate::write::{corrected_heading_deg, Estimated, OutRecord, Track};
 
-/// The `--gnss-outage` windows, anchored at the first GNSS record once it is seen.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct Outages {
-    pub(crate) windows_s: Vec<(f64, f64)>,
-    pub(crate) first_gnss_ns: Option<i64>,
-}
-
-impl Outages {
-    /// Is `t_ns` inside a window?
-    pub(crate) fn contains(&self, t_ns: i64) -> bool {
-        let Some(first) = self.first_gnss_ns else {
-            return false;
-        };
-        let rel_s = ns_to_s(t_ns - first);
-        self.windows_s
-            .iter()
-            .any(|&(start, duration)| rel_s >= start && rel_s < start + duration)
-    }
-}
-
 /// Evaluate observability every this many epochs.
 pub const OBS_EVERY: usize = 100;
-
-/// Relative tolerance of the observability rank.
-pub const OBS_TOLERANCE: f64 = 1e-9;
 
 /// Smoothed epochs per block sent to the writer.
 const SMOOTHED_BLOCK: usize = 1024;
@@ -96,8 +73,6 @@ struct Estimator<'a, Mo, const N: usize, const M: usize> {
     gnss: GnssReport,
     nis_sum: f64,
     epochs: usize,
-    truth: TruthTrack,
-    outages: Outages,
     raw_err: ErrorStats,
     fwd_err: ErrorStats,
     last_measured_ns: Option<i64>,
@@ -111,7 +86,8 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         model: &'a Mo,
         closed_loop: bool,
         settings: &'a Settings,
-        options: &ProcessOptions,
+        smooth: bool,
+        outages: &Outages,
         path: &'a Path,
     ) -> Result<Self, ProcessError> {
         // The software DG is not gated here: on real logs its innovations carry more than the
@@ -123,7 +99,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         } else {
             nis_threshold(settings.gate_sigma, M)
         };
-        let smoother = if options.smooth {
+        let smoother = if smooth {
             let tape =
                 FileTape::new(record_len(N, Track::LEN)).map_err(|source| WriteError::Io {
                     path: std::env::temp_dir(),
@@ -133,13 +109,9 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         } else {
             None
         };
-        let outages = Outages {
-            windows_s: options.gnss_outages.clone(),
-            first_gnss_ns: None,
-        };
         let gnss = GnssReport {
             gate_nis,
-            outages_s: outages.windows_s.iter().map(|&(a, d)| [a, d]).collect(),
+            outages_s: outages.windows_s().iter().map(|&(a, d)| [a, d]).collect(),
             ..Default::default()
         };
         Ok(Estimator {
@@ -148,14 +120,12 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             smoother,
             settings,
             path,
-            smooth: options.smooth,
+            smooth,
             gnss,
             nis_sum: 0.0,
             epochs: 0,
-            truth: TruthTrack::default(),
-            raw_err: ErrorStats::new(&outages),
-            fwd_err: ErrorStats::new(&outages),
-            outages,
+            raw_err: ErrorStats::new(!outages.windows_s().is_empty()),
+            fwd_err: ErrorStats::new(!outages.windows_s().is_empty()),
             last_measured_ns: None,
             span_ns: None,
             observability: ObservabilityWatch {
@@ -176,38 +146,12 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         }
     }
 
-    /// A decoded sample: truth is tracked, GNSS inside an outage window dropped, the rest fed
-    /// to the source, and every epoch it then has ready estimated.
-    fn sample(
-        &mut self,
-        sample: Sample,
-        source: &mut dyn EpochSource,
-        sink: &mut Batcher<OutRecord<N, M>>,
-    ) -> Result<(), ProcessError> {
-        match &sample {
-            Sample::Truth(t) => self.truth.push(t.time_ns, t.heading_deg),
-            Sample::Gnss(g) => {
-                self.outages.first_gnss_ns.get_or_insert(g.time_ns);
-                if self.outages.contains(g.time_ns) {
-                    self.gnss.dropped_in_outages += 1;
-                    return Ok(());
-                }
-            }
-            _ => {}
-        }
-        source.push(&sample);
-        while let Some(e) = source.pop() {
-            self.epoch(e, source, sink)?;
-        }
-        Ok(())
-    }
-
     /// One epoch: the filter step (and the closed loop's feedback), the accounting, the
     /// forward records and the smoother's tape.
     fn epoch(
         &mut self,
-        mut e: Epoch,
-        source: &mut dyn EpochSource,
+        e: Epoch,
+        epochs: &mut EpochStage,
         sink: &mut Batcher<OutRecord<N, M>>,
     ) -> Result<(), ProcessError> {
         if self.model.uses_east_channel() && e.dg.east.is_none() {
@@ -218,10 +162,10 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             });
         }
         let step = self.kf.step(&e).map_err(self.filter_error(e.time_ns))?;
-        if source.closed_loop() {
+        if epochs.closed_loop() {
             // The correction goes into the mechanisation; the filter restarts from zero error.
             // The posterior written and smoothed below is the pre-reset one.
-            source.feedback(self.kf.take_state().as_slice());
+            epochs.feedback(self.kf.take_state().as_slice());
         }
         self.epochs += 1;
         self.span_ns = Some(
@@ -237,10 +181,9 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         self.account(e.time_ns, step.update.as_ref());
 
         let post = step.posterior;
-        e.truth_heading_deg = self.truth.at(e.time_ns);
         let track = Track::of(&e);
         let gamma_rad = post.x[self.model.gamma_index()];
-        let in_outage = self.outages.contains(e.time_ns);
+        let in_outage = epochs.outages().contains(e.time_ns);
         self.raw_err.add(
             e.time_ns,
             track.raw_heading_deg,
@@ -304,19 +247,20 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
     /// the backward pass, the summary.
     fn finish(
         mut self,
-        source: &mut dyn EpochSource,
+        epochs: &mut EpochStage,
         stream: &SampleStream,
         sink: &mut Batcher<OutRecord<N, M>>,
         progress: &crate::progress::Progress,
     ) -> Result<Summary<N>, ProcessError> {
-        let counts = source.finish();
+        let counts = epochs.finish();
         let gnss = &mut self.gnss;
+        gnss.dropped_in_outages = epochs.dropped_in_outages;
         gnss.dropped_before_first_dg = counts.dropped_before_first_dg;
         gnss.dropped_after_last_dg = counts.dropped_after_last_dg;
         gnss.dropped_in_dg_gap = counts.dropped_in_dg_gap;
         gnss.position_updates = counts.position_updates;
         gnss.outliers_rejected = counts.outliers_rejected;
-        if let Some(e) = missing_roles(stream, self.settings, source.closed_loop(), self.path) {
+        if let Some(e) = missing_roles(stream, self.settings, epochs.closed_loop(), self.path) {
             return Err(e);
         }
         let (Some((first_ns, last_ns)), Some(last), Some(worst)) =
@@ -324,7 +268,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         else {
             return Err(ProcessError::NoEpochs {
                 path: self.path.to_path_buf(),
-                reason: no_epochs_reason(&self.gnss, self.settings, source.closed_loop()),
+                reason: no_epochs_reason(&self.gnss, self.settings, epochs.closed_loop()),
             });
         };
         let accepted = self.gnss.epochs - self.gnss.rejected;
@@ -340,7 +284,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
                 sink,
                 self.path,
                 self.model.gamma_index(),
-                &self.outages,
+                epochs.outages(),
             )?),
             None => None,
         };
@@ -369,26 +313,32 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
 /// Reads, filters and (optionally) smooths, sending everything to be written to `sink`.
 pub(crate) fn produce<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     model: &Mo,
-    source: &mut dyn EpochSource,
+    epochs: &mut EpochStage,
     reader: ReaderStage<'_>,
     sink: &mut Batcher<OutRecord<N, M>>,
     settings: &Settings,
-    options: &ProcessOptions,
+    smooth: bool,
     path: &Path,
 ) -> Result<(Summary<N>, SampleStream), ProcessError> {
-    let mut estimator = Estimator::new(model, source.closed_loop(), settings, options, path)?;
-    let mut transforms = Vec::new();
+    let mut estimator = Estimator::new(
+        model,
+        epochs.closed_loop(),
+        settings,
+        smooth,
+        epochs.outages(),
+        path,
+    )?;
     for item in reader.rx.iter().flatten() {
         match item? {
             ReadItem::Skipped(s) => sink.send(OutRecord::Skipped(s))?,
-            ReadItem::Transforms(t) => transforms = t,
+            ReadItem::Transforms(t) => epochs.set_transforms(t),
             ReadItem::Item(dgkf_reader::Item::Raw(raw)) => sink.send(OutRecord::Copy(raw))?,
             ReadItem::Item(dgkf_reader::Item::Chunk(c)) => sink.send(OutRecord::Chunk(c))?,
             ReadItem::Item(dgkf_reader::Item::Sample(sample)) => {
-                if matches!(sample, Sample::Imu(_)) {
-                    source.transforms(&transforms);
+                epochs.push(&sample);
+                while let Some(e) = epochs.pop() {
+                    estimator.epoch(e, epochs, sink)?;
                 }
-                estimator.sample(sample, source, sink)?;
             }
         }
     }
@@ -398,7 +348,7 @@ pub(crate) fn produce<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
             source: std::io::Error::other("the reader thread panicked"),
         })
     })?;
-    let summary = estimator.finish(source, &stream, sink, reader.progress)?;
+    let summary = estimator.finish(epochs, &stream, sink, reader.progress)?;
     Ok((summary, stream))
 }
 
@@ -504,7 +454,7 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
     gamma_index: usize,
     outages: &Outages,
 ) -> Result<ErrorStats, ProcessError> {
-    let mut errors = ErrorStats::new(outages);
+    let mut errors = ErrorStats::new(!outages.windows_s().is_empty());
     let filter_err = |source| ProcessError::Filter {
         path: path.to_path_buf(),
         time_s: f64::NAN,

@@ -4,6 +4,8 @@
 
 mod batch;
 pub mod config;
+mod epochs;
+mod error;
 mod estimate;
 pub mod observability;
 mod process;
@@ -14,7 +16,8 @@ pub mod tape;
 mod write;
 
 pub use config::{Config, Settings};
-pub use process::{check_outputs, process, ProcessError, ProcessOptions};
+pub use error::ProcessError;
+pub use process::{check_outputs, process, ProcessOptions};
 pub use report::Report;
 
 /// The tool's version.

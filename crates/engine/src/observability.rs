@@ -8,8 +8,7 @@ use dgkf_filter::model::Model;
 use dgkf_filter::observability::analyse;
 
 use crate::config::Settings;
-use crate::estimate::OBS_TOLERANCE;
-use crate::report::named_components;
+use crate::report::{named_components, OBS_TOLERANCE};
 
 /// `dgkf observability`: the model's observability at one operating point, as text or JSON.
 pub fn observability_text(

@@ -5,25 +5,24 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use dgkf_core::epoch::{COAST_INTERVAL_NS, MAX_DG_GAP_NS};
-use dgkf_filter::kalman::Estimate;
 use dgkf_filter::kind::ModelVisitor;
 use dgkf_filter::model::Model;
-use dgkf_filter::observability::Observability;
-use dgkf_filter::FilterError;
 use dgkf_nav::EpochSource;
 use dgkf_nav::{EpochAssembler, SoftwareDg};
 use dgkf_reader::samples::Role;
-use dgkf_reader::{McapSource, ReadError, SampleStream, StreamOptions};
+use dgkf_reader::{McapSource, SampleStream, StreamOptions};
 use std::io::Write;
 
 use dgkf_writer::{AtomicFile, WriteError};
 
-use crate::batch::Batcher;
+use crate::batch::{Batcher, BATCHES_IN_FLIGHT};
 use crate::config::{ModelKind, Settings};
+use crate::epochs::{EpochStage, Outages};
+pub use crate::error::ProcessError;
 use crate::estimate::produce;
 use crate::progress::Progress;
 use crate::read::{heading_source, read_loop, ReaderStage};
-use crate::report::{GnssReport, Report, TruthReport};
+use crate::report::{Report, Summary};
 use crate::write::{write_loop, Out, OutRecord};
 
 /// How `process` runs.
@@ -93,59 +92,6 @@ fn commit_together(
         }
     }
     Ok(())
-}
-
-/// Why `process` failed.
-#[derive(Debug, thiserror::Error)]
-pub enum ProcessError {
-    /// Reading the input failed.
-    #[error(transparent)]
-    Read(#[from] ReadError),
-    /// Writing the output failed.
-    #[error(transparent)]
-    Write(#[from] WriteError),
-    /// A numerical failure at an epoch.
-    #[error("{path}: at epoch t = {time_s:.3} s")]
-    Filter {
-        /// Input file.
-        path: PathBuf,
-        /// Epoch time, s.
-        time_s: f64,
-        /// Cause.
-        #[source]
-        source: FilterError,
-    },
-    /// A role the model needs has no channel.
-    #[error("{path}: {missing}; channels in the file: {channels}")]
-    MissingRole {
-        /// Input file.
-        path: PathBuf,
-        /// The roles not found and what was looked for.
-        missing: String,
-        /// What the file has (topic and schema).
-        channels: String,
-    },
-    /// The writer thread ended early (its error is reported in its place).
-    #[error("the output writer stopped")]
-    WriterStopped,
-    /// The model needs the DG's east channel and a record has none.
-    #[error("{path}: model {model} needs the DG's east channel (accel_east_mps2 and velocity_east_mps in every dgkf.DirectionalGyro record), the records at t = {time_s:.3} s have none; use kind \"dg9\" or \"dg9-consistent\" for this log")]
-    NoEastChannel {
-        /// Input file.
-        path: PathBuf,
-        /// The model kind.
-        model: &'static str,
-        /// Epoch time, s (sensor time).
-        time_s: f64,
-    },
-    /// Both roles exist but no GNSS epoch could be paired with DG records.
-    #[error("{path}: no usable epoch: {reason}")]
-    NoEpochs {
-        /// Input file.
-        path: PathBuf,
-        /// Why.
-        reason: String,
-    },
 }
 
 /// Runs `process` on `input`, writing `output` (atomically) and returning the report.
@@ -218,16 +164,17 @@ impl ModelVisitor for Run<'_> {
         model: &Mo,
     ) -> Self::Output {
         let Run {
-            mut source,
+            source,
             kind,
             input,
             output,
             settings,
             options,
         } = self;
+        let mut epochs = EpochStage::new(source, Outages::new(options.gnss_outages.clone()));
         run(
             model,
-            source.as_mut(),
+            &mut epochs,
             kind.name(),
             input,
             output,
@@ -241,7 +188,7 @@ impl ModelVisitor for Run<'_> {
 /// output file and the report.
 pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     model: &Mo,
-    source: &mut dyn EpochSource,
+    epochs: &mut EpochStage,
     kind_name: &'static str,
     input: &Path,
     output: &Path,
@@ -256,7 +203,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     let out = Out::create(output, &input_name, options.smooth)?;
     let progress = Progress::new(input, stream.progress_bytes().1);
     let (produced, written) = run_stages(
-        model, source, stream, out, &progress, output, settings, options, input,
+        model, epochs, stream, out, &progress, output, settings, options, input,
     )?;
     // A writer failure explains a producer's "writer stopped" error, so it comes first.
     // A failed write of the stream names the output file.
@@ -328,7 +275,7 @@ type Stages<'p, const N: usize> = (
 #[allow(clippy::too_many_arguments)]
 fn run_stages<'p, Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     model: &Mo,
-    source: &mut dyn EpochSource,
+    epochs: &mut EpochStage,
     stream: SampleStream,
     out: Out<'p>,
     progress: &Progress,
@@ -359,7 +306,7 @@ fn run_stages<'p, Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         let mut sink = Batcher::new(tx);
         let produced = produce(
             model,
-            source,
+            epochs,
             ReaderStage {
                 rx: read_rx,
                 handle: reader,
@@ -367,7 +314,7 @@ fn run_stages<'p, Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
             },
             &mut sink,
             settings,
-            options,
+            options.smooth,
             input,
         );
         let flushed = sink.flush();
@@ -380,20 +327,4 @@ fn run_stages<'p, Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         });
         Ok((produced.and_then(|p| flushed.map(|_| p)), written))
     })
-}
-
-/// Batches queued at most between two threads.
-pub(crate) const BATCHES_IN_FLIGHT: usize = 16;
-
-/// What the forward pass found, for the report.
-pub(crate) struct Summary<const N: usize> {
-    pub(crate) epochs: usize,
-    pub(crate) truth: Option<TruthReport>,
-    pub(crate) gnss: GnssReport,
-    pub(crate) first_ns: i64,
-    pub(crate) last_ns: i64,
-    pub(crate) last: Estimate<N>,
-    pub(crate) worst: (Observability<N>, i64),
-    pub(crate) rank_max: usize,
-    pub(crate) evaluated: usize,
 }

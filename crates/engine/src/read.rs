@@ -5,8 +5,8 @@ use std::path::Path;
 use dgkf_reader::samples::{Role, Skipped};
 use dgkf_reader::{McapSource, ReadError, Sample, SampleStream, StreamOptions};
 
-use crate::batch::Batcher;
-use crate::process::ProcessError;
+use crate::batch::{Batcher, Weigh};
+use crate::error::ProcessError;
 use crate::progress::Progress;
 
 /// The log's heading source: from its summary, DG if a DG channel has messages, else IMU if
@@ -54,6 +54,16 @@ pub(crate) enum ReadItem {
     Skipped(Skipped),
     /// The static transforms read so far, whenever more have been read.
     Transforms(Vec<dgkf_reader::cdr::RosTransform>),
+}
+
+impl Weigh for Result<ReadItem, ReadError> {
+    fn bytes(&self) -> usize {
+        match self {
+            Ok(ReadItem::Item(dgkf_reader::Item::Raw(m))) => m.data.len(),
+            Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))) => c.record.len(),
+            _ => 0,
+        }
+    }
 }
 
 pub(crate) type ReadBatch = Vec<Result<ReadItem, ReadError>>;

@@ -4,9 +4,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use dgkf_core::units::{heading_difference_deg, lerp_heading_deg, ns_to_s, RAD2ARCMIN};
-
-use crate::estimate::{Outages, OBS_TOLERANCE};
+use dgkf_core::units::{heading_difference_deg, ns_to_s, RAD2ARCMIN};
+use dgkf_filter::kalman::Estimate;
+use dgkf_filter::observability::Observability;
 
 /// Per-state observability in the report.
 #[derive(Clone, Debug, Serialize)]
@@ -200,9 +200,10 @@ impl Default for AbsHistogram {
 impl ErrorStats {
     const WINDOW_NS: i64 = 50_000_000_000;
 
-    pub(crate) fn new(outages: &Outages) -> Self {
+    /// Statistics that also report the outage metric when `outages_given`.
+    pub(crate) fn new(outages_given: bool) -> Self {
         ErrorStats {
-            outages_given: !outages.windows_s.is_empty(),
+            outages_given,
             ..Default::default()
         }
     }
@@ -254,34 +255,21 @@ impl ErrorStats {
     }
 }
 
-/// The true heading at epoch times, interpolated between `/truth` records. It keeps the records
-/// back to the oldest epoch not yet handled: coast epochs inside a GNSS outage are handled
-/// only when the outage ends (bounded by the outage's length, like the coast epochs).
-#[derive(Clone, Debug, Default)]
-pub(crate) struct TruthTrack {
-    pub(crate) records: std::collections::VecDeque<(i64, f64)>,
+/// What the forward pass found, for the report.
+pub(crate) struct Summary<const N: usize> {
+    pub(crate) epochs: usize,
+    pub(crate) truth: Option<TruthReport>,
+    pub(crate) gnss: GnssReport,
+    pub(crate) first_ns: i64,
+    pub(crate) last_ns: i64,
+    pub(crate) last: Estimate<N>,
+    pub(crate) worst: (Observability<N>, i64),
+    pub(crate) rank_max: usize,
+    pub(crate) evaluated: usize,
 }
 
-impl TruthTrack {
-    pub(crate) fn push(&mut self, time_ns: i64, heading_deg: f64) {
-        self.records.push_back((time_ns, heading_deg));
-    }
-
-    /// The heading at `t` (epochs come in time order), or None when `t` is outside the
-    /// records; records before the one at or just before `t` are dropped.
-    pub(crate) fn at(&mut self, t: i64) -> Option<f64> {
-        while self.records.len() >= 2 && self.records[1].0 <= t {
-            self.records.pop_front();
-        }
-        match (self.records.front(), self.records.get(1)) {
-            (Some(&(t0, h0)), _) if t0 == t => Some(h0),
-            (Some(&(t0, h0)), Some(&(t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
-                Some(lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64))
-            }
-            _ => None,
-        }
-    }
-}
+/// Relative tolerance of the observability rank (stated in the report).
+pub const OBS_TOLERANCE: f64 = 1e-9;
 
 /// The final estimate.
 #[derive(Clone, Debug, Serialize)]
@@ -336,7 +324,7 @@ impl Report {
     /// The report of a finished run.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn new<const N: usize>(
-        summary: crate::process::Summary<N>,
+        summary: Summary<N>,
         stream: &dgkf_reader::SampleStream,
         names: &[&'static str; N],
         gamma_index: usize,
@@ -360,7 +348,7 @@ impl Report {
                 )
             })
             .collect();
-        let crate::process::Summary {
+        let Summary {
             epochs,
             truth,
             gnss,

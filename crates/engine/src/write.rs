@@ -5,6 +5,8 @@ use dgkf_core::earth::Spherical;
 use dgkf_core::units::{RAD2ARCMIN, RAD2DEG};
 use dgkf_core::{Epoch, NavState};
 use dgkf_reader::samples::Skipped;
+
+use crate::batch::Weigh;
 use dgkf_writer::messages::{self, Heading, Time};
 use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
 
@@ -249,6 +251,16 @@ pub(crate) struct Estimated<const N: usize> {
     pub(crate) x: [f64; N],
     pub(crate) sigma: [f64; N],
     pub(crate) track: Track,
+}
+
+impl<const N: usize, const M: usize> Weigh for OutRecord<N, M> {
+    fn bytes(&self) -> usize {
+        match self {
+            OutRecord::Copy(m) => m.data.len(),
+            OutRecord::Chunk(c) => c.record.len(),
+            _ => 0,
+        }
+    }
 }
 
 pub(crate) fn write_loop<const N: usize, const M: usize>(

@@ -1,0 +1,147 @@
+//! The epochs stage: decoded samples → [`Epoch`]s, from the log's epoch source (the
+//! hardware-DG assembler or the software DG, `crates/nav`), with the `--gnss-outage` windows
+//! cut in and the true heading attached where the log has `/truth`.
+//!
+//! It runs on the estimate thread, called sample by sample: the software DG takes the filter's
+//! estimate back after every epoch (closed loop), so no epoch can be made ahead of the filter.
+
+use dgkf_core::units::{lerp_heading_deg, ns_to_s};
+use dgkf_core::Epoch;
+use dgkf_nav::{EpochSource, SourceCounts};
+use dgkf_reader::cdr::RosTransform;
+use dgkf_reader::Sample;
+
+/// The `--gnss-outage` windows, anchored at the first GNSS record once it is seen.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Outages {
+    windows_s: Vec<(f64, f64)>,
+    first_gnss_ns: Option<i64>,
+}
+
+impl Outages {
+    /// Windows `(start s, duration s)` from the first GNSS record.
+    pub(crate) fn new(windows_s: Vec<(f64, f64)>) -> Self {
+        Outages {
+            windows_s,
+            first_gnss_ns: None,
+        }
+    }
+
+    /// The windows as given.
+    pub(crate) fn windows_s(&self) -> &[(f64, f64)] {
+        &self.windows_s
+    }
+
+    /// Is `t_ns` inside a window?
+    pub(crate) fn contains(&self, t_ns: i64) -> bool {
+        let Some(first) = self.first_gnss_ns else {
+            return false;
+        };
+        let rel_s = ns_to_s(t_ns - first);
+        self.windows_s
+            .iter()
+            .any(|&(start, duration)| rel_s >= start && rel_s < start + duration)
+    }
+}
+
+/// The true heading at epoch times, interpolated between `/truth` records. It keeps the records
+/// back to the oldest epoch not yet handled: coast epochs inside a GNSS outage are handled
+/// only when the outage ends (bounded by the outage's length, like the coast epochs).
+#[derive(Clone, Debug, Default)]
+struct TruthTrack {
+    records: std::collections::VecDeque<(i64, f64)>,
+}
+
+impl TruthTrack {
+    fn push(&mut self, time_ns: i64, heading_deg: f64) {
+        self.records.push_back((time_ns, heading_deg));
+    }
+
+    /// The heading at `t` (epochs come in time order), or None when `t` is outside the
+    /// records; records before the one at or just before `t` are dropped.
+    fn at(&mut self, t: i64) -> Option<f64> {
+        while self.records.len() >= 2 && self.records[1].0 <= t {
+            self.records.pop_front();
+        }
+        match (self.records.front(), self.records.get(1)) {
+            (Some(&(t0, h0)), _) if t0 == t => Some(h0),
+            (Some(&(t0, h0)), Some(&(t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
+                Some(lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64))
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The stage.
+pub(crate) struct EpochStage {
+    source: Box<dyn EpochSource>,
+    truth: TruthTrack,
+    outages: Outages,
+    transforms: Vec<RosTransform>,
+    /// GNSS records dropped inside the outage windows.
+    pub(crate) dropped_in_outages: usize,
+}
+
+impl EpochStage {
+    /// Epochs from `source`, with GNSS dropped inside `outages`.
+    pub(crate) fn new(source: Box<dyn EpochSource>, outages: Outages) -> Self {
+        EpochStage {
+            source,
+            truth: TruthTrack::default(),
+            outages,
+            transforms: Vec::new(),
+            dropped_in_outages: 0,
+        }
+    }
+
+    /// The static transforms read so far (handed to the source with the next IMU sample).
+    pub(crate) fn set_transforms(&mut self, transforms: Vec<RosTransform>) {
+        self.transforms = transforms;
+    }
+
+    /// Feeds one sample: truth is tracked, GNSS inside an outage window dropped, the rest
+    /// goes to the source; then [`EpochStage::pop`] the epochs it has ready.
+    pub(crate) fn push(&mut self, sample: &Sample) {
+        match sample {
+            Sample::Truth(t) => self.truth.push(t.time_ns, t.heading_deg),
+            Sample::Gnss(g) => {
+                self.outages.first_gnss_ns.get_or_insert(g.time_ns);
+                if self.outages.contains(g.time_ns) {
+                    self.dropped_in_outages += 1;
+                    return;
+                }
+            }
+            Sample::Imu(_) => self.source.transforms(&self.transforms),
+            Sample::Dg(_) => {}
+        }
+        self.source.push(sample);
+    }
+
+    /// The next ready epoch, with its true heading.
+    pub(crate) fn pop(&mut self) -> Option<Epoch> {
+        let mut e = self.source.pop()?;
+        e.truth_heading_deg = self.truth.at(e.time_ns);
+        Some(e)
+    }
+
+    /// Does the source take the estimate back after each epoch (and the filter reset)?
+    pub(crate) fn closed_loop(&self) -> bool {
+        self.source.closed_loop()
+    }
+
+    /// Applies the estimate to the source (closed loop).
+    pub(crate) fn feedback(&mut self, x: &[f64]) {
+        self.source.feedback(x)
+    }
+
+    /// The outage windows.
+    pub(crate) fn outages(&self) -> &Outages {
+        &self.outages
+    }
+
+    /// End of input: what the source could not use.
+    pub(crate) fn finish(&mut self) -> SourceCounts {
+        self.source.finish()
+    }
+}

@@ -1,0 +1,60 @@
+//! Why `process` failed.
+
+use std::path::PathBuf;
+
+use dgkf_filter::FilterError;
+use dgkf_reader::ReadError;
+use dgkf_writer::WriteError;
+
+/// Why `process` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// Reading the input failed.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// Writing the output failed.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// A numerical failure at an epoch.
+    #[error("{path}: at epoch t = {time_s:.3} s")]
+    Filter {
+        /// Input file.
+        path: PathBuf,
+        /// Epoch time, s.
+        time_s: f64,
+        /// Cause.
+        #[source]
+        source: FilterError,
+    },
+    /// A role the model needs has no channel.
+    #[error("{path}: {missing}; channels in the file: {channels}")]
+    MissingRole {
+        /// Input file.
+        path: PathBuf,
+        /// The roles not found and what was looked for.
+        missing: String,
+        /// What the file has (topic and schema).
+        channels: String,
+    },
+    /// The writer thread ended early (its error is reported in its place).
+    #[error("the output writer stopped")]
+    WriterStopped,
+    /// The model needs the DG's east channel and a record has none.
+    #[error("{path}: model {model} needs the DG's east channel (accel_east_mps2 and velocity_east_mps in every dgkf.DirectionalGyro record), the records at t = {time_s:.3} s have none; use kind \"dg9\" or \"dg9-consistent\" for this log")]
+    NoEastChannel {
+        /// Input file.
+        path: PathBuf,
+        /// The model kind.
+        model: &'static str,
+        /// Epoch time, s (sensor time).
+        time_s: f64,
+    },
+    /// Both roles exist but no GNSS epoch could be paired with DG records.
+    #[error("{path}: no usable epoch: {reason}")]
+    NoEpochs {
+        /// Input file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}
