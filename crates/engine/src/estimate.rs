@@ -10,13 +10,12 @@ use dgkf_core::{Epoch, GnssMeasurement};
 use dgkf_filter::gate::nis_threshold;
 use dgkf_filter::kalman::{Estimate, UpdateOutcome};
 use dgkf_filter::model::{ForwardFilter, Model};
-use dgkf_filter::observability::{analyse, Observability};
+use dgkf_filter::observability::{of_model, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
 use dgkf_reader::samples::Role;
 use dgkf_reader::{ReadError, SampleStream};
 use dgkf_writer::WriteError;
-use nalgebra::SVector;
 
 use crate::batch::Batcher;
 use crate::config::Settings;
@@ -35,7 +34,6 @@ const SMOOTHED_BLOCK: usize = 1024;
 
 /// The worst observability over the log, checked every [`OBS_EVERY`] measured epochs.
 struct ObservabilityWatch<const N: usize> {
-    scale: SVector<f64, N>,
     worst: Option<(Observability<N>, i64)>,
     rank_max: usize,
     evaluated: usize,
@@ -48,12 +46,7 @@ impl<const N: usize> ObservabilityWatch<N> {
         e: &Epoch,
         g: &GnssMeasurement,
     ) {
-        let o = analyse(
-            &model.system_matrix(e),
-            &model.measurement(e, g).h,
-            &self.scale,
-            OBS_TOLERANCE,
-        );
+        let o = of_model(model, e, g, OBS_TOLERANCE);
         self.rank_max = self.rank_max.max(o.rank);
         self.evaluated += 1;
         if self.worst.as_ref().is_none_or(|(w, _)| o.rank < w.rank) {
@@ -129,7 +122,6 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             last_measured_ns: None,
             span_ns: None,
             observability: ObservabilityWatch {
-                scale: model.initial_covariance().diagonal().map(f64::sqrt),
                 worst: None,
                 rank_max: 0,
                 evaluated: 0,

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use dgkf_core::{Epoch, Platform};
 use dgkf_filter::kind::ModelVisitor;
 use dgkf_filter::model::Model;
-use dgkf_filter::observability::analyse;
+use dgkf_filter::observability::of_model;
 
 use crate::config::Settings;
 use crate::report::{named_components, OBS_TOLERANCE};
@@ -94,13 +94,7 @@ impl ModelVisitor for AtOperatingPoint<'_> {
         self,
         m: &Mo,
     ) -> ObsSummary {
-        let scale = m.initial_covariance().diagonal().map(f64::sqrt);
-        let o = analyse(
-            &m.system_matrix(self.0),
-            &m.measurement(self.0, self.0.measured_gnss()).h,
-            &scale,
-            OBS_TOLERANCE,
-        );
+        let o = of_model(m, self.0, self.0.measured_gnss(), OBS_TOLERANCE);
         let names = m.state_names();
         ObsSummary {
             rank: o.rank,

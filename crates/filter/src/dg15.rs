@@ -141,24 +141,13 @@ impl Dg15Params {
     pub fn validate(&self) -> Result<(), String> {
         self.dg.validate()?;
         let e = &self.east;
-        for (name, v) in [
+        dg9::check_positive(&[
             ("gyro y_random_tau_s", e.gyro_y_random_tau_s),
             ("accel_east random_tau_s", e.accel_random_tau_s),
             ("accel_east noise_sigma_mps2", e.accel_noise_sigma_mps2),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be a positive number, got {v}"));
-            }
-        }
+        ])?;
         let sigmas = self.prior_sigmas();
-        for (name, v) in STATE_NAMES.iter().zip(sigmas.iter()).skip(dg9::N) {
-            if !(v.is_finite() && *v > 0.0) {
-                return Err(format!(
-                    "the prior sigma of {name} must be positive (a zero prior makes P singular), got {v}"
-                ));
-            }
-        }
-        Ok(())
+        dg9::check_prior_sigmas(&STATE_NAMES[dg9::N..], &sigmas.as_slice()[dg9::N..])
     }
 
     /// The A matrix shared by both forms (without the consistent form's acceleration terms).

@@ -192,23 +192,34 @@ impl DgParams {
             ("accel random_tau_s", self.accel_random_tau_s),
             ("accel noise_sigma_mps2", self.accel_noise_sigma_mps2),
         ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be a positive number, got {v}"));
-            }
-        }
-        let sigmas = self.prior_sigmas();
-        for (name, v) in STATE_NAMES.iter().zip(sigmas.iter()) {
-            if !(v.is_finite() && *v > 0.0) {
-                return Err(format!(
-                    "the prior sigma of {name} must be positive (a zero prior makes P singular), got {v}"
-                ));
-            }
-        }
+        check_positive(&positive)?;
+        check_prior_sigmas(&STATE_NAMES, self.prior_sigmas().as_slice())?;
         if !self.earth_rate_radps.is_finite() {
             return Err("earth_rate_radps must be finite".into());
         }
         Ok(())
+    }
+}
+
+/// Every `(name, value)` finite and positive, else an error naming the first that is not.
+pub(crate) fn check_positive(values: &[(&str, f64)]) -> Result<(), String> {
+    match values.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        Some((name, v)) => Err(format!("{name} must be a positive number, got {v}")),
+        None => Ok(()),
+    }
+}
+
+/// Every prior sigma positive (a zero prior makes P singular), named by its state.
+pub(crate) fn check_prior_sigmas(names: &[&str], sigmas: &[f64]) -> Result<(), String> {
+    match names
+        .iter()
+        .zip(sigmas)
+        .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+    {
+        Some((name, v)) => Err(format!(
+            "the prior sigma of {name} must be positive (a zero prior makes P singular), got {v}"
+        )),
+        None => Ok(()),
     }
 }
 

@@ -97,10 +97,10 @@ pub struct ModelParams {
 
 impl Default for ModelParams {
     fn default() -> Self {
-        let dg = DgParams::default();
+        let Dg15Params { dg, east } = Dg15Params::default();
         ModelParams {
             dg,
-            east: EastParams::like(&dg),
+            east,
             ins: InsParams::default(),
         }
     }

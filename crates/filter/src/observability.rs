@@ -7,7 +7,10 @@
 //! reported observable when its unit vector is orthogonal to every unobservable direction
 //! (|projection| < 1e-6).
 
+use dgkf_core::{Epoch, GnssMeasurement};
 use nalgebra::{DMatrix, SMatrix, SVector};
+
+use crate::model::Model;
 
 /// Result of [`analyse`].
 #[derive(Clone, Debug, PartialEq)]
@@ -22,6 +25,23 @@ pub struct Observability<const N: usize> {
     pub unobservable_directions: Vec<SVector<f64, N>>,
     /// Per state: is its own direction observable?
     pub state_observable: [bool; N],
+}
+
+/// The observability of `model` at epoch `e`, measured by `g`, with the states scaled by their
+/// prior sigmas (`sqrt(diag P0)`), the scaling the report and `dgkf observability` state.
+pub fn of_model<Mo: Model<N, M>, const N: usize, const M: usize>(
+    model: &Mo,
+    e: &Epoch,
+    g: &GnssMeasurement,
+    tolerance: f64,
+) -> Observability<N> {
+    let scale = model.initial_covariance().diagonal().map(f64::sqrt);
+    analyse(
+        &model.system_matrix(e),
+        &model.measurement(e, g).h,
+        &scale,
+        tolerance,
+    )
 }
 
 /// Analyse `(A, H)` with states scaled by `scale` (e.g. prior sigmas).
