@@ -46,6 +46,28 @@ fn sqrt_psd<const K: usize>(q: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
     SMatrix::<f64, K, K>::from_column_slice((e.eigenvectors * d).as_slice())
 }
 
+/// The prior draw: dg9's nine states first (the same draws with or without the east
+/// channel), then the east channel's six. The truth's states in use and the draw.
+fn prior_draw(rng: &mut Rng, params15: &Dg15Params, east: bool) -> (usize, SVector<f64, NT>) {
+    let sigma0 = params15.prior_sigmas();
+    let n_truth = if east { NT } else { 9 };
+    let mut x = SVector::<f64, NT>::zeros();
+    for i in 0..n_truth {
+        x[i] = sigma0[i] * rng.normal();
+    }
+    (n_truth, x)
+}
+
+/// How many DG records (the duration's and 40 more) and GNSS record slots the scenario has.
+fn record_counts(scenario: &Scenario) -> (usize, usize) {
+    let n_dg =
+        ((scenario.duration_s - scenario.dg_start_s) / scenario.dg_period_s).floor() as usize + 40;
+    let n_gnss = ((scenario.duration_s - scenario.gnss_start_s) / scenario.gnss_period_s)
+        .ceil()
+        .max(0.0) as usize;
+    (n_dg, n_gnss)
+}
+
 /// Simulates `scenario` with `seed` and writes `/dg`, `/gnss` and `/truth` to `output`.
 pub fn simulate(scenario: &Scenario, seed: u64, output: &Path) -> Result<SimStats, SimError> {
     let mut sim = Simulation::new(scenario, seed, output)?;
@@ -140,20 +162,8 @@ impl<'a> Simulation<'a> {
         let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
         let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
 
-        // The prior draw: dg9's nine states first (the same draws with or without the east
-        // channel), then the east channel's six.
-        let sigma0 = params15.prior_sigmas();
-        let n_truth = if east { NT } else { 9 };
-        let mut x = SVector::<f64, NT>::zeros();
-        for i in 0..n_truth {
-            x[i] = sigma0[i] * rng.normal();
-        }
-        let n_dg = ((scenario.duration_s - scenario.dg_start_s) / scenario.dg_period_s).floor()
-            as usize
-            + 40;
-        let n_gnss = ((scenario.duration_s - scenario.gnss_start_s) / scenario.gnss_period_s)
-            .ceil()
-            .max(0.0) as usize;
+        let (n_truth, x) = prior_draw(&mut rng, &params15, east);
+        let (n_dg, n_gnss) = record_counts(scenario);
 
         // The closed-loop device: its own forward filter on exactly what `process` will see, and
         // the response of the truth to its control, x = x_free + x_ctrl, with x_ctrl propagated by
