@@ -1,0 +1,299 @@
+//! The IMU-log scenarios: the drive (legs), the sensors and receiver, the built-ins, and the
+//! true motion along the drive.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::SimError;
+
+/// One leg of the drive: for `duration_s`, accelerate at `accel_mps2` (along the path), turn at
+/// `yaw_rate_deg_s` (positive clockwise, i.e. to the right) and pitch at `pitch_rate_deg_s`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Leg {
+    /// Length of the leg, s.
+    pub duration_s: f64,
+    /// Acceleration along the path, m/s² (speed is clamped at 0).
+    #[serde(default)]
+    pub accel_mps2: f64,
+    /// Heading rate, deg/s, positive clockwise (a right turn).
+    #[serde(default)]
+    pub yaw_rate_deg_s: f64,
+    /// Pitch rate, deg/s, positive nose up.
+    #[serde(default)]
+    pub pitch_rate_deg_s: f64,
+}
+
+/// An IMU-log scenario (TOML; every key optional).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuScenario {
+    /// `json` (dgkf.Imu, dgkf.GnssVelocity) or `ros2` (sensor_msgs/Imu, NavSatFix, Twist, tf).
+    pub encoding: String,
+    /// Start position: latitude, deg.
+    pub latitude_deg: f64,
+    /// Longitude, deg.
+    pub longitude_deg: f64,
+    /// Height, m.
+    pub height_m: f64,
+    /// Initial heading of base_link, deg clockwise from north.
+    pub heading_deg: f64,
+    /// The drive, leg after leg.
+    pub legs: Vec<Leg>,
+    /// IMU rate, Hz.
+    pub imu_rate_hz: f64,
+    /// GNSS rate, Hz.
+    pub gnss_rate_hz: f64,
+    /// Mounting base_link → IMU frame, roll/pitch/yaw deg (docs: `Mounting`).
+    pub mounting_rpy_deg: [f64; 3],
+    /// Gyro bias per IMU axis, deg/h (constant).
+    pub gyro_bias_deg_h: [f64; 3],
+    /// Gyro white noise per IMU axis, deg/s (per sample).
+    pub gyro_noise_deg_s: [f64; 3],
+    /// Gyro vibration per IMU axis, deg/s RMS: a sinusoid at `vibration_hz` with a random
+    /// phase per axis (engine and road vibration: large per sample, nothing at low frequency).
+    pub gyro_vibration_deg_s: [f64; 3],
+    /// Vibration frequency, Hz.
+    pub vibration_hz: f64,
+    /// Accelerometer bias per IMU axis, m/s² (constant).
+    pub accel_bias_mps2: [f64; 3],
+    /// Accelerometer white noise, m/s² (per sample).
+    pub accel_noise_mps2: f64,
+    /// GNSS velocity noise per component, m/s.
+    pub gnss_velocity_sigma_mps: f64,
+    /// GNSS horizontal position noise, m.
+    pub gnss_position_sigma_m: f64,
+    /// The GNSS antenna's position relative to the IMU in base_link (FLU), m: the GNSS
+    /// records are the antenna's motion.
+    pub gnss_lever_arm_m: [f64; 3],
+    /// Every this many GNSS records one is an outlier (0: none).
+    pub gnss_outlier_every: usize,
+    /// The outlier's error on the north velocity, m/s.
+    pub gnss_outlier_mps: f64,
+    /// Start time, Unix s.
+    pub start_unix_s: f64,
+}
+
+impl Default for ImuScenario {
+    /// `imu-drive`: five minutes with two stops, right and left turns and a hill, an IMU of the
+    /// real drive's grade (biases of hundreds of deg/h, one noisy gyro axis, accelerometer
+    /// biases of ~10 mg), mounted turned ~180° about z as there.
+    fn default() -> Self {
+        let leg = |duration_s, accel_mps2, yaw_rate_deg_s, pitch_rate_deg_s| Leg {
+            duration_s,
+            accel_mps2,
+            yaw_rate_deg_s,
+            pitch_rate_deg_s,
+        };
+        ImuScenario {
+            encoding: "json".into(),
+            latitude_deg: 40.097,
+            longitude_deg: -105.147,
+            height_m: 1600.0,
+            heading_deg: 30.0,
+            legs: vec![
+                leg(20.0, 0.0, 0.0, 0.0),   // at rest: levelling
+                leg(10.0, 1.2, 0.0, 0.0),   // to 12 m/s
+                leg(30.0, 0.0, 0.0, 0.0),   // straight
+                leg(9.0, 0.0, 10.0, 0.0),   // right turn, 90°
+                leg(20.0, 0.0, 0.0, 0.0),   // straight
+                leg(5.0, 0.0, 0.0, 0.6),    // onto a 3° hill
+                leg(30.0, 0.0, 0.0, 0.0),   // climbing
+                leg(5.0, 0.0, 0.0, -0.6),   // level again
+                leg(8.0, -1.5, 0.0, 0.0),   // stop
+                leg(15.0, 0.0, 0.0, 0.0),   // stopped
+                leg(8.0, 1.5, 0.0, 0.0),    // to 12 m/s
+                leg(18.0, 0.0, -10.0, 0.0), // left turn, 180°
+                leg(40.0, 0.0, 0.0, 0.0),   // straight
+                leg(6.0, 0.5, 3.0, 0.0),    // a gentle right curve, speeding up
+                leg(40.0, 0.0, 0.0, 0.0),   // straight at 15 m/s
+                leg(10.0, -1.5, 0.0, 0.0),  // stop
+                leg(15.0, 0.0, 0.0, 0.0),   // stopped
+            ],
+            imu_rate_hz: 100.0,
+            gnss_rate_hz: 4.0,
+            mounting_rpy_deg: [0.6, -6.8, 174.6],
+            gyro_bias_deg_h: [90.0, 260.0, 620.0],
+            // The real drive at rest (scripts/strapdown_figures.py, "The start"): per-sample
+            // std (0.68, 2.64, 0.06) deg/s on the IMU axes, but its 1 s means scatter only
+            // (0.005, 0.017, 0.002) deg/s — vibration, not white noise: white noise of the 1 s
+            // scatter (×√100 per sample) plus vibration of the per-sample size.
+            gyro_noise_deg_s: [0.05, 0.17, 0.03],
+            gyro_vibration_deg_s: [0.68, 2.6, 0.0],
+            vibration_hz: 23.0,
+            accel_bias_mps2: [0.08, -0.05, 0.1],
+            accel_noise_mps2: 0.05,
+            gnss_velocity_sigma_mps: 0.05,
+            gnss_position_sigma_m: 0.02,
+            gnss_lever_arm_m: [0.0; 3],
+            gnss_outlier_every: 0,
+            gnss_outlier_mps: 5.0,
+            start_unix_s: 1_751_990_000.0,
+        }
+    }
+}
+
+/// The true motion at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    /// base_link → ENU.
+    pub q_nb: UnitQuaternion<f64>,
+    /// Velocity, ENU, m/s.
+    pub velocity_enu_mps: Vector3<f64>,
+    /// Acceleration relative to the Earth, ENU, m/s².
+    pub accel_enu_mps2: Vector3<f64>,
+    /// Body rate relative to the platform (ENU) in base_link, rad/s.
+    pub omega_nb_b_radps: Vector3<f64>,
+    /// Heading of base_link's x axis, deg clockwise from north in [0, 360).
+    pub heading_deg: f64,
+}
+
+/// base_link (FLU) → ENU for heading ψ (clockwise from north) and pitch θ (nose up):
+/// `Rz(π/2 − ψ) · Ry(−θ)`.
+fn attitude(heading_rad: f64, pitch_rad: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(
+        &Vector3::z_axis(),
+        std::f64::consts::FRAC_PI_2 - heading_rad,
+    ) * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -pitch_rad)
+}
+
+impl ImuScenario {
+    /// Total length of the drive, s.
+    pub fn duration_s(&self) -> f64 {
+        self.legs.iter().map(|l| l.duration_s).sum()
+    }
+
+    /// The true motion at `t` (s from the start): speed, heading and pitch integrated leg by leg
+    /// (each piecewise linear in time).
+    pub fn motion(&self, t: f64) -> Motion {
+        let (mut speed, mut heading, mut pitch) = (0.0f64, self.heading_deg.to_radians(), 0.0f64);
+        let (mut accel, mut yaw_rate, mut pitch_rate) = (0.0, 0.0, 0.0);
+        let mut start = 0.0;
+        for leg in &self.legs {
+            let dt = (t - start).clamp(0.0, leg.duration_s);
+            let a = leg.accel_mps2;
+            // Speed is clamped at zero: a deceleration leg ends at rest.
+            let v_end = (speed + a * dt).max(0.0);
+            heading += leg.yaw_rate_deg_s.to_radians() * dt;
+            pitch += leg.pitch_rate_deg_s.to_radians() * dt;
+            if t < start + leg.duration_s {
+                accel = if v_end > 0.0 || a > 0.0 { a } else { 0.0 };
+                yaw_rate = leg.yaw_rate_deg_s.to_radians();
+                pitch_rate = leg.pitch_rate_deg_s.to_radians();
+                speed = v_end;
+                break;
+            }
+            speed = v_end;
+            start += leg.duration_s;
+            (accel, yaw_rate, pitch_rate) = (0.0, 0.0, 0.0);
+        }
+        let q_nb = attitude(heading, pitch);
+        let dir = q_nb * Vector3::x();
+        // d(dir)/dt from the heading and pitch rates.
+        let (sh, ch) = heading.sin_cos();
+        let (sp, cp) = pitch.sin_cos();
+        let ddir = Vector3::new(
+            ch * cp * yaw_rate - sh * sp * pitch_rate,
+            -sh * cp * yaw_rate - ch * sp * pitch_rate,
+            cp * pitch_rate,
+        );
+        // ω_nb: −ψ' about the platform's up axis, then −θ' about the body's y (left) axis.
+        let omega_nb_b = q_nb.inverse() * Vector3::new(0.0, 0.0, -yaw_rate)
+            + Vector3::new(0.0, -pitch_rate, 0.0);
+        Motion {
+            q_nb,
+            velocity_enu_mps: dir * speed,
+            accel_enu_mps2: dir * accel + ddir * speed,
+            omega_nb_b_radps: omega_nb_b,
+            heading_deg: heading.to_degrees().rem_euclid(360.0),
+        }
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), String> {
+        if !matches!(self.encoding.as_str(), "json" | "ros2") {
+            return Err(format!(
+                "encoding must be \"json\" or \"ros2\", got {:?}",
+                self.encoding
+            ));
+        }
+        for (n, v) in [
+            ("imu_rate_hz", self.imu_rate_hz),
+            ("gnss_rate_hz", self.gnss_rate_hz),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
+                return Err(format!("{n} must be in (0, 10000], got {v}"));
+            }
+        }
+        if self.legs.is_empty()
+            || self
+                .legs
+                .iter()
+                .any(|l| l.duration_s.is_nan() || l.duration_s <= 0.0)
+        {
+            return Err("legs must be non-empty, each with a positive duration_s".into());
+        }
+        if !(self.vibration_hz.is_finite() && self.vibration_hz >= 0.0) {
+            return Err(format!(
+                "vibration_hz must be 0 or positive, got {}",
+                self.vibration_hz
+            ));
+        }
+        if self.duration_s() * self.imu_rate_hz > 5e7 {
+            return Err("too many IMU records (duration × rate > 5e7)".into());
+        }
+        Ok(())
+    }
+
+    /// Parses a TOML scenario file's text.
+    pub fn from_toml(text: &str, name: &str) -> Result<ImuScenario, SimError> {
+        let s: ImuScenario = toml::from_str(text).map_err(|e| SimError::BadScenario {
+            path: name.to_string(),
+            message: crate::one_line(&e),
+        })?;
+        s.validate().map_err(|message| SimError::BadScenario {
+            path: name.to_string(),
+            message,
+        })?;
+        Ok(s)
+    }
+}
+
+/// Built-in IMU-log scenarios: `imu-drive` (native JSON) and `imu-drive-ros` (ROS 2 CDR).
+pub const IMU_BUILT_IN: [&str; 2] = ["imu-drive", "imu-drive-ros"];
+
+impl ImuScenario {
+    /// A built-in IMU scenario by name.
+    pub fn built_in(name: &str) -> Option<ImuScenario> {
+        match name {
+            "imu-drive" => Some(ImuScenario::default()),
+            "imu-drive-ros" => Some(ImuScenario {
+                encoding: "ros2".into(),
+                ..ImuScenario::default()
+            }),
+            _ => None,
+        }
+    }
+
+    /// Is this TOML text an IMU-log scenario (it has `legs` or `encoding`)?
+    pub fn is_imu_toml(text: &str) -> bool {
+        toml::from_str::<toml::Table>(text)
+            .map(|t| t.contains_key("legs") || t.contains_key("encoding"))
+            .unwrap_or(false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// data/scenarios/imu-drive.toml is the built-in `imu-drive`, key for key.
+    #[test]
+    fn the_scenario_file_is_the_built_in() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/scenarios/imu-drive.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(ImuScenario::is_imu_toml(&text));
+        let from_file = ImuScenario::from_toml(&text, "imu-drive.toml").unwrap();
+        assert_eq!(from_file, ImuScenario::built_in("imu-drive").unwrap());
+    }
+}
