@@ -20,7 +20,7 @@ use dgkf_nav::Mounting;
 use dgkf_writer::messages::Time;
 use dgkf_writer::CdrWriter;
 use dgkf_writer::{AtomicFile, McapOut};
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::rng::Rng;
 use crate::SimError;
@@ -48,14 +48,63 @@ pub fn simulate_imu(
             path: "scenario".into(),
             message,
         })?;
-    let mut rng = Rng::new(seed);
-    let earth = Wgs84::default();
-    let ros = scenario.encoding == "ros2";
-    let [mr, mp, my] = scenario.mounting_rpy_deg;
-    let mounting = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
-    let imu_from_base = mounting.base_from_imu.inverse();
-    let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
-    let (ch_imu, ch_vel, ch_fix) = if ros {
+    let mut sim = ImuSimulation::new(scenario, seed, output)?;
+    for k in 0..sim.n_imu {
+        let t = k as f64 * sim.dt;
+        let t_ns = sim.to_ns(t);
+        let m = scenario.motion(t);
+        sim.advance_position(k, m.velocity_enu_mps);
+        let (gyro, accel) = sim.imu_reading(t, &m);
+        sim.imu_record(t_ns, gyro, accel)?;
+        if k % sim.gnss_every == 0 {
+            sim.gnss_record(t_ns, &m)?;
+        }
+        sim.truth_record(t_ns, &m)?;
+    }
+    sim.finish()
+}
+
+/// The state of one IMU-log simulation: the sensors, the integrated position, the log being
+/// written and the counts.
+struct ImuSimulation<'a> {
+    scenario: &'a ImuScenario,
+    rng: Rng,
+    earth: Wgs84,
+    /// ROS 2 CDR (sensor frame + tf) rather than native JSON (body frame).
+    ros: bool,
+    mounting: Mounting,
+    imu_from_base: UnitQuaternion<f64>,
+    mcap: McapOut<AtomicFile>,
+    ch_imu: u16,
+    ch_vel: u16,
+    /// The NavSatFix channel (ROS only).
+    ch_fix: Option<u16>,
+    ch_truth: u16,
+    t0_ns: i64,
+    n_imu: usize,
+    /// A GNSS record every this many IMU records.
+    gnss_every: usize,
+    bias_g: Vector3<f64>,
+    bias_a: Vector3<f64>,
+    vibration_phase_rad: [f64; 3],
+    /// Position (rad, rad, m), integrated from the true velocity.
+    lat: f64,
+    lon: f64,
+    h: f64,
+    dt: f64,
+    previous_v: Vector3<f64>,
+    imu_records: usize,
+    gnss_records: usize,
+    gnss_outliers: usize,
+}
+
+/// The IMU and GNSS channels: native (`/imu`, `/gnss`) or ROS (`/imu/data`,
+/// `/gnss/fix_velocity` and `/gnss/fix`).
+fn channels(
+    mcap: &mut McapOut<AtomicFile>,
+    ros: bool,
+) -> Result<(u16, u16, Option<u16>), SimError> {
+    Ok(if ros {
         (
             mcap.ros_channel("/imu/data", "sensor_msgs/msg/Imu")?,
             mcap.ros_channel(
@@ -70,53 +119,113 @@ pub fn simulate_imu(
             mcap.channel("/gnss", "dgkf.GnssVelocity")?,
             None,
         )
-    };
-    let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
-    let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
-    let to_ns = |t: f64| t0_ns + (t * 1e9).round() as i64;
-    if ros {
-        let ch_tf = mcap.ros_channel("/tf_static", "tf2_msgs/msg/TFMessage")?;
-        let q = mounting.base_from_imu.into_inner();
-        let mut w = CdrWriter::default();
-        w.u32(1).header(t0_ns, "base_link").string("imu_link");
-        for v in [0.0, 0.0, 0.0, q.i, q.j, q.k, q.w] {
-            w.f64(v);
-        }
-        mcap.encoded(ch_tf, t0_ns as u64, &w.finish())?;
+    })
+}
+
+/// The mounting as `/tf_static` base_link → imu_link (ROS).
+fn tf_static(
+    mcap: &mut McapOut<AtomicFile>,
+    mounting: &Mounting,
+    t0_ns: i64,
+) -> Result<(), SimError> {
+    let ch_tf = mcap.ros_channel("/tf_static", "tf2_msgs/msg/TFMessage")?;
+    let q = mounting.base_from_imu.into_inner();
+    let mut w = CdrWriter::default();
+    w.u32(1).header(t0_ns, "base_link").string("imu_link");
+    for v in [0.0, 0.0, 0.0, q.i, q.j, q.k, q.w] {
+        w.f64(v);
     }
-    let duration = scenario.duration_s();
-    let n_imu = (duration * scenario.imu_rate_hz).floor() as usize;
-    let gnss_every = (scenario.imu_rate_hz / scenario.gnss_rate_hz)
-        .round()
-        .max(1.0) as usize;
-    let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * DEG_PER_H;
-    let bias_a = Vector3::from(scenario.accel_bias_mps2);
-    // Vibration: amplitude √2 · RMS, a random phase per axis (drawn first, so the noise that
-    // follows is the same draw sequence whatever the amplitudes).
-    let vibration_phase_rad: [f64; 3] =
-        std::array::from_fn(|_| std::f64::consts::PI * rng.normal());
-    // Position by integrating the true velocity (trapezoid at the IMU rate).
-    let (mut lat, mut lon, mut h) = (
-        scenario.latitude_deg.to_radians(),
-        scenario.longitude_deg.to_radians(),
-        scenario.height_m,
-    );
-    let dt = 1.0 / scenario.imu_rate_hz;
-    let mut previous_v = Vector3::zeros();
-    let (mut imu_records, mut gnss_records, mut gnss_outliers) = (0, 0, 0);
-    for k in 0..n_imu {
-        let t = k as f64 * dt;
-        let t_ns = to_ns(t);
-        let m = scenario.motion(t);
-        let v = m.velocity_enu_mps;
-        if k > 0 {
-            let (r_n, r_e) = earth.radii_m(lat);
-            let v_mid = (v + previous_v) * 0.5;
-            lat += v_mid.y / (r_n + h) * dt;
-            lon += v_mid.x / ((r_e + h) * lat.cos()) * dt;
-            h += v_mid.z * dt;
+    mcap.encoded(ch_tf, t0_ns as u64, &w.finish())?;
+    Ok(())
+}
+
+impl<'a> ImuSimulation<'a> {
+    /// The log's channels (and the mounting's tf with ROS), the sensor errors drawn at the
+    /// start, the starting position and the record counts.
+    fn new(scenario: &'a ImuScenario, seed: u64, output: &Path) -> Result<Self, SimError> {
+        let mut rng = Rng::new(seed);
+        let earth = Wgs84::default();
+        let ros = scenario.encoding == "ros2";
+        let [mr, mp, my] = scenario.mounting_rpy_deg;
+        let mounting = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
+        let imu_from_base = mounting.base_from_imu.inverse();
+        let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
+        let (ch_imu, ch_vel, ch_fix) = channels(&mut mcap, ros)?;
+        let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
+        let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
+        if ros {
+            tf_static(&mut mcap, &mounting, t0_ns)?;
         }
-        previous_v = v;
+        let duration = scenario.duration_s();
+        let n_imu = (duration * scenario.imu_rate_hz).floor() as usize;
+        let gnss_every = (scenario.imu_rate_hz / scenario.gnss_rate_hz)
+            .round()
+            .max(1.0) as usize;
+        let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * DEG_PER_H;
+        let bias_a = Vector3::from(scenario.accel_bias_mps2);
+        // Vibration: amplitude √2 · RMS, a random phase per axis (drawn first, so the noise that
+        // follows is the same draw sequence whatever the amplitudes).
+        let vibration_phase_rad: [f64; 3] =
+            std::array::from_fn(|_| std::f64::consts::PI * rng.normal());
+        // Position by integrating the true velocity (trapezoid at the IMU rate).
+        let (lat, lon, h) = (
+            scenario.latitude_deg.to_radians(),
+            scenario.longitude_deg.to_radians(),
+            scenario.height_m,
+        );
+        let dt = 1.0 / scenario.imu_rate_hz;
+        Ok(ImuSimulation {
+            scenario,
+            rng,
+            earth,
+            ros,
+            mounting,
+            imu_from_base,
+            mcap,
+            ch_imu,
+            ch_vel,
+            ch_fix,
+            ch_truth,
+            t0_ns,
+            n_imu,
+            gnss_every,
+            bias_g,
+            bias_a,
+            vibration_phase_rad,
+            lat,
+            lon,
+            h,
+            dt,
+            previous_v: Vector3::zeros(),
+            imu_records: 0,
+            gnss_records: 0,
+            gnss_outliers: 0,
+        })
+    }
+
+    /// Log time of `t` s from the start, ns.
+    fn to_ns(&self, t: f64) -> i64 {
+        self.t0_ns + (t * 1e9).round() as i64
+    }
+
+    /// The position at IMU record `k` (true velocity `v`): a trapezoid step from the last.
+    fn advance_position(&mut self, k: usize, v: Vector3<f64>) {
+        let dt = self.dt;
+        if k > 0 {
+            let (r_n, r_e) = self.earth.radii_m(self.lat);
+            let v_mid = (v + self.previous_v) * 0.5;
+            self.lat += v_mid.y / (r_n + self.h) * dt;
+            self.lon += v_mid.x / ((r_e + self.h) * self.lat.cos()) * dt;
+            self.h += v_mid.z * dt;
+        }
+        self.previous_v = v;
+    }
+
+    /// The IMU's gyro and accelerometer readings at `t` in motion `m`: the exact kinematics in
+    /// the IMU frame plus biases, vibration and noise, in the frame the encoding carries.
+    fn imu_reading(&mut self, t: f64, m: &Motion) -> (Vector3<f64>, Vector3<f64>) {
+        let (scenario, earth, lat, h) = (self.scenario, &self.earth, self.lat, self.h);
+        let v = m.velocity_enu_mps;
         let w_ie = earth.rate_enu_radps(lat);
         let w_en = earth.transport_rate_enu_radps(lat, h, &v);
         let c_bn = m.q_nb.inverse();
@@ -134,22 +243,31 @@ pub fn simulate_imu(
             let w = 2.0 * std::f64::consts::PI * scenario.vibration_hz;
             std::f64::consts::SQRT_2
                 * scenario.gyro_vibration_deg_s[i].to_radians()
-                * (w * t + vibration_phase_rad[i]).sin()
+                * (w * t + self.vibration_phase_rad[i]).sin()
         });
-        let gyro = imu_from_base * omega_b
-            + bias_g
+        let gyro = self.imu_from_base * omega_b
+            + self.bias_g
             + vibration
-            + noise(&mut rng, scenario.gyro_noise_deg_s).map(f64::to_radians);
+            + noise(&mut self.rng, scenario.gyro_noise_deg_s).map(f64::to_radians);
         let an = scenario.accel_noise_mps2;
-        let accel = imu_from_base * f_b + bias_a + noise(&mut rng, [an, an, an]);
+        let accel = self.imu_from_base * f_b + self.bias_a + noise(&mut self.rng, [an, an, an]);
         // dgkf.Imu is in the body frame (FLU, INTERFACES.md): the native encoding carries the
         // same sensor readings rotated into base_link; ROS carries the sensor frame + tf.
-        let (gyro, accel) = if ros {
+        if self.ros {
             (gyro, accel)
         } else {
-            (mounting.to_base(&gyro), mounting.to_base(&accel))
-        };
-        if ros {
+            (self.mounting.to_base(&gyro), self.mounting.to_base(&accel))
+        }
+    }
+
+    /// Writes the IMU record at `t_ns` (sensor_msgs/Imu or dgkf.Imu).
+    fn imu_record(
+        &mut self,
+        t_ns: i64,
+        gyro: Vector3<f64>,
+        accel: Vector3<f64>,
+    ) -> Result<(), SimError> {
+        if self.ros {
             let mut w = CdrWriter::default();
             w.header(t_ns, "imu_link");
             for v in [0.0, 0.0, 0.0, 0.0] {
@@ -171,10 +289,10 @@ pub fn simulate_imu(
             for _ in 0..9 {
                 w.f64(0.0);
             }
-            mcap.encoded(ch_imu, t_ns as u64, &w.finish())?;
+            self.mcap.encoded(self.ch_imu, t_ns as u64, &w.finish())?;
         } else {
-            mcap.json(
-                ch_imu,
+            self.mcap.json(
+                self.ch_imu,
                 t_ns as u64,
                 &serde_json::json!({
                     "timestamp": Time::from_ns(t_ns),
@@ -183,87 +301,103 @@ pub fn simulate_imu(
                 }),
             )?;
         }
-        imu_records += 1;
-        if k % gnss_every == 0 {
-            let sv = scenario.gnss_velocity_sigma_mps;
-            // The antenna: r in base_link, at C_nb r from the IMU, moving with ω_nb × r more.
-            let r_b = Vector3::from(scenario.gnss_lever_arm_m);
-            let arm_enu = m.q_nb * r_b;
-            let v_arm = m.q_nb * m.omega_nb_b_radps.cross(&r_b);
-            let (ve, mut vn) = (
-                v.x + v_arm.x + sv * rng.normal(),
-                v.y + v_arm.y + sv * rng.normal(),
-            );
-            let every = scenario.gnss_outlier_every;
-            if every > 0 && gnss_records % every == every - 1 {
-                vn += scenario.gnss_outlier_mps;
-                gnss_outliers += 1;
-            }
-            let sp = scenario.gnss_position_sigma_m;
-            let (r_n, r_e) = earth.radii_m(lat);
-            let lat_deg = (lat + (arm_enu.y + sp * rng.normal()) / (r_n + h)).to_degrees();
-            let lon_deg =
-                (lon + (arm_enu.x + sp * rng.normal()) / ((r_e + h) * lat.cos())).to_degrees();
-            if let Some(ch_fix) = ch_fix {
-                let mut w = CdrWriter::default();
-                w.header(t_ns, "gnss")
-                    .u8(2)
-                    .u16(1)
-                    .f64(lat_deg)
-                    .f64(lon_deg)
-                    .f64(h);
-                let var = sp * sp;
-                for i in 0..9 {
-                    w.f64(match i {
-                        0 | 4 => var,
-                        8 => 4.0 * var,
-                        _ => 0.0,
-                    });
-                }
-                w.u8(2);
-                mcap.encoded(ch_fix, t_ns as u64, &w.finish())?;
-                let mut w = CdrWriter::default();
-                w.header(t_ns, "gnss");
-                for v in [ve, vn, v.z, 0.0, 0.0, 0.0] {
-                    w.f64(v);
-                }
-                for i in 0..36 {
-                    w.f64(if i == 0 || i == 7 || i == 14 {
-                        sv * sv
-                    } else {
-                        0.0
-                    });
-                }
-                mcap.encoded(ch_vel, t_ns as u64, &w.finish())?;
-            } else {
-                mcap.json(
-                    ch_vel,
-                    t_ns as u64,
-                    &serde_json::json!({
-                        "timestamp": Time::from_ns(t_ns),
-                        "latitude_deg": lat_deg, "longitude_deg": lon_deg, "altitude_m": h,
-                        "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": v.z,
-                        "velocity_sigma_mps": sv, "position_sigma_m": sp,
-                    }),
-                )?;
-            }
-            gnss_records += 1;
+        self.imu_records += 1;
+        Ok(())
+    }
+
+    /// Writes the GNSS record(s) at `t_ns` in motion `m`: the antenna's velocity and position
+    /// with noise (and an outlier), as NavSatFix + Twist (ROS) or dgkf.GnssVelocity.
+    fn gnss_record(&mut self, t_ns: i64, m: &Motion) -> Result<(), SimError> {
+        let (scenario, lat, lon, h) = (self.scenario, self.lat, self.lon, self.h);
+        let v = m.velocity_enu_mps;
+        let sv = scenario.gnss_velocity_sigma_mps;
+        // The antenna: r in base_link, at C_nb r from the IMU, moving with ω_nb × r more.
+        let r_b = Vector3::from(scenario.gnss_lever_arm_m);
+        let arm_enu = m.q_nb * r_b;
+        let v_arm = m.q_nb * m.omega_nb_b_radps.cross(&r_b);
+        let (ve, mut vn) = (
+            v.x + v_arm.x + sv * self.rng.normal(),
+            v.y + v_arm.y + sv * self.rng.normal(),
+        );
+        let every = scenario.gnss_outlier_every;
+        if every > 0 && self.gnss_records % every == every - 1 {
+            vn += scenario.gnss_outlier_mps;
+            self.gnss_outliers += 1;
         }
-        mcap.json(
-            ch_truth,
+        let sp = scenario.gnss_position_sigma_m;
+        let (r_n, r_e) = self.earth.radii_m(lat);
+        let lat_deg = (lat + (arm_enu.y + sp * self.rng.normal()) / (r_n + h)).to_degrees();
+        let lon_deg =
+            (lon + (arm_enu.x + sp * self.rng.normal()) / ((r_e + h) * lat.cos())).to_degrees();
+        if let Some(ch_fix) = self.ch_fix {
+            let mut w = CdrWriter::default();
+            w.header(t_ns, "gnss")
+                .u8(2)
+                .u16(1)
+                .f64(lat_deg)
+                .f64(lon_deg)
+                .f64(h);
+            let var = sp * sp;
+            for i in 0..9 {
+                w.f64(match i {
+                    0 | 4 => var,
+                    8 => 4.0 * var,
+                    _ => 0.0,
+                });
+            }
+            w.u8(2);
+            self.mcap.encoded(ch_fix, t_ns as u64, &w.finish())?;
+            let mut w = CdrWriter::default();
+            w.header(t_ns, "gnss");
+            for v in [ve, vn, v.z, 0.0, 0.0, 0.0] {
+                w.f64(v);
+            }
+            for i in 0..36 {
+                w.f64(if i == 0 || i == 7 || i == 14 {
+                    sv * sv
+                } else {
+                    0.0
+                });
+            }
+            self.mcap.encoded(self.ch_vel, t_ns as u64, &w.finish())?;
+        } else {
+            self.mcap.json(
+                self.ch_vel,
+                t_ns as u64,
+                &serde_json::json!({
+                    "timestamp": Time::from_ns(t_ns),
+                    "latitude_deg": lat_deg, "longitude_deg": lon_deg, "altitude_m": h,
+                    "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": v.z,
+                    "velocity_sigma_mps": sv, "position_sigma_m": sp,
+                }),
+            )?;
+        }
+        self.gnss_records += 1;
+        Ok(())
+    }
+
+    /// Writes the `/truth` record at `t_ns` (true heading).
+    fn truth_record(&mut self, t_ns: i64, m: &Motion) -> Result<(), SimError> {
+        self.mcap.json(
+            self.ch_truth,
             t_ns as u64,
             &serde_json::json!({
                 "timestamp": Time::from_ns(t_ns),
                 "heading_deg": m.heading_deg,
             }),
         )?;
+        Ok(())
     }
-    mcap.finish()?.commit()?;
-    Ok(ImuStats {
-        imu_records,
-        gnss_records,
-        gnss_outliers,
-    })
+
+    /// Closes the log.
+    fn finish(self) -> Result<ImuStats, SimError> {
+        self.mcap.finish()?.commit()?;
+        Ok(ImuStats {
+            imu_records: self.imu_records,
+            gnss_records: self.gnss_records,
+            gnss_outliers: self.gnss_outliers,
+        })
+    }
 }
 
 #[cfg(test)]
