@@ -8,6 +8,10 @@
 //! `f^b = C_bn (v̇^n + (2 ω_ie^n + ω_en^n) × v^n − g^n)` on base_link (FLU), rotated into the
 //! IMU's frame by the mounting, plus the sensor errors.
 
+mod scenario;
+
+pub use scenario::{ImuScenario, Leg, Motion, IMU_BUILT_IN};
+
 use std::path::Path;
 
 use dgkf_core::earth::Wgs84;
@@ -17,286 +21,9 @@ use dgkf_writer::messages::Time;
 use dgkf_writer::CdrWriter;
 use dgkf_writer::{AtomicFile, McapOut};
 use nalgebra::{UnitQuaternion, Vector3};
-use serde::{Deserialize, Serialize};
 
 use crate::rng::Rng;
 use crate::SimError;
-
-/// One leg of the drive: for `duration_s`, accelerate at `accel_mps2` (along the path), turn at
-/// `yaw_rate_deg_s` (positive clockwise, i.e. to the right) and pitch at `pitch_rate_deg_s`.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct Leg {
-    /// Length of the leg, s.
-    pub duration_s: f64,
-    /// Acceleration along the path, m/s² (speed is clamped at 0).
-    #[serde(default)]
-    pub accel_mps2: f64,
-    /// Heading rate, deg/s, positive clockwise (a right turn).
-    #[serde(default)]
-    pub yaw_rate_deg_s: f64,
-    /// Pitch rate, deg/s, positive nose up.
-    #[serde(default)]
-    pub pitch_rate_deg_s: f64,
-}
-
-/// An IMU-log scenario (TOML; every key optional).
-#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ImuScenario {
-    /// `json` (dgkf.Imu, dgkf.GnssVelocity) or `ros2` (sensor_msgs/Imu, NavSatFix, Twist, tf).
-    pub encoding: String,
-    /// Start position: latitude, deg.
-    pub latitude_deg: f64,
-    /// Longitude, deg.
-    pub longitude_deg: f64,
-    /// Height, m.
-    pub height_m: f64,
-    /// Initial heading of base_link, deg clockwise from north.
-    pub heading_deg: f64,
-    /// The drive, leg after leg.
-    pub legs: Vec<Leg>,
-    /// IMU rate, Hz.
-    pub imu_rate_hz: f64,
-    /// GNSS rate, Hz.
-    pub gnss_rate_hz: f64,
-    /// Mounting base_link → IMU frame, roll/pitch/yaw deg (docs: `Mounting`).
-    pub mounting_rpy_deg: [f64; 3],
-    /// Gyro bias per IMU axis, deg/h (constant).
-    pub gyro_bias_deg_h: [f64; 3],
-    /// Gyro white noise per IMU axis, deg/s (per sample).
-    pub gyro_noise_deg_s: [f64; 3],
-    /// Gyro vibration per IMU axis, deg/s RMS: a sinusoid at `vibration_hz` with a random
-    /// phase per axis (engine and road vibration: large per sample, nothing at low frequency).
-    pub gyro_vibration_deg_s: [f64; 3],
-    /// Vibration frequency, Hz.
-    pub vibration_hz: f64,
-    /// Accelerometer bias per IMU axis, m/s² (constant).
-    pub accel_bias_mps2: [f64; 3],
-    /// Accelerometer white noise, m/s² (per sample).
-    pub accel_noise_mps2: f64,
-    /// GNSS velocity noise per component, m/s.
-    pub gnss_velocity_sigma_mps: f64,
-    /// GNSS horizontal position noise, m.
-    pub gnss_position_sigma_m: f64,
-    /// The GNSS antenna's position relative to the IMU in base_link (FLU), m: the GNSS
-    /// records are the antenna's motion.
-    pub gnss_lever_arm_m: [f64; 3],
-    /// Every this many GNSS records one is an outlier (0: none).
-    pub gnss_outlier_every: usize,
-    /// The outlier's error on the north velocity, m/s.
-    pub gnss_outlier_mps: f64,
-    /// Start time, Unix s.
-    pub start_unix_s: f64,
-}
-
-impl Default for ImuScenario {
-    /// `imu-drive`: five minutes with two stops, right and left turns and a hill, an IMU of the
-    /// real drive's grade (biases of hundreds of deg/h, one noisy gyro axis, accelerometer
-    /// biases of ~10 mg), mounted turned ~180° about z as there.
-    fn default() -> Self {
-        let leg = |duration_s, accel_mps2, yaw_rate_deg_s, pitch_rate_deg_s| Leg {
-            duration_s,
-            accel_mps2,
-            yaw_rate_deg_s,
-            pitch_rate_deg_s,
-        };
-        ImuScenario {
-            encoding: "json".into(),
-            latitude_deg: 40.097,
-            longitude_deg: -105.147,
-            height_m: 1600.0,
-            heading_deg: 30.0,
-            legs: vec![
-                leg(20.0, 0.0, 0.0, 0.0),   // at rest: levelling
-                leg(10.0, 1.2, 0.0, 0.0),   // to 12 m/s
-                leg(30.0, 0.0, 0.0, 0.0),   // straight
-                leg(9.0, 0.0, 10.0, 0.0),   // right turn, 90°
-                leg(20.0, 0.0, 0.0, 0.0),   // straight
-                leg(5.0, 0.0, 0.0, 0.6),    // onto a 3° hill
-                leg(30.0, 0.0, 0.0, 0.0),   // climbing
-                leg(5.0, 0.0, 0.0, -0.6),   // level again
-                leg(8.0, -1.5, 0.0, 0.0),   // stop
-                leg(15.0, 0.0, 0.0, 0.0),   // stopped
-                leg(8.0, 1.5, 0.0, 0.0),    // to 12 m/s
-                leg(18.0, 0.0, -10.0, 0.0), // left turn, 180°
-                leg(40.0, 0.0, 0.0, 0.0),   // straight
-                leg(6.0, 0.5, 3.0, 0.0),    // a gentle right curve, speeding up
-                leg(40.0, 0.0, 0.0, 0.0),   // straight at 15 m/s
-                leg(10.0, -1.5, 0.0, 0.0),  // stop
-                leg(15.0, 0.0, 0.0, 0.0),   // stopped
-            ],
-            imu_rate_hz: 100.0,
-            gnss_rate_hz: 4.0,
-            mounting_rpy_deg: [0.6, -6.8, 174.6],
-            gyro_bias_deg_h: [90.0, 260.0, 620.0],
-            // The real drive at rest (scripts/strapdown_figures.py, "The start"): per-sample
-            // std (0.68, 2.64, 0.06) deg/s on the IMU axes, but its 1 s means scatter only
-            // (0.005, 0.017, 0.002) deg/s — vibration, not white noise: white noise of the 1 s
-            // scatter (×√100 per sample) plus vibration of the per-sample size.
-            gyro_noise_deg_s: [0.05, 0.17, 0.03],
-            gyro_vibration_deg_s: [0.68, 2.6, 0.0],
-            vibration_hz: 23.0,
-            accel_bias_mps2: [0.08, -0.05, 0.1],
-            accel_noise_mps2: 0.05,
-            gnss_velocity_sigma_mps: 0.05,
-            gnss_position_sigma_m: 0.02,
-            gnss_lever_arm_m: [0.0; 3],
-            gnss_outlier_every: 0,
-            gnss_outlier_mps: 5.0,
-            start_unix_s: 1_751_990_000.0,
-        }
-    }
-}
-
-/// The true motion at one instant.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Motion {
-    /// base_link → ENU.
-    pub q_nb: UnitQuaternion<f64>,
-    /// Velocity, ENU, m/s.
-    pub velocity_enu_mps: Vector3<f64>,
-    /// Acceleration relative to the Earth, ENU, m/s².
-    pub accel_enu_mps2: Vector3<f64>,
-    /// Body rate relative to the platform (ENU) in base_link, rad/s.
-    pub omega_nb_b_radps: Vector3<f64>,
-    /// Heading of base_link's x axis, deg clockwise from north in [0, 360).
-    pub heading_deg: f64,
-}
-
-/// base_link (FLU) → ENU for heading ψ (clockwise from north) and pitch θ (nose up):
-/// `Rz(π/2 − ψ) · Ry(−θ)`.
-fn attitude(heading_rad: f64, pitch_rad: f64) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_axis_angle(
-        &Vector3::z_axis(),
-        std::f64::consts::FRAC_PI_2 - heading_rad,
-    ) * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -pitch_rad)
-}
-
-impl ImuScenario {
-    /// Total length of the drive, s.
-    pub fn duration_s(&self) -> f64 {
-        self.legs.iter().map(|l| l.duration_s).sum()
-    }
-
-    /// The true motion at `t` (s from the start): speed, heading and pitch integrated leg by leg
-    /// (each piecewise linear in time).
-    pub fn motion(&self, t: f64) -> Motion {
-        let (mut speed, mut heading, mut pitch) = (0.0f64, self.heading_deg.to_radians(), 0.0f64);
-        let (mut accel, mut yaw_rate, mut pitch_rate) = (0.0, 0.0, 0.0);
-        let mut start = 0.0;
-        for leg in &self.legs {
-            let dt = (t - start).clamp(0.0, leg.duration_s);
-            let a = leg.accel_mps2;
-            // Speed is clamped at zero: a deceleration leg ends at rest.
-            let v_end = (speed + a * dt).max(0.0);
-            heading += leg.yaw_rate_deg_s.to_radians() * dt;
-            pitch += leg.pitch_rate_deg_s.to_radians() * dt;
-            if t < start + leg.duration_s {
-                accel = if v_end > 0.0 || a > 0.0 { a } else { 0.0 };
-                yaw_rate = leg.yaw_rate_deg_s.to_radians();
-                pitch_rate = leg.pitch_rate_deg_s.to_radians();
-                speed = v_end;
-                break;
-            }
-            speed = v_end;
-            start += leg.duration_s;
-            (accel, yaw_rate, pitch_rate) = (0.0, 0.0, 0.0);
-        }
-        let q_nb = attitude(heading, pitch);
-        let dir = q_nb * Vector3::x();
-        // d(dir)/dt from the heading and pitch rates.
-        let (sh, ch) = heading.sin_cos();
-        let (sp, cp) = pitch.sin_cos();
-        let ddir = Vector3::new(
-            ch * cp * yaw_rate - sh * sp * pitch_rate,
-            -sh * cp * yaw_rate - ch * sp * pitch_rate,
-            cp * pitch_rate,
-        );
-        // ω_nb: −ψ' about the platform's up axis, then −θ' about the body's y (left) axis.
-        let omega_nb_b = q_nb.inverse() * Vector3::new(0.0, 0.0, -yaw_rate)
-            + Vector3::new(0.0, -pitch_rate, 0.0);
-        Motion {
-            q_nb,
-            velocity_enu_mps: dir * speed,
-            accel_enu_mps2: dir * accel + ddir * speed,
-            omega_nb_b_radps: omega_nb_b,
-            heading_deg: heading.to_degrees().rem_euclid(360.0),
-        }
-    }
-
-    fn validate(&self) -> Result<(), String> {
-        if !matches!(self.encoding.as_str(), "json" | "ros2") {
-            return Err(format!(
-                "encoding must be \"json\" or \"ros2\", got {:?}",
-                self.encoding
-            ));
-        }
-        for (n, v) in [
-            ("imu_rate_hz", self.imu_rate_hz),
-            ("gnss_rate_hz", self.gnss_rate_hz),
-        ] {
-            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
-                return Err(format!("{n} must be in (0, 10000], got {v}"));
-            }
-        }
-        if self.legs.is_empty()
-            || self
-                .legs
-                .iter()
-                .any(|l| l.duration_s.is_nan() || l.duration_s <= 0.0)
-        {
-            return Err("legs must be non-empty, each with a positive duration_s".into());
-        }
-        if !(self.vibration_hz.is_finite() && self.vibration_hz >= 0.0) {
-            return Err(format!(
-                "vibration_hz must be 0 or positive, got {}",
-                self.vibration_hz
-            ));
-        }
-        if self.duration_s() * self.imu_rate_hz > 5e7 {
-            return Err("too many IMU records (duration × rate > 5e7)".into());
-        }
-        Ok(())
-    }
-
-    /// Parses a TOML scenario file's text.
-    pub fn from_toml(text: &str, name: &str) -> Result<ImuScenario, SimError> {
-        let s: ImuScenario = toml::from_str(text).map_err(|e| SimError::BadScenario {
-            path: name.to_string(),
-            message: crate::one_line(&e),
-        })?;
-        s.validate().map_err(|message| SimError::BadScenario {
-            path: name.to_string(),
-            message,
-        })?;
-        Ok(s)
-    }
-}
-
-/// Built-in IMU-log scenarios: `imu-drive` (native JSON) and `imu-drive-ros` (ROS 2 CDR).
-pub const IMU_BUILT_IN: [&str; 2] = ["imu-drive", "imu-drive-ros"];
-
-impl ImuScenario {
-    /// A built-in IMU scenario by name.
-    pub fn built_in(name: &str) -> Option<ImuScenario> {
-        match name {
-            "imu-drive" => Some(ImuScenario::default()),
-            "imu-drive-ros" => Some(ImuScenario {
-                encoding: "ros2".into(),
-                ..ImuScenario::default()
-            }),
-            _ => None,
-        }
-    }
-
-    /// Is this TOML text an IMU-log scenario (it has `legs` or `encoding`)?
-    pub fn is_imu_toml(text: &str) -> bool {
-        toml::from_str::<toml::Table>(text)
-            .map(|t| t.contains_key("legs") || t.contains_key("encoding"))
-            .unwrap_or(false)
-    }
-}
 
 /// What was written.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -321,14 +48,63 @@ pub fn simulate_imu(
             path: "scenario".into(),
             message,
         })?;
-    let mut rng = Rng::new(seed);
-    let earth = Wgs84::default();
-    let ros = scenario.encoding == "ros2";
-    let [mr, mp, my] = scenario.mounting_rpy_deg;
-    let mounting = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
-    let imu_from_base = mounting.base_from_imu.inverse();
-    let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
-    let (ch_imu, ch_vel, ch_fix) = if ros {
+    let mut sim = ImuSimulation::new(scenario, seed, output)?;
+    for k in 0..sim.n_imu {
+        let t = k as f64 * sim.dt;
+        let t_ns = sim.to_ns(t);
+        let m = scenario.motion(t);
+        sim.advance_position(k, m.velocity_enu_mps);
+        let (gyro, accel) = sim.imu_reading(t, &m);
+        sim.imu_record(t_ns, gyro, accel)?;
+        if k % sim.gnss_every == 0 {
+            sim.gnss_record(t_ns, &m)?;
+        }
+        sim.truth_record(t_ns, &m)?;
+    }
+    sim.finish()
+}
+
+/// The state of one IMU-log simulation: the sensors, the integrated position, the log being
+/// written and the counts.
+struct ImuSimulation<'a> {
+    scenario: &'a ImuScenario,
+    rng: Rng,
+    earth: Wgs84,
+    /// ROS 2 CDR (sensor frame + tf) rather than native JSON (body frame).
+    ros: bool,
+    mounting: Mounting,
+    imu_from_base: UnitQuaternion<f64>,
+    mcap: McapOut<AtomicFile>,
+    ch_imu: u16,
+    ch_vel: u16,
+    /// The NavSatFix channel (ROS only).
+    ch_fix: Option<u16>,
+    ch_truth: u16,
+    t0_ns: i64,
+    n_imu: usize,
+    /// A GNSS record every this many IMU records.
+    gnss_every: usize,
+    bias_g: Vector3<f64>,
+    bias_a: Vector3<f64>,
+    vibration_phase_rad: [f64; 3],
+    /// Position (rad, rad, m), integrated from the true velocity.
+    lat: f64,
+    lon: f64,
+    h: f64,
+    dt: f64,
+    previous_v: Vector3<f64>,
+    imu_records: usize,
+    gnss_records: usize,
+    gnss_outliers: usize,
+}
+
+/// The IMU and GNSS channels: native (`/imu`, `/gnss`) or ROS (`/imu/data`,
+/// `/gnss/fix_velocity` and `/gnss/fix`).
+fn channels(
+    mcap: &mut McapOut<AtomicFile>,
+    ros: bool,
+) -> Result<(u16, u16, Option<u16>), SimError> {
+    Ok(if ros {
         (
             mcap.ros_channel("/imu/data", "sensor_msgs/msg/Imu")?,
             mcap.ros_channel(
@@ -343,53 +119,113 @@ pub fn simulate_imu(
             mcap.channel("/gnss", "dgkf.GnssVelocity")?,
             None,
         )
-    };
-    let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
-    let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
-    let to_ns = |t: f64| t0_ns + (t * 1e9).round() as i64;
-    if ros {
-        let ch_tf = mcap.ros_channel("/tf_static", "tf2_msgs/msg/TFMessage")?;
-        let q = mounting.base_from_imu.into_inner();
-        let mut w = CdrWriter::default();
-        w.u32(1).header(t0_ns, "base_link").string("imu_link");
-        for v in [0.0, 0.0, 0.0, q.i, q.j, q.k, q.w] {
-            w.f64(v);
-        }
-        mcap.encoded(ch_tf, t0_ns as u64, &w.finish())?;
+    })
+}
+
+/// The mounting as `/tf_static` base_link → imu_link (ROS).
+fn tf_static(
+    mcap: &mut McapOut<AtomicFile>,
+    mounting: &Mounting,
+    t0_ns: i64,
+) -> Result<(), SimError> {
+    let ch_tf = mcap.ros_channel("/tf_static", "tf2_msgs/msg/TFMessage")?;
+    let q = mounting.base_from_imu.into_inner();
+    let mut w = CdrWriter::default();
+    w.u32(1).header(t0_ns, "base_link").string("imu_link");
+    for v in [0.0, 0.0, 0.0, q.i, q.j, q.k, q.w] {
+        w.f64(v);
     }
-    let duration = scenario.duration_s();
-    let n_imu = (duration * scenario.imu_rate_hz).floor() as usize;
-    let gnss_every = (scenario.imu_rate_hz / scenario.gnss_rate_hz)
-        .round()
-        .max(1.0) as usize;
-    let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * DEG_PER_H;
-    let bias_a = Vector3::from(scenario.accel_bias_mps2);
-    // Vibration: amplitude √2 · RMS, a random phase per axis (drawn first, so the noise that
-    // follows is the same draw sequence whatever the amplitudes).
-    let vibration_phase_rad: [f64; 3] =
-        std::array::from_fn(|_| std::f64::consts::PI * rng.normal());
-    // Position by integrating the true velocity (trapezoid at the IMU rate).
-    let (mut lat, mut lon, mut h) = (
-        scenario.latitude_deg.to_radians(),
-        scenario.longitude_deg.to_radians(),
-        scenario.height_m,
-    );
-    let dt = 1.0 / scenario.imu_rate_hz;
-    let mut previous_v = Vector3::zeros();
-    let (mut imu_records, mut gnss_records, mut gnss_outliers) = (0, 0, 0);
-    for k in 0..n_imu {
-        let t = k as f64 * dt;
-        let t_ns = to_ns(t);
-        let m = scenario.motion(t);
-        let v = m.velocity_enu_mps;
-        if k > 0 {
-            let (r_n, r_e) = earth.radii_m(lat);
-            let v_mid = (v + previous_v) * 0.5;
-            lat += v_mid.y / (r_n + h) * dt;
-            lon += v_mid.x / ((r_e + h) * lat.cos()) * dt;
-            h += v_mid.z * dt;
+    mcap.encoded(ch_tf, t0_ns as u64, &w.finish())?;
+    Ok(())
+}
+
+impl<'a> ImuSimulation<'a> {
+    /// The log's channels (and the mounting's tf with ROS), the sensor errors drawn at the
+    /// start, the starting position and the record counts.
+    fn new(scenario: &'a ImuScenario, seed: u64, output: &Path) -> Result<Self, SimError> {
+        let mut rng = Rng::new(seed);
+        let earth = Wgs84::default();
+        let ros = scenario.encoding == "ros2";
+        let [mr, mp, my] = scenario.mounting_rpy_deg;
+        let mounting = Mounting::from_roll_pitch_yaw_deg(mr, mp, my);
+        let imu_from_base = mounting.base_from_imu.inverse();
+        let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
+        let (ch_imu, ch_vel, ch_fix) = channels(&mut mcap, ros)?;
+        let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
+        let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
+        if ros {
+            tf_static(&mut mcap, &mounting, t0_ns)?;
         }
-        previous_v = v;
+        let duration = scenario.duration_s();
+        let n_imu = (duration * scenario.imu_rate_hz).floor() as usize;
+        let gnss_every = (scenario.imu_rate_hz / scenario.gnss_rate_hz)
+            .round()
+            .max(1.0) as usize;
+        let bias_g = Vector3::from(scenario.gyro_bias_deg_h) * DEG_PER_H;
+        let bias_a = Vector3::from(scenario.accel_bias_mps2);
+        // Vibration: amplitude √2 · RMS, a random phase per axis (drawn first, so the noise that
+        // follows is the same draw sequence whatever the amplitudes).
+        let vibration_phase_rad: [f64; 3] =
+            std::array::from_fn(|_| std::f64::consts::PI * rng.normal());
+        // Position by integrating the true velocity (trapezoid at the IMU rate).
+        let (lat, lon, h) = (
+            scenario.latitude_deg.to_radians(),
+            scenario.longitude_deg.to_radians(),
+            scenario.height_m,
+        );
+        let dt = 1.0 / scenario.imu_rate_hz;
+        Ok(ImuSimulation {
+            scenario,
+            rng,
+            earth,
+            ros,
+            mounting,
+            imu_from_base,
+            mcap,
+            ch_imu,
+            ch_vel,
+            ch_fix,
+            ch_truth,
+            t0_ns,
+            n_imu,
+            gnss_every,
+            bias_g,
+            bias_a,
+            vibration_phase_rad,
+            lat,
+            lon,
+            h,
+            dt,
+            previous_v: Vector3::zeros(),
+            imu_records: 0,
+            gnss_records: 0,
+            gnss_outliers: 0,
+        })
+    }
+
+    /// Log time of `t` s from the start, ns.
+    fn to_ns(&self, t: f64) -> i64 {
+        self.t0_ns + (t * 1e9).round() as i64
+    }
+
+    /// The position at IMU record `k` (true velocity `v`): a trapezoid step from the last.
+    fn advance_position(&mut self, k: usize, v: Vector3<f64>) {
+        let dt = self.dt;
+        if k > 0 {
+            let (r_n, r_e) = self.earth.radii_m(self.lat);
+            let v_mid = (v + self.previous_v) * 0.5;
+            self.lat += v_mid.y / (r_n + self.h) * dt;
+            self.lon += v_mid.x / ((r_e + self.h) * self.lat.cos()) * dt;
+            self.h += v_mid.z * dt;
+        }
+        self.previous_v = v;
+    }
+
+    /// The IMU's gyro and accelerometer readings at `t` in motion `m`: the exact kinematics in
+    /// the IMU frame plus biases, vibration and noise, in the frame the encoding carries.
+    fn imu_reading(&mut self, t: f64, m: &Motion) -> (Vector3<f64>, Vector3<f64>) {
+        let (scenario, earth, lat, h) = (self.scenario, &self.earth, self.lat, self.h);
+        let v = m.velocity_enu_mps;
         let w_ie = earth.rate_enu_radps(lat);
         let w_en = earth.transport_rate_enu_radps(lat, h, &v);
         let c_bn = m.q_nb.inverse();
@@ -407,22 +243,31 @@ pub fn simulate_imu(
             let w = 2.0 * std::f64::consts::PI * scenario.vibration_hz;
             std::f64::consts::SQRT_2
                 * scenario.gyro_vibration_deg_s[i].to_radians()
-                * (w * t + vibration_phase_rad[i]).sin()
+                * (w * t + self.vibration_phase_rad[i]).sin()
         });
-        let gyro = imu_from_base * omega_b
-            + bias_g
+        let gyro = self.imu_from_base * omega_b
+            + self.bias_g
             + vibration
-            + noise(&mut rng, scenario.gyro_noise_deg_s).map(f64::to_radians);
+            + noise(&mut self.rng, scenario.gyro_noise_deg_s).map(f64::to_radians);
         let an = scenario.accel_noise_mps2;
-        let accel = imu_from_base * f_b + bias_a + noise(&mut rng, [an, an, an]);
+        let accel = self.imu_from_base * f_b + self.bias_a + noise(&mut self.rng, [an, an, an]);
         // dgkf.Imu is in the body frame (FLU, INTERFACES.md): the native encoding carries the
         // same sensor readings rotated into base_link; ROS carries the sensor frame + tf.
-        let (gyro, accel) = if ros {
+        if self.ros {
             (gyro, accel)
         } else {
-            (mounting.to_base(&gyro), mounting.to_base(&accel))
-        };
-        if ros {
+            (self.mounting.to_base(&gyro), self.mounting.to_base(&accel))
+        }
+    }
+
+    /// Writes the IMU record at `t_ns` (sensor_msgs/Imu or dgkf.Imu).
+    fn imu_record(
+        &mut self,
+        t_ns: i64,
+        gyro: Vector3<f64>,
+        accel: Vector3<f64>,
+    ) -> Result<(), SimError> {
+        if self.ros {
             let mut w = CdrWriter::default();
             w.header(t_ns, "imu_link");
             for v in [0.0, 0.0, 0.0, 0.0] {
@@ -444,10 +289,10 @@ pub fn simulate_imu(
             for _ in 0..9 {
                 w.f64(0.0);
             }
-            mcap.encoded(ch_imu, t_ns as u64, &w.finish())?;
+            self.mcap.encoded(self.ch_imu, t_ns as u64, &w.finish())?;
         } else {
-            mcap.json(
-                ch_imu,
+            self.mcap.json(
+                self.ch_imu,
                 t_ns as u64,
                 &serde_json::json!({
                     "timestamp": Time::from_ns(t_ns),
@@ -456,103 +301,109 @@ pub fn simulate_imu(
                 }),
             )?;
         }
-        imu_records += 1;
-        if k % gnss_every == 0 {
-            let sv = scenario.gnss_velocity_sigma_mps;
-            // The antenna: r in base_link, at C_nb r from the IMU, moving with ω_nb × r more.
-            let r_b = Vector3::from(scenario.gnss_lever_arm_m);
-            let arm_enu = m.q_nb * r_b;
-            let v_arm = m.q_nb * m.omega_nb_b_radps.cross(&r_b);
-            let (ve, mut vn) = (
-                v.x + v_arm.x + sv * rng.normal(),
-                v.y + v_arm.y + sv * rng.normal(),
-            );
-            let every = scenario.gnss_outlier_every;
-            if every > 0 && gnss_records % every == every - 1 {
-                vn += scenario.gnss_outlier_mps;
-                gnss_outliers += 1;
-            }
-            let sp = scenario.gnss_position_sigma_m;
-            let (r_n, r_e) = earth.radii_m(lat);
-            let lat_deg = (lat + (arm_enu.y + sp * rng.normal()) / (r_n + h)).to_degrees();
-            let lon_deg =
-                (lon + (arm_enu.x + sp * rng.normal()) / ((r_e + h) * lat.cos())).to_degrees();
-            if let Some(ch_fix) = ch_fix {
-                let mut w = CdrWriter::default();
-                w.header(t_ns, "gnss")
-                    .u8(2)
-                    .u16(1)
-                    .f64(lat_deg)
-                    .f64(lon_deg)
-                    .f64(h);
-                let var = sp * sp;
-                for i in 0..9 {
-                    w.f64(match i {
-                        0 | 4 => var,
-                        8 => 4.0 * var,
-                        _ => 0.0,
-                    });
-                }
-                w.u8(2);
-                mcap.encoded(ch_fix, t_ns as u64, &w.finish())?;
-                let mut w = CdrWriter::default();
-                w.header(t_ns, "gnss");
-                for v in [ve, vn, v.z, 0.0, 0.0, 0.0] {
-                    w.f64(v);
-                }
-                for i in 0..36 {
-                    w.f64(if i == 0 || i == 7 || i == 14 {
-                        sv * sv
-                    } else {
-                        0.0
-                    });
-                }
-                mcap.encoded(ch_vel, t_ns as u64, &w.finish())?;
-            } else {
-                mcap.json(
-                    ch_vel,
-                    t_ns as u64,
-                    &serde_json::json!({
-                        "timestamp": Time::from_ns(t_ns),
-                        "latitude_deg": lat_deg, "longitude_deg": lon_deg, "altitude_m": h,
-                        "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": v.z,
-                        "velocity_sigma_mps": sv, "position_sigma_m": sp,
-                    }),
-                )?;
-            }
-            gnss_records += 1;
+        self.imu_records += 1;
+        Ok(())
+    }
+
+    /// Writes the GNSS record(s) at `t_ns` in motion `m`: the antenna's velocity and position
+    /// with noise (and an outlier), as NavSatFix + Twist (ROS) or dgkf.GnssVelocity.
+    fn gnss_record(&mut self, t_ns: i64, m: &Motion) -> Result<(), SimError> {
+        let (scenario, lat, lon, h) = (self.scenario, self.lat, self.lon, self.h);
+        let v = m.velocity_enu_mps;
+        let sv = scenario.gnss_velocity_sigma_mps;
+        // The antenna: r in base_link, at C_nb r from the IMU, moving with ω_nb × r more.
+        let r_b = Vector3::from(scenario.gnss_lever_arm_m);
+        let arm_enu = m.q_nb * r_b;
+        let v_arm = m.q_nb * m.omega_nb_b_radps.cross(&r_b);
+        let (ve, mut vn) = (
+            v.x + v_arm.x + sv * self.rng.normal(),
+            v.y + v_arm.y + sv * self.rng.normal(),
+        );
+        let every = scenario.gnss_outlier_every;
+        if every > 0 && self.gnss_records % every == every - 1 {
+            vn += scenario.gnss_outlier_mps;
+            self.gnss_outliers += 1;
         }
-        mcap.json(
-            ch_truth,
+        let sp = scenario.gnss_position_sigma_m;
+        let (r_n, r_e) = self.earth.radii_m(lat);
+        let lat_deg = (lat + (arm_enu.y + sp * self.rng.normal()) / (r_n + h)).to_degrees();
+        let lon_deg =
+            (lon + (arm_enu.x + sp * self.rng.normal()) / ((r_e + h) * lat.cos())).to_degrees();
+        if let Some(ch_fix) = self.ch_fix {
+            let mut w = CdrWriter::default();
+            w.header(t_ns, "gnss")
+                .u8(2)
+                .u16(1)
+                .f64(lat_deg)
+                .f64(lon_deg)
+                .f64(h);
+            let var = sp * sp;
+            for i in 0..9 {
+                w.f64(match i {
+                    0 | 4 => var,
+                    8 => 4.0 * var,
+                    _ => 0.0,
+                });
+            }
+            w.u8(2);
+            self.mcap.encoded(ch_fix, t_ns as u64, &w.finish())?;
+            let mut w = CdrWriter::default();
+            w.header(t_ns, "gnss");
+            for v in [ve, vn, v.z, 0.0, 0.0, 0.0] {
+                w.f64(v);
+            }
+            for i in 0..36 {
+                w.f64(if i == 0 || i == 7 || i == 14 {
+                    sv * sv
+                } else {
+                    0.0
+                });
+            }
+            self.mcap.encoded(self.ch_vel, t_ns as u64, &w.finish())?;
+        } else {
+            self.mcap.json(
+                self.ch_vel,
+                t_ns as u64,
+                &serde_json::json!({
+                    "timestamp": Time::from_ns(t_ns),
+                    "latitude_deg": lat_deg, "longitude_deg": lon_deg, "altitude_m": h,
+                    "velocity_north_mps": vn, "velocity_east_mps": ve, "velocity_up_mps": v.z,
+                    "velocity_sigma_mps": sv, "position_sigma_m": sp,
+                }),
+            )?;
+        }
+        self.gnss_records += 1;
+        Ok(())
+    }
+
+    /// Writes the `/truth` record at `t_ns` (true heading).
+    fn truth_record(&mut self, t_ns: i64, m: &Motion) -> Result<(), SimError> {
+        self.mcap.json(
+            self.ch_truth,
             t_ns as u64,
             &serde_json::json!({
                 "timestamp": Time::from_ns(t_ns),
                 "heading_deg": m.heading_deg,
             }),
         )?;
+        Ok(())
     }
-    mcap.finish()?.commit()?;
-    Ok(ImuStats {
-        imu_records,
-        gnss_records,
-        gnss_outliers,
-    })
+
+    /// Closes the log.
+    fn finish(self) -> Result<ImuStats, SimError> {
+        self.mcap.finish()?.commit()?;
+        Ok(ImuStats {
+            imu_records: self.imu_records,
+            gnss_records: self.gnss_records,
+            gnss_outliers: self.gnss_outliers,
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// data/scenarios/imu-drive.toml is the built-in `imu-drive`, key for key.
-    #[test]
-    fn the_scenario_file_is_the_built_in() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../data/scenarios/imu-drive.toml");
-        let text = std::fs::read_to_string(&path).unwrap();
-        assert!(ImuScenario::is_imu_toml(&text));
-        let from_file = ImuScenario::from_toml(&text, "imu-drive.toml").unwrap();
-        assert_eq!(from_file, ImuScenario::built_in("imu-drive").unwrap());
-    }
     use dgkf_nav::{level_from_specific_force, Strapdown};
     use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
 
