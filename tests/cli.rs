@@ -462,9 +462,9 @@ fn imu_log_scenarios_in_both_encodings() {
     // Not bit for bit: the ROS readings are in the sensor frame and rotated by /tf_static on
     // reading, the native ones were rotated by the simulator, so the IMU inputs differ by a few
     // ulp, and 289 s of strapdown filtering grows that to (measured, seed 2) 7.2e-7 arcmin
-    // forward, 4.3e-7 smoothed. The bound, 1e-4 arcmin, leaves ×100 for round-off and is far
-    // below the 0.1′ to which docs/strapdown.md says the encodings agree; an encoding that
-    // lost a field, a frame or a sample moves the heading by arcminutes.
+    // forward, 4.3e-7 smoothed (docs/strapdown.md quotes them). The bound, 1e-4 arcmin, leaves
+    // ×100 for round-off; an encoding that lost a field, a frame or a sample moves the heading
+    // by arcminutes.
     for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
         let (a, b) = (&out_json[topic].messages, &out_ros[topic].messages);
         assert_eq!(a.len(), b.len(), "{topic}: epochs");

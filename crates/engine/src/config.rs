@@ -569,14 +569,9 @@ impl Config {
         })
     }
 
-    /// Validates and converts to SI; `name` is used in messages.
-    pub fn settings(&self, name: &str) -> Result<Settings, ConfigError> {
-        let invalid = |message: String| ConfigError::Invalid {
-            path: name.to_string(),
-            message,
-        };
-        let kind = self.model.kind;
-        let params = DgParams {
+    /// `[model]`, `[gyro]`, `[accel]` and `[initial]` in SI (checked by the caller).
+    fn dg_params(&self) -> DgParams {
+        DgParams {
             gravity_mps2: self.model.gravity_mps2,
             earth_radius_m: self.model.earth_radius_m,
             earth_rate_radps: self.model.earth_rate_radps,
@@ -593,10 +588,14 @@ impl Config {
             initial_beta_sigma_rad: self.initial.beta_sigma_arcmin * ARCMIN,
             initial_gamma_sigma_rad: self.initial.gamma_sigma_arcmin * ARCMIN,
             initial_velocity_sigma_mps: self.initial.velocity_sigma_mps,
-        };
-        params.validate().map_err(invalid)?;
+        }
+    }
+
+    /// The east channel in SI: `[gyro] y_*`, `[accel_east]` and the east priors, each unset key
+    /// falling back to its H-channel counterpart (checked by the caller).
+    fn east_params(&self) -> EastParams {
         let (g, a, i) = (&self.gyro, &self.accel_east, &self.initial);
-        let east = EastParams {
+        EastParams {
             gyro_y_random_sigma_radps: g.y_random_sigma_deg_h.unwrap_or(g.x_random_sigma_deg_h)
                 * DEG_H,
             gyro_y_random_tau_s: g.y_random_tau_s.unwrap_or(g.x_random_tau_s),
@@ -612,7 +611,19 @@ impl Config {
             accel_noise_sigma_mps2: a.noise_sigma_mps2.unwrap_or(self.accel.noise_sigma_mps2),
             initial_alpha_sigma_rad: i.alpha_sigma_arcmin.unwrap_or(i.beta_sigma_arcmin) * ARCMIN,
             initial_velocity_sigma_mps: i.east_velocity_sigma_mps.unwrap_or(i.velocity_sigma_mps),
+        }
+    }
+
+    /// Validates and converts to SI; `name` is used in messages.
+    pub fn settings(&self, name: &str) -> Result<Settings, ConfigError> {
+        let invalid = |message: String| ConfigError::Invalid {
+            path: name.to_string(),
+            message,
         };
+        let kind = self.model.kind;
+        let params = self.dg_params();
+        params.validate().map_err(invalid)?;
+        let east = self.east_params();
         dgkf_filter::dg15::Dg15Params { dg: params, east }
             .validate()
             .map_err(invalid)?;

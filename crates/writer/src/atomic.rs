@@ -124,7 +124,12 @@ impl AtomicFile {
             use std::os::unix::fs::PermissionsExt;
             builder.permissions(std::fs::Permissions::from_mode(0o644));
         }
-        let temp = builder.tempfile_in(&dir).map_err(io)?;
+        // tempfile names its random temporary path in the error; the user named `path`.
+        let temp = builder.tempfile_in(&dir).map_err(|e| {
+            let text = e.to_string();
+            let cause = text.split(" at path ").next().unwrap_or(&text).to_string();
+            io(std::io::Error::new(e.kind(), cause))
+        })?;
         registry().insert(temp.path().to_path_buf());
         let file = temp.reopen().map_err(io)?;
         Ok(AtomicFile {
