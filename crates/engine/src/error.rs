@@ -26,6 +26,15 @@ pub enum ProcessError {
         #[source]
         source: FilterError,
     },
+    /// A failure in the smoother's backward pass (its tape, or a covariance).
+    #[error("{path}: in the smoother's backward pass")]
+    Smoother {
+        /// Input file.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: FilterError,
+    },
     /// A role the model needs has no channel.
     #[error("{path}: {missing}; channels in the file: {channels}")]
     MissingRole {

@@ -447,9 +447,8 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
     outages: &Outages,
 ) -> Result<ErrorStats, ProcessError> {
     let mut errors = ErrorStats::new(!outages.windows_s().is_empty());
-    let filter_err = |source| ProcessError::Filter {
+    let filter_err = |source| ProcessError::Smoother {
         path: path.to_path_buf(),
-        time_s: f64::NAN,
         source,
     };
     let mut block = Vec::with_capacity(SMOOTHED_BLOCK);

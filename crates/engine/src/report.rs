@@ -96,7 +96,7 @@ pub struct TruthMetric {
     pub mean_abs_last_50s_arcmin: f64,
     /// 95th percentile of |error| over all epochs with truth, arcmin, to within 1 % (a
     /// logarithmic histogram keeps the memory bounded: the bin's upper edge is reported).
-    pub p95_arcmin: f64,
+    pub p95_arcmin: Option<f64>,
     /// Epochs compared.
     pub epochs: usize,
     /// RMS over the epochs inside `--gnss-outage` windows, arcmin.
@@ -246,7 +246,7 @@ impl ErrorStats {
             rms_arcmin: (self.sum_sq / self.n as f64).sqrt(),
             mean_abs_last_50s_arcmin: self.last.iter().map(|e| e.1).sum::<f64>()
                 / self.last.len() as f64,
-            p95_arcmin: self.histogram.quantile(0.95).unwrap_or(f64::NAN),
+            p95_arcmin: self.histogram.quantile(0.95),
             epochs: self.n,
             outage_rms_arcmin: (self.outage_n > 0)
                 .then(|| (self.outage_sum_sq / self.outage_n as f64).sqrt()),

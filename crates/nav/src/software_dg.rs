@@ -116,8 +116,8 @@ pub struct SoftwareDg {
     last_measured_ns: Option<i64>,
     /// The attitude at the end of levelling (until the first epoch takes it).
     levelled: Option<nalgebra::UnitQuaternion<f64>>,
-    /// Course rate between the two latest GNSS records, deg/s.
-    course_rate_degps: f64,
+    /// Course rate between the two latest GNSS records, deg/s (None: not known yet).
+    course_rate_degps: Option<f64>,
     /// The latest bias-corrected body rate relative to the platform, base_link, rad/s.
     rate_nb_b: Vector3<f64>,
 }
@@ -146,7 +146,7 @@ impl SoftwareDg {
             outliers: 0,
             last_measured_ns: None,
             levelled: None,
-            course_rate_degps: f64::INFINITY,
+            course_rate_degps: None,
             rate_nb_b: Vector3::zeros(),
         }
     }
@@ -245,19 +245,20 @@ impl SoftwareDg {
     fn gnss(&mut self, g: &GnssSample) {
         let previous = self.latest_gnss.replace(*g);
         let course = g.velocity_east_mps.atan2(g.velocity_north_mps).to_degrees();
-        // Course rate over the last two records (deg/s); unknown = turning.
-        let course_rate = previous.map_or(f64::INFINITY, |p| {
+        // Course rate over the last two records (deg/s); unknown counts as turning.
+        let course_rate = previous.and_then(|p| {
             let dt = ns_to_s(g.time_ns - p.time_ns);
             let before = p.velocity_east_mps.atan2(p.velocity_north_mps).to_degrees();
             let d = heading_difference_deg(course, before).abs();
-            if dt > 0.0 {
-                d / dt
-            } else {
-                f64::INFINITY
-            }
+            (dt > 0.0).then(|| d / dt)
         });
-        let steady =
-            course_rate.max(self.course_rate_degps) < self.settings.align_max_course_rate_degps;
+        // Steady over the last three records: both rates known and below the limit.
+        let steady = match (course_rate, self.course_rate_degps) {
+            (Some(now), Some(before)) => {
+                now.max(before) < self.settings.align_max_course_rate_degps
+            }
+            _ => false,
+        };
         self.course_rate_degps = course_rate;
         let rate_nb_b = self.rate_nb_b;
         let Some(sd) = self.sd.as_mut() else {

@@ -111,7 +111,7 @@ pub enum Ros {
     /// A sample of its own.
     Sample(Sample),
     /// GNSS velocity that still needs a position from the latest fix.
-    Velocity(GnssSample),
+    Velocity(RosVelocity),
     /// A GNSS fix.
     Fix(crate::cdr::RosFix),
     /// Static transforms.
@@ -153,17 +153,46 @@ fn ros_velocity(data: &[u8]) -> std::result::Result<Ros, Bad> {
     }
     // The north variance sets the y2 noise; non-positive means "unknown".
     let var_n = t.covariance[7];
-    Ok(Ros::Velocity(GnssSample {
+    Ok(Ros::Velocity(RosVelocity {
         time_ns: t.stamp_ns,
-        latitude_deg: f64::NAN,
-        longitude_deg: f64::NAN,
-        altitude_m: f64::NAN,
         velocity_north_mps: vn,
         velocity_east_mps: ve,
         velocity_up_mps: t.linear[2],
         velocity_sigma_mps: (var_n.is_finite() && var_n > 0.0).then(|| var_n.sqrt()),
-        position_sigma_m: None,
     }))
+}
+
+/// A ROS GNSS velocity (ENU twist), which has no position of its own: the latest NavSatFix
+/// gives it one ([`RosVelocity::at_fix`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RosVelocity {
+    /// Sensor time, ns.
+    pub time_ns: i64,
+    /// North velocity, m/s.
+    pub velocity_north_mps: f64,
+    /// East velocity, m/s.
+    pub velocity_east_mps: f64,
+    /// Up velocity, m/s.
+    pub velocity_up_mps: f64,
+    /// The record's own velocity sigma, m/s, if its covariance gives one.
+    pub velocity_sigma_mps: Option<f64>,
+}
+
+impl RosVelocity {
+    /// The GNSS sample of this velocity at `fix`'s position (not yet a position measurement).
+    pub fn at_fix(&self, fix: &crate::cdr::RosFix) -> GnssSample {
+        GnssSample {
+            time_ns: self.time_ns,
+            latitude_deg: fix.latitude_deg,
+            longitude_deg: fix.longitude_deg,
+            altitude_m: fix.altitude_m,
+            velocity_north_mps: self.velocity_north_mps,
+            velocity_east_mps: self.velocity_east_mps,
+            velocity_up_mps: self.velocity_up_mps,
+            velocity_sigma_mps: self.velocity_sigma_mps,
+            position_sigma_m: None,
+        }
+    }
 }
 
 /// A ROS GNSS fix: one with a fix (status not negative) and a possible latitude.

@@ -5,7 +5,7 @@ use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::path::PathBuf;
 
-use crate::decode::{decode, decode_ros, Ros};
+use crate::decode::{decode, decode_ros, Ros, RosVelocity};
 use crate::samples::{Bad, GnssSample, Role, RoleFinder, Sample, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result};
@@ -313,9 +313,9 @@ impl SampleStream {
     }
 
     /// A ROS GNSS velocity with the latest fix's position (None before the first fix).
-    fn positioned(&mut self, mut g: GnssSample) -> Option<GnssSample> {
+    fn positioned(&mut self, v: RosVelocity) -> Option<GnssSample> {
         let f = self.last_fix.as_ref()?;
-        f.position_into(&mut g);
+        let mut g = v.at_fix(f);
         g.position_sigma_m = f.horizontal_sigma_m(g.time_ns);
         // Its own fix may still come (recorded after the velocity).
         self.awaiting_fix |= g.position_sigma_m.is_none() && f.stamp_ns < g.time_ns;
