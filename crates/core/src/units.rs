@@ -36,6 +36,16 @@ pub fn seconds(time_ns: i64) -> f64 {
     time_ns.div_euclid(NS_PER_S) as f64 + time_ns.rem_euclid(NS_PER_S) as f64 * 1e-9
 }
 
+/// Seconds as the nearest whole nanosecond (times and offsets given in seconds).
+pub fn s_to_ns(s: f64) -> i64 {
+    (s * 1e9).round() as i64
+}
+
+/// A heading in degrees wrapped to [0, 360).
+pub fn wrap_heading_deg(h: f64) -> f64 {
+    h.rem_euclid(360.0)
+}
+
 /// `a − b` in degrees, wrapped to [−180, 180).
 pub fn heading_difference_deg(a: f64, b: f64) -> f64 {
     (a - b + 180.0).rem_euclid(360.0) - 180.0
@@ -43,7 +53,7 @@ pub fn heading_difference_deg(a: f64, b: f64) -> f64 {
 
 /// The heading a fraction `w` of the way from `a` to `b` (deg) the short way round, in [0, 360).
 pub fn lerp_heading_deg(a: f64, b: f64, w: f64) -> f64 {
-    (a + w * heading_difference_deg(b, a)).rem_euclid(360.0)
+    wrap_heading_deg(a + w * heading_difference_deg(b, a))
 }
 
 #[cfg(test)]
@@ -55,6 +65,8 @@ mod tests {
         assert_eq!(seconds(1_500_000_000), 1.5);
         assert_eq!(seconds(-500_000_000), -0.5);
         assert_eq!(ns_to_s(2_000_000_000), 2.0);
+        assert_eq!(s_to_ns(1.5e-9), 2);
+        assert_eq!(wrap_heading_deg(-10.0), 350.0);
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use dgkf_core::units::{ARCMIN, DEG, DEG_PER_H as DEG_H, RT_H};
+use dgkf_core::units::{s_to_ns, ARCMIN, DEG, DEG_PER_H as DEG_H, RT_H};
 use dgkf_filter::dg15::EastParams;
 use dgkf_filter::dg9::DgParams;
 pub use dgkf_filter::kind::ModelKind;
@@ -370,7 +370,7 @@ fn check_opt(key: &str, v: Option<f64>, positive: bool) -> Result<Option<f64>, S
 /// A time offset in ns: finite and within ±60 s (more is a unit mistake, not a delay).
 fn offset_ns(key: &str, v: f64) -> Result<i64, String> {
     if v.is_finite() && v.abs() <= 60.0 {
-        Ok((v * 1e9).round() as i64)
+        Ok(s_to_ns(v))
     } else {
         Err(format!("{key} must be within ±60 s, got {v}"))
     }

@@ -2,7 +2,7 @@
 //! the output channels' messages.
 
 use dgkf_core::earth::Spherical;
-use dgkf_core::units::{RAD2ARCMIN, RAD2DEG};
+use dgkf_core::units::{wrap_heading_deg, RAD2ARCMIN, RAD2DEG};
 use dgkf_core::{Epoch, NavState};
 use dgkf_reader::samples::Skipped;
 
@@ -13,7 +13,7 @@ use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
 /// The corrected heading `raw − γ̂` (deg, in [0, 360)) — the one formula behind the heading
 /// channels and the truth metrics.
 pub(crate) fn corrected_heading_deg(raw_heading_deg: f64, gamma_rad: f64) -> f64 {
-    (raw_heading_deg - gamma_rad * RAD2DEG).rem_euclid(360.0)
+    wrap_heading_deg(raw_heading_deg - gamma_rad * RAD2DEG)
 }
 
 /// What the output records carry of an epoch beside its estimate: the DG's raw heading, where

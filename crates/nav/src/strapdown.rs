@@ -67,7 +67,7 @@ impl Strapdown {
     /// clockwise from north in [0, 360).
     pub fn heading_deg(&self) -> f64 {
         let x = self.q_nb * Vector3::x();
-        x.x.atan2(x.y).to_degrees().rem_euclid(360.0)
+        dgkf_core::units::wrap_heading_deg(x.x.atan2(x.y).to_degrees())
     }
 
     /// Advances by `dt_s` with body rate `omega_b_radps` (FLU, rad/s) and specific force

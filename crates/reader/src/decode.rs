@@ -1,7 +1,7 @@
 //! Record bytes → samples: the native `dgkf.*` JSON channels and the ROS 2 CDR ones, each
 //! checked (finite, in range) before it is used.
 
-use dgkf_core::units::NS_PER_S;
+use dgkf_core::units::{wrap_heading_deg, NS_PER_S};
 use dgkf_core::{DgReading, EastChannel};
 use serde::Deserialize;
 
@@ -282,7 +282,7 @@ fn dg(data: &[u8]) -> std::result::Result<DgSample, Bad> {
     Ok(DgSample {
         time_ns: m.timestamp.ns()?,
         dg: DgReading {
-            heading_deg: m.heading_deg.rem_euclid(360.0),
+            heading_deg: wrap_heading_deg(m.heading_deg),
             accel_mps2: m.accel_mps2,
             velocity_mps: m.velocity_mps,
             control: [c.beta_radps, c.gamma_radps, c.velocity_mps2],

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use dgkf_core::units::seconds;
+use dgkf_core::units::{s_to_ns, seconds, wrap_heading_deg};
 use dgkf_core::{DgReading, EastChannel, Epoch, GnssMeasurement, NavState};
 use dgkf_filter::accel::AccelFromGnss;
 use dgkf_filter::dg15::{self, Dg15, Dg15Consistent, Dg15Params};
@@ -160,7 +160,7 @@ impl<'a> Simulation<'a> {
         let ch_dg = mcap.channel("/dg", "dgkf.DirectionalGyro")?;
         let ch_gnss = mcap.channel("/gnss", "dgkf.GnssVelocity")?;
         let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
-        let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
+        let t0_ns = s_to_ns(scenario.start_unix_s);
 
         let (n_truth, x) = prior_draw(&mut rng, &params15, east);
         let (n_dg, n_gnss) = record_counts(scenario);
@@ -225,7 +225,7 @@ impl<'a> Simulation<'a> {
 
     /// Log time of `t` s from the scenario start, ns.
     fn to_ns(&self, t: f64) -> i64 {
-        self.t0_ns + (t * 1e9).round() as i64
+        self.t0_ns + s_to_ns(t)
     }
 
     /// Writes the GNSS records up to the DG record at `t_ns` (outages skipped, outliers
@@ -323,7 +323,7 @@ impl<'a> Simulation<'a> {
         DgSample {
             time_ns: t_ns,
             dg: DgReading {
-                heading_deg: (heading + xt[1].to_degrees()).rem_euclid(360.0),
+                heading_deg: wrap_heading_deg(heading + xt[1].to_degrees()),
                 accel_mps2: params.gravity_mps2 * xt[0]
                     + xt[7]
                     + xt[8]

@@ -15,7 +15,7 @@ pub use scenario::{ImuScenario, Leg, Motion, IMU_BUILT_IN};
 use std::path::Path;
 
 use dgkf_core::earth::Wgs84;
-use dgkf_core::units::DEG_PER_H;
+use dgkf_core::units::{s_to_ns, DEG_PER_H};
 use dgkf_nav::Mounting;
 use dgkf_writer::messages::Time;
 use dgkf_writer::CdrWriter;
@@ -152,7 +152,7 @@ impl<'a> ImuSimulation<'a> {
         let mut mcap = McapOut::new(AtomicFile::create(output)?)?;
         let (ch_imu, ch_vel, ch_fix) = channels(&mut mcap, ros)?;
         let ch_truth = mcap.channel("/truth", "dgkf.Truth")?;
-        let t0_ns = (scenario.start_unix_s * 1e9).round() as i64;
+        let t0_ns = s_to_ns(scenario.start_unix_s);
         if ros {
             tf_static(&mut mcap, &mounting, t0_ns)?;
         }
@@ -205,7 +205,7 @@ impl<'a> ImuSimulation<'a> {
 
     /// Log time of `t` s from the start, ns.
     fn to_ns(&self, t: f64) -> i64 {
-        self.t0_ns + (t * 1e9).round() as i64
+        self.t0_ns + s_to_ns(t)
     }
 
     /// The position at IMU record `k` (true velocity `v`): a trapezoid step from the last.

@@ -493,10 +493,11 @@ impl Scenario {
     }
 
     fn heading_deg(&self, t: f64) -> f64 {
-        (self.heading_base_deg
-            + self.heading_amplitude_deg
-                * (2.0 * std::f64::consts::PI * t / self.heading_period_s).sin())
-        .rem_euclid(360.0)
+        dgkf_core::units::wrap_heading_deg(
+            self.heading_base_deg
+                + self.heading_amplitude_deg
+                    * (2.0 * std::f64::consts::PI * t / self.heading_period_s).sin(),
+        )
     }
 }
 #[cfg(test)]

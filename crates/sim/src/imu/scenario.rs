@@ -205,7 +205,7 @@ impl ImuScenario {
             velocity_enu_mps: dir * speed,
             accel_enu_mps2: dir * accel + ddir * speed,
             omega_nb_b_radps: omega_nb_b,
-            heading_deg: heading.to_degrees().rem_euclid(360.0),
+            heading_deg: dgkf_core::units::wrap_heading_deg(heading.to_degrees()),
         }
     }
 
