@@ -35,18 +35,8 @@ fn replay_reproduces_the_devices_own_estimates() {
     let (log, out, _) = sim(dir.path(), "closed", &sc, 4);
     let (inp, _) = read_mcap(&log);
     let (o, _) = read_mcap(&out);
-    let device = &inp["/sim/device_state"].messages;
-    let replay = &o["/dgkf/forward/state"].messages;
-    assert_eq!(device.len(), replay.len());
-    assert_eq!(device.len(), 1200);
-    let mut worst = 0.0f64;
-    for ((_, d), (_, r)) in device.iter().zip(replay) {
-        assert_eq!(time_ns(d), time_ns(r));
-        let (xd, xr, s) = (f64s(&d["x"]), f64s(&r["x"]), f64s(&r["sigma"]));
-        for i in 0..9 {
-            worst = worst.max((xd[i] - xr[i]).abs() / s[i]);
-        }
-    }
+    assert_eq!(inp["/sim/device_state"].messages.len(), 1200);
+    let worst = device_vs_replay_sigma(&inp, &o, 9);
     // Round-off only (the device runs the same ForwardFilter on the same records): measured
     // 4.4e-13 σ; docs/model.md quotes it. The bound leaves ×20.
     eprintln!("replay vs device: max |Δx|/σ {worst:.1e}");
@@ -100,7 +90,8 @@ fn open_and_closed_loop_give_the_same_corrected_heading() {
         &headings(&out_closed, "/dgkf/forward/heading", "raw_heading_deg"),
     );
     eprintln!("raw DG headings, open vs closed loop: max |Δ| {raw:.1} arcmin");
-    assert!(raw > 10.0, "raw headings differ by only {raw} arcmin");
+    // Measured 86.9′ (seed 4; docs/model.md: about 85′): the steering is what the DG shows.
+    assert!(raw > 50.0, "raw headings differ by only {raw} arcmin");
 }
 
 /// MODEL.md's finding: with a physical integrator the seed's closed loop breaks, the consistent

@@ -47,17 +47,7 @@ fn replay_reproduces_an_east_channel_device() {
         inp["/truth"].messages[0].1["x"].as_array().unwrap().len(),
         15
     );
-    let device = &inp["/sim/device_state"].messages;
-    let replay = &o["/dgkf/forward/state"].messages;
-    assert_eq!(device.len(), replay.len());
-    let mut worst = 0.0f64;
-    for ((_, d), (_, r)) in device.iter().zip(replay) {
-        let (xd, xr, s) = (f64s(&d["x"]), f64s(&r["x"]), f64s(&r["sigma"]));
-        assert_eq!(xd.len(), 15);
-        for i in 0..15 {
-            worst = worst.max((xd[i] - xr[i]).abs() / s[i]);
-        }
-    }
+    let worst = device_vs_replay_sigma(&inp, &o, 15);
     assert!(
         worst < 1e-9,
         "replay differs from the device by {worst} sigma"

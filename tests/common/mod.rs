@@ -192,3 +192,26 @@ pub fn put<W: std::io::Write + std::io::Seek>(
     };
     w.write_to_known_channel(&header, data).unwrap();
 }
+
+/// The largest |device − replay| / σ over every state of every epoch: the closed-loop device's
+/// own estimates (`/sim/device_state` of the simulated log) against `process`'s forward states
+/// of the same log (`n` states each, times equal).
+pub fn device_vs_replay_sigma(
+    log: &BTreeMap<String, ChannelData>,
+    out: &BTreeMap<String, ChannelData>,
+    n: usize,
+) -> f64 {
+    let device = &log["/sim/device_state"].messages;
+    let replay = &out["/dgkf/forward/state"].messages;
+    assert_eq!(device.len(), replay.len(), "device and replay epochs");
+    let mut worst = 0.0f64;
+    for ((_, d), (_, r)) in device.iter().zip(replay) {
+        assert_eq!(time_ns(d), time_ns(r));
+        let (xd, xr, s) = (f64s(&d["x"]), f64s(&r["x"]), f64s(&r["sigma"]));
+        assert_eq!(xd.len(), n);
+        for i in 0..n {
+            worst = worst.max((xd[i] - xr[i]).abs() / s[i]);
+        }
+    }
+    worst
+}
