@@ -163,23 +163,16 @@ impl ModelVisitor for Run<'_> {
         self,
         model: &Mo,
     ) -> Self::Output {
-        let Run {
-            source,
-            kind,
-            input,
-            output,
-            settings,
-            options,
-        } = self;
-        let mut epochs = EpochStage::new(source, Outages::new(options.gnss_outages.clone()));
+        let mut epochs =
+            EpochStage::new(self.source, Outages::new(self.options.gnss_outages.clone()));
         run(
             model,
             &mut epochs,
-            kind.name(),
-            input,
-            output,
-            settings,
-            options,
+            self.kind.name(),
+            self.input,
+            self.output,
+            self.settings,
+            self.options,
         )
     }
 }
