@@ -202,3 +202,46 @@ fn every_input_layout_passes_through_unchanged() {
         }
     }
 }
+
+/// Re-processing an output (issue 14): its earlier `/dgkf/*` channels are replaced, not passed
+/// through beside the new ones — each output topic is one channel with one run's messages, the
+/// input's own channels pass through unchanged, and the headings are those of the first run.
+#[test]
+fn reprocessing_an_output_replaces_its_dgkf_channels() {
+    let dir = tempfile::tempdir().unwrap();
+    let sample = root().join("data/sample.mcap");
+    let once = dir.path().join("once.mcap");
+    let twice = dir.path().join("twice.mcap");
+    let thrice = dir.path().join("thrice.mcap");
+    process(&sample, &once, &["--smooth"]);
+    process(&once, &twice, &["--smooth"]);
+    process(&twice, &thrice, &[]);
+    let channels = |p: &Path| {
+        let b = std::fs::read(p).unwrap();
+        let s = mcap::Summary::read(&b).unwrap().unwrap();
+        let mut t: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
+        t.sort();
+        t
+    };
+    assert_eq!(channels(&twice), channels(&once));
+    // Without --smooth the earlier smoothed channels go too: every /dgkf/* channel is this run's.
+    let expected: Vec<String> = channels(&once)
+        .into_iter()
+        .filter(|t| !t.starts_with("/dgkf/smoothed/"))
+        .collect();
+    assert_eq!(channels(&thrice), expected);
+    let not_ours = |p: &Path| -> Vec<Msg> {
+        messages(p)
+            .into_iter()
+            .filter(|m| !m.0.starts_with("/dgkf/"))
+            .collect()
+    };
+    assert_eq!(not_ours(&twice), messages(&sample));
+    assert_eq!(not_ours(&thrice), messages(&sample));
+    for p in [&twice, &thrice] {
+        let (ch, _) = read_mcap(p);
+        assert_eq!(ch["/dgkf/forward/heading"].messages.len(), 1200, "{p:?}");
+    }
+    assert_eq!(forward_headings(&twice), forward_headings(&once));
+    assert_eq!(forward_headings(&thrice), forward_headings(&once));
+}

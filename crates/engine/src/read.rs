@@ -76,6 +76,12 @@ pub(crate) struct ReaderStage<'scope> {
     pub(crate) progress: &'scope Progress,
 }
 
+/// Is `topic` one of dgkf's own output channels (`/dgkf/…`)? An input that is an earlier
+/// output (re-processing) has them; they are replaced, not passed through beside the new ones.
+fn earlier_output(topic: &str) -> bool {
+    topic.starts_with("/dgkf/")
+}
+
 /// The reader thread: streams the log and sends what it yields in batches (stopping at the
 /// first error, or when the filter has gone), then hands the stream back for its statistics.
 /// Chunks come only when passing through (the source captures them then).
@@ -105,12 +111,18 @@ pub(crate) fn read_loop(
                         .into_iter()
                         .map(|s| Ok(ReadItem::Skipped(s))),
                 );
-                if passthrough && !(raw.chunked && chunk_copied) {
+                if passthrough
+                    && !(raw.chunked && chunk_copied)
+                    && !earlier_output(&raw.channel.topic)
+                {
                     now.push(Ok(ReadItem::Item(dgkf_reader::Item::Raw(raw))));
                 }
             }
             Ok(dgkf_reader::Item::Chunk(c)) => {
-                chunk_copied = dgkf_writer::verbatim_ok(c.max_id);
+                // A chunk holding an earlier run's output is copied message by message, without
+                // it: this run writes those channels anew.
+                chunk_copied = dgkf_writer::verbatim_ok(c.max_id)
+                    && !c.channels.iter().any(|ch| earlier_output(&ch.topic));
                 if chunk_copied {
                     now.push(Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))));
                 }
