@@ -135,6 +135,11 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
                         put(tw, m.log_time, &bytes[..bytes.len() - 9]); // truncated
                     } else if n == 600 {
                         put(tw, m.log_time, &twist(t, f64::NAN, 1.0, 0.01)); // NaN velocity
+                    } else if n == 700 {
+                        // A stamp whose nanosec is not below 1e9 (read as +1.5 s before).
+                        let mut b = bytes.clone();
+                        b[8..12].copy_from_slice(&1_500_000_000u32.to_le_bytes());
+                        put(tw, m.log_time, &b);
                     } else {
                         put(tw, m.log_time, &bytes);
                     }
@@ -156,9 +161,14 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
         r["channels"]["/gnss/fix_velocity"]["skipped"]["not finite"],
         1
     );
-    assert_eq!(r["gnss"]["epochs"], 1198);
+    assert_eq!(
+        r["channels"]["/gnss/fix_velocity"]["skipped"]["out of range"], 1,
+        "{}",
+        r["channels"]["/gnss/fix_velocity"]
+    );
+    assert_eq!(r["gnss"]["epochs"], 1197);
     let (ch, _) = read_mcap(&out);
-    assert_eq!(ch["/dgkf/log"].messages.len(), 2);
+    assert_eq!(ch["/dgkf/log"].messages.len(), 3);
     assert_eq!(
         ch["/gnss/fix_velocity"].encoding, "cdr",
         "ROS channels pass through"

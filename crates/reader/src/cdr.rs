@@ -21,6 +21,8 @@ pub enum CdrError {
     Encapsulation(u8, u8),
     /// A length or count that cannot be right.
     BadLength(u32),
+    /// A header stamp whose nanoseconds are not below one second.
+    BadNanosec(u32),
 }
 
 impl std::fmt::Display for CdrError {
@@ -36,6 +38,9 @@ impl std::fmt::Display for CdrError {
                 write!(f, "unsupported CDR encapsulation {a:#04x} {b:#04x}")
             }
             CdrError::BadLength(n) => write!(f, "implausible length {n}"),
+            CdrError::BadNanosec(n) => {
+                write!(f, "header stamp nanosec {n} outside 0..1e9")
+            }
         }
     }
 }
@@ -135,9 +140,12 @@ impl<'a> Cdr<'a> {
     /// `std_msgs/Header`: stamp (ns) and frame id.
     pub fn header(&mut self) -> Result<(i64, String), CdrError> {
         let sec = self.i32()? as i64;
-        let nsec = self.u32()? as i64;
+        let nsec = self.u32()?;
+        if i64::from(nsec) >= NS_PER_S {
+            return Err(CdrError::BadNanosec(nsec));
+        }
         let frame = self.string()?;
-        Ok((sec * NS_PER_S + nsec, frame))
+        Ok((sec * NS_PER_S + i64::from(nsec), frame))
     }
 }
 
@@ -334,6 +342,16 @@ mod tests {
             b.extend_from_slice(&v.to_le_bytes());
         }
         assert!(matches!(nav_sat_fix(&b), Err(CdrError::BadLength(_))));
+        // A stamp of 1 s + 1.5e9 ns is not a time.
+        let mut b = vec![0x00, 0x01, 0x00, 0x00];
+        for v in [1u32, 1_500_000_000, 1] {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b.push(0);
+        assert!(matches!(
+            nav_sat_fix(&b),
+            Err(CdrError::BadNanosec(1_500_000_000))
+        ));
         assert!(tf_message(&[0, 1, 0, 0, 255, 255, 255, 255]).is_err());
         assert!(matches!(
             imu(&[9, 9, 0, 0]),

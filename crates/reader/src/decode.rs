@@ -121,6 +121,7 @@ pub enum Ros {
 fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
     match e {
         crate::cdr::CdrError::Truncated { .. } => Bad::new("truncated cdr", e.to_string()),
+        crate::cdr::CdrError::BadNanosec(_) => Bad::new("out of range", e.to_string()),
         _ => Bad::new("invalid cdr", e.to_string()),
     }
 }
