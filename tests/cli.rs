@@ -493,3 +493,36 @@ fn imu_log_scenarios_in_both_encodings() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("encoding"));
 }
+
+/// A log piped in (`/dev/stdin` from a pipe) is named for what it is, not "file is empty"
+/// (issue 14); a log redirected from a file works as any file.
+#[test]
+fn a_piped_log_is_named_as_a_pipe() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.mcap");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_dgkf"))
+        .args(["process", "/dev/stdin", "-o", out.to_str().unwrap()])
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bytes = std::fs::read(root().join("data/sample.mcap")).unwrap();
+    // dgkf may stop reading at once: a broken pipe here is expected.
+    let _ = child.stdin.take().unwrap().write_all(&bytes);
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/dev/stdin: is not a regular file (a pipe or a device)"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let redirected = std::process::Command::new(env!("CARGO_BIN_EXE_dgkf"))
+        .args(["process", "/dev/stdin", "-o", out.to_str().unwrap()])
+        .stdin(std::fs::File::open(root().join("data/sample.mcap")).unwrap())
+        .output()
+        .unwrap();
+    assert!(redirected.status.success());
+    assert!(out.exists());
+}

@@ -123,6 +123,16 @@ impl McapSource {
                 source: std::io::Error::other("is a directory"),
             });
         }
+        if !meta.is_file() {
+            // A pipe, a socket or a device (`/dev/stdin` from a pipe): an MCAP is read with
+            // seeks (summary, chunk indexes), so it must be a file.
+            return Err(ReadError::Io {
+                path,
+                source: std::io::Error::other(
+                    "is not a regular file (a pipe or a device); save the log to a file first",
+                ),
+            });
+        }
         if meta.len() == 0 {
             return Err(ReadError::Io {
                 path,
