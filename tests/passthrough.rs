@@ -36,6 +36,15 @@ fn messages(path: &Path) -> Vec<Msg> {
     v
 }
 
+/// The topic of every channel in a file's summary, sorted (a topic twice = two channels).
+fn channel_topics(path: &Path) -> Vec<String> {
+    let b = std::fs::read(path).unwrap();
+    let s = mcap::Summary::read(&b).unwrap().unwrap();
+    let mut t: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
+    t.sort();
+    t
+}
+
 /// The chunk records of a file, as bytes.
 fn chunks(path: &Path) -> Vec<Vec<u8>> {
     let buf = std::fs::read(path).unwrap();
@@ -188,14 +197,7 @@ fn every_input_layout_passes_through_unchanged() {
             Flavour::HighIds => {
                 assert_eq!(verbatim, 0);
                 // One channel per topic, as in the reference output: no id was shared.
-                let topics = |p: &Path| {
-                    let b = std::fs::read(p).unwrap();
-                    let s = mcap::Summary::read(&b).unwrap().unwrap();
-                    let mut t: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
-                    t.sort();
-                    t
-                };
-                assert_eq!(topics(&out), topics(&reference));
+                assert_eq!(channel_topics(&out), channel_topics(&reference));
             }
             Flavour::Unchunked => assert!(originals.is_empty()),
             _ => assert_eq!(verbatim, originals.len(), "{flavour:?}"),
@@ -216,13 +218,7 @@ fn reprocessing_an_output_replaces_its_dgkf_channels() {
     process(&sample, &once, &["--smooth"]);
     process(&once, &twice, &["--smooth"]);
     process(&twice, &thrice, &[]);
-    let channels = |p: &Path| {
-        let b = std::fs::read(p).unwrap();
-        let s = mcap::Summary::read(&b).unwrap().unwrap();
-        let mut t: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
-        t.sort();
-        t
-    };
+    let channels = channel_topics;
     assert_eq!(channels(&twice), channels(&once));
     // Without --smooth the earlier smoothed channels go too: every /dgkf/* channel is this run's.
     let expected: Vec<String> = channels(&once)
