@@ -31,6 +31,8 @@ const OUTLIER_RECENT_NS: i64 = 2_000_000_000;
 /// Fewest IMU samples averaged for levelling and the initial gyro biases.
 pub const LEVEL_SAMPLES: usize = 100;
 /// Gyro white noise per sample assumed for the zero-rate update's sigma, rad/s.
+/// (Written `0.2·π / 180`, not `0.2 * DEG`: the two round differently in the last bit, and the
+/// drive's figures were measured with this one.)
 const GYRO_SAMPLE_SIGMA_RADPS: f64 = 0.2 * std::f64::consts::PI / 180.0;
 
 /// The antenna's lever arm `r_b` (base_link, m) on the platform (ENU, m) and the velocity it
