@@ -45,6 +45,16 @@ pub(crate) fn settings(config: Option<&Path>) -> Result<Settings, Failure> {
     cfg.settings(&name).map_err(|e| Failure::Usage(e.into()))
 }
 
+/// Writes a command's output to stdout; a failed write (a full disk, a closed pipe) is an error
+/// (exit 1), not a panic or a silent loss.
+pub(crate) fn write_stdout(text: &str) -> Result<(), Failure> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .map_err(|e| input_err(anyhow::anyhow!("writing the output to stdout: {e}")))
+}
+
 /// A failure of the run itself (exit 1).
 pub(crate) fn input_err(e: anyhow::Error) -> Failure {
     Failure::Input(e)

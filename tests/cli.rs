@@ -526,3 +526,73 @@ fn a_piped_log_is_named_as_a_pipe() {
     assert!(redirected.status.success());
     assert!(out.exists());
 }
+
+/// Runs dgkf with stdout sent to `stdout` and a time limit: (exit code, stderr). A run that
+/// hangs is killed and fails the test.
+fn dgkf_bounded(args: &[&str], stdout: std::process::Stdio) -> (Option<i32>, String) {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_dgkf"))
+        .args(args)
+        .stdout(stdout)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if started.elapsed().as_secs() > 30 {
+            let _ = child.kill();
+            panic!("dgkf {args:?} hung");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Issue 14's hangs and panics: `observability` at a NaN/inf operating point or with
+/// overflowing model parameters ends with a one-line error (it looped in the SVD); output to a
+/// full disk is an error naming it (observability panicked, info exited 0 with its output lost).
+#[test]
+fn no_hang_or_panic_on_bad_numbers_or_a_full_disk() {
+    let dir = tempfile::tempdir().unwrap();
+    let null = std::process::Stdio::null;
+    for v in ["nan", "inf", "1e308"] {
+        let (code, err) = dgkf_bounded(&["observability", "--heading-deg", v], null());
+        let expected = if v == "1e308" { 0 } else { 2 };
+        assert_eq!(code, Some(expected), "{v}: {err}");
+    }
+    for section in [
+        "[model]\nearth_radius_m = 1e-308\n",
+        "[gyro]\nx_random_sigma_deg_h = 1e300\n[model]\nearth_radius_m = 1e-300\n",
+    ] {
+        let cfg = dir.path().join("c.toml");
+        std::fs::write(&cfg, section).unwrap();
+        let (code, err) = dgkf_bounded(
+            &["observability", "--config", cfg.to_str().unwrap()],
+            null(),
+        );
+        assert_eq!(code, Some(2), "{section}: {err}");
+        assert!(
+            err.contains("NaN or infinity") && err.lines().count() == 1,
+            "{err}"
+        );
+    }
+    let full = || {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap()
+            .into()
+    };
+    let sample = root().join("data/sample.mcap");
+    for args in [&["observability"][..], &["info", sample.to_str().unwrap()]] {
+        let (code, err) = dgkf_bounded(args, full());
+        assert_eq!(code, Some(1), "{args:?}: {err}");
+        assert!(
+            err.starts_with("dgkf: error: writing the output to stdout: No space left on device"),
+            "{args:?}: {err}"
+        );
+    }
+}

@@ -1,11 +1,11 @@
 //! `dgkf info`.
 
-use std::io::Write;
+use std::fmt::Write;
 use std::path::PathBuf;
 
 use dgkf_core::units::ns_to_s;
 
-use crate::{input_err, settings, Failure};
+use crate::{input_err, settings, write_stdout, Failure};
 
 /// The flags of `dgkf info`.
 #[derive(Debug, clap::Args)]
@@ -22,14 +22,15 @@ pub fn run(args: Args) -> Result<(), Failure> {
     let settings = settings(config.as_deref())?;
     let channels =
         dgkf_reader::info::summarize(&input, &settings.topics).map_err(|e| input_err(e.into()))?;
-    let mut out = std::io::stdout().lock();
+    // The listing is made first and written in one go, so a failed write is one error.
+    let mut out = String::new();
     let (first, last) = channels.iter().fold((u64::MAX, 0), |(a, b), c| {
         (a.min(c.first_ns), b.max(c.last_ns))
     });
     let _ = writeln!(out, "{}", input.display());
     if channels.is_empty() {
         let _ = writeln!(out, "no messages");
-        return Ok(());
+        return write_stdout(&out);
     }
     let _ = writeln!(
         out,
@@ -55,5 +56,5 @@ pub fn run(args: Args) -> Result<(), Failure> {
             c.role.map(|r| r.name()).unwrap_or("-")
         );
     }
-    Ok(())
+    write_stdout(&out)
 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use crate::{settings, Failure};
+use crate::{settings, write_stdout, Failure};
 
 /// The flags of `dgkf observability`.
 #[derive(Debug, clap::Args)]
@@ -33,17 +33,35 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<(), Failure> {
     let settings = settings(args.config.as_deref())?;
-    print!(
-        "{}",
-        dgkf_engine::observability::observability_text(
-            &settings,
-            args.latitude_deg,
-            args.speed_mps,
-            args.heading_deg,
-            args.accel_east_mps2,
-            args.accel_north_mps2,
-            args.json,
-        )
-    );
-    Ok(())
+    for (flag, v) in [
+        ("--latitude-deg", args.latitude_deg),
+        ("--speed-mps", args.speed_mps),
+        ("--heading-deg", args.heading_deg),
+        ("--accel-east-mps2", args.accel_east_mps2),
+        ("--accel-north-mps2", args.accel_north_mps2),
+    ] {
+        if !v.is_finite() {
+            return Err(Failure::Usage(anyhow::anyhow!(
+                "{flag} must be a finite number, got {v}"
+            )));
+        }
+    }
+    if args.latitude_deg.abs() > 90.0 {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "--latitude-deg must be within ±90, got {}",
+            args.latitude_deg
+        )));
+    }
+    let text = dgkf_engine::observability::observability_text(
+        &settings,
+        args.latitude_deg,
+        args.speed_mps,
+        args.heading_deg,
+        args.accel_east_mps2,
+        args.accel_north_mps2,
+        args.json,
+    )
+    // A model whose parameters make the analysis overflow: the configuration's fault.
+    .map_err(|e| Failure::Usage(anyhow::anyhow!("observability: {e}")))?;
+    write_stdout(&text)
 }

@@ -45,13 +45,14 @@ impl<const N: usize> ObservabilityWatch<N> {
         model: &Mo,
         e: &Epoch,
         g: &GnssMeasurement,
-    ) {
-        let o = of_model(model, e, g, OBS_TOLERANCE);
+    ) -> Result<(), FilterError> {
+        let o = of_model(model, e, g, OBS_TOLERANCE)?;
         self.rank_max = self.rank_max.max(o.rank);
         self.evaluated += 1;
         if self.worst.as_ref().is_none_or(|(w, _)| o.rank < w.rank) {
             self.worst = Some((o, e.time_ns));
         }
+        Ok(())
     }
 }
 
@@ -168,7 +169,9 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             .gnss
             .filter(|_| self.gnss.epochs.is_multiple_of(OBS_EVERY))
         {
-            self.observability.check(self.model, &e, &g);
+            self.observability
+                .check(self.model, &e, &g)
+                .map_err(self.filter_error(e.time_ns))?;
         }
         self.account(e.time_ns, step.update.as_ref());
 

@@ -19,7 +19,7 @@ pub fn observability_text(
     accel_east_mps2: f64,
     accel_north_mps2: f64,
     json: bool,
-) -> String {
+) -> Result<String, dgkf_filter::FilterError> {
     let psi = heading_deg.to_radians();
     let mut e = Epoch::at_operating_point(
         latitude_deg,
@@ -36,7 +36,7 @@ pub fn observability_text(
     let name = settings.kind.name();
     let o = settings
         .kind
-        .visit(&settings.model_params(), AtOperatingPoint(&e));
+        .visit(&settings.model_params(), AtOperatingPoint(&e))?;
     let dirs = &o.dirs;
     let names: Vec<&str> = o.states.iter().map(|s| s.0).collect();
     if json {
@@ -50,7 +50,10 @@ pub fn observability_text(
             "states": o.states.iter().map(|(n, ob)| serde_json::json!({"name": n, "observable": ob})).collect::<Vec<_>>(),
             "unobservable_directions": dirs,
         });
-        return format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default());
+        return Ok(format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).unwrap_or_default()
+        ));
     }
     let mut s = format!(
         "model {name} at latitude {latitude_deg} deg, speed {speed_mps} m/s, heading {heading_deg} deg\n\
@@ -82,21 +85,21 @@ pub fn observability_text(
             parts.join(" ")
         ));
     }
-    s
+    Ok(s)
 }
 
 /// The observability of a model at one epoch, named.
 struct AtOperatingPoint<'e>(&'e Epoch);
 
 impl ModelVisitor for AtOperatingPoint<'_> {
-    type Output = ObsSummary;
+    type Output = Result<ObsSummary, dgkf_filter::FilterError>;
     fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
         self,
         m: &Mo,
-    ) -> ObsSummary {
-        let o = of_model(m, self.0, self.0.measured_gnss(), OBS_TOLERANCE);
+    ) -> Self::Output {
+        let o = of_model(m, self.0, self.0.measured_gnss(), OBS_TOLERANCE)?;
         let names = m.state_names();
-        ObsSummary {
+        Ok(ObsSummary {
             rank: o.rank,
             tolerance: o.tolerance,
             dirs: o
@@ -106,7 +109,7 @@ impl ModelVisitor for AtOperatingPoint<'_> {
                 .collect(),
             singular_values: o.singular_values,
             states: names.iter().copied().zip(o.state_observable).collect(),
-        }
+        })
     }
 }
 

@@ -456,6 +456,7 @@ mod tests {
             &p.prior_sigmas(),
             1e-9,
         )
+        .unwrap()
         .rank
     }
 
@@ -481,6 +482,7 @@ mod tests {
                 &p.dg.prior_sigmas(),
                 1e-9,
             )
+            .unwrap()
             .rank
         };
         assert_eq!((r9(&at_45), r9(&north)), (7, 5));
@@ -499,7 +501,8 @@ mod tests {
             &m.measurement(&e, e.measured_gnss()).h,
             &p.prior_sigmas(),
             1e-9,
-        );
+        )
+        .unwrap();
         assert!(!still.state_observable[idx::GAMMA]);
         e.accel_en_mps2[1] = 0.5;
         let accelerating = analyse(
@@ -507,7 +510,8 @@ mod tests {
             &m.measurement(&e, e.measured_gnss()).h,
             &p.prior_sigmas(),
             1e-9,
-        );
+        )
+        .unwrap();
         assert!(accelerating.state_observable[idx::GAMMA]);
         assert!(accelerating.rank > still.rank);
         // dg9-consistent on the same north-accelerating epoch does not learn γ.
@@ -517,7 +521,8 @@ mod tests {
             &m9.measurement(&e, e.measured_gnss()).h,
             &p.dg.prior_sigmas(),
             1e-9,
-        );
+        )
+        .unwrap();
         assert!(!o9.state_observable[idx::GAMMA]);
     }
 

@@ -338,6 +338,7 @@ mod tests {
             &m.params.prior_sigmas(),
             1e-9,
         )
+        .unwrap()
     }
 
     #[test]
@@ -387,7 +388,8 @@ mod tests {
             &m.measurement(&e, e.measured_gnss()).h,
             &scale,
             1e-9,
-        );
+        )
+        .unwrap();
         assert_eq!(o.rank, 5, "{:?}", o.singular_values);
         assert!(!o.state_observable[idx::GAMMA]);
         e.accel_en_mps2[0] = 0.5;
@@ -396,7 +398,8 @@ mod tests {
             &m.measurement(&e, e.measured_gnss()).h,
             &scale,
             1e-9,
-        );
+        )
+        .unwrap();
         assert_eq!(o.rank, 8, "{:?}", o.singular_values);
         assert!(o.state_observable[idx::GAMMA]);
     }

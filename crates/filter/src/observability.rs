@@ -11,6 +11,7 @@ use dgkf_core::{Epoch, GnssMeasurement};
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 use crate::model::Model;
+use crate::FilterError;
 
 /// Result of [`analyse`].
 #[derive(Clone, Debug, PartialEq)]
@@ -34,7 +35,7 @@ pub fn of_model<Mo: Model<N, M>, const N: usize, const M: usize>(
     e: &Epoch,
     g: &GnssMeasurement,
     tolerance: f64,
-) -> Observability<N> {
+) -> crate::Result<Observability<N>> {
     let scale = model.initial_covariance().diagonal().map(f64::sqrt);
     analyse(
         &model.system_matrix(e),
@@ -44,13 +45,18 @@ pub fn of_model<Mo: Model<N, M>, const N: usize, const M: usize>(
     )
 }
 
-/// Analyse `(A, H)` with states scaled by `scale` (e.g. prior sigmas).
+/// SVD sweeps allowed before the decomposition counts as failed (a well-posed N ≤ 15 problem
+/// needs tens; NaN or overflowing entries would otherwise loop for ever).
+const MAX_SVD_ITERATIONS: usize = 10_000;
+
+/// Analyse `(A, H)` with states scaled by `scale` (e.g. prior sigmas). An observability matrix
+/// that is not finite (overflowing parameters, a NaN operating point) is an error, not a hang.
 pub fn analyse<const N: usize, const M: usize>(
     a: &SMatrix<f64, N, N>,
     h: &SMatrix<f64, M, N>,
     scale: &SVector<f64, N>,
     tolerance: f64,
-) -> Observability<N> {
+) -> crate::Result<Observability<N>> {
     let s = SMatrix::<f64, N, N>::from_diagonal(scale);
     let s_inv =
         SMatrix::<f64, N, N>::from_diagonal(&scale.map(|v| if v != 0.0 { 1.0 / v } else { 0.0 }));
@@ -63,9 +69,21 @@ pub fn analyse<const N: usize, const M: usize>(
         o.view_mut((k * M, 0), (M, N)).copy_from(&block);
         block *= a_s;
     }
-    // Pad to square-or-taller (it is: M·N ≥ N) and take the full V.
-    let svd = o.svd(false, true);
-    let v_t = svd.v_t.expect("v_t requested");
+    if o.iter().any(|v| !v.is_finite()) {
+        return Err(FilterError::NonFinite {
+            what: "the observability matrix (check the operating point and the model's parameters)",
+        });
+    }
+    // Pad to square-or-taller (it is: M·N ≥ N) and take the full V. The tolerance is
+    // nalgebra's own for `svd()` (5 ε); only the sweeps are bounded.
+    let svd = o
+        .try_svd(false, true, 5.0 * f64::EPSILON, MAX_SVD_ITERATIONS)
+        .ok_or(FilterError::NonFinite {
+            what: "the observability matrix's SVD (it did not converge)",
+        })?;
+    let v_t = svd.v_t.ok_or(FilterError::NonFinite {
+        what: "the observability matrix's SVD",
+    })?;
     let mut pairs: Vec<(f64, usize)> = svd
         .singular_values
         .iter()
@@ -84,11 +102,11 @@ pub fn analyse<const N: usize, const M: usize>(
     for (i, obs) in state_observable.iter_mut().enumerate() {
         *obs = unobservable_directions.iter().all(|d| d[i].abs() < 1e-6);
     }
-    Observability {
+    Ok(Observability {
         rank,
         tolerance,
         singular_values: pairs.iter().map(|p| p.0).collect(),
         unobservable_directions,
         state_observable,
-    }
+    })
 }
