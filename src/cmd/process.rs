@@ -2,7 +2,8 @@
 
 use std::path::Path;
 
-use dgkf_engine::{check_outputs, process, ProcessOptions};
+use dgkf_engine::{process, ProcessError, ProcessOptions};
+use dgkf_writer::WriteError;
 use std::path::PathBuf;
 
 use crate::{input_err, settings, Failure};
@@ -81,8 +82,6 @@ pub fn run(args: Args) -> Result<(), Failure> {
     } = args;
     let settings = settings(config.as_deref())?;
     let output = output.unwrap_or_else(|| default_output(&input));
-    // Outputs that would destroy data are a usage error, before anything is read.
-    check_outputs(&input, &output, report.as_deref()).map_err(|e| Failure::Usage(e.into()))?;
     let options = ProcessOptions {
         smooth,
         no_passthrough,
@@ -90,7 +89,11 @@ pub fn run(args: Args) -> Result<(), Failure> {
         gnss_outages: gnss_outage,
         report,
     };
-    let rep = process(&input, &output, &settings, &options).map_err(|e| input_err(e.into()))?;
+    let rep = process(&input, &output, &settings, &options).map_err(|e| match e {
+        // Outputs that would destroy data (refused before anything is read) are a usage error.
+        ProcessError::Write(WriteError::Refused { .. }) => Failure::Usage(e.into()),
+        e => input_err(e.into()),
+    })?;
     eprintln!(
             "dgkf: {} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin, wrote {}",
             rep.epochs,

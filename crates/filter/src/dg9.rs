@@ -321,7 +321,7 @@ impl Model<N, M> for Dg9Consistent {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::observability::analyse;
+    use crate::observability::{analyse, of_model};
 
     fn epoch(heading_deg: f64, speed: f64) -> Epoch {
         let psi = heading_deg.to_radians();
@@ -381,25 +381,13 @@ mod tests {
         let m = Dg9Consistent {
             params: DgParams::default(),
         };
-        let scale = m.params.prior_sigmas();
+        // States scaled by the prior sigmas (of_model's scaling).
         let mut e = epoch(45.0, 20.0);
-        let o = analyse(
-            &m.system_matrix(&e),
-            &m.measurement(&e, e.measured_gnss()).h,
-            &scale,
-            1e-9,
-        )
-        .unwrap();
+        let o = of_model(&m, &e, e.measured_gnss(), 1e-9).unwrap();
         assert_eq!(o.rank, 5, "{:?}", o.singular_values);
         assert!(!o.state_observable[idx::GAMMA]);
         e.accel_en_mps2[0] = 0.5;
-        let o = analyse(
-            &m.system_matrix(&e),
-            &m.measurement(&e, e.measured_gnss()).h,
-            &scale,
-            1e-9,
-        )
-        .unwrap();
+        let o = of_model(&m, &e, e.measured_gnss(), 1e-9).unwrap();
         assert_eq!(o.rank, 8, "{:?}", o.singular_values);
         assert!(o.state_observable[idx::GAMMA]);
     }
