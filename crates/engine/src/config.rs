@@ -80,6 +80,36 @@ pub struct ImuSection {
     /// measured epoch) is rejected as an outlier, m/s; 0 = no check.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub outlier_velocity_mps: Option<f64>,
+    /// How the heading is first found: `yaw-bank` (any vehicle; default) or `course` (the
+    /// GNSS course, for a vehicle known to point where it moves).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alignment: Option<AlignmentKey>,
+    /// Number of yaw hypotheses in the bank.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub yaw_hypotheses: Option<usize>,
+    /// The bank's heading is taken once its combined yaw sigma is below this, deg.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub acquire_heading_sigma_deg: Option<f64>,
+    /// Rest: largest scatter of the body rates over the window (norm of the per-axis
+    /// standard deviations), deg/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rest_gyro_std_max_deg_s: Option<f64>,
+    /// Rest: largest scatter of the specific force over the window, m/s².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rest_accel_std_max_mps2: Option<f64>,
+    /// Rest: the window, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rest_window_s: Option<f64>,
+}
+
+/// `[imu] alignment`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlignmentKey {
+    /// The yaw bank.
+    YawBank,
+    /// The GNSS course.
+    Course,
 }
 
 /// `[mounting]`: the rotation from the IMU's frame to base_link (FLU) as roll, pitch, yaw in
@@ -553,7 +583,50 @@ impl Config {
                 "[gnss] antenna_lever_arm_m must be finite and within 100 m, got {lever_arm:?}"
             ));
         }
+        let imu = &self.imu;
+        let hypotheses = imu.yaw_hypotheses.unwrap_or(d.bank.hypotheses);
+        if !(4..=72).contains(&hypotheses) {
+            return Err(format!(
+                "[imu] yaw_hypotheses must be between 4 and 72, got {hypotheses}"
+            ));
+        }
+        let deg = |key, v: Option<f64>, default_rad: f64| {
+            Ok::<_, String>(check_opt(key, v, true)?.map_or(default_rad, |v| v * DEG))
+        };
+        let bank = dgkf_nav::BankSettings {
+            hypotheses,
+            acquire_sigma_rad: deg(
+                "[imu] acquire_heading_sigma_deg",
+                imu.acquire_heading_sigma_deg,
+                d.bank.acquire_sigma_rad,
+            )?,
+            ..d.bank
+        };
+        let rest = dgkf_nav::RestSettings {
+            window_s: check_opt("[imu] rest_window_s", imu.rest_window_s, true)?
+                .unwrap_or(d.rest.window_s),
+            gyro_std_max_radps: deg(
+                "[imu] rest_gyro_std_max_deg_s",
+                imu.rest_gyro_std_max_deg_s,
+                d.rest.gyro_std_max_radps,
+            )?,
+            accel_std_max_mps2: check_opt(
+                "[imu] rest_accel_std_max_mps2",
+                imu.rest_accel_std_max_mps2,
+                true,
+            )?
+            .unwrap_or(d.rest.accel_std_max_mps2),
+            ..d.rest
+        };
+        let alignment = match imu.alignment {
+            Some(AlignmentKey::Course) => dgkf_nav::AlignmentMethod::Course,
+            Some(AlignmentKey::YawBank) => dgkf_nav::AlignmentMethod::YawBank,
+            None => d.alignment,
+        };
         Ok(dgkf_nav::SoftwareDgSettings {
+            alignment,
+            bank,
+            rest,
             lever_arm_m: lever_arm,
             outlier_velocity_mps: outlier,
             align_max_course_rate_degps: align_rate,

@@ -135,6 +135,11 @@ impl EpochStage {
         self.source.feedback(x)
     }
 
+    /// The source's prior for the filter's first epoch (column-major), taken once.
+    pub(crate) fn take_prior(&mut self) -> Option<Vec<f64>> {
+        self.source.take_prior()
+    }
+
     /// The outage windows.
     pub(crate) fn outages(&self) -> &Outages {
         &self.outages

@@ -13,6 +13,8 @@ use dgkf_filter::model::{ForwardFilter, Model};
 use dgkf_filter::observability::{of_model, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
+use dgkf_nav::{AlignmentMethod, SourceCounts};
+use nalgebra::SMatrix;
 use dgkf_reader::samples::Role;
 use dgkf_reader::{ReadError, SampleStream};
 use dgkf_writer::WriteError;
@@ -154,6 +156,14 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
                 time_s: ns_to_s(e.time_ns),
             });
         }
+        if self.epochs == 0 {
+            // A source that knows the first epoch's prior better than the model's P0 (the
+            // software DG's yaw bank hands over its winner's covariance).
+            if let Some(p) = epochs.take_prior().filter(|p| p.len() == N * N) {
+                self.kf
+                    .set_initial_covariance(SMatrix::<f64, N, N>::from_column_slice(&p));
+            }
+        }
         let step = self.kf.step(&e).map_err(self.filter_error(e.time_ns))?;
         if epochs.closed_loop() {
             // The correction goes into the mechanisation; the filter restarts from zero error.
@@ -263,7 +273,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         else {
             return Err(ProcessError::NoEpochs {
                 path: self.path.to_path_buf(),
-                reason: no_epochs_reason(&self.gnss, self.settings, epochs.closed_loop()),
+                reason: no_epochs_reason(&self.gnss, self.settings, &counts),
             });
         };
         let accepted = self.gnss.epochs - self.gnss.rejected;
@@ -292,6 +302,8 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             _ => None,
         };
         Ok(Summary {
+            alignment: counts.alignment,
+            rest_periods_ns: counts.rest_periods_ns,
             epochs: self.epochs,
             truth,
             gnss: self.gnss,
@@ -421,11 +433,17 @@ fn missing_roles(
 }
 
 /// Why a log with every channel gave no epoch.
-fn no_epochs_reason(gnss: &GnssReport, settings: &Settings, closed_loop: bool) -> String {
-    if closed_loop {
+fn no_epochs_reason(gnss: &GnssReport, settings: &Settings, counts: &SourceCounts) -> String {
+    let sw = &settings.software;
+    if let Some(best) = counts.acquisition_best_sigma_deg {
+        format!(
+            "the software DG never acquired the heading: the yaw bank's combined yaw sigma got down to {best:.1}° only, above the {:.1}° it needs — the vehicle never accelerated horizontally enough for its heading to show in the GNSS velocity (`[imu] alignment = \"course\"` takes the heading from the GNSS course instead, for a vehicle that points where it moves)",
+            sw.bank.acquire_sigma_rad.to_degrees()
+        )
+    } else if sw.alignment == AlignmentMethod::Course && counts.alignment.is_none() {
         format!(
             "the GNSS speed never exceeded {} m/s ([imu] align_speed_mps) on a steady course, so the software DG never took its initial heading from the GNSS course",
-            settings.software.align_speed_mps
+            sw.align_speed_mps
         )
     } else {
         format!(

@@ -118,6 +118,9 @@ pub fn process(
             ModelKind::Ins,
             Box::new(SoftwareDg::new(
                 settings.software,
+                dgkf_filter::ins::Ins {
+                    params: settings.ins,
+                },
                 settings.default_velocity_sigma_mps,
             )),
         )

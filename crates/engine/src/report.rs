@@ -257,6 +257,8 @@ impl ErrorStats {
 
 /// What the forward pass found, for the report.
 pub(crate) struct Summary<const N: usize> {
+    pub(crate) alignment: Option<dgkf_nav::Alignment>,
+    pub(crate) rest_periods_ns: Vec<(i64, i64)>,
     pub(crate) epochs: usize,
     pub(crate) truth: Option<TruthReport>,
     pub(crate) gnss: GnssReport,
@@ -316,8 +318,26 @@ pub struct Report {
     /// Heading errors against `/truth` (simulated logs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<TruthReport>,
+    /// How and when the heading was acquired (software DG).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alignment: Option<AlignmentReport>,
+    /// Rest periods found from the IMU (quiet gyros and accelerometers, GNSS stopped):
+    /// `[start, end]`, s (sensor time; software DG).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rest_periods_s: Vec<[f64; 2]>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
+}
+
+/// How and when the heading was acquired.
+#[derive(Clone, Debug, Serialize)]
+pub struct AlignmentReport {
+    /// `yaw-bank` (the Gaussian sum over yaw) or `course` (the GNSS course).
+    pub method: &'static str,
+    /// Time of the first epoch, s (sensor time).
+    pub time_s: f64,
+    /// The heading's sigma then, deg.
+    pub heading_sigma_deg: f64,
 }
 
 impl Report {
@@ -349,6 +369,8 @@ impl Report {
             })
             .collect();
         let Summary {
+            alignment: summary_alignment,
+            rest_periods_ns,
             epochs,
             truth,
             gnss,
@@ -398,6 +420,15 @@ impl Report {
                 sigma: sigma.iter().copied().collect(),
             },
             truth,
+            alignment: summary_alignment.map(|a| AlignmentReport {
+                method: a.method,
+                time_s: ns_to_s(a.time_ns),
+                heading_sigma_deg: a.heading_sigma_deg,
+            }),
+            rest_periods_s: rest_periods_ns
+                .iter()
+                .map(|&(a, b)| [ns_to_s(a), ns_to_s(b)])
+                .collect(),
             peak_rss_kb: peak_rss_kb(),
         }
     }

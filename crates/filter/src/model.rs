@@ -74,6 +74,8 @@ pub struct ForwardFilter<Mo, const N: usize, const M: usize> {
     estimate: Estimate<N>,
     previous: Option<Epoch>,
     gate_nis: Option<f64>,
+    /// The first epoch's prior, when the caller knows it (else the model's).
+    first_prior: Option<SMatrix<f64, N, N>>,
 }
 
 impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, N, M> {
@@ -85,6 +87,15 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
             estimate: Estimate::new(model.initial_covariance()),
             previous: None,
             gate_nis,
+            first_prior: None,
+        }
+    }
+
+    /// Sets the prior covariance of the first epoch in place of the model's
+    /// `initial_covariance_at` (no effect once the first epoch is processed).
+    pub fn set_initial_covariance(&mut self, p0: SMatrix<f64, N, N>) {
+        if self.previous.is_none() {
+            self.first_prior = Some(crate::kalman::symmetrize(&p0));
         }
     }
 
@@ -119,7 +130,11 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
     pub fn step(&mut self, e: &Epoch) -> Result<Step<N, M>> {
         let transition = match self.previous {
             None => {
-                self.estimate = Estimate::new(self.model.initial_covariance_at(e));
+                let p0 = self
+                    .first_prior
+                    .take()
+                    .unwrap_or_else(|| self.model.initial_covariance_at(e));
+                self.estimate = Estimate::new(p0);
                 None
             }
             Some(prev) => {

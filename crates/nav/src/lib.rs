@@ -17,12 +17,14 @@
 
 pub mod assembler;
 pub mod mounting;
+pub mod rest;
 pub mod software_dg;
 pub mod source;
 pub mod strapdown;
 
 pub use assembler::{interpolate, Dropped, EpochAssembler};
 pub use mounting::Mounting;
-pub use software_dg::{SoftwareDg, SoftwareDgSettings};
-pub use source::{EpochSource, SourceCounts};
+pub use rest::RestSettings;
+pub use software_dg::{AlignmentMethod, BankSettings, SoftwareDg, SoftwareDgSettings};
+pub use source::{Alignment, EpochSource, SourceCounts};
 pub use strapdown::{level_from_specific_force, Strapdown};

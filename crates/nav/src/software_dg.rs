@@ -1,65 +1,85 @@
-//! The software DG (issue 6): a strapdown IMU log turned into DG epochs for the `ins` model.
+//! The software DG (issues 6 and 13): a strapdown IMU log turned into DG epochs for the `ins`
+//! model, on any vehicle.
 //!
-//! Levelling and the gyro biases come from the IMU samples while the vehicle is at rest at
-//! the start (until GNSS first reports a speed of `stop_speed_mps`; at least
-//! [`LEVEL_SAMPLES`]); the heading comes from the GNSS course the first time the speed
-//! exceeds `align_speed_mps` (no output before that); from then on every GNSS velocity record
-//! is an epoch — the virtual DG's heading reading, its two integrators (the mechanised north
-//! and east velocity, carried from the last IMU sample to the GNSS time), its platform
-//! attitude and, when the record's position is good enough, the mechanised minus the GNSS
-//! position — and a coast epoch is written every second without GNSS. While stopped (GNSS
-//! speed below `stop_speed_mps`) the epoch carries a zero-angular-rate update on the z gyro.
-//! After each epoch the filter's estimate is fed back into the mechanisation (attitude,
-//! velocity, position and biases together) and the filter's state reset to zero.
+//! **Levelling** and the initial gyro biases come from IMU samples taken at rest — the IMU
+//! quiet ([`crate::rest`]) and GNSS, when it has reported, below `stop_speed_mps` — once at
+//! least [`LEVEL_SAMPLES`] were averaged and the rest ends. A log that does not start at rest
+//! (in the air, moving) is levelled in motion from one window's mean specific force, with no
+//! gyro bias and the wide priors [`MOTION_TILT_SIGMA_RAD`] and [`MOTION_GYRO_BIAS_SIGMA_RADPS`]:
+//! the filter learns tilt and biases from the GNSS velocity.
+//!
+//! **Heading**: by default from the yaw bank (`bank`: a Gaussian sum over yaw, no assumption on
+//! where the vehicle points), or, for a vehicle known to be non-holonomic (`[imu] alignment =
+//! "course"`), from the GNSS course the first time the speed exceeds `align_speed_mps` on a
+//! steady course. No output before that. From then on every GNSS velocity record is an epoch —
+//! the virtual DG's heading reading, its two integrators (the mechanised north and east
+//! velocity, carried from the last IMU sample to the GNSS time), its platform attitude and,
+//! when the record's position is good enough, the mechanised minus the GNSS position — and a
+//! coast epoch is written every second without GNSS. At rest the epoch carries a
+//! zero-angular-rate update on the z gyro. After each epoch the filter's estimate is fed back
+//! into the mechanisation (attitude, velocity, position and biases together) and the filter's
+//! state reset to zero.
+//!
+//! **Integration**: an IMU interval is mechanised with the mean of its two end samples
+//! (trapezoidal) when the IMU is slow ([`TRAPEZOID_MIN_RATE_HZ`]), which keeps the rotation of
+//! fast turns sampled at 10–30 Hz; else with the earlier sample held.
+
+mod bank;
+mod mech;
 
 use std::collections::VecDeque;
 
 use dgkf_core::epoch::COAST_INTERVAL_NS;
-use dgkf_core::units::{heading_difference_deg, ns_to_s};
-use dgkf_core::{
-    DgReading, EastChannel, Epoch, GnssMeasurement, NavState, Platform, PositionResidual, ZeroRate,
-};
-use dgkf_filter::ins::idx;
+use dgkf_core::units::{heading_difference_deg, ns_to_s, DEG};
+use dgkf_core::Epoch;
+use dgkf_filter::ins::Ins;
 use dgkf_reader::{GnssSample, ImuSample, Sample};
 use nalgebra::Vector3;
 
-use crate::source::{EpochSource, SourceCounts};
+pub use bank::BankSettings;
+use bank::YawBank;
+use mech::{EpochContext, Mech};
+
+use crate::rest::{RestDetector, RestSettings};
+use crate::source::{Alignment, EpochSource, SourceCounts};
 use crate::{level_from_specific_force, Mounting, Strapdown};
 
 /// The outlier check applies within this of the last measured epoch, ns.
 const OUTLIER_RECENT_NS: i64 = 2_000_000_000;
-/// Fewest IMU samples averaged for levelling and the initial gyro biases.
+/// Fewest IMU samples at rest averaged for levelling and the initial gyro biases.
 pub const LEVEL_SAMPLES: usize = 100;
-/// Gyro white noise per sample assumed for the zero-rate update's sigma, rad/s.
-/// (Written `0.2·π / 180`, not `0.2 * DEG`: the two round differently in the last bit, and the
-/// drive's figures were measured with this one.)
-const GYRO_SAMPLE_SIGMA_RADPS: f64 = 0.2 * std::f64::consts::PI / 180.0;
+/// Prior sigma of the tilts after levelling in motion, rad: a window's mean specific force is
+/// off the vertical by the vehicle's mean horizontal acceleration over g (1 m/s² ≈ 6°).
+pub const MOTION_TILT_SIGMA_RAD: f64 = 5.0 * DEG;
+/// Prior sigma of the gyro biases without a rest to measure them, rad/s (a MEMS gyro's
+/// turn-on bias, up to about 1°/s).
+pub const MOTION_GYRO_BIAS_SIGMA_RADPS: f64 = 0.5 * DEG;
 
-/// The antenna's lever arm `r_b` (base_link, m) on the platform (ENU, m) and the velocity it
-/// adds (m/s): `C_nb r` and `C_nb (ω_nb × r)`, with `rate_nb_b` the latest bias-corrected body
-/// rate. The measurement model leaves out the lever arm's attitude sensitivity (`−ψ × C_nb r`:
-/// 1 cm per metre of lever arm and 0.6° of error).
-fn lever_arm_enu(
-    r_b: [f64; 3],
-    rate_nb_b: &Vector3<f64>,
-    sd: &Strapdown,
-) -> (Vector3<f64>, Vector3<f64>) {
-    let r = Vector3::from(r_b);
-    (sd.q_nb * r, sd.q_nb * rate_nb_b.cross(&r))
-}
+/// IMUs sampled slower than this (Hz) are integrated with the trapezoidal rule (the mean
+/// of the interval's two end samples), faster ones with the earlier sample held: on the real
+/// drive (100 Hz) the trapezoid cost 0.02° of smoothed heading, on the 50 Hz flight it made no
+/// difference, on the simulated 10 Hz fixed-wing it matters (docs/vehicles.md).
+const TRAPEZOID_MIN_RATE_HZ: f64 = 40.0;
 
-/// Accumulates over the interval since the last epoch.
-#[derive(Clone, Copy, Debug, Default)]
-struct Interval {
-    specific_force_enu: Vector3<f64>,
-    z_rate_residual: f64,
-    n: usize,
+/// How the heading is first found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AlignmentMethod {
+    /// The yaw bank (any vehicle).
+    YawBank,
+    /// The GNSS course on a steady fast stretch (non-holonomic vehicles: heading ≈ course).
+    Course,
 }
 
 /// How the software DG turns an IMU log into epochs (`[imu]`, `[mounting]`, `[gnss]`), SI.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SoftwareDgSettings {
-    /// GNSS speed above which the course initialises the heading, m/s.
+    /// How the heading is first found.
+    pub alignment: AlignmentMethod,
+    /// The yaw bank's decision.
+    pub bank: BankSettings,
+    /// Rest from the IMU.
+    pub rest: RestSettings,
+    /// GNSS speed above which the course initialises the heading, m/s (course alignment).
     pub align_speed_mps: f64,
     /// Largest course rate at which the course is taken as the initial heading, deg/s.
     pub align_max_course_rate_degps: f64,
@@ -80,6 +100,9 @@ pub struct SoftwareDgSettings {
 impl Default for SoftwareDgSettings {
     fn default() -> Self {
         SoftwareDgSettings {
+            alignment: AlignmentMethod::YawBank,
+            bank: BankSettings::default(),
+            rest: RestSettings::default(),
             align_speed_mps: 5.0,
             align_max_course_rate_degps: 2.0,
             stop_speed_mps: 0.2,
@@ -92,64 +115,77 @@ impl Default for SoftwareDgSettings {
     }
 }
 
+/// Where the software DG is.
+enum Phase {
+    /// Waiting for rest (or motion) to level.
+    Levelling,
+    /// Levelled; the yaw bank is weighing headings.
+    Acquiring(Box<YawBank>),
+    /// Levelled; waiting for a steady course (course alignment).
+    Course(Box<Mech>),
+    /// Heading known: making epochs.
+    Aligned(Box<Mech>),
+}
+
+/// Samples averaged at rest: (specific force sum, rate sum, count).
+#[derive(Clone, Copy, Debug, Default)]
+struct Level {
+    f: Vector3<f64>,
+    w: Vector3<f64>,
+    n: usize,
+}
+
 /// The software DG.
 pub struct SoftwareDg {
     settings: SoftwareDgSettings,
+    /// The error model, for the yaw bank's filters.
+    ins: Ins,
     /// GNSS velocity sigma for records without one, m/s.
     default_velocity_sigma_mps: f64,
     mounting: Mounting,
     mounting_fixed: bool,
-    level: (Vector3<f64>, Vector3<f64>, usize),
-    sd: Option<Strapdown>,
-    gyro_bias_radps: Vector3<f64>,
-    accel_bias_mps2: Vector3<f64>,
+    rest: RestDetector,
+    level: Level,
+    phase: Phase,
     /// The previous sample in base_link: (time ns, rate rad/s, specific force m/s²).
     previous: Option<(i64, Vector3<f64>, Vector3<f64>)>,
     latest_gnss: Option<GnssSample>,
-    aligned: bool,
-    interval: Interval,
     last_epoch_ns: Option<i64>,
     ready: VecDeque<Epoch>,
-    /// Epochs with a GNSS position measurement.
-    positions_used: usize,
-    /// GNSS records rejected as outliers.
-    outliers: usize,
+    counts: SourceCounts,
     /// Time of the last measured epoch, ns.
     last_measured_ns: Option<i64>,
-    /// The attitude at the end of levelling (until the first epoch takes it).
-    levelled: Option<nalgebra::UnitQuaternion<f64>>,
     /// Course rate between the two latest GNSS records, deg/s (None: not known yet).
     course_rate_degps: Option<f64>,
-    /// The latest bias-corrected body rate relative to the platform, base_link, rad/s.
-    rate_nb_b: Vector3<f64>,
+    /// The start of the current rest period, ns.
+    rest_since_ns: Option<i64>,
+    /// The main filter's prior at its first epoch (the yaw bank's winner's), column-major.
+    prior: Option<Vec<f64>>,
 }
 
 impl SoftwareDg {
-    /// A software DG; its mounting is `settings.mounting`, else `/tf_static`'s when it comes,
-    /// else the identity. GNSS records without a velocity sigma get
-    /// `default_velocity_sigma_mps`.
-    pub fn new(settings: SoftwareDgSettings, default_velocity_sigma_mps: f64) -> Self {
+    /// A software DG with the error model `ins` (the yaw bank's filters use it); its mounting
+    /// is `settings.mounting`, else `/tf_static`'s when it comes, else the identity. GNSS
+    /// records without a velocity sigma get `default_velocity_sigma_mps`.
+    pub fn new(settings: SoftwareDgSettings, ins: Ins, default_velocity_sigma_mps: f64) -> Self {
         SoftwareDg {
             settings,
+            ins,
             default_velocity_sigma_mps,
             mounting_fixed: settings.mounting.is_some(),
             mounting: settings.mounting.unwrap_or_else(Mounting::identity),
-            level: (Vector3::zeros(), Vector3::zeros(), 0),
-            sd: None,
-            gyro_bias_radps: Vector3::zeros(),
-            accel_bias_mps2: Vector3::zeros(),
+            rest: RestDetector::new(settings.rest),
+            level: Level::default(),
+            phase: Phase::Levelling,
             previous: None,
             latest_gnss: None,
-            aligned: false,
-            interval: Interval::default(),
             last_epoch_ns: None,
             ready: VecDeque::new(),
-            positions_used: 0,
-            outliers: 0,
+            counts: SourceCounts::default(),
             last_measured_ns: None,
-            levelled: None,
             course_rate_degps: None,
-            rate_nb_b: Vector3::zeros(),
+            rest_since_ns: None,
+            prior: None,
         }
     }
 
@@ -161,11 +197,12 @@ impl SoftwareDg {
                 self.mounting = m;
                 self.mounting_fixed = true;
                 // A mounting that arrives late (a /tf_static recorded after the first IMU
-                // samples) restarts the levelling, unless the heading is already aligned.
-                if !self.aligned {
-                    self.level = (Vector3::zeros(), Vector3::zeros(), 0);
-                    self.sd = None;
+                // samples) restarts the levelling, unless the heading is already known.
+                if !matches!(self.phase, Phase::Aligned(_)) {
+                    self.level = Level::default();
+                    self.phase = Phase::Levelling;
                     self.previous = None;
+                    self.rest = RestDetector::new(self.settings.rest);
                 }
             }
         }
@@ -175,73 +212,122 @@ impl SoftwareDg {
         self.mounting.to_base(&Vector3::from(v))
     }
 
+    fn stopped(&self) -> bool {
+        self.latest_gnss.is_none_or(|g| {
+            g.velocity_north_mps.hypot(g.velocity_east_mps) < self.settings.stop_speed_mps
+        })
+    }
+
+    /// Records the rest periods (IMU quiet and GNSS stopped), for the report.
+    fn note_rest(&mut self, time_ns: i64, at_rest: bool) {
+        match (at_rest, self.rest_since_ns) {
+            (true, None) => self.rest_since_ns = Some(time_ns),
+            (false, Some(start)) => {
+                self.counts.rest_periods_ns.push((start, time_ns));
+                self.rest_since_ns = None;
+            }
+            _ => {}
+        }
+    }
+
     fn imu(&mut self, s: &ImuSample) {
         let (w, f) = (
             self.base(s.angular_velocity_radps),
             self.base(s.linear_acceleration_mps2),
         );
-        let Some(sd) = self.sd.as_mut() else {
-            // Levelling: average while at rest — before the first GNSS record, or while GNSS
-            // says stopped — and start mechanising once the vehicle moves (at least
-            // LEVEL_SAMPLES averaged; a log that starts moving levels on its first samples).
-            let stop = self.settings.stop_speed_mps;
-            let moving = self
-                .latest_gnss
-                .is_some_and(|g| g.velocity_north_mps.hypot(g.velocity_east_mps) >= stop);
-            if !moving || self.level.2 < LEVEL_SAMPLES {
-                self.level.0 += f;
-                self.level.1 += w;
-                self.level.2 += 1;
-            }
-            if let (true, true, Some(g)) = (moving, self.level.2 >= LEVEL_SAMPLES, self.latest_gnss)
-            {
-                let n = self.level.2 as f64;
-                let (f0, w0) = (self.level.0 / n, self.level.1 / n);
-                if let Some(q) = level_from_specific_force(&f0, 0.0) {
-                    let lat = g.latitude_deg.to_radians();
-                    let sd = Strapdown::new(q, lat, g.longitude_deg.to_radians(), g.altitude_m);
-                    // At rest the gyros read the Earth rate plus their biases; the heading is
-                    // not known yet, so only the vertical Earth rate is removed (the horizontal
-                    // part, ≤ Ω cos φ, is left to the filter's bias prior).
-                    self.gyro_bias_radps =
-                        w0 - Vector3::new(0.0, 0.0, sd.earth.rate_radps * lat.sin());
-                    self.levelled = Some(sd.q_nb);
-                    self.sd = Some(sd);
-                }
-            }
+        let quiet = self.rest.push(s.time_ns, w, f);
+        let at_rest = quiet && self.stopped();
+        self.note_rest(s.time_ns, at_rest);
+        if let Phase::Levelling = self.phase {
+            self.levelling(w, f, at_rest);
             self.previous = Some((s.time_ns, w, f));
             return;
-        };
-        // Each sample is rotated into base_link once; the interval up to this sample is
-        // mechanised with the previous one's readings.
+        }
+        // The interval from the previous sample is mechanised with the mean of its two ends.
         if let Some((t_p, w_p, f_p)) = self.previous {
             let dt = ns_to_s(s.time_ns - t_p);
             if dt > 0.0 && dt < 1.0 {
-                let w_p = w_p - self.gyro_bias_radps;
-                let f_p = f_p - self.accel_bias_mps2;
-                sd.step(&w_p, &f_p, dt);
-                let earth_b = sd.q_nb.inverse() * sd.earth.rate_enu_radps(sd.latitude_rad);
-                self.interval.specific_force_enu += sd.specific_force_enu_mps2;
-                self.interval.z_rate_residual += w_p.z - earth_b.z;
-                self.rate_nb_b = w_p - earth_b;
-                self.interval.n += 1;
+                // Below TRAPEZOID_MIN_RATE_HZ the interval's readings are the mean of its two
+                // ends (a low-rate, instantaneous IMU loses rotation in turns otherwise); at
+                // higher rates the earlier sample is held over the interval.
+                let (w_m, f_m) = if dt > 1.0 / TRAPEZOID_MIN_RATE_HZ {
+                    ((w_p + w) * 0.5, (f_p + f) * 0.5)
+                } else {
+                    (w_p, f_p)
+                };
+                match &mut self.phase {
+                    Phase::Acquiring(bank) => {
+                        bank.mechs().for_each(|m| m.step(&w_m, &f_m, dt, quiet))
+                    }
+                    Phase::Course(m) | Phase::Aligned(m) => m.step(&w_m, &f_m, dt, quiet),
+                    Phase::Levelling => {}
+                }
             }
         }
         self.previous = Some((s.time_ns, w, f));
         // A coast epoch every second without GNSS (after alignment).
-        if let (true, Some(last)) = (self.aligned, self.last_epoch_ns) {
+        if let (Phase::Aligned(m), Some(last)) = (&mut self.phase, self.last_epoch_ns) {
             if s.time_ns - last >= COAST_INTERVAL_NS {
-                let sd = self.sd.as_ref().expect("levelled");
-                // Where the mechanisation is: no GNSS record to say otherwise.
-                let nav = NavState {
-                    latitude_deg: sd.latitude_rad.to_degrees(),
-                    longitude_deg: sd.longitude_rad.to_degrees(),
-                    altitude_m: sd.height_m,
-                    velocity_enu_mps: sd.velocity_enu_mps.into(),
+                let ctx = EpochContext {
+                    settings: &self.settings,
+                    default_velocity_sigma_mps: self.default_velocity_sigma_mps,
+                    last_imu_ns: Some(s.time_ns),
                 };
-                self.epoch(s.time_ns, nav, None);
+                // Where the mechanisation is: no GNSS record to say otherwise.
+                let e = m.epoch(s.time_ns, m.nav(), None, &ctx);
+                self.push_epoch(e);
             }
         }
+    }
+
+    /// Levelling: averages while at rest, and starts mechanising once the rest ends (at least
+    /// LEVEL_SAMPLES averaged) or, with no rest, once GNSS has reported and the IMU is busy.
+    fn levelling(&mut self, w: Vector3<f64>, f: Vector3<f64>, at_rest: bool) {
+        if at_rest {
+            self.level.f += f;
+            self.level.w += w;
+            self.level.n += 1;
+            return;
+        }
+        let Some(g) = self.latest_gnss else {
+            return;
+        };
+        let lat = g.latitude_deg.to_radians();
+        let (f0, w0, in_motion) = if self.level.n >= LEVEL_SAMPLES {
+            let n = self.level.n as f64;
+            (self.level.f / n, self.level.w / n, false)
+        } else {
+            // No rest (yet): level in motion once a whole window is not quiet.
+            match self.rest.mean() {
+                Some((_, f_mean)) if self.rest.full() => (f_mean, Vector3::zeros(), true),
+                _ => return,
+            }
+        };
+        let Some(q) = level_from_specific_force(&f0, 0.0) else {
+            return;
+        };
+        let sd = Strapdown::new(q, lat, g.longitude_deg.to_radians(), g.altitude_m);
+        // At rest the gyros read the Earth rate plus their biases; the heading is not known
+        // yet, so only the vertical Earth rate is removed (the horizontal part, ≤ Ω cos φ, is
+        // left to the filter's bias prior). In motion the biases are not known at all.
+        let bias = if in_motion {
+            Vector3::zeros()
+        } else {
+            w0 - Vector3::new(0.0, 0.0, sd.earth.rate_radps * lat.sin())
+        };
+        let mech = Mech::new(sd, bias);
+        self.counts.levelled_in_motion = in_motion;
+        self.phase = match self.settings.alignment {
+            AlignmentMethod::Course => Phase::Course(Box::new(mech)),
+            AlignmentMethod::YawBank => {
+                let mut ins = self.ins;
+                if in_motion {
+                    ins.params.initial_tilt_sigma_rad = MOTION_TILT_SIGMA_RAD;
+                    ins.params.initial_gyro_bias_sigma_radps = MOTION_GYRO_BIAS_SIGMA_RADPS;
+                }
+                Phase::Acquiring(Box::new(YawBank::new(&mech, &ins, self.settings.bank)))
+            }
+        };
     }
 
     fn gnss(&mut self, g: &GnssSample) {
@@ -262,140 +348,82 @@ impl SoftwareDg {
             _ => false,
         };
         self.course_rate_degps = course_rate;
-        let rate_nb_b = self.rate_nb_b;
-        let Some(sd) = self.sd.as_mut() else {
-            return;
+        let ctx = EpochContext {
+            settings: &self.settings,
+            default_velocity_sigma_mps: self.default_velocity_sigma_mps,
+            last_imu_ns: self.previous.map(|p| p.0),
         };
-        sd.height_m = g.altitude_m;
-        let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
-        if !self.aligned {
-            // The course is the heading only when driving straight: wait for speed and a
-            // steady course (while turning, course and heading differ by the sideslip).
-            if speed <= self.settings.align_speed_mps || !steady {
-                self.interval = Interval::default();
-                return;
+        match &mut self.phase {
+            Phase::Levelling => {}
+            Phase::Acquiring(bank) => {
+                bank.mechs().for_each(|m| m.sd.height_m = g.altitude_m);
+                if let Some(a) = bank.gnss(g, &ctx) {
+                    self.counts.alignment = Some(Alignment {
+                        method: "yaw-bank",
+                        time_ns: g.time_ns,
+                        heading_sigma_deg: a.heading_sigma_deg,
+                    });
+                    self.prior = Some(a.prior.as_slice().to_vec());
+                    self.phase = Phase::Aligned(Box::new(a.mech));
+                    self.last_measured_ns = Some(g.time_ns);
+                    self.push_epoch(a.epoch);
+                } else {
+                    self.counts.acquisition_best_sigma_deg = Some(bank.best_sigma_deg);
+                }
             }
-            // Heading from the course: γ = reading − course, removed from the platform; the
-            // velocity integrated with the unknown heading is replaced by GNSS's.
-            let gamma = heading_difference_deg(sd.heading_deg(), course);
-            let psi = Vector3::new(0.0, 0.0, gamma.to_radians());
-            sd.remove_platform_error(&psi);
-            // The levelled attitude, turned like the platform, for the first epoch's prior.
-            self.levelled = self
-                .levelled
-                .map(|q| nalgebra::UnitQuaternion::from_scaled_axis(psi) * q);
-            // GNSS measures the antenna: the IMU is C_nb r behind it, ω × r slower.
-            let (arm_enu, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &rate_nb_b, sd);
-            sd.velocity_enu_mps = Vector3::new(
-                g.velocity_east_mps - v_arm.x,
-                g.velocity_north_mps - v_arm.y,
-                0.0,
-            );
-            // The position integrated with the unknown heading is replaced too.
-            let (r_n, r_e) = sd.earth.radii_m(g.latitude_deg.to_radians());
-            sd.latitude_rad = g.latitude_deg.to_radians() - arm_enu.y / (r_n + g.altitude_m);
-            sd.longitude_rad = g.longitude_deg.to_radians()
-                - arm_enu.x / ((r_e + g.altitude_m) * sd.latitude_rad.cos());
-            self.aligned = true;
-        } else if let Some(limit) = self.settings.outlier_velocity_mps {
-            // A GNSS velocity this far from the mechanisation, within a few seconds of the last
-            // measured epoch (so not after an outage, when the mechanisation may have drifted),
-            // is an outlier: no epoch (coasting continues), counted in the report.
-            let recent = self
-                .last_measured_ns
-                .is_some_and(|t| g.time_ns - t <= OUTLIER_RECENT_NS);
-            let (_, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &rate_nb_b, sd);
-            let dv = (sd.velocity_enu_mps.x + v_arm.x - g.velocity_east_mps)
-                .hypot(sd.velocity_enu_mps.y + v_arm.y - g.velocity_north_mps);
-            if recent && dv > limit {
-                self.outliers += 1;
-                return;
+            Phase::Course(m) => {
+                m.sd.height_m = g.altitude_m;
+                let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
+                // The course is the heading only when driving straight: wait for speed and a
+                // steady course (while turning, course and heading differ by the sideslip).
+                if speed <= self.settings.align_speed_mps || !steady {
+                    m.clear_interval();
+                    return;
+                }
+                // Heading from the course: γ = reading − course, removed from the platform;
+                // the velocity and position integrated with the unknown heading are replaced
+                // by GNSS's.
+                let gamma = heading_difference_deg(m.sd.heading_deg(), course);
+                m.rotate(&Vector3::new(0.0, 0.0, gamma.to_radians()));
+                m.reset_to_gnss(g, &self.settings);
+                let e = m.epoch(g.time_ns, g.nav(), Some(g), &ctx);
+                self.counts.alignment = Some(Alignment {
+                    method: "course",
+                    time_ns: g.time_ns,
+                    heading_sigma_deg: self.ins.params.initial_heading_sigma_rad.to_degrees(),
+                });
+                if let Phase::Course(m) = std::mem::replace(&mut self.phase, Phase::Levelling) {
+                    self.phase = Phase::Aligned(m);
+                }
+                self.last_measured_ns = Some(g.time_ns);
+                self.push_epoch(e);
+            }
+            Phase::Aligned(m) => {
+                m.sd.height_m = g.altitude_m;
+                if let Some(limit) = self.settings.outlier_velocity_mps {
+                    // A GNSS velocity this far from the mechanisation, within a few seconds of
+                    // the last measured epoch (so not after an outage, when the mechanisation
+                    // may have drifted), is an outlier: no epoch (coasting continues), counted.
+                    let recent = self
+                        .last_measured_ns
+                        .is_some_and(|t| g.time_ns - t <= OUTLIER_RECENT_NS);
+                    if recent && m.velocity_miss_mps(g, &self.settings) > limit {
+                        self.counts.outliers_rejected += 1;
+                        return;
+                    }
+                }
+                self.last_measured_ns = Some(g.time_ns);
+                let e = m.epoch(g.time_ns, g.nav(), Some(g), &ctx);
+                self.push_epoch(e);
             }
         }
-        self.last_measured_ns = Some(g.time_ns);
-        self.epoch(g.time_ns, g.nav(), Some(g));
     }
 
-    /// An epoch at `time_ns`: measured with GNSS record `fix`, or a coast epoch (`None`).
-    fn epoch(&mut self, time_ns: i64, nav: NavState, fix: Option<&GnssSample>) {
-        let sd = self.sd.as_ref().expect("levelled");
-        let n = self.interval.n.max(1) as f64;
-        let f = if self.interval.n > 0 {
-            self.interval.specific_force_enu / n
-        } else {
-            sd.specific_force_enu_mps2
-        };
-        // The mechanisation stands at the last IMU sample, up to one IMU interval before the
-        // epoch: velocity and position are carried forward to the epoch's time.
-        let lag_s = self
-            .previous
-            .map_or(0.0, |(t, _, _)| ns_to_s((time_ns - t).clamp(0, 50_000_000)));
-        // The antenna's offset and velocity from the IMU's: C_nb r and C_nb (ω_nb × r).
-        let (arm_enu, v_arm) = lever_arm_enu(self.settings.lever_arm_m, &self.rate_nb_b, sd);
-        let (v_e, v_n) = (
-            sd.velocity_enu_mps.x + sd.specific_force_enu_mps2.x * lag_s + v_arm.x,
-            sd.velocity_enu_mps.y + sd.specific_force_enu_mps2.y * lag_s + v_arm.y,
-        );
-        let zero_rate = fix
-            .filter(|g| {
-                let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
-                speed < self.settings.stop_speed_mps && self.interval.n > 0
-            })
-            .map(|_| ZeroRate {
-                residual_radps: self.interval.z_rate_residual / n,
-                sigma_radps: GYRO_SAMPLE_SIGMA_RADPS / n.sqrt(),
-            });
-        let position_residual = fix
-            .and_then(|g| g.position_sigma_m.map(|sigma| (g, sigma)))
-            .filter(|&(_, sigma)| {
-                self.settings.use_positions && sigma <= self.settings.position_sigma_max_m
-            })
-            .map(|(g, sigma_m)| {
-                let (r_n, r_e) = sd.earth.radii_m(sd.latitude_rad);
-                let h = sd.height_m;
-                PositionResidual {
-                    north_m: (sd.latitude_rad - g.latitude_deg.to_radians()) * (r_n + h)
-                        + sd.velocity_enu_mps.y * lag_s
-                        + arm_enu.y,
-                    east_m: (sd.longitude_rad - g.longitude_deg.to_radians())
-                        * (r_e + h)
-                        * sd.latitude_rad.cos()
-                        + sd.velocity_enu_mps.x * lag_s
-                        + arm_enu.x,
-                    sigma_m,
-                }
-            });
-        self.positions_used += usize::from(position_residual.is_some());
-        self.ready.push_back(Epoch {
-            time_ns,
-            nav,
-            gnss: fix.map(|g| GnssMeasurement {
-                position_residual,
-                ..g.measurement(self.default_velocity_sigma_mps)
-            }),
-            dg: DgReading {
-                heading_deg: sd.heading_deg(),
-                accel_mps2: f.y,
-                velocity_mps: v_n,
-                control: [0.0; 3],
-                east: Some(EastChannel {
-                    accel_mps2: f.x,
-                    velocity_mps: v_e,
-                }),
-            },
-            accel_en_mps2: [f.x, f.y],
-            platform: Some(Platform {
-                body_to_platform: sd.c_nb(),
-                zero_rate,
-                levelled_attitude: self
-                    .levelled
-                    .take()
-                    .map(|q| q.to_rotation_matrix().into_inner()),
-            }),
-            truth_heading_deg: None,
-        });
-        self.interval = Interval::default();
-        self.last_epoch_ns = Some(time_ns);
+    fn push_epoch(&mut self, e: Epoch) {
+        self.counts.position_updates +=
+            usize::from(e.gnss.is_some_and(|g| g.position_residual.is_some()));
+        self.last_epoch_ns = Some(e.time_ns);
+        self.ready.push_back(e);
     }
 }
 
@@ -411,11 +439,10 @@ impl EpochSource for SoftwareDg {
         self.ready.pop_front()
     }
     fn finish(&mut self) -> SourceCounts {
-        SourceCounts {
-            position_updates: self.positions_used,
-            outliers_rejected: self.outliers,
-            ..Default::default()
+        if let (Some(start), Some((t, _, _))) = (self.rest_since_ns.take(), self.previous) {
+            self.counts.rest_periods_ns.push((start, t));
         }
+        std::mem::take(&mut self.counts)
     }
     fn transforms(&mut self, transforms: &[dgkf_reader::cdr::RosTransform]) {
         if let (false, Some(t)) = (self.mounting_fixed, transforms.first()) {
@@ -423,23 +450,14 @@ impl EpochSource for SoftwareDg {
         }
     }
     fn feedback(&mut self, x: &[f64]) {
-        let Some(sd) = self.sd.as_mut() else {
-            return;
-        };
-        // The estimate is of the mechanisation's errors: remove them all together.
-        sd.remove_platform_error(&Vector3::new(x[idx::BETA], -x[idx::ALPHA], x[idx::GAMMA]));
-        sd.velocity_enu_mps.y -= x[idx::DV_N];
-        sd.velocity_enu_mps.x -= x[idx::DV_E];
-        let (r_n, r_e) = sd.earth.radii_m(sd.latitude_rad);
-        sd.latitude_rad -= x[idx::DP_N] / (r_n + sd.height_m);
-        sd.longitude_rad -= x[idx::DP_E] / ((r_e + sd.height_m) * sd.latitude_rad.cos());
-        for k in 0..3 {
-            self.gyro_bias_radps[k] += x[idx::BG + k];
+        if let Phase::Aligned(m) = &mut self.phase {
+            m.feedback(x);
         }
-        self.accel_bias_mps2.x += x[idx::BA];
-        self.accel_bias_mps2.y += x[idx::BA + 1];
     }
     fn closed_loop(&self) -> bool {
         true
+    }
+    fn take_prior(&mut self) -> Option<Vec<f64>> {
+        self.prior.take()
     }
 }

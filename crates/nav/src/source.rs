@@ -7,8 +7,19 @@ use dgkf_core::Epoch;
 use dgkf_reader::cdr::RosTransform;
 use dgkf_reader::Sample;
 
+/// How and when the heading was first found (software DG).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Alignment {
+    /// `yaw-bank` or `course`.
+    pub method: &'static str,
+    /// Time of the first epoch, ns.
+    pub time_ns: i64,
+    /// The heading's sigma then, deg.
+    pub heading_sigma_deg: f64,
+}
+
 /// What a source could not use or used beyond the epochs, counted for the report.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct SourceCounts {
     /// GNSS records before the first DG record.
     pub dropped_before_first_dg: usize,
@@ -20,6 +31,14 @@ pub struct SourceCounts {
     pub position_updates: usize,
     /// GNSS records rejected as outliers against the mechanisation.
     pub outliers_rejected: usize,
+    /// How the heading was found (software DG).
+    pub alignment: Option<Alignment>,
+    /// The yaw bank's smallest combined yaw sigma while the heading was not acquired, deg.
+    pub acquisition_best_sigma_deg: Option<f64>,
+    /// Levelled in motion (no rest before the vehicle moved).
+    pub levelled_in_motion: bool,
+    /// Rest periods found from the IMU (and GNSS): (start, end), ns.
+    pub rest_periods_ns: Vec<(i64, i64)>,
 }
 
 /// Turns samples into epochs.
@@ -40,4 +59,9 @@ pub trait EpochSource {
     }
     /// Applies the estimate as a correction (closed-loop sources).
     fn feedback(&mut self, _x: &[f64]) {}
+    /// The prior covariance for the filter's first epoch, when the source knows it better
+    /// than the model's `P0` (the software DG's yaw bank), N×N column-major. Taken once.
+    fn take_prior(&mut self) -> Option<Vec<f64>> {
+        None
+    }
 }
