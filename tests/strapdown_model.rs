@@ -53,6 +53,7 @@ fn injected_sensor_errors_grow_as_the_model_predicts() {
                 body_to_platform,
                 zero_rate: None,
                 levelled_attitude: None,
+                heading_aid: None,
             }),
             ..Default::default()
         };

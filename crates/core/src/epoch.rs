@@ -98,6 +98,16 @@ pub struct ZeroRate {
     pub sigma_radps: f64,
 }
 
+/// A heading measurement: the DG's heading reading minus an independent heading (the GNSS
+/// course, on a vehicle found to point where it moves), and its sigma.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HeadingAid {
+    /// Reading minus the aiding heading, rad.
+    pub residual_rad: f64,
+    /// One-sigma noise, rad.
+    pub sigma_rad: f64,
+}
+
 /// A strapdown platform (the software DG's): what the strapdown models read beyond the DG.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Platform {
@@ -109,6 +119,8 @@ pub struct Platform {
     /// (heading-corrected like the platform), which ties the initial tilt errors to the
     /// accelerometer biases.
     pub levelled_attitude: Option<Matrix3<f64>>,
+    /// A heading measurement from the GNSS course (non-holonomic vehicles, fast and straight).
+    pub heading_aid: Option<HeadingAid>,
 }
 
 /// One epoch.

@@ -20,6 +20,7 @@
 //! y3 = z-rate residual while stopped = bg_z  (zero-angular-rate update; masked otherwise)
 //! y4 = p_N,ins − p_N,gnss = dp_n     y5 = p_E,ins − p_E,gnss = dp_e  (masked without a
 //!                                                                     position measurement)
+//! y6 = heading reading − GNSS course = gamma  (non-holonomic vehicles only; masked otherwise)
 //! ```
 //!
 //! Gyro and accelerometer white noise enter as `−T C_nb n_g` and `C_nb n_a`, so their intensity
@@ -39,8 +40,9 @@ use crate::model::{Measurement, Model};
 /// Number of states.
 pub const N: usize = 12;
 /// Measurements per epoch: north and east velocity, zero-rate (masked when moving), north
-/// and east position (masked without a position measurement).
-pub const M: usize = 5;
+/// and east position (masked without a position measurement), heading from the GNSS course
+/// (masked but on a vehicle found to point where it moves, fast and straight).
+pub const M: usize = 6;
 
 /// State offsets.
 pub mod idx {
@@ -102,14 +104,19 @@ pub struct InsParams {
 }
 
 impl Default for InsParams {
-    /// A consumer MEMS IMU after levelling at rest and a GNSS-course heading.
+    /// A consumer MEMS IMU on a vibrating vehicle, after levelling at rest.
     fn default() -> Self {
         InsParams {
             gravity_mps2: Spherical::DEFAULT.gravity_mps2,
             earth_radius_m: Spherical::DEFAULT.radius_m,
             earth_rate_radps: Spherical::DEFAULT.rate_radps,
-            gyro_noise_rad_per_rt_s: [0.02 * DEG; 3],
-            accel_noise_mps_per_rt_s: 0.02,
+            // A MEMS IMU on a vehicle with motors or an engine: the per-sample scatter in motion
+            // is mostly vibration, which the mechanisation integrates as a random walk —
+            // about 1°/s and 0.7 m/s² per sample at 50 Hz on the real flight, 0.4–6°/s and
+            // 0.3–0.6 m/s² at 100 Hz on the real drive (docs/vehicles.md): 1°/s·√(0.02 s) =
+            // 0.15°/√s (9°/√h) and 0.7 m/s²·√(0.02 s) = 0.1 m/s/√s (6 m/s/√h).
+            gyro_noise_rad_per_rt_s: [0.15 * DEG; 3],
+            accel_noise_mps_per_rt_s: 0.1,
             gyro_bias_walk_radps_per_rt_s: 10.0 * DEG / 3600.0 / RT_H,
             accel_bias_walk_mps2_per_rt_s: 1e-4,
             initial_tilt_sigma_rad: 0.1 * DEG,
@@ -241,6 +248,7 @@ impl Model<N, M> for Ins {
                 body_to_platform: Matrix3::identity(),
                 zero_rate: None,
                 levelled_attitude: None,
+                heading_aid: None,
             }),
             ..Default::default()
         })
@@ -296,6 +304,13 @@ impl Model<N, M> for Ins {
             }
             None => ([0.0, 0.0], 1.0),
         };
+        let (heading, heading_var) = match e.platform.and_then(|p| p.heading_aid) {
+            Some(a) => {
+                h[(5, idx::GAMMA)] = 1.0;
+                (a.residual_rad, a.sigma_rad * a.sigma_rad)
+            }
+            None => (0.0, 1.0),
+        };
         Measurement {
             y: SVector::<f64, M>::from([
                 e.dg.velocity_mps - g.velocity_north_mps,
@@ -303,6 +318,7 @@ impl Model<N, M> for Ins {
                 zero_rate,
                 dp_n,
                 dp_e,
+                heading,
             ]),
             h,
             r: SMatrix::<f64, M, M>::from_diagonal(&SVector::<f64, M>::from([
@@ -311,6 +327,7 @@ impl Model<N, M> for Ins {
                 zero_rate_var,
                 position_var,
                 position_var,
+                heading_var,
             ])),
         }
     }
@@ -332,6 +349,7 @@ mod tests {
             body_to_platform: c,
             zero_rate: None,
             levelled_attitude: None,
+                heading_aid: None,
         });
         e
     }

@@ -61,6 +61,22 @@ pub const MOTION_GYRO_BIAS_SIGMA_RADPS: f64 = 0.5 * DEG;
 /// difference, on the simulated 10 Hz fixed-wing it matters (docs/vehicles.md).
 const TRAPEZOID_MIN_RATE_HZ: f64 = 40.0;
 
+/// Fast straight epochs compared before deciding whether the vehicle points where it moves.
+const NH_EPOCHS: usize = 40;
+/// It does when its heading and the GNSS course differ by less than this RMS over them, deg
+/// (a car: 0.3°; a multirotor flying sideways: tens of degrees; a fixed-wing: its crab).
+const NH_MAX_RMS_DEG: f64 = 5.0;
+
+/// Does the vehicle point where it moves (a car: non-holonomic)?
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum PointsWhereItMoves {
+    /// Not known yet: heading − course so far on fast straight epochs (count, sum of squares
+    /// deg²).
+    Unknown(usize, f64),
+    Yes,
+    No,
+}
+
 /// How the heading is first found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AlignmentMethod {
@@ -161,6 +177,9 @@ pub struct SoftwareDg {
     rest_since_ns: Option<i64>,
     /// The main filter's prior at its first epoch (the yaw bank's winner's), column-major.
     prior: Option<Vec<f64>>,
+    /// Found from the log: the GNSS course aids the heading only on a vehicle that points
+    /// where it moves.
+    points_where_it_moves: PointsWhereItMoves,
 }
 
 impl SoftwareDg {
@@ -186,6 +205,10 @@ impl SoftwareDg {
             course_rate_degps: None,
             rest_since_ns: None,
             prior: None,
+            points_where_it_moves: match settings.alignment {
+                AlignmentMethod::Course => PointsWhereItMoves::Yes,
+                AlignmentMethod::YawBank => PointsWhereItMoves::Unknown(0, 0.0),
+            },
         }
     }
 
@@ -272,6 +295,7 @@ impl SoftwareDg {
                     settings: &self.settings,
                     default_velocity_sigma_mps: self.default_velocity_sigma_mps,
                     last_imu_ns: Some(s.time_ns),
+                    course: None,
                 };
                 // Where the mechanisation is: no GNSS record to say otherwise.
                 let e = m.epoch(s.time_ns, m.nav(), None, &ctx);
@@ -348,10 +372,13 @@ impl SoftwareDg {
             _ => false,
         };
         self.course_rate_degps = course_rate;
-        let ctx = EpochContext {
+        let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
+        let fast_straight = speed > self.settings.align_speed_mps && steady;
+        let mut ctx = EpochContext {
             settings: &self.settings,
             default_velocity_sigma_mps: self.default_velocity_sigma_mps,
             last_imu_ns: self.previous.map(|p| p.0),
+            course: None,
         };
         match &mut self.phase {
             Phase::Levelling => {}
@@ -373,7 +400,6 @@ impl SoftwareDg {
             }
             Phase::Course(m) => {
                 m.sd.height_m = g.altitude_m;
-                let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
                 // The course is the heading only when driving straight: wait for speed and a
                 // steady course (while turning, course and heading differ by the sideslip).
                 if speed <= self.settings.align_speed_mps || !steady {
@@ -400,6 +426,34 @@ impl SoftwareDg {
             }
             Phase::Aligned(m) => {
                 m.sd.height_m = g.altitude_m;
+                if fast_straight {
+                    // Heading − course on fast straight epochs decides, once, whether the
+                    // course aids the heading; from then on it does on every such epoch, with
+                    // the course's own noise and a sideslip allowance.
+                    let d = heading_difference_deg(m.sd.heading_deg(), course);
+                    self.points_where_it_moves = match self.points_where_it_moves {
+                        PointsWhereItMoves::Unknown(n, sum) if n + 1 >= NH_EPOCHS => {
+                            if ((sum + d * d) / (n + 1) as f64).sqrt() <= NH_MAX_RMS_DEG {
+                                PointsWhereItMoves::Yes
+                            } else {
+                                PointsWhereItMoves::No
+                            }
+                        }
+                        PointsWhereItMoves::Unknown(n, sum) => {
+                            PointsWhereItMoves::Unknown(n + 1, sum + d * d)
+                        }
+                        decided => decided,
+                    };
+                    if self.points_where_it_moves == PointsWhereItMoves::Yes {
+                        let sigma_v = g
+                            .velocity_sigma_mps
+                            .unwrap_or(self.default_velocity_sigma_mps);
+                        ctx.course = Some((
+                            course,
+                            self.ins.params.initial_heading_sigma_rad.hypot(sigma_v / speed),
+                        ));
+                    }
+                }
                 if let Some(limit) = self.settings.outlier_velocity_mps {
                     // A GNSS velocity this far from the mechanisation, within a few seconds of
                     // the last measured epoch (so not after an outage, when the mechanisation

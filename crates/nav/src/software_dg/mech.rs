@@ -2,9 +2,10 @@
 //! back by the filter, the interval's accumulators, and the epoch it makes at a GNSS (or coast)
 //! time. The yaw bank runs several of these, one per heading hypothesis.
 
-use dgkf_core::units::ns_to_s;
+use dgkf_core::units::{heading_difference_deg, ns_to_s};
 use dgkf_core::{
-    DgReading, EastChannel, Epoch, GnssMeasurement, NavState, Platform, PositionResidual, ZeroRate,
+    DgReading, EastChannel, Epoch, GnssMeasurement, HeadingAid, NavState, Platform, PositionResidual,
+    ZeroRate,
 };
 use dgkf_filter::ins::idx;
 use dgkf_reader::GnssSample;
@@ -49,6 +50,8 @@ pub(super) struct EpochContext<'a> {
     pub default_velocity_sigma_mps: f64,
     /// Time of the last IMU sample, ns.
     pub last_imu_ns: Option<i64>,
+    /// The GNSS course as a heading measurement: (course deg, sigma rad).
+    pub course: Option<(f64, f64)>,
 }
 
 /// One mechanisation and its corrections.
@@ -222,6 +225,10 @@ impl Mech {
                     .levelled
                     .take()
                     .map(|q| q.to_rotation_matrix().into_inner()),
+                heading_aid: ctx.course.map(|(course_deg, sigma_rad)| HeadingAid {
+                    residual_rad: heading_difference_deg(sd.heading_deg(), course_deg).to_radians(),
+                    sigma_rad,
+                }),
             }),
             truth_heading_deg: None,
         };
