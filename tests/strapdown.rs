@@ -561,7 +561,7 @@ fn an_imu_log_that_never_moves_is_one_clear_error() {
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("still.mcap") && err.contains("never exceeded 5 m/s"),
+        err.contains("still.mcap") && err.contains("never moved"),
         "{err}"
     );
     assert_eq!(err.lines().count(), 1);

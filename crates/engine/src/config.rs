@@ -264,6 +264,10 @@ pub struct GnssSection {
     pub time_offset_s: f64,
     /// IMU logs: the GNSS antenna's position relative to the IMU in base_link (FLU), m.
     pub antenna_lever_arm_m: [f64; 3],
+    /// IMU logs: the GNSS velocity's latency (valid this long before its stamp), s; unset =
+    /// estimated from the log (docs/vehicles.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency_s: Option<f64>,
 }
 
 impl Default for GnssSection {
@@ -278,6 +282,7 @@ impl Default for GnssSection {
             position_sigma_max_m: d.position_sigma_max_m,
             time_offset_s: 0.0,
             antenna_lever_arm_m: [0.0; 3],
+            latency_s: None,
         }
     }
 }
@@ -358,6 +363,8 @@ pub struct Settings {
     pub imu_time_offset_ns: i64,
     /// Added to every GNSS timestamp (`[gnss] time_offset_s`), ns.
     pub gnss_time_offset_ns: i64,
+    /// IMU logs: the GNSS latency, s (None: estimated from the log).
+    pub gnss_latency_s: Option<f64>,
     /// The configuration these settings came from (written into the output's metadata).
     pub source: Config,
 }
@@ -740,6 +747,14 @@ impl Config {
             .map_err(invalid)?,
             gnss_time_offset_ns: offset_ns("[gnss] time_offset_s", self.gnss.time_offset_s)
                 .map_err(invalid)?,
+            gnss_latency_s: match self.gnss.latency_s {
+                Some(v) if !(0.0..=2.0).contains(&v) => {
+                    return Err(invalid(format!(
+                        "[gnss] latency_s must be within 0..2 s, got {v}"
+                    )))
+                }
+                v => v,
+            },
             source: self.clone(),
         })
     }

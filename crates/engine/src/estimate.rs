@@ -273,7 +273,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         else {
             return Err(ProcessError::NoEpochs {
                 path: self.path.to_path_buf(),
-                reason: no_epochs_reason(&self.gnss, self.settings, &counts),
+                reason: no_epochs_reason(&self.gnss, self.settings, &counts, epochs.closed_loop()),
             });
         };
         let accepted = self.gnss.epochs - self.gnss.rejected;
@@ -433,18 +433,25 @@ fn missing_roles(
 }
 
 /// Why a log with every channel gave no epoch.
-fn no_epochs_reason(gnss: &GnssReport, settings: &Settings, counts: &SourceCounts) -> String {
+fn no_epochs_reason(
+    gnss: &GnssReport,
+    settings: &Settings,
+    counts: &SourceCounts,
+    closed_loop: bool,
+) -> String {
     let sw = &settings.software;
     if let Some(best) = counts.acquisition_best_sigma_deg {
         format!(
             "the software DG never acquired the heading: the yaw bank's combined yaw sigma got down to {best:.1}° only, above the {:.1}° it needs — the vehicle never accelerated horizontally enough for its heading to show in the GNSS velocity (`[imu] alignment = \"course\"` takes the heading from the GNSS course instead, for a vehicle that points where it moves)",
             sw.bank.acquire_sigma_rad.to_degrees()
         )
-    } else if sw.alignment == AlignmentMethod::Course && counts.alignment.is_none() {
+    } else if closed_loop && sw.alignment == AlignmentMethod::Course {
         format!(
             "the GNSS speed never exceeded {} m/s ([imu] align_speed_mps) on a steady course, so the software DG never took its initial heading from the GNSS course",
             sw.align_speed_mps
         )
+    } else if closed_loop {
+        "the vehicle never moved: the IMU stayed at rest through the whole log (or no GNSS record came), and without a magnetometer the heading is found only from motion".to_string()
     } else {
         format!(
             "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",

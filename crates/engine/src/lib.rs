@@ -7,6 +7,8 @@ pub mod config;
 mod epochs;
 mod error;
 mod estimate;
+pub mod latency;
+pub mod noise;
 pub mod observability;
 mod process;
 mod progress;

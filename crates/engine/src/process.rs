@@ -135,7 +135,20 @@ pub fn process(
             )),
         )
     };
-    let (report, mcap) = kind.visit(
+    // The software DG's accelerometer noise and GNSS latency, from the log unless configured.
+    let measured;
+    let (settings, noise, latency) = if strapdown {
+        let noise = crate::noise::accel_noise(input, settings)?;
+        let mut s = settings.clone();
+        s.ins.accel_noise_mps_per_rt_s = noise.accel_noise_mps_rt_h / dgkf_core::units::RT_H;
+        let latency = crate::latency::latency(input, &s)?;
+        s.gnss_time_offset_ns -= dgkf_core::units::s_to_ns(latency.latency_s);
+        measured = s;
+        (&measured, Some(noise), Some(latency))
+    } else {
+        (settings, None, None)
+    };
+    let (mut report, mcap) = kind.visit(
         &settings.model_params(),
         Run {
             source,
@@ -146,6 +159,8 @@ pub fn process(
             options,
         },
     )?;
+    report.gnss.latency = latency;
+    report.imu_noise = noise;
     commit_together(output, mcap, &report, report_file)?;
     Ok(report)
 }

@@ -72,6 +72,9 @@ pub struct GnssReport {
     /// The `--gnss-outage` windows, `[start s, duration s]` from the first GNSS record.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub outages_s: Vec<[f64; 2]>,
+    /// IMU logs: the GNSS velocity latency applied, s, and how it was found.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency: Option<crate::latency::LatencyEstimate>,
 }
 
 /// Per-channel counts in the report.
@@ -325,6 +328,9 @@ pub struct Report {
     /// `[start, end]`, s (sensor time; software DG).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub rest_periods_s: Vec<[f64; 2]>,
+    /// IMU logs: the accelerometer noise used and where it came from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub imu_noise: Option<crate::noise::AccelNoise>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
 }
@@ -429,6 +435,7 @@ impl Report {
                 .iter()
                 .map(|&(a, b)| [ns_to_s(a), ns_to_s(b)])
                 .collect(),
+            imu_noise: None,
             peak_rss_kb: peak_rss_kb(),
         }
     }

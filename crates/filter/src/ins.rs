@@ -104,19 +104,15 @@ pub struct InsParams {
 }
 
 impl Default for InsParams {
-    /// A consumer MEMS IMU on a vibrating vehicle, after levelling at rest.
+    /// A consumer MEMS IMU after levelling at rest.
     fn default() -> Self {
         InsParams {
             gravity_mps2: Spherical::DEFAULT.gravity_mps2,
             earth_radius_m: Spherical::DEFAULT.radius_m,
             earth_rate_radps: Spherical::DEFAULT.rate_radps,
-            // A MEMS IMU on a vehicle with motors or an engine: the per-sample scatter in motion
-            // is mostly vibration, which the mechanisation integrates as a random walk —
-            // about 1°/s and 0.7 m/s² per sample at 50 Hz on the real flight, 0.4–6°/s and
-            // 0.3–0.6 m/s² at 100 Hz on the real drive (docs/vehicles.md): 1°/s·√(0.02 s) =
-            // 0.15°/√s (9°/√h) and 0.7 m/s²·√(0.02 s) = 0.1 m/s/√s (6 m/s/√h).
-            gyro_noise_rad_per_rt_s: [0.15 * DEG; 3],
-            accel_noise_mps_per_rt_s: 0.1,
+            gyro_noise_rad_per_rt_s: [0.02 * DEG; 3],
+            // The floor: the log's own specific-force scatter raises it (`dgkf_nav::scatter`).
+            accel_noise_mps_per_rt_s: 0.02,
             gyro_bias_walk_radps_per_rt_s: 10.0 * DEG / 3600.0 / RT_H,
             accel_bias_walk_mps2_per_rt_s: 1e-4,
             initial_tilt_sigma_rad: 0.1 * DEG,

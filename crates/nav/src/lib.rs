@@ -18,6 +18,7 @@
 pub mod assembler;
 pub mod mounting;
 pub mod rest;
+pub mod scatter;
 pub mod software_dg;
 pub mod source;
 pub mod strapdown;

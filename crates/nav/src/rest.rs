@@ -107,16 +107,37 @@ impl RestDetector {
                 g <= self.settings.gyro_std_max_radps && a <= self.settings.accel_std_max_mps2
             });
         let rate = self.mean().map_or_else(Vector3::zeros, |(w, _)| w);
+        let max_change = self.settings.rate_change_max_radps;
+        // The mean rate must hold still within the window (its two halves agree) and since
+        // the rest began.
+        // The halves' means differ by their noise too: σ √(4/n) for n samples.
+        let noise = self.scatter().map_or(0.0, |(g, _)| {
+            3.0 * g * (4.0 / self.window.len().max(1) as f64).sqrt()
+        });
         let quiet = calm
-            && self.rest_rate.is_none_or(|r| {
-                (rate - r).norm() <= self.settings.rate_change_max_radps
-            });
+            && self.halves_agree(max_change + noise)
+            && self.rest_rate.is_none_or(|r| (rate - r).norm() <= max_change);
         self.rest_rate = if quiet {
             self.rest_rate.or(Some(rate))
         } else {
             None
         };
         quiet
+    }
+
+    /// Do the mean rates of the window's two halves differ by less than `max_radps`?
+    fn halves_agree(&self, max_radps: f64) -> bool {
+        let half = self.window.len() / 2;
+        if half == 0 {
+            return false;
+        }
+        let mean = |it: &mut dyn Iterator<Item = &(i64, Vector3<f64>, Vector3<f64>)>| {
+            let (sum, n) = it.fold((Vector3::zeros(), 0usize), |(s, n), x| (s + x.1, n + 1));
+            sum / n as f64
+        };
+        let first = mean(&mut self.window.iter().take(half));
+        let second = mean(&mut self.window.iter().skip(half));
+        (first - second).norm() <= max_radps
     }
 
     /// Does the window span its whole length?

@@ -1,0 +1,174 @@
+//! The GNSS velocity latency, found from the log itself (issue 13): a receiver's velocity is
+//! valid some 0.1–0.3 s before its stamp (its filtering and the serial link), and a strapdown
+//! filter that compares it with the mechanised velocity at the stamp sees every acceleration
+//! as a velocity error — worth 0.5–1.6° of heading on the issue's flights.
+//!
+//! The latency that explains the log best is the one whose innovations are smallest in the
+//! filter's own terms: forward-only probe runs of the software DG over the first
+//! [`PROBE_SPAN_S`] of the log, with the GNSS records moved back by each latency of
+//! [`LAGS_S`], give a mean NIS each; the estimate is the minimum of the parabola through the
+//! best lag and its neighbours (the grid's edge when the minimum is there). `[gnss] latency_s`
+//! fixes it instead.
+
+use std::path::Path;
+
+use dgkf_core::units::{ns_to_s, s_to_ns};
+use dgkf_filter::ins::{Ins, M, N};
+use dgkf_filter::model::ForwardFilter;
+use dgkf_nav::{EpochSource, SoftwareDg};
+use dgkf_reader::{McapSource, SampleStream, StreamOptions};
+use nalgebra::SMatrix;
+use serde::Serialize;
+
+use crate::config::Settings;
+use crate::error::ProcessError;
+
+/// The latencies tried, s.
+pub const LAGS_S: [f64; 11] = [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5];
+/// Each probe runs over this much of the log after its first epoch, s.
+pub const PROBE_SPAN_S: f64 = 600.0;
+/// The probes' NIS counts from this long after the last of them acquired its heading, s.
+const SETTLE_S: f64 = 10.0;
+
+/// The estimate and what it rests on.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LatencyEstimate {
+    /// The latency applied, s (GNSS records moved back by it).
+    pub latency_s: f64,
+    /// `estimated` (from the probes) or `config` (`[gnss] latency_s`).
+    pub source: &'static str,
+    /// Mean NIS of each probe: `[latency s, NIS]` (empty when fixed by config).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub nis_by_latency: Vec<[f64; 2]>,
+}
+
+/// The latency for a software-DG run: `[gnss] latency_s` when set, else estimated.
+pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstimate, ProcessError> {
+    if let Some(latency_s) = settings.gnss_latency_s {
+        return Ok(LatencyEstimate {
+            latency_s,
+            source: "config",
+            nis_by_latency: Vec::new(),
+        });
+    }
+    let probes: Vec<Result<Vec<(i64, f64)>, ProcessError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = LAGS_S
+            .iter()
+            .map(|&lag| scope.spawn(move || probe(input, settings, lag)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or(Ok(Vec::new())))
+            .collect()
+    });
+    let probes = probes.into_iter().collect::<Result<Vec<_>, _>>()?;
+    // The probes acquire their heading at slightly different times: each is weighed over the
+    // span they all cover, from SETTLE_S after the last one's start.
+    let start = probes.iter().filter_map(|p| p.first().map(|x| x.0)).max();
+    let end = probes.iter().filter_map(|p| p.last().map(|x| x.0)).min();
+    let mut nis = Vec::new();
+    if let (Some(start), Some(end)) = (start, end) {
+        let from = start + s_to_ns(SETTLE_S);
+        for (lag, p) in LAGS_S.iter().zip(&probes) {
+            let v: Vec<f64> = p
+                .iter()
+                .filter(|x| x.0 >= from && x.0 <= end)
+                .map(|x| x.1)
+                .collect();
+            if !v.is_empty() {
+                nis.push([*lag, v.iter().sum::<f64>() / v.len() as f64]);
+            }
+        }
+    }
+    Ok(LatencyEstimate {
+        latency_s: minimum(&nis).unwrap_or(0.0),
+        source: "estimated",
+        nis_by_latency: nis,
+    })
+}
+
+/// The minimum of the parabola through the best point and its neighbours (the best point
+/// itself at the grid's edge or when the three do not curve upwards).
+fn minimum(points: &[[f64; 2]]) -> Option<f64> {
+    let k = (0..points.len()).min_by(|&a, &b| points[a][1].total_cmp(&points[b][1]))?;
+    if k == 0 || k + 1 == points.len() {
+        return Some(points[k][0]);
+    }
+    let ([x0, y0], [x1, y1], [x2, y2]) = (points[k - 1], points[k], points[k + 1]);
+    // Vertex of the parabola through three points.
+    let d = (x0 - x1) * (x0 - x2) * (x1 - x2);
+    let a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / d;
+    let b = (x2 * x2 * (y0 - y1) + x1 * x1 * (y2 - y0) + x0 * x0 * (y1 - y2)) / d;
+    if a > 0.0 && a.is_finite() {
+        Some((-b / (2.0 * a)).clamp(x0, x2))
+    } else {
+        Some(x1)
+    }
+}
+
+/// A forward-only run of the software DG with the GNSS records moved back by `lag_s`: the NIS
+/// of its updates with their (unmoved) times (empty: none, or the filter failed — the real run
+/// will say why).
+fn probe(input: &Path, settings: &Settings, lag_s: f64) -> Result<Vec<(i64, f64)>, ProcessError> {
+    let mut stream = SampleStream::new(
+        McapSource::open(input)?,
+        StreamOptions {
+            topics: settings.topics.clone(),
+            imu_time_offset_ns: settings.imu_time_offset_ns,
+            gnss_time_offset_ns: settings.gnss_time_offset_ns - s_to_ns(lag_s),
+            ..Default::default()
+        },
+    );
+    let ins = Ins {
+        params: settings.ins,
+    };
+    let mut source = SoftwareDg::new(settings.software, ins, settings.default_velocity_sigma_mps);
+    let mut kf = ForwardFilter::<Ins, N, M>::new(&ins, None);
+    let (mut transforms, mut first_ns) = (0, None);
+    let mut nis = Vec::new();
+    let lag_ns = s_to_ns(lag_s);
+    // Bad records are the real run's business (skipped or, with --strict, an error).
+    while let Some(sample) = stream.next_sample() {
+        let Ok(sample) = sample else { continue };
+        if stream.transforms().len() != transforms {
+            transforms = stream.transforms().len();
+            source.transforms(stream.transforms());
+        }
+        source.push(&sample);
+        while let Some(e) = source.pop() {
+            let first = *first_ns.get_or_insert(e.time_ns);
+            if first == e.time_ns {
+                if let Some(p) = source.take_prior().filter(|p| p.len() == N * N) {
+                    kf.set_initial_covariance(SMatrix::<f64, N, N>::from_column_slice(&p));
+                }
+            }
+            let Ok(step) = kf.step(&e) else {
+                return Ok(Vec::new());
+            };
+            source.feedback(kf.take_state().as_slice());
+            if let Some(u) = step.update {
+                nis.push((e.time_ns + lag_ns, u.nis));
+            }
+            if ns_to_s(e.time_ns - first) > PROBE_SPAN_S {
+                return Ok(nis);
+            }
+        }
+    }
+    Ok(nis)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_parabola_finds_a_minimum_between_grid_points() {
+        let f = |x: f64| [x, 2.0 + 3.0 * (x - 0.23) * (x - 0.23)];
+        let pts: Vec<[f64; 2]> = LAGS_S.iter().map(|&x| f(x)).collect();
+        assert!((minimum(&pts).unwrap() - 0.23).abs() < 1e-9);
+        // At the edge: the edge.
+        let pts: Vec<[f64; 2]> = LAGS_S.iter().map(|&x| [x, x]).collect();
+        assert_eq!(minimum(&pts), Some(0.0));
+        assert_eq!(minimum(&[]), None);
+    }
+}
