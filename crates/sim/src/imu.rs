@@ -8,9 +8,11 @@
 //! `f^b = C_bn (v̇^n + (2 ω_ie^n + ω_en^n) × v^n − g^n)` on base_link (FLU), rotated into the
 //! IMU's frame by the mounting, plus the sensor errors.
 
+mod built_in;
 mod scenario;
+mod vehicle;
 
-pub use scenario::{ImuScenario, Leg, Motion, IMU_BUILT_IN};
+pub use scenario::{Gait, ImuScenario, Leg, Motion, Vehicle, IMU_BUILT_IN};
 
 use std::path::Path;
 

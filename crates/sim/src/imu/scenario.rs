@@ -6,22 +6,79 @@ use serde::{Deserialize, Serialize};
 
 use crate::SimError;
 
-/// One leg of the drive: for `duration_s`, accelerate at `accel_mps2` (along the path), turn at
-/// `yaw_rate_deg_s` (positive clockwise, i.e. to the right) and pitch at `pitch_rate_deg_s`.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+/// One leg of the motion. A car (`vehicle = "car"`, the default) uses `accel_mps2`,
+/// `yaw_rate_deg_s` and `pitch_rate_deg_s`: for `duration_s` it accelerates along the path, turns
+/// and pitches at those constant rates. The other vehicles (docs/vehicles.md) use the fields
+/// marked with their names; their changes follow the raised-cosine ramp
+/// `s(u) = u − sin(2πu)/(2π)` over the leg (zero rate at both ends, so accelerations and
+/// attitudes are continuous).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Leg {
     /// Length of the leg, s.
     pub duration_s: f64,
-    /// Acceleration along the path, m/s² (speed is clamped at 0).
+    /// Car: acceleration along the path, m/s² (speed is clamped at 0).
     #[serde(default)]
     pub accel_mps2: f64,
-    /// Heading rate, deg/s, positive clockwise (a right turn).
+    /// Car: heading rate; multirotor: body yaw rate; walker: course rate (constant over the
+    /// leg). Deg/s, positive clockwise (a right turn).
     #[serde(default)]
     pub yaw_rate_deg_s: f64,
-    /// Pitch rate, deg/s, positive nose up.
+    /// Car: pitch rate, deg/s, positive nose up.
     #[serde(default)]
     pub pitch_rate_deg_s: f64,
+    /// Multirotor: body yaw change; walker: course change over the leg (raised cosine, on top
+    /// of `yaw_rate_deg_s`). Deg, positive clockwise.
+    #[serde(default)]
+    pub yaw_change_deg: f64,
+    /// Multirotor: velocity change over the leg, ENU, m/s (raised cosine: the acceleration
+    /// `2 sin²(πu) Δv/T` peaks at 2Δv/T mid-leg).
+    #[serde(default)]
+    pub velocity_change_enu_mps: [f64; 3],
+    /// Fixed-wing: airspeed change; walker: walking speed change over the leg, m/s (raised
+    /// cosine).
+    #[serde(default)]
+    pub speed_change_mps: f64,
+    /// Fixed-wing: bank at the end of the leg, deg, positive right wing down (a right turn):
+    /// the turn rate ramps (raised cosine) from the last leg's to `g·tan(bank)/airspeed`, and
+    /// the bank follows the coordinated-turn law `tan(bank) = airspeed·turn rate/g`.
+    #[serde(default)]
+    pub bank_deg: f64,
+}
+
+/// What carries the IMU: how its attitude follows its motion (docs/vehicles.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Vehicle {
+    /// Body along the velocity, pitched by the legs (the drive).
+    #[default]
+    Car,
+    /// Body yaw free of the velocity; thrust along body z, so the body tilts with the
+    /// horizontal acceleration (`tan tilt = a_h/(g + a_up)`).
+    Multirotor,
+    /// Body along the air velocity (velocity − wind: crab), level, banked in coordinated turns.
+    FixedWing,
+    /// Body along the course plus a gait's yaw and roll sway; bounce and surge on the velocity.
+    Walker,
+}
+
+/// A walker's gait: oscillations of the given amplitudes at `speed_mps`, scaled by the walking
+/// speed / `speed_mps` (none when standing).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gait {
+    /// Step frequency, Hz: bounce and surge; the sway goes at half of it (once a stride).
+    pub step_hz: f64,
+    /// The walking speed at which the amplitudes hold, m/s.
+    pub speed_mps: f64,
+    /// Vertical bounce amplitude, m (height `± bounce_m`).
+    pub bounce_m: f64,
+    /// Fore-aft speed oscillation amplitude, m/s.
+    pub surge_mps: f64,
+    /// Body yaw sway amplitude, deg.
+    pub yaw_sway_deg: f64,
+    /// Body roll sway amplitude, deg.
+    pub roll_sway_deg: f64,
 }
 
 /// An IMU-log scenario (TOML; every key optional).
@@ -38,7 +95,17 @@ pub struct ImuScenario {
     pub height_m: f64,
     /// Initial heading of base_link, deg clockwise from north.
     pub heading_deg: f64,
-    /// The drive, leg after leg.
+    /// What carries the IMU (`car`, `multirotor`, `fixed-wing`, `walker`).
+    pub vehicle: Vehicle,
+    /// Multirotor: velocity at the start, ENU, m/s.
+    pub initial_velocity_enu_mps: [f64; 3],
+    /// Fixed-wing: airspeed at the start; walker: walking speed at the start, m/s.
+    pub initial_speed_mps: f64,
+    /// Fixed-wing: the steady wind (the air's velocity), east and north, m/s.
+    pub wind_en_mps: [f64; 2],
+    /// Walker: the gait.
+    pub gait: Gait,
+    /// The motion, leg after leg.
     pub legs: Vec<Leg>,
     /// IMU rate, Hz.
     pub imu_rate_hz: f64,
@@ -84,6 +151,7 @@ impl Default for ImuScenario {
             accel_mps2,
             yaw_rate_deg_s,
             pitch_rate_deg_s,
+            ..Leg::default()
         };
         ImuScenario {
             encoding: "json".into(),
@@ -91,6 +159,11 @@ impl Default for ImuScenario {
             longitude_deg: -105.147,
             height_m: 1600.0,
             heading_deg: 30.0,
+            vehicle: Vehicle::Car,
+            initial_velocity_enu_mps: [0.0; 3],
+            initial_speed_mps: 0.0,
+            wind_en_mps: [0.0; 2],
+            gait: Gait::default(),
             legs: vec![
                 leg(20.0, 0.0, 0.0, 0.0),   // at rest: levelling
                 leg(10.0, 1.2, 0.0, 0.0),   // to 12 m/s
@@ -163,9 +236,19 @@ impl ImuScenario {
         self.legs.iter().map(|l| l.duration_s).sum()
     }
 
-    /// The true motion at `t` (s from the start): speed, heading and pitch integrated leg by leg
-    /// (each piecewise linear in time).
+    /// The true motion at `t` (s from the start), by the vehicle's kind.
     pub fn motion(&self, t: f64) -> Motion {
+        match self.vehicle {
+            Vehicle::Car => self.car_motion(t),
+            Vehicle::Multirotor => super::vehicle::multirotor(self, t),
+            Vehicle::FixedWing => super::vehicle::fixed_wing(self, t),
+            Vehicle::Walker => super::vehicle::walker(self, t),
+        }
+    }
+
+    /// A car's motion at `t`: speed, heading and pitch integrated leg by leg (each piecewise
+    /// linear in time), the body along the velocity.
+    fn car_motion(&self, t: f64) -> Motion {
         let (mut speed, mut heading, mut pitch) = (0.0f64, self.heading_deg.to_radians(), 0.0f64);
         let (mut accel, mut yaw_rate, mut pitch_rate) = (0.0, 0.0, 0.0);
         let mut start = 0.0;
@@ -241,7 +324,7 @@ impl ImuScenario {
         if self.duration_s() * self.imu_rate_hz > 5e7 {
             return Err("too many IMU records (duration × rate > 5e7)".into());
         }
-        Ok(())
+        super::vehicle::validate(self)
     }
 
     /// Parses a TOML scenario file's text.
@@ -258,8 +341,15 @@ impl ImuScenario {
     }
 }
 
-/// Built-in IMU-log scenarios: `imu-drive` (native JSON) and `imu-drive-ros` (ROS 2 CDR).
-pub const IMU_BUILT_IN: [&str; 2] = ["imu-drive", "imu-drive-ros"];
+/// Built-in IMU-log scenarios: `imu-drive` (native JSON) and `imu-drive-ros` (ROS 2 CDR), and
+/// the vehicles of docs/vehicles.md (ROS 2 CDR): `multirotor`, `fixed-wing`, `walker`.
+pub const IMU_BUILT_IN: [&str; 5] = [
+    "imu-drive",
+    "imu-drive-ros",
+    "multirotor",
+    "fixed-wing",
+    "walker",
+];
 
 impl ImuScenario {
     /// A built-in IMU scenario by name.
@@ -270,6 +360,9 @@ impl ImuScenario {
                 encoding: "ros2".into(),
                 ..ImuScenario::default()
             }),
+            "multirotor" => Some(super::built_in::multirotor()),
+            "fixed-wing" => Some(super::built_in::fixed_wing()),
+            "walker" => Some(super::built_in::walker()),
             _ => None,
         }
     }
@@ -286,14 +379,17 @@ impl ImuScenario {
 mod tests {
     use super::*;
 
-    /// data/scenarios/imu-drive.toml is the built-in `imu-drive`, key for key.
+    /// data/scenarios/NAME.toml is the built-in `NAME`, key for key (imu-drive and the
+    /// vehicles).
     #[test]
     fn the_scenario_file_is_the_built_in() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../data/scenarios/imu-drive.toml");
-        let text = std::fs::read_to_string(&path).unwrap();
-        assert!(ImuScenario::is_imu_toml(&text));
-        let from_file = ImuScenario::from_toml(&text, "imu-drive.toml").unwrap();
-        assert_eq!(from_file, ImuScenario::built_in("imu-drive").unwrap());
+        for name in ["imu-drive", "multirotor", "fixed-wing", "walker"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("../../data/scenarios/{name}.toml"));
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert!(ImuScenario::is_imu_toml(&text), "{name}");
+            let from_file = ImuScenario::from_toml(&text, name).unwrap();
+            assert_eq!(from_file, ImuScenario::built_in(name).unwrap(), "{name}");
+        }
     }
 }
