@@ -11,6 +11,8 @@
 mod built_in;
 mod scenario;
 mod vehicle;
+#[cfg(test)]
+mod vehicle_tests;
 
 pub use scenario::{Gait, ImuScenario, Leg, Motion, Vehicle, IMU_BUILT_IN};
 
