@@ -375,3 +375,37 @@ fn walker_walks_with_a_gait_and_a_jittery_gnss_course() {
     );
 }
 
+/// A key that the scenario's vehicle does not read is an error naming it and its vehicles; a
+/// fixed-wing too slow to fly and a walker walking backwards are refused.
+#[test]
+fn keys_of_another_vehicle_are_refused() {
+    let bad = |text: &str| {
+        ImuScenario::from_toml(text, "x.toml")
+            .unwrap_err()
+            .to_string()
+    };
+    let leg = "[[legs]]\nduration_s = 5.0\n";
+    let e = bad(&format!("{leg}bank_deg = 20.0\n"));
+    assert!(
+        e.contains("legs[0]: bank_deg") && e.contains("\"car\"") && e.contains("fixed-wing"),
+        "{e}"
+    );
+    let e = bad(&format!(
+        "vehicle = \"multirotor\"\n{leg}accel_mps2 = 1.0\n"
+    ));
+    assert!(e.contains("accel_mps2") && e.contains("for car"), "{e}");
+    let e = bad(&format!(
+        "vehicle = \"walker\"\nwind_en_mps = [1.0, 0.0]\n{leg}"
+    ));
+    assert!(e.contains("wind_en_mps"), "{e}");
+    let e = bad(&format!(
+        "vehicle = \"fixed-wing\"\ninitial_speed_mps = 20.0\n{leg}speed_change_mps = -17.0\n"
+    ));
+    assert!(e.contains("airspeed"), "{e}");
+    let e = bad(&format!(
+        "vehicle = \"walker\"\n[gait]\nstep_hz = 2.0\nspeed_mps = 1.0\nsurge_mps = 1.5\n{leg}"
+    ));
+    assert!(e.contains("surge_mps"), "{e}");
+    let e = bad(&format!("vehicle = \"plane\"\n{leg}"));
+    assert!(e.contains("unknown variant"), "{e}");
+}
