@@ -5,10 +5,10 @@
 #
 #   scripts/identity.sh > /tmp/now.sha256 && diff scripts/identity.sha256 /tmp/now.sha256
 #
-# scripts/identity.sha256 holds the hashes recorded before the architecture change (plus, since
-# issue 13, those of the multirotor, fixed-wing and walker scenarios, added unchanged). Paths inside
-# the outputs are relative (the script runs from a fixed temporary directory name), so the hashes
-# do not depend on where the checkout is.
+# scripts/identity.sha256 holds the hashes recorded before the architecture change, plus (since
+# issue 13, the earlier lines unchanged) those of the multirotor, fixed-wing and walker scenarios.
+# Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
+# so the hashes do not depend on where the checkout is.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 shared="$root/../shared"
