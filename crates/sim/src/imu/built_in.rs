@@ -87,7 +87,7 @@ fn fly(duration_s: f64, speed_change_mps: f64, bank_deg: f64) -> Leg {
 
 /// `fixed-wing`: 290 s of level flight in a 5 m/s wind from the west, in a racetrack of north and
 /// south legs (crosswind: crab 11.8–17.4°) at airspeeds of 16–24 m/s, joined by 180° turns
-/// banked 30°, −25°, 35° and a 360° turn banked −25° (turn rates 8–16°/s, 3 s roll-in and
+/// banked 30°, −25°, 35° and a 360° turn banked −25° (turn rates 14.6–16.4°/s, 3 s roll-in and
 /// roll-out); no rest. A 10 Hz IMU (instantaneous samples) with gyro biases of 120–240 deg/h;
 /// GNSS at 5 Hz (velocity σ 0.1 m/s, position σ 1.5 m).
 pub(super) fn fixed_wing() -> ImuScenario {
