@@ -2,7 +2,8 @@
 //! Earth, an IMU of a consumer MEMS grade mounted like the real drive's, and an RTK-class GNSS
 //! receiver, written as native JSON (`dgkf.Imu`, `dgkf.GnssVelocity`) or as ROS 2 CDR
 //! (`sensor_msgs/msg/Imu`, `NavSatFix`, `TwistWithCovarianceStamped` in ENU, `/tf_static`),
-//! with `/truth` (true heading of base_link) either way.
+//! with `/truth` (true heading of base_link) either way. Besides the car, the vehicles whose
+//! body yaw is not the course — multirotor, fixed-wing, walker (`vehicle.rs`, docs/vehicles.md).
 //!
 //! The IMU readings are the exact kinematics: `ω_ib^b = ω_nb^b + C_bn (ω_ie^n + ω_en^n)` and
 //! `f^b = C_bn (v̇^n + (2 ω_ie^n + ω_en^n) × v^n − g^n)` on base_link (FLU), rotated into the
