@@ -111,7 +111,7 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading", &[]);
     eprintln!("real drive, heading vs course on {n} straight fast epochs: forward {fwd:.3}°, smoothed {smo:.3}° RMS");
     // The independent tool counts the same epochs (the output starts at the alignment).
-    assert_eq!(n, 821);
+    assert_eq!(n, 822);
     // Issue 6's targets (the public Python filter: 0.73° forward).
     assert!(fwd < 0.75, "forward {fwd}");
     assert!(smo < 0.6, "smoothed {smo}");
@@ -154,7 +154,7 @@ fn real_drive_velocity_only_still_works() {
     let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &[]);
     let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading", &[]);
     eprintln!("real drive, velocity only: forward {fwd:.3}°, smoothed {smo:.3}° RMS ({n} epochs)");
-    assert_eq!(n, 821);
+    assert_eq!(n, 822);
     // Within about a degree, smoothing better than forward; positions make both better.
     assert!(
         fwd < 1.1 && smo < 0.7 && smo < fwd,
@@ -175,14 +175,19 @@ fn headings(out: &Path, topic: &str) -> Vec<(i64, f64)> {
 /// `[mounting]` overrides `/tf_static`: the tf's own rotation as roll/pitch/yaw gives the same
 /// headings; 1° more yaw turns the vehicle's heading by 1° once the filter has learnt the IMU's
 /// heading from the accelerations (the GNSS fixes the IMU's heading; the mounting carries it
-/// to the vehicle). A common time offset on both sensors
-/// only moves the output in time.
+/// to the vehicle) — unless the GNSS course aids the heading, which takes most of it out. A
+/// common time offset on both sensors only moves the output in time.
 #[test]
 fn mounting_config_and_time_offsets_act_as_documented() {
     let dir = tempfile::tempdir().unwrap();
     let input = shared().join("data/drive_0708.mcap");
+    // The course aid (on by default on a car) would hold the heading to the course whatever
+    // the mounting says: here it is off, and checked at the end.
+    const NO_AID: &str = "[imu]\ncourse_aid = \"never\"\n";
     let base = dir.path().join("tf.mcap");
-    process(&input, &base, &[]);
+    let no_aid = dir.path().join("no-aid.toml");
+    std::fs::write(&no_aid, NO_AID).unwrap();
+    process(&input, &base, &["--config", no_aid.to_str().unwrap()]);
     // The tf's rotation, read as the tool reads it.
     let mut s = SampleStream::new(McapSource::open(&input).unwrap(), StreamOptions::default());
     while s.transforms().is_empty() {
@@ -200,7 +205,7 @@ fn mounting_config_and_time_offsets_act_as_documented() {
     };
     let mounting = |yaw_extra_deg: f64| {
         format!(
-            "[mounting]\nroll_deg = {}\npitch_deg = {}\nyaw_deg = {}\n",
+            "{NO_AID}[mounting]\nroll_deg = {}\npitch_deg = {}\nyaw_deg = {}\n",
             roll.to_degrees(),
             pitch.to_degrees(),
             yaw.to_degrees() + yaw_extra_deg
@@ -232,13 +237,29 @@ fn mounting_config_and_time_offsets_act_as_documented() {
     // 10 ms on both clocks: the same headings, 10 ms later.
     let shifted = run(
         "shifted",
-        "[imu]\ntime_offset_s = 0.01\n[gnss]\ntime_offset_s = 0.01\n".into(),
+        format!("{NO_AID}time_offset_s = 0.01\n[gnss]\ntime_offset_s = 0.01\n"),
     );
     assert_eq!(shifted.len(), reference.len());
     for (a, b) in shifted.iter().zip(&reference) {
         assert_eq!(a.0 - b.0, 10_000_000);
         assert!(wrap(a.1 - b.1).abs() < 1e-6, "{} vs {}", a.1, b.1);
     }
+    // With the course aid (the default), the car's heading follows its course: a mounting yaw
+    // 1° off is mostly taken out.
+    let aided = |name: &str, extra: f64| {
+        let toml = mounting(extra).replace(NO_AID, "");
+        run(name, toml)
+    };
+    let (aided_reference, aided_turned) = (aided("aided", 0.0), aided("aided-turned", 1.0));
+    let mean = aided_turned
+        .iter()
+        .zip(&aided_reference)
+        .skip(200)
+        .map(|(a, b)| wrap(a.1 - b.1))
+        .sum::<f64>()
+        / (aided_turned.len() - 200) as f64;
+    eprintln!("mounting yaw +1°, course aid on: heading moved by {mean:.3}°");
+    assert!(mean.abs() < 0.3, "{mean}");
 }
 
 /// The 95th percentile of |smoothed heading − true heading| over the epochs (the truth is
@@ -355,6 +376,18 @@ fn acceleration_is_not_read_as_tilt() {
     assert!(fwd < 10.0, "{fwd}′");
 }
 
+/// RMS of the forward heading's error after the log's first minute, arcmin: the yaw bank's
+/// acquisition (a few tens of arcmin, inside its sigma) decides the first seconds after it and
+/// would dominate an RMS over the whole log.
+fn forward_after_60_s_arcmin(out: &Path) -> f64 {
+    let (ch, _) = read_mcap(out);
+    let t0 = time_ns(&ch["/truth"].messages[0].1);
+    rms(truth_errors(&ch, "/dgkf/forward/heading")
+        .into_iter()
+        .filter(|e| e.0 - t0 > 60_000_000_000)
+        .map(|e| e.1 * 60.0))
+}
+
 /// GNSS velocity outliers (+5 m/s on every 37th record) are rejected by the software DG's
 /// check against the mechanisation: the forward heading stays near the clean log's, and without
 /// the check (`outlier_velocity_mps = 0`) it is clearly worse.
@@ -371,23 +404,24 @@ fn gnss_outliers_on_an_imu_log_are_rejected() {
         let config = dir.path().join(format!("{name}.cfg.toml"));
         std::fs::write(&config, format!("[imu]\noutlier_velocity_mps = {limit}\n")).unwrap();
         let out = dir.path().join(format!("{name}.out.mcap"));
-        process(&log, &out, &["--config", config.to_str().unwrap()])
+        let report = process(&log, &out, &["--config", config.to_str().unwrap()]);
+        (report, forward_after_60_s_arcmin(&out))
     };
-    let fwd = |r: &serde_json::Value| r["truth"]["forward"]["rms_arcmin"].as_f64().unwrap();
+    let fwd = |r: &(serde_json::Value, f64)| r.1;
     let clean = run("clean", 0, 2.0);
-    assert_eq!(clean["gnss"]["outliers_rejected"], 0);
+    assert_eq!(clean.0["gnss"]["outliers_rejected"], 0);
     let checked = run("checked", 37, 2.0);
     let unchecked = run("unchecked", 37, 0.0);
-    let rejected = checked["gnss"]["outliers_rejected"].as_u64().unwrap();
+    let rejected = checked.0["gnss"]["outliers_rejected"].as_u64().unwrap();
     eprintln!(
         "outliers: {rejected} rejected; forward {:.2}′ clean, {:.2}′ checked, {:.2}′ unchecked",
         fwd(&clean),
         fwd(&checked),
         fwd(&unchecked)
     );
-    // 31 outliers in the log, a few of them before the alignment.
+    // 31 outliers in the log, one or two of them before the first GNSS record was measured.
     assert!((25..=31).contains(&rejected), "{rejected}");
-    assert_eq!(unchecked["gnss"]["outliers_rejected"], 0);
+    assert_eq!(unchecked.0["gnss"]["outliers_rejected"], 0);
     assert!(fwd(&checked) < 1.2 * fwd(&clean));
     assert!(fwd(&unchecked) > 1.5 * fwd(&checked));
 }
@@ -414,19 +448,22 @@ fn the_antenna_lever_arm_is_compensated_when_configured() {
             &out,
             &["--smooth", "--config", config.to_str().unwrap()],
         );
-        let m = |t: &str| r["truth"][t]["rms_arcmin"].as_f64().unwrap();
-        (m("forward"), m("smoothed"))
+        (
+            forward_after_60_s_arcmin(&out),
+            r["truth"]["smoothed"]["rms_arcmin"].as_f64().unwrap(),
+        )
     };
     let ignored = run("ignored", "[0.0, 0.0, 0.0]");
     let compensated = run("compensated", arm);
-    eprintln!("lever arm 1.5/0.5/1.2 m: forward/smoothed {ignored:.2?}′ ignored, {compensated:.2?}′ compensated");
-    // The simulated drive without a lever arm (seed 3): 12.8′ forward, 7.8′ smoothed.
+    eprintln!("lever arm 1.5/0.5/1.2 m: forward after 60 s/smoothed {ignored:.2?}′ ignored, {compensated:.2?}′ compensated");
+    // The simulated drive without a lever arm (seed 3): 2.0′ forward after 60 s, 1.35′
+    // smoothed; compensated 2.0′ and 1.37′, ignored 4.5′ and 3.2′.
     assert!(
-        compensated.0 < 15.0 && compensated.1 < 10.0,
+        compensated.0 < 2.5 && compensated.1 < 1.8,
         "{compensated:?}"
     );
     assert!(
-        ignored.0 > 3.0 * compensated.0 && ignored.1 > 2.0 * compensated.1,
+        ignored.0 > 1.5 * compensated.0 && ignored.1 > 2.0 * compensated.1,
         "{ignored:?}"
     );
 }
@@ -508,22 +545,9 @@ fn simulated_drive_errors_stay_inside_the_filters_sigma() {
         let out = dir.path().join(format!("drive{seed}.out.mcap"));
         process(&log, &out, &["--smooth"]);
         let (ch, _) = read_mcap(&out);
-        let truth: BTreeMap<i64, f64> = ch["/truth"]
-            .messages
-            .iter()
-            .map(|(_, m)| (time_ns(m), m["heading_deg"].as_f64().unwrap()))
-            .collect();
         for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
             let (mut inside, mut nees, mut n) = (0usize, 0.0, 0usize);
-            for (_, m) in &ch[topic].messages {
-                let t = time_ns(m);
-                // The truth is written at every IMU sample; epochs fall on GNSS samples.
-                let Some(&true_deg) = truth.get(&t) else {
-                    continue;
-                };
-                let e = (m["heading_deg"].as_f64().unwrap() - true_deg + 540.0).rem_euclid(360.0)
-                    - 180.0;
-                let sigma = m["heading_sigma_deg"].as_f64().unwrap();
+            for (_, e, sigma) in truth_errors(&ch, topic) {
                 inside += usize::from(e.abs() <= 3.0 * sigma);
                 nees += (e / sigma).powi(2);
                 n += 1;

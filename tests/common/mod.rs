@@ -215,3 +215,46 @@ pub fn device_vs_replay_sigma(
     }
     worst
 }
+
+/// `topic`'s heading against the output's passed-through `/truth`, interpolated between its
+/// records (epochs moved back by the GNSS latency fall between them): (time ns, error deg
+/// wrapped to ±180, the message's heading sigma deg), epochs outside the truth skipped.
+pub fn truth_errors(ch: &BTreeMap<String, ChannelData>, topic: &str) -> Vec<(i64, f64, f64)> {
+    let truth: Vec<(i64, f64)> = ch["/truth"]
+        .messages
+        .iter()
+        .map(|(_, m)| (time_ns(m), m["heading_deg"].as_f64().unwrap()))
+        .collect();
+    let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
+    ch[topic]
+        .messages
+        .iter()
+        .filter_map(|(_, m)| {
+            let t = time_ns(m);
+            let k = truth.partition_point(|r| r.0 <= t);
+            let (a, b) = (
+                truth.get(k.checked_sub(1)?)?,
+                truth.get(k).unwrap_or(&truth[k - 1]),
+            );
+            let u = if b.0 > a.0 {
+                (t - a.0) as f64 / (b.0 - a.0) as f64
+            } else {
+                0.0
+            };
+            if a.0 != t && b.0 <= a.0 {
+                return None;
+            }
+            let true_deg = a.1 + u * wrap(b.1 - a.1);
+            let e = wrap(m["heading_deg"].as_f64().unwrap() - true_deg);
+            Some((t, e, m["heading_sigma_deg"].as_f64().unwrap()))
+        })
+        .collect()
+}
+
+/// RMS of the errors, in the errors' unit.
+pub fn rms(errors: impl IntoIterator<Item = f64>) -> f64 {
+    let (sum, n) = errors
+        .into_iter()
+        .fold((0.0, 0usize), |(s, n), e| (s + e * e, n + 1));
+    (sum / n as f64).sqrt()
+}

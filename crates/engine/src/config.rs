@@ -84,6 +84,11 @@ pub struct ImuSection {
     /// GNSS course, for a vehicle known to point where it moves).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub alignment: Option<AlignmentKey>,
+    /// When the GNSS course aids the heading on fast straight epochs: `auto` (default: when
+    /// the first of them show that the vehicle points where it moves, or with `alignment =
+    /// "course"`), `always` or `never`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub course_aid: Option<CourseAidKey>,
     /// Number of yaw hypotheses in the bank.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub yaw_hypotheses: Option<usize>,
@@ -110,6 +115,18 @@ pub enum AlignmentKey {
     YawBank,
     /// The GNSS course.
     Course,
+}
+
+/// `[imu] course_aid`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CourseAidKey {
+    /// When the log shows the vehicle points where it moves.
+    Auto,
+    /// Always.
+    Always,
+    /// Never.
+    Never,
 }
 
 /// `[mounting]`: the rotation from the IMU's frame to base_link (FLU) as roll, pitch, yaw in
@@ -630,8 +647,15 @@ impl Config {
             Some(AlignmentKey::YawBank) => dgkf_nav::AlignmentMethod::YawBank,
             None => d.alignment,
         };
+        let course_aid = match imu.course_aid {
+            Some(CourseAidKey::Auto) => dgkf_nav::CourseAid::Auto,
+            Some(CourseAidKey::Always) => dgkf_nav::CourseAid::Always,
+            Some(CourseAidKey::Never) => dgkf_nav::CourseAid::Never,
+            None => d.course_aid,
+        };
         Ok(dgkf_nav::SoftwareDgSettings {
             alignment,
+            course_aid,
             bank,
             rest,
             lever_arm_m: lever_arm,

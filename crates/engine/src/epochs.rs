@@ -58,14 +58,28 @@ impl TruthTrack {
     }
 
     /// The heading at `t` (epochs come in time order), or None when `t` is outside the
-    /// records; records before the one at or just before `t` are dropped.
+    /// records; records before the one at or just before `t` are dropped. An epoch at most one
+    /// record interval after the newest record (a GNSS epoch moved back by the latency comes
+    /// before the truth record after it has been read) gets the heading extrapolated from the
+    /// two newest records: at the simulator's 100 Hz that is off by half the yaw acceleration
+    /// times (10 ms)², 0.2′ at 60°/s², where the interpolation would have been exact.
     fn at(&mut self, t: i64) -> Option<f64> {
-        while self.records.len() >= 2 && self.records[1].0 <= t {
+        while self.records.len() >= 3 && self.records[1].0 <= t {
             self.records.pop_front();
         }
-        match (self.records.front(), self.records.get(1)) {
-            (Some(&(t0, h0)), _) if t0 == t => Some(h0),
-            (Some(&(t0, h0)), Some(&(t1, h1))) if t0 <= t && t <= t1 && t1 > t0 => {
+        let n = self.records.len();
+        if n >= 2 && self.records[n - 1].0 < t {
+            let ((t0, h0), (t1, h1)) = (self.records[n - 2], self.records[n - 1]);
+            let u = (t - t0) as f64 / (t1 - t0).max(1) as f64;
+            return (u <= 2.0).then(|| lerp_heading_deg(h0, h1, u));
+        }
+        let k = self.records.partition_point(|r| r.0 <= t);
+        match (
+            k.checked_sub(1).map(|i| self.records[i]),
+            self.records.get(k),
+        ) {
+            (Some((t0, h0)), _) if t0 == t => Some(h0),
+            (Some((t0, h0)), Some(&(t1, h1))) if t1 > t0 => {
                 Some(lerp_heading_deg(h0, h1, (t - t0) as f64 / (t1 - t0) as f64))
             }
             _ => None,
@@ -148,5 +162,30 @@ impl EpochStage {
     /// End of input: what the source could not use.
     pub(crate) fn finish(&mut self) -> SourceCounts {
         self.source.finish()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TruthTrack;
+
+    #[test]
+    fn truth_is_interpolated_and_extrapolated_by_at_most_one_record_interval() {
+        let mut t = TruthTrack::default();
+        for (k, h) in [(0, 350.0), (10, 0.0), (20, 10.0)] {
+            t.push(k, h);
+        }
+        assert_eq!(t.at(-1), None);
+        assert_eq!(t.at(0), Some(350.0));
+        assert!((t.at(5).unwrap() - 355.0).abs() < 1e-12);
+        assert!((t.at(15).unwrap() - 5.0).abs() < 1e-12);
+        // After the newest record: from the two newest, for one interval.
+        assert!((t.at(25).unwrap() - 15.0).abs() < 1e-12);
+        assert!((t.at(30).unwrap() - 20.0).abs() < 1e-12);
+        assert_eq!(t.at(31), None);
+        // Records come later: interpolation again.
+        t.push(30, 20.0);
+        t.push(40, 30.0);
+        assert!((t.at(35).unwrap() - 25.0).abs() < 1e-12);
     }
 }

@@ -26,6 +26,6 @@ pub mod strapdown;
 pub use assembler::{interpolate, Dropped, EpochAssembler};
 pub use mounting::Mounting;
 pub use rest::RestSettings;
-pub use software_dg::{AlignmentMethod, BankSettings, SoftwareDg, SoftwareDgSettings};
+pub use software_dg::{AlignmentMethod, BankSettings, CourseAid, SoftwareDg, SoftwareDgSettings};
 pub use source::{Alignment, EpochSource, SourceCounts};
 pub use strapdown::{level_from_specific_force, Strapdown};

@@ -86,11 +86,25 @@ pub enum AlignmentMethod {
     Course,
 }
 
+/// When the GNSS course aids the heading (on fast straight epochs, after the alignment).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CourseAid {
+    /// When the log shows that the vehicle points where it moves (heading − course RMS over
+    /// the first fast straight epochs), or always with the course alignment.
+    Auto,
+    /// Always (a vehicle known to be non-holonomic).
+    Always,
+    /// Never.
+    Never,
+}
+
 /// How the software DG turns an IMU log into epochs (`[imu]`, `[mounting]`, `[gnss]`), SI.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SoftwareDgSettings {
     /// How the heading is first found.
     pub alignment: AlignmentMethod,
+    /// When the GNSS course aids the heading.
+    pub course_aid: CourseAid,
     /// The yaw bank's decision.
     pub bank: BankSettings,
     /// Rest from the IMU.
@@ -117,6 +131,7 @@ impl Default for SoftwareDgSettings {
     fn default() -> Self {
         SoftwareDgSettings {
             alignment: AlignmentMethod::YawBank,
+            course_aid: CourseAid::Auto,
             bank: BankSettings::default(),
             rest: RestSettings::default(),
             align_speed_mps: 5.0,
@@ -182,6 +197,23 @@ pub struct SoftwareDg {
     points_where_it_moves: PointsWhereItMoves,
 }
 
+/// Is `g` an outlier? A GNSS velocity further than `[imu] outlier_velocity_mps` from `m`'s
+/// mechanisation, within a few seconds of the last measured epoch (so not after an outage, when
+/// the mechanisation may have drifted) and once `m` has been measured at all (`measured`): no
+/// epoch (coasting continues); the caller counts it.
+fn is_outlier(
+    settings: &SoftwareDgSettings,
+    last_measured_ns: Option<i64>,
+    m: &Mech,
+    g: &GnssSample,
+    measured: bool,
+) -> bool {
+    let recent = last_measured_ns.is_some_and(|t| g.time_ns - t <= OUTLIER_RECENT_NS);
+    settings
+        .outlier_velocity_mps
+        .is_some_and(|limit| measured && recent && m.velocity_miss_mps(g, settings) > limit)
+}
+
 impl SoftwareDg {
     /// A software DG with the error model `ins` (the yaw bank's filters use it); its mounting
     /// is `settings.mounting`, else `/tf_static`'s when it comes, else the identity. GNSS
@@ -205,9 +237,12 @@ impl SoftwareDg {
             course_rate_degps: None,
             rest_since_ns: None,
             prior: None,
-            points_where_it_moves: match settings.alignment {
-                AlignmentMethod::Course => PointsWhereItMoves::Yes,
-                AlignmentMethod::YawBank => PointsWhereItMoves::Unknown(0, 0.0),
+            points_where_it_moves: match (settings.course_aid, settings.alignment) {
+                (CourseAid::Never, _) => PointsWhereItMoves::No,
+                (CourseAid::Always, _) | (CourseAid::Auto, AlignmentMethod::Course) => {
+                    PointsWhereItMoves::Yes
+                }
+                (CourseAid::Auto, AlignmentMethod::YawBank) => PointsWhereItMoves::Unknown(0, 0.0),
             },
         }
     }
@@ -246,10 +281,20 @@ impl SoftwareDg {
         match (at_rest, self.rest_since_ns) {
             (true, None) => self.rest_since_ns = Some(time_ns),
             (false, Some(start)) => {
-                self.counts.rest_periods_ns.push((start, time_ns));
+                self.close_rest(start, time_ns);
                 self.rest_since_ns = None;
             }
             _ => {}
+        }
+    }
+
+    /// Ends the rest period `start..end_ns`; one that begins less than the detector's window
+    /// after the previous one ended continues it (a single noisy window is not a take-off).
+    fn close_rest(&mut self, start: i64, end_ns: i64) {
+        let gap_ns = (self.settings.rest.window_s * 1e9) as i64;
+        match self.counts.rest_periods_ns.last_mut() {
+            Some(last) if start - last.1 < gap_ns => last.1 = end_ns,
+            _ => self.counts.rest_periods_ns.push((start, end_ns)),
         }
     }
 
@@ -384,6 +429,21 @@ impl SoftwareDg {
             Phase::Levelling => {}
             Phase::Acquiring(bank) => {
                 bank.mechs().for_each(|m| m.sd.height_m = g.altitude_m);
+                // Outliers are checked against the most likely member: one that reached every
+                // member would shift their velocities and likelihoods alike.
+                if bank.best_mech().is_some_and(|m| {
+                    is_outlier(
+                        &self.settings,
+                        self.last_measured_ns,
+                        m,
+                        g,
+                        bank.updates() > 0,
+                    )
+                }) {
+                    self.counts.outliers_rejected += 1;
+                    return;
+                }
+                self.last_measured_ns = Some(g.time_ns);
                 if let Some(a) = bank.gnss(g, &ctx) {
                     self.counts.alignment = Some(Alignment {
                         method: "yaw-bank",
@@ -450,21 +510,16 @@ impl SoftwareDg {
                             .unwrap_or(self.default_velocity_sigma_mps);
                         ctx.course = Some((
                             course,
-                            self.ins.params.initial_heading_sigma_rad.hypot(sigma_v / speed),
+                            self.ins
+                                .params
+                                .initial_heading_sigma_rad
+                                .hypot(sigma_v / speed),
                         ));
                     }
                 }
-                if let Some(limit) = self.settings.outlier_velocity_mps {
-                    // A GNSS velocity this far from the mechanisation, within a few seconds of
-                    // the last measured epoch (so not after an outage, when the mechanisation
-                    // may have drifted), is an outlier: no epoch (coasting continues), counted.
-                    let recent = self
-                        .last_measured_ns
-                        .is_some_and(|t| g.time_ns - t <= OUTLIER_RECENT_NS);
-                    if recent && m.velocity_miss_mps(g, &self.settings) > limit {
-                        self.counts.outliers_rejected += 1;
-                        return;
-                    }
+                if is_outlier(&self.settings, self.last_measured_ns, m, g, true) {
+                    self.counts.outliers_rejected += 1;
+                    return;
                 }
                 self.last_measured_ns = Some(g.time_ns);
                 let e = m.epoch(g.time_ns, g.nav(), Some(g), &ctx);
@@ -494,7 +549,7 @@ impl EpochSource for SoftwareDg {
     }
     fn finish(&mut self) -> SourceCounts {
         if let (Some(start), Some((t, _, _))) = (self.rest_since_ns.take(), self.previous) {
-            self.counts.rest_periods_ns.push((start, t));
+            self.close_rest(start, t);
         }
         std::mem::take(&mut self.counts)
     }

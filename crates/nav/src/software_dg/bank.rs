@@ -105,9 +105,22 @@ impl YawBank {
         }
     }
 
+    /// GNSS records weighed so far.
+    pub fn updates(&self) -> usize {
+        self.updates
+    }
+
     /// Every member's mechanisation.
     pub fn mechs(&mut self) -> impl Iterator<Item = &mut Mech> {
         self.members.iter_mut().map(|m| &mut m.mech)
+    }
+
+    /// The most likely member's mechanisation (the one an outlier check compares with).
+    pub fn best_mech(&self) -> Option<&Mech> {
+        self.members
+            .iter()
+            .max_by(|a, b| a.log_likelihood.total_cmp(&b.log_likelihood))
+            .map(|m| &m.mech)
     }
 
     /// Weighs GNSS record `g` in every member; returns the acquired heading when the bank has
@@ -182,9 +195,12 @@ impl YawBank {
                 )
             })
             .collect();
-        let (s, c) = yaw.iter().zip(&weights).fold((0.0, 0.0), |(s, c), ((p, _), w)| {
-            (s + w * p.sin(), c + w * p.cos())
-        });
+        let (s, c) = yaw
+            .iter()
+            .zip(&weights)
+            .fold((0.0, 0.0), |(s, c), ((p, _), w)| {
+                (s + w * p.sin(), c + w * p.cos())
+            });
         let mean = s.atan2(c);
         let var: f64 = yaw
             .iter()
