@@ -1,10 +1,11 @@
-//! The accelerometer noise of a strapdown log, from the log itself ([`dgkf_nav::scatter`])
-//! unless `[imu] accel_noise_mps_rt_h` sets it: the larger of the measured vibration and the
-//! default floor.
+//! The IMU noise of a strapdown log, from the log itself ([`dgkf_nav::scatter`]) unless
+//! `[imu] accel_noise_mps_rt_h` / `gyro_noise_deg_rt_h` set it: for each, the larger of the
+//! measured scatter and the default floor.
 
 use std::path::Path;
 
-use dgkf_core::units::RT_H;
+use dgkf_core::units::{DEG, RT_H};
+use dgkf_nav::scatter::Scatter;
 use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -12,55 +13,90 @@ use serde::Serialize;
 use crate::config::Settings;
 use crate::error::ProcessError;
 
-/// The velocity random walk used and where it came from.
+/// The random walks used and where they came from (report `imu_noise`).
 #[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct AccelNoise {
+pub struct ImuNoise {
     /// Velocity random walk used, m/s/√h.
     pub accel_noise_mps_rt_h: f64,
     /// `measured` (the log's scatter, above the floor), `floor` (the log's scatter, below
     /// the default) or `config`.
-    pub source: &'static str,
-    /// The log's scatter, m/s/√h (None: set by config, or no IMU window).
+    pub accel_source: &'static str,
+    /// The log's accelerometer scatter, m/s/√h (None: set by config, or no IMU window).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub measured_mps_rt_h: Option<f64>,
+    pub accel_measured_mps_rt_h: Option<f64>,
+    /// Angle random walk used (the largest axis), deg/√h.
+    pub gyro_noise_deg_rt_h: f64,
+    /// As `accel_source`, for the gyros.
+    pub gyro_source: &'static str,
+    /// The log's gyro scatter, deg/√h.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gyro_measured_deg_rt_h: Option<f64>,
 }
 
-/// The velocity random walk for a software-DG run, m/s/√s, and its account.
-pub(crate) fn accel_noise(input: &Path, settings: &Settings) -> Result<AccelNoise, ProcessError> {
-    let floor = settings.ins.accel_noise_mps_per_rt_s;
-    if settings.source.imu.accel_noise_mps_rt_h.is_some() {
-        return Ok(AccelNoise {
-            accel_noise_mps_rt_h: floor * RT_H,
-            source: "config",
-            measured_mps_rt_h: None,
-        });
-    }
-    let mut stream = SampleStream::new(
-        McapSource::open(input)?,
-        StreamOptions {
-            topics: settings.topics.clone(),
-            imu_time_offset_ns: settings.imu_time_offset_ns,
-            ..Default::default()
-        },
+/// Measures the log's scatter (the first IMU samples of `settings`' topics) unless both
+/// noises are configured, and puts the values used into `settings.ins`.
+pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise, ProcessError> {
+    let (accel_fixed, gyro_fixed) = (
+        settings.source.imu.accel_noise_mps_rt_h.is_some(),
+        settings.source.imu.gyro_noise_deg_rt_h.is_some(),
     );
-    let mut meter = dgkf_nav::scatter::AccelScatter::new();
-    // Bad records are the real run's business.
-    while let Some(sample) = stream.next_sample() {
-        if let Ok(Sample::Imu(s)) = sample {
-            meter.push(s.time_ns, Vector3::from(s.linear_acceleration_mps2));
-            if meter.done() {
-                break;
+    let (mut accel, mut gyro) = (Scatter::new(), Scatter::new());
+    if !(accel_fixed && gyro_fixed) {
+        let mut stream = SampleStream::new(
+            McapSource::open(input)?,
+            StreamOptions {
+                topics: settings.topics.clone(),
+                imu_time_offset_ns: settings.imu_time_offset_ns,
+                ..Default::default()
+            },
+        );
+        // Bad records are the real run's business.
+        while let Some(sample) = stream.next_sample() {
+            if let Ok(Sample::Imu(s)) = sample {
+                accel.push(s.time_ns, Vector3::from(s.linear_acceleration_mps2));
+                gyro.push(s.time_ns, Vector3::from(s.angular_velocity_radps));
+                if accel.done() && gyro.done() {
+                    break;
+                }
             }
         }
     }
-    let measured = meter.velocity_random_walk();
-    let (used, source) = match measured {
-        Some(m) if m > floor => (m, "measured"),
-        _ => (floor, "floor"),
-    };
-    Ok(AccelNoise {
-        accel_noise_mps_rt_h: used * RT_H,
-        source,
-        measured_mps_rt_h: measured.map(|m| m * RT_H),
+    let ins = &mut settings.ins;
+    let (accel_used, accel_source, accel_measured) = choose(
+        accel_fixed,
+        accel.random_walk(),
+        ins.accel_noise_mps_per_rt_s,
+    );
+    ins.accel_noise_mps_per_rt_s = accel_used;
+    let gyro_floor = ins
+        .gyro_noise_rad_per_rt_s
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    let (_, gyro_source, gyro_measured) = choose(gyro_fixed, gyro.random_walk(), gyro_floor);
+    if let Some(m) = gyro_measured.filter(|_| gyro_source == "measured") {
+        ins.gyro_noise_rad_per_rt_s = ins.gyro_noise_rad_per_rt_s.map(|g| g.max(m));
+    }
+    let gyro_used = ins
+        .gyro_noise_rad_per_rt_s
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    Ok(ImuNoise {
+        accel_noise_mps_rt_h: accel_used * RT_H,
+        accel_source,
+        accel_measured_mps_rt_h: accel_measured.map(|m| m * RT_H),
+        gyro_noise_deg_rt_h: gyro_used / DEG * RT_H,
+        gyro_source,
+        gyro_measured_deg_rt_h: gyro_measured.map(|m| m / DEG * RT_H),
     })
+}
+
+/// (value used, source, measured) from a configured flag, the measurement and the floor.
+fn choose(fixed: bool, measured: Option<f64>, floor: f64) -> (f64, &'static str, Option<f64>) {
+    match measured {
+        _ if fixed => (floor, "config", None),
+        Some(m) if m > floor => (m, "measured", Some(m)),
+        m => (floor, "floor", m),
+    }
 }

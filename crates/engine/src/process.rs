@@ -113,6 +113,18 @@ pub fn process(
     // whatever the configured DG model; the DG models need a DG.
     let strapdown = settings.kind == ModelKind::Ins
         || heading_source(input, &settings.topics)? == Some(Role::Imu);
+    // The software DG's IMU noise and GNSS latency, from the log unless configured.
+    let measured;
+    let (settings, noise, latency) = if strapdown {
+        let mut s = settings.clone();
+        let noise = crate::noise::measure(input, &mut s)?;
+        let latency = crate::latency::latency(input, &s)?;
+        s.gnss_time_offset_ns -= dgkf_core::units::s_to_ns(latency.latency_s);
+        measured = s;
+        (&measured, Some(noise), Some(latency))
+    } else {
+        (settings, None, None)
+    };
     let (kind, source): (_, Box<dyn EpochSource>) = if strapdown {
         (
             ModelKind::Ins,
@@ -134,19 +146,6 @@ pub fn process(
                 settings.accel_filter_tau_s,
             )),
         )
-    };
-    // The software DG's accelerometer noise and GNSS latency, from the log unless configured.
-    let measured;
-    let (settings, noise, latency) = if strapdown {
-        let noise = crate::noise::accel_noise(input, settings)?;
-        let mut s = settings.clone();
-        s.ins.accel_noise_mps_per_rt_s = noise.accel_noise_mps_rt_h / dgkf_core::units::RT_H;
-        let latency = crate::latency::latency(input, &s)?;
-        s.gnss_time_offset_ns -= dgkf_core::units::s_to_ns(latency.latency_s);
-        measured = s;
-        (&measured, Some(noise), Some(latency))
-    } else {
-        (settings, None, None)
     };
     let (mut report, mcap) = kind.visit(
         &settings.model_params(),

@@ -328,9 +328,9 @@ pub struct Report {
     /// `[start, end]`, s (sensor time; software DG).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub rest_periods_s: Vec<[f64; 2]>,
-    /// IMU logs: the accelerometer noise used and where it came from.
+    /// IMU logs: the accelerometer and gyro noise used and where they came from.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub imu_noise: Option<crate::noise::AccelNoise>,
+    pub imu_noise: Option<crate::noise::ImuNoise>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
 }

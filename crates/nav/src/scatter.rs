@@ -1,7 +1,9 @@
-//! The accelerometer's velocity random walk, measured from the log (issue 13): on a vehicle
-//! with motors or an engine the specific force scatters from sample to sample by far more than
-//! the sensor's noise — vibration, which the mechanisation integrates into velocity as a random
-//! walk. Its size is read from the samples themselves: over each window of [`WINDOW_S`], the
+//! The accelerometers' velocity random walk and the gyros' angle random walk, measured from the
+//! log (issue 13): on a vehicle with motors or an engine the specific force and the body rates
+//! scatter from sample to sample by far more than the sensors' noise — vibration (aliased by a
+//! slow sampling: the simulated fixed-wing's 0.4°/s at 47.3 Hz, read at 10 Hz, is 7.6°/√h),
+//! which the mechanisation integrates into velocity and attitude as random walks. Its size is
+//! read from the samples themselves: over each window of [`WINDOW_S`], the
 //! sample-to-sample differences' covariance `D` gives the per-sample variance `tr(D) / 2 / 3`
 //! (a difference holds two samples' noise; the mean over the three axes, whatever the
 //! mounting), times the sample interval: a velocity random walk, m²/s³. The log's value is the
@@ -18,9 +20,9 @@ pub const WINDOW_S: f64 = 1.0;
 /// Windows from the log's first this many seconds of IMU samples count, s.
 pub const SPAN_S: f64 = 600.0;
 
-/// Collects the windows.
+/// Collects the windows of one three-axis sensor.
 #[derive(Clone, Debug, Default)]
-pub struct AccelScatter {
+pub struct Scatter {
     start_ns: Option<i64>,
     window_start_ns: Option<i64>,
     previous: Option<(i64, Vector3<f64>)>,
@@ -28,11 +30,11 @@ pub struct AccelScatter {
     sum_outer: Matrix3<f64>,
     dt_sum_s: f64,
     n: usize,
-    /// Each window's velocity random walk, m/s/√s.
+    /// Each window's random walk, the sample's unit times √s.
     windows: Vec<f64>,
 }
 
-impl AccelScatter {
+impl Scatter {
     /// An empty meter.
     pub fn new() -> Self {
         Self::default()
@@ -45,7 +47,8 @@ impl AccelScatter {
             .is_some_and(|((t, _), s)| (t - s) as f64 * 1e-9 > SPAN_S)
     }
 
-    /// Adds a sample: time ns, specific force m/s² (any frame, fixed to the IMU).
+    /// Adds a sample: time ns, specific force m/s² or body rate rad/s (any frame fixed to the
+    /// IMU).
     pub fn push(&mut self, time_ns: i64, f: Vector3<f64>) {
         if self.done() || !f.iter().all(|v| v.is_finite()) {
             return;
@@ -83,8 +86,9 @@ impl AccelScatter {
             (Vector3::zeros(), Matrix3::zeros(), 0.0, 0);
     }
 
-    /// The median velocity random walk over the windows, m/s/√s (None: no window).
-    pub fn velocity_random_walk(&self) -> Option<f64> {
+    /// The median random walk over the windows, the sample's unit times √s (m/s/√s, rad/√s;
+    /// None: no window).
+    pub fn random_walk(&self) -> Option<f64> {
         let mut w = self.windows.clone();
         w.sort_by(f64::total_cmp);
         (!w.is_empty()).then(|| w[w.len() / 2])
@@ -100,7 +104,7 @@ mod tests {
         // A deterministic stand-in for white noise: a sequence with the sample-to-sample
         // independence of an LCG, scaled to σ = 0.5 m/s² per sample, at 100 Hz; plus a slow
         // manoeuvre of 2 m/s² at 0.2 Hz.
-        let mut m = AccelScatter::new();
+        let mut m = Scatter::new();
         let mut state = 12345u64;
         let mut uniform = || {
             state = state
@@ -116,7 +120,7 @@ mod tests {
             let n = Vector3::new(uniform(), uniform(), uniform()) * sigma * 12f64.sqrt();
             m.push((t * 1e9) as i64, n + Vector3::new(slow, 0.0, 9.8));
         }
-        let vrw = m.velocity_random_walk().unwrap();
+        let vrw = m.random_walk().unwrap();
         let expected = sigma * 0.01f64.sqrt();
         assert!((vrw / expected - 1.0).abs() < 0.05, "{vrw} vs {expected}");
         assert!(m.done());

@@ -384,7 +384,12 @@ impl SoftwareDg {
         } else {
             w0 - Vector3::new(0.0, 0.0, sd.earth.rate_radps * lat.sin())
         };
-        let mech = Mech::new(sd, bias);
+        let mut mech = Mech::new(sd, bias);
+        // The velocity and position start at the latest GNSS record's (in motion the vehicle
+        // may be doing 20 m/s: a mechanisation started at rest would make the first
+        // innovations that large, and the filters would bend tilts and biases to explain
+        // them).
+        mech.reset_to_gnss(&g, &self.settings);
         self.counts.levelled_in_motion = in_motion;
         self.phase = match self.settings.alignment {
             AlignmentMethod::Course => Phase::Course(Box::new(mech)),
