@@ -39,15 +39,15 @@ fn reference_at(r: &[(f64, f64, f64)], t: f64) -> Option<(f64, f64)> {
     Some((yaw, a.2 + u * (b.2 - a.2)))
 }
 
-/// RMS of `topic`'s heading minus the reference, deg: (all epochs, epochs above 3 m/s).
-fn heading_vs_reference(out: &Path, topic: &str, r: &[(f64, f64, f64)]) -> (f64, f64) {
+/// RMS of `topic`'s `field` minus the reference, deg: (all epochs, epochs above 3 m/s).
+fn heading_vs_reference(out: &Path, topic: &str, field: &str, r: &[(f64, f64, f64)]) -> (f64, f64) {
     let (ch, _) = read_mcap(out);
     let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
     let (mut all, mut fast) = (Vec::new(), Vec::new());
     for (_, m) in &ch[topic].messages {
         let t = time_ns(m) as f64 * 1e-9;
         if let Some((yaw, speed)) = reference_at(r, t) {
-            let e = wrap(m["heading_deg"].as_f64().unwrap() - yaw);
+            let e = wrap(m[field].as_f64().unwrap() - yaw);
             all.push(e);
             if speed > 3.0 {
                 fast.push(e);
@@ -66,8 +66,14 @@ fn real_copter_flight_meets_the_issue_targets_with_no_configuration() {
     let out = dir.path().join("flight.mcap");
     let report = process(&input, &out, &["--smooth"]);
     let r = reference(&shared().join("data/flight_copter_1018.reference.csv"));
-    let (fwd_all, fwd_fast) = heading_vs_reference(&out, "/dgkf/forward/heading", &r);
-    let (smo_all, smo_fast) = heading_vs_reference(&out, "/dgkf/smoothed/heading", &r);
+    let fwd = "/dgkf/forward/heading";
+    let (fwd_all, fwd_fast) = heading_vs_reference(&out, fwd, "heading_deg", &r);
+    let (smo_all, smo_fast) =
+        heading_vs_reference(&out, "/dgkf/smoothed/heading", "heading_deg", &r);
+    // The raw (software-DG) heading drifted by about 1°/s when a hover yawing in place was
+    // taken as rest; now it stays with the reference too.
+    let (raw_all, _) = heading_vs_reference(&out, fwd, "raw_heading_deg", &r);
+    assert!(raw_all < 8.0, "raw heading {raw_all}");
     eprintln!(
         "flight vs the autopilot's yaw: forward {fwd_all:.2}° ({fwd_fast:.2}° above 3 m/s), \
          smoothed {smo_all:.2}° ({smo_fast:.2}° above 3 m/s) RMS"

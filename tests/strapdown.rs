@@ -441,7 +441,17 @@ fn the_antenna_lever_arm_is_compensated_when_configured() {
     );
     let run = |name: &str, arm: &str| {
         let config = dir.path().join(format!("{name}.toml"));
-        std::fs::write(&config, format!("[gnss]\nantenna_lever_arm_m = {arm}\n")).unwrap();
+        // The IMU noise fixed at the simulated IMU's white noise: measured from the log it
+        // also counts the simulator's pure 23 Hz vibration (docs/vehicles.md), which hides the
+        // lever arm's effect behind a wider sigma.
+        std::fs::write(
+            &config,
+            format!(
+                "[imu]\ngyro_noise_deg_rt_h = [1.2, 1.2, 1.2]\naccel_noise_mps_rt_h = 1.2\n\
+                 [gnss]\nantenna_lever_arm_m = {arm}\n"
+            ),
+        )
+        .unwrap();
         let out = dir.path().join(format!("{name}.out.mcap"));
         let r = process(
             &log,

@@ -158,6 +158,9 @@ pub fn process(
             options,
         },
     )?;
+    if strapdown {
+        report.rest_periods_s.get_or_insert_with(Vec::new);
+    }
     report.gnss.latency = latency;
     report.imu_noise = noise;
     commit_together(output, mcap, &report, report_file)?;

@@ -325,9 +325,9 @@ pub struct Report {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub alignment: Option<AlignmentReport>,
     /// Rest periods found from the IMU (quiet gyros and accelerometers, GNSS stopped):
-    /// `[start, end]`, s (sensor time; software DG).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub rest_periods_s: Vec<[f64; 2]>,
+    /// `[start, end]`, s (sensor time; software DG, where it is empty when there was none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rest_periods_s: Option<Vec<[f64; 2]>>,
     /// IMU logs: the accelerometer and gyro noise used and where they came from.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub imu_noise: Option<crate::noise::ImuNoise>,
@@ -431,10 +431,12 @@ impl Report {
                 time_s: ns_to_s(a.time_ns),
                 heading_sigma_deg: a.heading_sigma_deg,
             }),
-            rest_periods_s: rest_periods_ns
-                .iter()
-                .map(|&(a, b)| [ns_to_s(a), ns_to_s(b)])
-                .collect(),
+            rest_periods_s: (!rest_periods_ns.is_empty()).then(|| {
+                rest_periods_ns
+                    .iter()
+                    .map(|&(a, b)| [ns_to_s(a), ns_to_s(b)])
+                    .collect()
+            }),
             imu_noise: None,
             peak_rss_kb: peak_rss_kb(),
         }

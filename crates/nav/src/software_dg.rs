@@ -270,9 +270,17 @@ impl SoftwareDg {
         self.mounting.to_base(&Vector3::from(v))
     }
 
+    /// Has GNSS stopped? Its speed below `stop_speed_mps`, or below three times its velocity
+    /// sigma when that is larger (a noisy receiver's speed at rest is mostly its noise: a
+    /// walker's 0.4 m/s receiver read 0.2 m/s at rest half the time). The IMU decides rest; this
+    /// only keeps a smooth ride at constant speed from counting.
     fn stopped(&self) -> bool {
         self.latest_gnss.is_none_or(|g| {
-            g.velocity_north_mps.hypot(g.velocity_east_mps) < self.settings.stop_speed_mps
+            let sigma = g
+                .velocity_sigma_mps
+                .unwrap_or(self.default_velocity_sigma_mps);
+            g.velocity_north_mps.hypot(g.velocity_east_mps)
+                < self.settings.stop_speed_mps.max(3.0 * sigma)
         })
     }
 
