@@ -61,7 +61,7 @@ def vehicle(tmp, name, seed):
     run("simulate", "--scenario", name, "--seed", seed, "-o", log)
     run("process", log, "-o", out, "--smooth", "--report", rep)
     r = json.loads(rep.read_text())
-    t0 = r["time_span_s"][0]
+    t0 = stamp(next(messages(out, "/truth")))
     return {
         "forward": against_truth(out, "/dgkf/forward/heading"),
         "smoothed": against_truth(out, "/dgkf/smoothed/heading"),
@@ -126,13 +126,14 @@ def main():
              "--smooth` with no configuration) against their truth, from the alignment on: "
              "heading RMS and the share of epochs inside the filter's own ±3σ "
              "(`target/refenv/bin/python scripts/vehicle_figures.py`).", "",
-             "| scenario | seed | aligned at | smoothed RMS | inside ±3σ | forward RMS | inside ±3σ | gyro noise used | accel noise used |",
+             "| scenario | seed | aligned at | smoothed RMS | inside ±3σ | forward RMS | inside ±3σ | gyro noise used (x/y/z) | accel noise used |",
              "|---|---|---|---|---|---|---|---|---|"]
     for (v, s), r in sims.items():
         lines.append(
             f"| `{v}` | {s} | {r['aligned_s']:.1f} s | {r['smoothed'][0]:.2f}° | "
             f"{100 * r['smoothed'][1]:.0f} % | {r['forward'][0]:.2f}° | {100 * r['forward'][1]:.0f} % | "
-            f"{r['noise']['gyro_noise_deg_rt_h']:.1f}°/√h | {r['noise']['accel_noise_mps_rt_h']:.1f} m/s/√h |")
+            f"{'/'.join(f'{g:.1f}' for g in r['noise']['gyro_noise_deg_rt_h'])}°/√h | "
+            f"{r['noise']['accel_noise_mps_rt_h']:.1f} m/s/√h |")
     lines += ["| *issue 13 target* | | | *< 2° (walker < 5°)* | *≥ 95 %* | | | | |", ""]
     lat = fl["latency"]
     lines += [
@@ -144,8 +145,8 @@ def main():
         f"| smoothed | {fl['smoothed'][0]:.2f}° | {fl['smoothed'][1]:.2f}° |",
         "| *issue 13 target* | *smoothed < 8°* | *smoothed < 6.5°, forward < 10°* |", "",
         f"On the ground for {fl['rest']:.1f} s (the first rest period); heading acquired "
-        f"{fl['after_takeoff_s']:.1f} s after it ended. Noise measured from the log: gyro "
-        f"{fl['noise']['gyro_noise_deg_rt_h']:.1f}°/√h, accelerometer "
+        f"{fl['after_takeoff_s']:.1f} s after it ended. Noise used: gyro (x/y/z) "
+        f"{'/'.join(f'{g:.1f}' for g in fl['noise']['gyro_noise_deg_rt_h'])}°/√h, accelerometer "
         f"{fl['noise']['accel_noise_mps_rt_h']:.1f} m/s/√h; GNSS latency estimated "
         f"{lat['latency_s']:.2f} s (mean NIS by latency: "
         + ", ".join(f"{l:.2f} s → {n:.2f}" for l, n in lat["nis_by_latency"]) + ").", "",

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use dgkf_core::units::{DEG, RT_H};
 use dgkf_nav::scatter::Scatter;
+use dgkf_nav::Mounting;
 use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -24,13 +25,13 @@ pub struct ImuNoise {
     /// The log's accelerometer scatter, m/s/√h (None: set by config, or no IMU window).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub accel_measured_mps_rt_h: Option<f64>,
-    /// Angle random walk used (the largest axis), deg/√h.
-    pub gyro_noise_deg_rt_h: f64,
-    /// As `accel_source`, for the gyros.
-    pub gyro_source: &'static str,
-    /// The log's gyro scatter, deg/√h.
+    /// Angle random walk used per base_link axis (x, y, z), deg/√h.
+    pub gyro_noise_deg_rt_h: [f64; 3],
+    /// As `accel_source`, per axis.
+    pub gyro_source: [&'static str; 3],
+    /// The log's gyro scatter per base_link axis, deg/√h.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub gyro_measured_deg_rt_h: Option<f64>,
+    pub gyro_measured_deg_rt_h: Option<[f64; 3]>,
 }
 
 /// Measures the log's scatter (the first IMU samples of `settings`' topics) unless both
@@ -50,11 +51,22 @@ pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise,
                 ..Default::default()
             },
         );
+        // The gyros are measured per base_link axis: the mounting as the software DG takes it
+        // (config, else the first /tf_static transform, else the identity).
+        let mut mounting = settings.software.mounting;
         // Bad records are the real run's business.
         while let Some(sample) = stream.next_sample() {
             if let Ok(Sample::Imu(s)) = sample {
+                if mounting.is_none() {
+                    mounting = stream.transforms().first().and_then(|t| {
+                        let [x, y, z, w] = t.rotation;
+                        Mounting::from_ros_quaternion(x, y, z, w)
+                    });
+                }
+                let to_base = mounting.unwrap_or_else(Mounting::identity);
+                let w = to_base.to_base(&Vector3::from(s.angular_velocity_radps));
                 accel.push(s.time_ns, Vector3::from(s.linear_acceleration_mps2));
-                gyro.push(s.time_ns, Vector3::from(s.angular_velocity_radps));
+                gyro.push(s.time_ns, w);
                 if accel.done() && gyro.done() {
                     break;
                 }
@@ -68,27 +80,20 @@ pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise,
         ins.accel_noise_mps_per_rt_s,
     );
     ins.accel_noise_mps_per_rt_s = accel_used;
-    let gyro_floor = ins
-        .gyro_noise_rad_per_rt_s
-        .iter()
-        .copied()
-        .fold(0.0, f64::max);
-    let (_, gyro_source, gyro_measured) = choose(gyro_fixed, gyro.random_walk(), gyro_floor);
-    if let Some(m) = gyro_measured.filter(|_| gyro_source == "measured") {
-        ins.gyro_noise_rad_per_rt_s = ins.gyro_noise_rad_per_rt_s.map(|g| g.max(m));
-    }
-    let gyro_used = ins
-        .gyro_noise_rad_per_rt_s
-        .iter()
-        .copied()
-        .fold(0.0, f64::max);
+    let measured = gyro.random_walk_per_axis();
+    let chosen: [_; 3] = std::array::from_fn(|i| {
+        let floor = ins.gyro_noise_rad_per_rt_s[i];
+        choose(gyro_fixed, measured.map(|m| m[i]), floor)
+    });
+    ins.gyro_noise_rad_per_rt_s = chosen.map(|c| c.0);
+    let deg_rt_h = |v: f64| v / DEG * RT_H;
     Ok(ImuNoise {
         accel_noise_mps_rt_h: accel_used * RT_H,
         accel_source,
         accel_measured_mps_rt_h: accel_measured.map(|m| m * RT_H),
-        gyro_noise_deg_rt_h: gyro_used / DEG * RT_H,
-        gyro_source,
-        gyro_measured_deg_rt_h: gyro_measured.map(|m| m / DEG * RT_H),
+        gyro_noise_deg_rt_h: chosen.map(|c| deg_rt_h(c.0)),
+        gyro_source: chosen.map(|c| c.1),
+        gyro_measured_deg_rt_h: measured.map(|m| m.map(deg_rt_h)),
     })
 }
 

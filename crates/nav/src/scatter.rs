@@ -30,8 +30,9 @@ pub struct Scatter {
     sum_outer: Matrix3<f64>,
     dt_sum_s: f64,
     n: usize,
-    /// Each window's random walk, the sample's unit times √s.
+    /// Each window's random walk, the sample's unit times √s: over the three axes, and per axis.
     windows: Vec<f64>,
+    windows_per_axis: Vec<[f64; 3]>,
 }
 
 impl Scatter {
@@ -79,8 +80,10 @@ impl Scatter {
             let mean = self.sum / n;
             let cov = (self.sum_outer - mean * mean.transpose() * n) / (n - 1.0);
             let per_sample_var = (cov.trace() / 2.0 / 3.0).max(0.0);
-            self.windows
-                .push((per_sample_var * self.dt_sum_s / n).sqrt());
+            let dt_s = self.dt_sum_s / n;
+            self.windows.push((per_sample_var * dt_s).sqrt());
+            self.windows_per_axis
+                .push([0, 1, 2].map(|i| (cov[(i, i)] / 2.0 * dt_s).max(0.0).sqrt()));
         }
         (self.sum, self.sum_outer, self.dt_sum_s, self.n) =
             (Vector3::zeros(), Matrix3::zeros(), 0.0, 0);
@@ -89,10 +92,22 @@ impl Scatter {
     /// The median random walk over the windows, the sample's unit times √s (m/s/√s, rad/√s;
     /// None: no window).
     pub fn random_walk(&self) -> Option<f64> {
-        let mut w = self.windows.clone();
-        w.sort_by(f64::total_cmp);
-        (!w.is_empty()).then(|| w[w.len() / 2])
+        median(self.windows.clone())
     }
+
+    /// The median random walk of each axis over the windows (vibration is seldom the same on
+    /// every axis: the real car's engine shakes its IMU's pitch axis by 2.6°/s per sample and
+    /// its yaw axis by 0.06°/s).
+    pub fn random_walk_per_axis(&self) -> Option<[f64; 3]> {
+        let axis = |i: usize| median(self.windows_per_axis.iter().map(|w| w[i]).collect());
+        Some([axis(0)?, axis(1)?, axis(2)?])
+    }
+}
+
+/// The median (the upper one of an even count) of `v`; None when empty.
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    (!v.is_empty()).then(|| v[v.len() / 2])
 }
 
 #[cfg(test)]
@@ -123,6 +138,9 @@ mod tests {
         let vrw = m.random_walk().unwrap();
         let expected = sigma * 0.01f64.sqrt();
         assert!((vrw / expected - 1.0).abs() < 0.05, "{vrw} vs {expected}");
+        for axis in m.random_walk_per_axis().unwrap() {
+            assert!((axis / expected - 1.0).abs() < 0.05, "{axis} vs {expected}");
+        }
         assert!(m.done());
     }
 }
