@@ -95,22 +95,40 @@ def flight(tmp):
 
 
 def drive(tmp):
+    """{(config label, outages?, topic): RMS deg} on the real drive."""
     rows = {}
     tool = SHARED / "tools" / "heading_vs_course.py"
-    for label, extra in [("all", []), ("outages", ["--gnss-outage", "150:20", "--gnss-outage",
-                                                   "300:20", "--gnss-outage", "420:20"])]:
-        out = tmp / f"drive.{label}.mcap"
-        run("process", DRIVE, "-o", out, "--smooth", *extra)
-        env = dict(os.environ)
-        if label == "outages":
-            env["WINDOWS"] = "150:20 300:20 420:20"
-        for topic in ["forward", "smoothed"]:
-            p = subprocess.run([sys.executable, str(tool), str(DRIVE), str(out),
-                                f"/dgkf/{topic}/heading"], capture_output=True, text=True,
-                               env=env, check=True)
-            m = re.search(r"RMS ([\d.]+) deg", p.stdout)
-            rows[(label, topic)] = float(m.group(1))
+    outages = ["--gnss-outage", "150:20", "--gnss-outage", "300:20", "--gnss-outage", "420:20"]
+    for case, (label, toml) in enumerate(DRIVE_CASES):
+        config = tmp / f"drive.{case}.toml"
+        config.write_text(toml)
+        for part, extra in [("all", []), ("outages", outages)]:
+            out = tmp / f"drive.{case}.{part}.mcap"
+            run("process", DRIVE, "-o", out, "--smooth", "--config", config, *extra)
+            env = dict(os.environ)
+            if part == "outages":
+                env["WINDOWS"] = "150:20 300:20 420:20"
+            for topic in ["forward", "smoothed"]:
+                p = subprocess.run([sys.executable, str(tool), str(DRIVE), str(out),
+                                    f"/dgkf/{topic}/heading"], capture_output=True, text=True,
+                                   env=env)
+                # The tool's exit status is its own pass/fail limit: only its figure counts.
+                m = re.search(r"RMS ([\d.]+) deg", p.stdout)
+                if not m:
+                    raise SystemExit(f"{tool.name} on {label}: {p.stdout}{p.stderr}")
+                rows[(label, part, topic)] = float(m.group(1))
     return rows
+
+
+DRIVE_CASES = [
+    ("defaults", ""),
+    ("`[imu] course_aid = \"never\"`", "[imu]\ncourse_aid = \"never\"\n"),
+    ("one gyro noise for all axes, `[imu] gyro_noise_deg_rt_h = [14.5, 14.5, 14.5]`",
+     "[imu]\ngyro_noise_deg_rt_h = [14.5, 14.5, 14.5]\n"),
+    ("the old noise defaults, `gyro_noise_deg_rt_h = [1.2, 1.2, 1.2]`, `accel_noise_mps_rt_h = 1.2`",
+     "[imu]\ngyro_noise_deg_rt_h = [1.2, 1.2, 1.2]\naccel_noise_mps_rt_h = 1.2\n"),
+    ("`[gnss] latency_s = 0.1` (estimated: 0)", "[gnss]\nlatency_s = 0.1\n"),
+]
 
 
 def main():
@@ -154,8 +172,11 @@ def main():
         "--gnss-outage 300:20 --gnss-outage 420:20]`, then `../shared/tools/heading_vs_course.py`): "
         "heading − GNSS course on the straight fast epochs, RMS.", "",
         "| | forward | smoothed | forward, in outages | smoothed, in outages |", "|---|---|---|---|---|",
-        f"| defaults | {dr[('all', 'forward')]:.3f}° | {dr[('all', 'smoothed')]:.3f}° | "
-        f"{dr[('outages', 'forward')]:.3f}° | {dr[('outages', 'smoothed')]:.3f}° |",
+    ] + [
+        f"| {label} | {dr[(label, 'all', 'forward')]:.3f}° | {dr[(label, 'all', 'smoothed')]:.3f}° | "
+        f"{dr[(label, 'outages', 'forward')]:.3f}° | {dr[(label, 'outages', 'smoothed')]:.3f}° |"
+        for label, _ in DRIVE_CASES
+    ] + [
         "| *issue 13: no regression from* | *0.639°* | *0.224°* | *0.307°* | *0.261°* |",
     ]
     text = DOC.read_text()

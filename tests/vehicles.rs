@@ -68,10 +68,12 @@ fn simulated_fixed_wing_heading_with_crab_and_a_10_hz_imu() {
     let dir = tempfile::tempdir().unwrap();
     // Issue 13: smoothed < 2°; seeds 1–3 in docs/vehicles.md.
     let (r, _) = check(dir.path(), "fixed-wing", 2.0, 2.5);
-    // The aliased vibration is measured from the log (7.5°/√h), not the car's default.
-    let gyro = r["imu_noise"]["gyro_noise_deg_rt_h"].as_f64().unwrap();
-    assert!((6.5..8.5).contains(&gyro), "{gyro}");
-    assert_eq!(r["imu_noise"]["gyro_source"], "measured");
+    // The aliased vibration (0.4°/s on x and y, 0.2°/s on z, at 47.3 Hz read at 10 Hz) is
+    // measured from the log per axis, not the car's default.
+    let gyro = f64s(&r["imu_noise"]["gyro_noise_deg_rt_h"]);
+    assert!((7.5..9.5).contains(&gyro[0]) && (7.5..9.5).contains(&gyro[1]), "{gyro:?}");
+    assert!((3.5..5.5).contains(&gyro[2]), "{gyro:?}");
+    assert_eq!(r["imu_noise"]["gyro_source"][2], "measured");
 }
 
 /// A pedestrian at 1.3 m/s with a gait and a GNSS course jittering by tens of degrees.
