@@ -23,7 +23,18 @@ pub enum CdrError {
     BadLength(u32),
     /// A header stamp whose nanoseconds are not below one second.
     BadNanosec(u32),
+    /// A bounded sequence (`T[<=N]`) longer than its bound.
+    OverBound {
+        /// The count on the wire.
+        len: u32,
+        /// The bound.
+        bound: usize,
+    },
+    /// A type the decoder cannot read (`wstring`).
+    Unsupported(&'static str),
 }
+
+impl std::error::Error for CdrError {}
 
 impl std::fmt::Display for CdrError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -41,6 +52,10 @@ impl std::fmt::Display for CdrError {
             CdrError::BadNanosec(n) => {
                 write!(f, "header stamp nanosec {n} outside 0..1e9")
             }
+            CdrError::OverBound { len, bound } => {
+                write!(f, "sequence of {len} elements over its bound {bound}")
+            }
+            CdrError::Unsupported(what) => write!(f, "{what} is not supported"),
         }
     }
 }
@@ -100,6 +115,26 @@ impl<'a> Cdr<'a> {
     /// i32.
     pub fn i32(&mut self) -> Result<i32, CdrError> {
         Ok(i32::from_le_bytes(self.take::<4>()?))
+    }
+    /// f32.
+    pub fn f32(&mut self) -> Result<f32, CdrError> {
+        Ok(f32::from_le_bytes(self.take::<4>()?))
+    }
+    /// u64.
+    pub fn u64(&mut self) -> Result<u64, CdrError> {
+        Ok(u64::from_le_bytes(self.take::<8>()?))
+    }
+    /// i64.
+    pub fn i64(&mut self) -> Result<i64, CdrError> {
+        Ok(i64::from_le_bytes(self.take::<8>()?))
+    }
+    /// i16.
+    pub fn i16(&mut self) -> Result<i16, CdrError> {
+        Ok(i16::from_le_bytes(self.take::<2>()?))
+    }
+    /// Bytes left after the current position (an upper bound on any count still to come).
+    pub fn remaining(&self) -> usize {
+        self.data.len().saturating_sub(self.pos)
     }
     /// u16.
     pub fn u16(&mut self) -> Result<u16, CdrError> {
@@ -265,6 +300,20 @@ pub fn twist_with_covariance_stamped(data: &[u8]) -> Result<RosTwist, CdrError> 
         stamp_ns,
         linear,
         covariance,
+    })
+}
+
+/// Decodes `geometry_msgs/msg/TwistStamped` (mavros' GNSS velocity, ENU): a twist without a
+/// covariance, so the covariance is all zero (unknown).
+pub fn twist_stamped(data: &[u8]) -> Result<RosTwist, CdrError> {
+    let mut c = Cdr::new(data)?;
+    let (stamp_ns, _) = c.header()?;
+    let linear = c.f64s::<3>()?;
+    let _angular = c.f64s::<3>()?;
+    Ok(RosTwist {
+        stamp_ns,
+        linear,
+        covariance: [0.0; 36],
     })
 }
 

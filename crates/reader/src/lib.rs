@@ -6,7 +6,9 @@
 
 pub mod cdr;
 pub mod decode;
+pub mod dyncdr;
 pub mod info;
+pub mod ros2msg;
 pub mod samples;
 pub mod source;
 pub mod stream;
