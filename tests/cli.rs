@@ -322,7 +322,7 @@ fn exit_codes_and_one_line_errors() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("no IMU channel (looked for schema dgkf.Imu or sensor_msgs/msg/Imu)")
+        err.contains("no IMU channel (looked for schema dgkf.Imu or sensor_msgs/msg/Imu or px4_msgs/msg/SensorCombined)")
             && err.contains("/dg (dgkf.DirectionalGyro)"),
         "{err}"
     );

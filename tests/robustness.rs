@@ -255,13 +255,13 @@ fn unusable_files_fail_with_one_line_and_no_output() {
         },
     );
     let cases: [(&str, &str); 8] = [
-        ("nodg.mcap", "no heading source channel (looked for schema dgkf.DirectionalGyro or dgkf.Imu or sensor_msgs/msg/Imu); channels in the file: /gnss (dgkf.GnssVelocity), /truth (dgkf.Truth)"),
+        ("nodg.mcap", "no heading source channel (looked for schema dgkf.DirectionalGyro or dgkf.Imu or sensor_msgs/msg/Imu or px4_msgs/msg/SensorCombined); channels in the file: /gnss (dgkf.GnssVelocity), /truth (dgkf.Truth)"),
         ("missing.mcap", "No such file"),
         ("empty.mcap", "file is empty"),
         ("text.mcap", "not an MCAP file"),
         ("trunc.mcap", "ended in the middle of a record"),
         ("crc.mcap", "CRC"),
-        ("nognss.mcap", "no GNSS velocity channel (looked for schema dgkf.GnssVelocity or geometry_msgs/msg/TwistWithCovarianceStamped); channels in the file: /dg (dgkf.DirectionalGyro), /truth (dgkf.Truth)"),
+        ("nognss.mcap", "no GNSS velocity channel (looked for schema dgkf.GnssVelocity or geometry_msgs/msg/TwistWithCovarianceStamped or geometry_msgs/msg/TwistStamped or px4_msgs/msg/SensorGps or px4_msgs/msg/VehicleGpsPosition); channels in the file: /dg (dgkf.DirectionalGyro), /truth (dgkf.Truth)"),
         ("../sample-as-dir", "directory"),
     ];
     std::fs::create_dir(

@@ -4,6 +4,7 @@ use std::fmt::Write;
 use std::path::PathBuf;
 
 use dgkf_core::units::ns_to_s;
+use dgkf_reader::Role;
 
 use crate::{input_err, settings, write_stdout, Failure};
 
@@ -54,6 +55,17 @@ pub fn run(args: Args) -> Result<(), Failure> {
             c.rate_hz(),
             ns_to_s((c.last_ns - c.first_ns) as i64),
             c.role.map(|r| r.name()).unwrap_or("-")
+        );
+    }
+    let has = |role| channels.iter().any(|c| c.role == Some(role));
+    if let (false, Some(fix)) = (
+        has(Role::Gnss),
+        channels.iter().find(|c| c.role == Some(Role::GnssFix)),
+    ) {
+        let _ = writeln!(
+            out,
+            "no GNSS velocity channel: process derives the velocity from the positions of {}",
+            fix.topic
         );
     }
     write_stdout(&out)

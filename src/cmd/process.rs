@@ -104,5 +104,13 @@ pub fn run(args: Args) -> Result<(), Failure> {
             rep.final_estimate.gamma_sigma_arcmin,
             output.display()
         );
+    for (topic, c) in &rep.channels {
+        if c.derived_velocities > 0 {
+            eprintln!(
+                "dgkf: no GNSS velocity topic: {} velocities derived from the positions of {topic}",
+                c.derived_velocities
+            );
+        }
+    }
     Ok(())
 }

@@ -375,7 +375,8 @@ fn missing_roles(
         format!("no {what} channel (looked for schema {schemas}{by_topic})")
     };
     let mut missing = Vec::new();
-    if !claimed.contains_key(&Role::Gnss) {
+    // Velocities derived from a NavSatFix-only log's fixes stand in for a velocity channel.
+    if !claimed.contains_key(&Role::Gnss) && stream.derived_velocities() == 0 {
         missing.push(looked_for(
             "GNSS velocity",
             &Role::Gnss.schemas().join(" or "),

@@ -88,6 +88,13 @@ pub struct ChannelReport {
     pub used: u64,
     /// Skipped messages by reason.
     pub skipped: BTreeMap<String, u64>,
+    /// GNSS velocities derived from this channel's fixes (a log without a velocity topic).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub derived_velocities: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// Heading error against `/truth` of one track.
@@ -370,6 +377,7 @@ impl Report {
                         messages: st.messages,
                         used: st.used,
                         skipped: st.skipped.clone(),
+                        derived_velocities: st.derived_velocities,
                     },
                 )
             })

@@ -83,7 +83,7 @@ struct TruthJson {
 /// Largest plausible vehicle speed, m/s: faster GNSS records are rejected.
 pub const MAX_SPEED_MPS: f64 = 300.0;
 
-fn finite(values: &[f64]) -> std::result::Result<(), Bad> {
+pub(crate) fn finite(values: &[f64]) -> std::result::Result<(), Bad> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
@@ -129,7 +129,7 @@ fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
 /// Decodes one ROS 2 CDR message of a known role.
 pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
     match role {
-        Role::Gnss => ros_velocity(data),
+        Role::Gnss => ros_velocity(cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?),
         Role::GnssFix => ros_fix(data),
         Role::Imu => ros_imu(data),
         Role::Tf => Ok(Ros::Tf(cdr::tf_message(data).map_err(cdr_bad)?)),
@@ -140,9 +140,14 @@ pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
     }
 }
 
+/// Decodes one `geometry_msgs/msg/TwistStamped` (a GNSS velocity in ENU without a
+/// covariance: its sigma is the configured default).
+pub fn decode_twist_stamped(data: &[u8]) -> std::result::Result<Ros, Bad> {
+    ros_velocity(cdr::twist_stamped(data).map_err(cdr_bad)?)
+}
+
 /// A ROS GNSS velocity (ENU), still without a position (that comes from the fixes).
-fn ros_velocity(data: &[u8]) -> std::result::Result<Ros, Bad> {
-    let t = cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?;
+fn ros_velocity(t: cdr::RosTwist) -> std::result::Result<Ros, Bad> {
     finite(&t.linear)?;
     let (ve, vn) = (t.linear[0], t.linear[1]);
     let speed = ve.hypot(vn);
@@ -224,6 +229,55 @@ fn ros_imu(data: &[u8]) -> std::result::Result<Ros, Bad> {
     })))
 }
 
+/// How a channel's messages are decoded, chosen once from its schema.
+#[derive(Clone, Debug)]
+pub enum ChannelDecoder {
+    /// By the channel's role: native JSON, or the fixed ROS 2 layouts ([`decode_ros`]).
+    ByRole,
+    /// `geometry_msgs/msg/TwistStamped` ([`decode_twist_stamped`]).
+    TwistStamped,
+    /// A px4_msgs type, by the layout in the channel's schema text.
+    Px4(Box<crate::px4::Px4Decoder>),
+}
+
+impl ChannelDecoder {
+    /// The decoder for a channel with `schema` (an error when a px4 schema cannot be used).
+    pub fn for_schema(
+        schema: Option<&mcap::Schema<'_>>,
+    ) -> std::result::Result<ChannelDecoder, crate::ros2msg::SchemaError> {
+        Ok(match schema {
+            Some(s) if crate::px4::is_px4(&s.name) => ChannelDecoder::Px4(Box::new(
+                crate::px4::Px4Decoder::new(&s.name, &s.encoding, &s.data)?,
+            )),
+            Some(s) if s.name == crate::samples::schema::ROS_TWIST_STAMPED => {
+                ChannelDecoder::TwistStamped
+            }
+            _ => ChannelDecoder::ByRole,
+        })
+    }
+
+    /// Decodes one message of `role` in `encoding` (`cdr` is ROS 2, anything else native
+    /// JSON, which rejects encodings other than `json`), logged at `log_time_ns`.
+    pub fn decode(
+        &self,
+        role: Role,
+        encoding: &str,
+        data: &[u8],
+        log_time_ns: u64,
+    ) -> std::result::Result<Ros, Bad> {
+        match (self, encoding == "cdr") {
+            (ChannelDecoder::ByRole, true) => decode_ros(role, data),
+            (ChannelDecoder::ByRole, false) => decode(role, encoding, data).map(Ros::Sample),
+            (ChannelDecoder::TwistStamped, true) => decode_twist_stamped(data),
+            (ChannelDecoder::Px4(d), true) => d.sample(data, log_time_ns).map(Ros::Sample),
+            (_, false) => Err(Bad::new(
+                "unsupported encoding",
+                format!("message encoding `{encoding}` (expected cdr)"),
+            )),
+        }
+    }
+}
+
 /// Decodes one native JSON message of a known role.
 pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sample, Bad> {
     if encoding != "json" {
@@ -292,6 +346,30 @@ fn dg(data: &[u8]) -> std::result::Result<DgSample, Bad> {
     })
 }
 
+/// A GNSS position in range (latitude within ±90°, longitude within ±360°) and a horizontal
+/// speed up to [`MAX_SPEED_MPS`].
+pub(crate) fn plausible(
+    latitude_deg: f64,
+    longitude_deg: f64,
+    north_mps: f64,
+    east_mps: f64,
+) -> std::result::Result<(), Bad> {
+    if latitude_deg.abs() > 90.0 || longitude_deg.abs() > 360.0 {
+        return Err(Bad::new(
+            "out of range",
+            format!("latitude {latitude_deg} deg, longitude {longitude_deg} deg"),
+        ));
+    }
+    let speed = north_mps.hypot(east_mps);
+    if speed > MAX_SPEED_MPS {
+        return Err(Bad::new(
+            "out of range",
+            format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
+        ));
+    }
+    Ok(())
+}
+
 /// A native GNSS velocity record: finite, in range, with positive sigmas when it has them.
 fn gnss(data: &[u8]) -> std::result::Result<GnssSample, Bad> {
     let m: GnssJson = json(Role::Gnss, data)?;
@@ -304,22 +382,12 @@ fn gnss(data: &[u8]) -> std::result::Result<GnssSample, Bad> {
         m.velocity_up_mps,
         m.velocity_sigma_mps.unwrap_or(1.0),
     ])?;
-    if m.latitude_deg.abs() > 90.0 || m.longitude_deg.abs() > 360.0 {
-        return Err(Bad::new(
-            "out of range",
-            format!(
-                "latitude {} deg, longitude {} deg",
-                m.latitude_deg, m.longitude_deg
-            ),
-        ));
-    }
-    let speed = m.velocity_north_mps.hypot(m.velocity_east_mps);
-    if speed > MAX_SPEED_MPS {
-        return Err(Bad::new(
-            "out of range",
-            format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
-        ));
-    }
+    plausible(
+        m.latitude_deg,
+        m.longitude_deg,
+        m.velocity_north_mps,
+        m.velocity_east_mps,
+    )?;
     for (key, v) in [
         ("velocity_sigma_mps", m.velocity_sigma_mps),
         ("position_sigma_m", m.position_sigma_m),

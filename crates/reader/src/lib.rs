@@ -6,8 +6,10 @@
 
 pub mod cdr;
 pub mod decode;
+pub mod derive;
 pub mod dyncdr;
 pub mod info;
+pub mod px4;
 pub mod ros2msg;
 pub mod samples;
 pub mod source;
@@ -40,6 +42,18 @@ pub enum ReadError {
         detail: String,
         /// What the MCAP parser found.
         cause: mcap::McapError,
+    },
+    /// A channel whose schema cannot be used (a px4_msgs definition that does not parse or
+    /// lacks a field dgkf needs).
+    #[error("{path}: topic {topic}: {source}")]
+    Schema {
+        /// The file.
+        path: PathBuf,
+        /// The channel's topic.
+        topic: String,
+        /// What is wrong with the schema.
+        #[source]
+        source: Box<ros2msg::SchemaError>,
     },
     /// A record that could not be used (only an error in strict mode).
     #[error("{path}: topic {topic}, message at log time {log_time_ns} ns: {reason}")]

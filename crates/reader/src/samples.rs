@@ -27,6 +27,23 @@ pub mod schema {
     pub const ROS_IMU: &str = "sensor_msgs/msg/Imu";
     /// ROS 2 transforms (`/tf_static`).
     pub const ROS_TF: &str = "tf2_msgs/msg/TFMessage";
+    /// ROS 2 twist without covariance: a GNSS velocity (ENU) only on a GNSS topic
+    /// ([`super::is_gnss_topic`]), as mavros publishes `/mavros/global_position/raw/gps_vel`.
+    pub const ROS_TWIST_STAMPED: &str = "geometry_msgs/msg/TwistStamped";
+    /// px4 IMU.
+    pub const PX4_IMU: &str = crate::px4::SENSOR_COMBINED;
+    /// px4 GNSS (v1.14 on).
+    pub const PX4_GPS: &str = crate::px4::SENSOR_GPS;
+    /// px4 GNSS (older versions).
+    pub const PX4_GPS_OLD: &str = crate::px4::VEHICLE_GPS_POSITION;
+}
+
+/// Is `topic` a GNSS one by its name (it contains `gps`, `gnss` or `fix`, in any case)? A
+/// `geometry_msgs/msg/TwistStamped` is the GNSS velocity only on such a topic (or on the
+/// configured `[topics] gnss`): other twists (commands, the autopilot's own velocity) are not.
+pub fn is_gnss_topic(topic: &str) -> bool {
+    let t = topic.to_ascii_lowercase();
+    ["gps", "gnss", "fix"].iter().any(|w| t.contains(w))
 }
 
 /// What a channel is used for.
@@ -76,8 +93,14 @@ impl Role {
     pub fn schemas(self) -> &'static [&'static str] {
         match self {
             Role::Dg => &[schema::DG],
-            Role::Gnss => &[schema::GNSS, schema::ROS_TWIST],
-            Role::Imu => &[schema::IMU, schema::ROS_IMU],
+            Role::Gnss => &[
+                schema::GNSS,
+                schema::ROS_TWIST,
+                schema::ROS_TWIST_STAMPED,
+                schema::PX4_GPS,
+                schema::PX4_GPS_OLD,
+            ],
+            Role::Imu => &[schema::IMU, schema::ROS_IMU, schema::PX4_IMU],
             Role::Truth => &[schema::TRUTH],
             Role::GnssFix => &[schema::ROS_FIX],
             Role::Tf => &[schema::ROS_TF],
@@ -114,11 +137,16 @@ impl RoleFinder {
         }
     }
 
-    /// The role of a newly seen channel (call once per channel).
+    /// The role of a newly seen channel (call once per channel). A TwistStamped channel has
+    /// the GNSS role by schema only on a GNSS topic ([`is_gnss_topic`]).
     pub fn assign(&mut self, topic: &str, schema_name: &str) -> Option<Role> {
         let role = ROLES.into_iter().find(|&r| match self.topics.get(r) {
             Some(t) => t == topic,
-            None => r.schemas().contains(&schema_name) && !self.claimed.contains_key(&r),
+            None => {
+                r.schemas().contains(&schema_name)
+                    && (schema_name != schema::ROS_TWIST_STAMPED || is_gnss_topic(topic))
+                    && !self.claimed.contains_key(&r)
+            }
         })?;
         self.claimed.insert(role, topic.to_string());
         Some(role)

@@ -5,7 +5,10 @@ use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::path::PathBuf;
 
-use crate::decode::{decode, decode_ros, Ros, RosVelocity};
+use std::sync::Arc;
+
+use crate::decode::{ChannelDecoder, Ros, RosVelocity};
+use crate::derive::VelocityFromFixes;
 use crate::samples::{Bad, GnssSample, Role, RoleFinder, Sample, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result};
@@ -23,6 +26,8 @@ pub struct ChannelStats {
     pub used: u64,
     /// Skipped messages by reason.
     pub skipped: BTreeMap<String, u64>,
+    /// GNSS velocities derived from this channel's fixes ([`crate::derive`]).
+    pub derived_velocities: u64,
 }
 
 /// A skipped record, for logs.
@@ -68,8 +73,8 @@ impl Default for StreamOptions {
 pub struct SampleStream {
     source: McapSource,
     options: StreamOptions,
-    /// Role per channel id (None = no role).
-    roles: BTreeMap<u16, Option<Role>>,
+    /// Role and decoder per channel id (None = no role).
+    roles: BTreeMap<u16, Option<(Role, Arc<ChannelDecoder>)>>,
     finder: RoleFinder,
     stats: BTreeMap<String, ChannelStats>,
     heap: BinaryHeap<Reverse<Queued>>,
@@ -82,7 +87,20 @@ pub struct SampleStream {
     /// A queued GNSS velocity has no fix at its stamp yet.
     awaiting_fix: bool,
     transforms: Vec<crate::cdr::RosTransform>,
+    /// When GNSS velocities are derived from the fixes.
+    derive: Derive,
+    velocity_from_fixes: VelocityFromFixes,
     done: bool,
+}
+
+/// When [`SampleStream`] derives GNSS velocities from fixes ([`crate::derive`]): decided by
+/// the file's summary when it has one (no GNSS velocity channel with messages: derive), else
+/// while no GNSS velocity channel has been seen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Derive {
+    Yes,
+    No,
+    UntilVelocityChannel,
 }
 
 /// A sample in the reorder heap, ordered by (sensor time, arrival).
@@ -128,6 +146,11 @@ impl SampleStream {
 
     /// Streams `source` with `options`.
     pub fn new(source: McapSource, options: StreamOptions) -> Self {
+        let derive = match crate::info::summary_roles(source.path(), &options.topics) {
+            Some(roles) if roles.contains(&Role::Gnss) => Derive::No,
+            Some(_) => Derive::Yes,
+            None => Derive::UntilVelocityChannel,
+        };
         SampleStream {
             source,
             roles: BTreeMap::new(),
@@ -142,6 +165,8 @@ impl SampleStream {
             last_fix: None,
             awaiting_fix: false,
             transforms: Vec::new(),
+            derive,
+            velocity_from_fixes: VelocityFromFixes::default(),
             done: false,
             options,
         }
@@ -172,17 +197,41 @@ impl SampleStream {
         self.source.path().to_path_buf()
     }
 
-    fn role_of(&mut self, ch: &mcap::Channel<'static>) -> Option<Role> {
+    /// GNSS velocities derived from fixes so far ([`crate::derive`]).
+    pub fn derived_velocities(&self) -> u64 {
+        self.stats.values().map(|s| s.derived_velocities).sum()
+    }
+
+    /// The channel's role and decoder (found once per channel); a px4 schema that cannot be
+    /// used is an error.
+    fn role_of(
+        &mut self,
+        ch: &mcap::Channel<'static>,
+    ) -> Result<Option<(Role, Arc<ChannelDecoder>)>> {
         if let Some(r) = self.roles.get(&ch.id) {
-            return *r;
+            return Ok(r.clone());
         }
         let schema_name = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
         let role = self.finder.assign(&ch.topic, schema_name);
-        self.roles.insert(ch.id, role);
         let st = self.stats.entry(ch.topic.clone()).or_default();
         st.role = role;
         st.schema = schema_name.to_string();
-        role
+        let with_decoder = match role {
+            Some(role) => {
+                let decoder =
+                    ChannelDecoder::for_schema(ch.schema.as_deref()).map_err(|source| {
+                        ReadError::Schema {
+                            path: self.path(),
+                            topic: ch.topic.clone(),
+                            source: Box::new(source),
+                        }
+                    })?;
+                Some((role, Arc::new(decoder)))
+            }
+            None => None,
+        };
+        self.roles.insert(ch.id, with_decoder.clone());
+        Ok(with_decoder)
     }
 
     fn skip(&mut self, m: &RawMessage, bad: Bad) -> Result<()> {
@@ -245,11 +294,14 @@ impl SampleStream {
                     .messages += 1;
             }
         }
-        if let Some(role) = self.role_of(&m.channel) {
-            if let Err(e) = self.accept(role, &m) {
-                self.done = true;
-                return Some(Err(e));
-            }
+        let accepted = match self.role_of(&m.channel) {
+            Ok(Some((role, decoder))) => self.accept(role, &decoder, &m),
+            Ok(None) => Ok(()),
+            Err(e) => Err(e),
+        };
+        if let Err(e) = accepted {
+            self.done = true;
+            return Some(Err(e));
         }
         Some(Ok(SourceItem::Message(m)))
     }
@@ -274,8 +326,9 @@ impl SampleStream {
 
     /// Decodes a message of `role` and queues its sample, or keeps what a fix or transform
     /// gives; a message that cannot be used is skipped (an error in strict mode).
-    fn accept(&mut self, role: Role, m: &RawMessage) -> Result<()> {
-        let sample = match decode_message(role, m) {
+    fn accept(&mut self, role: Role, decoder: &ChannelDecoder, m: &RawMessage) -> Result<()> {
+        let c = &m.channel;
+        let sample = match decoder.decode(role, &c.message_encoding, &m.data, m.log_time_ns) {
             Ok(Ros::Sample(s)) => s,
             Ok(Ros::Velocity(g)) => match self.positioned(g) {
                 Some(g) => Sample::Gnss(g),
@@ -294,8 +347,13 @@ impl SampleStream {
                 if self.awaiting_fix {
                     self.attach_late_fix(&f);
                 }
+                let derived = self.derived_velocity(&f);
                 self.last_fix = Some(f);
-                return Ok(());
+                return match derived {
+                    Ok(Some(g)) => self.queue_derived(m, g),
+                    Ok(None) => Ok(()),
+                    Err(bad) => self.skip(m, bad),
+                };
             }
             Ok(Ros::Tf(t)) => {
                 self.count_used(&m.channel.topic);
@@ -308,7 +366,40 @@ impl SampleStream {
         if let Some(bad) = self.order_problem(role, sample.time_ns()) {
             return self.skip(m, bad);
         }
-        self.queue(role, &m.channel.topic, sample);
+        self.count_used(&m.channel.topic);
+        self.queue(role, sample);
+        Ok(())
+    }
+
+    /// The GNSS velocity derived from the fixes up to `f`, when this log's are derived.
+    fn derived_velocity(
+        &mut self,
+        f: &crate::cdr::RosFix,
+    ) -> std::result::Result<Option<GnssSample>, Bad> {
+        let deriving = match self.derive {
+            Derive::Yes => true,
+            Derive::No => false,
+            Derive::UntilVelocityChannel => !self.finder.claimed().contains_key(&Role::Gnss),
+        };
+        if !deriving {
+            return Ok(None);
+        }
+        self.velocity_from_fixes
+            .push(f)
+            .map_err(|b| Bad::new("bad derived velocity", b.to_string()))
+    }
+
+    /// Queues a GNSS velocity derived from fixes, the latest of which is `m`.
+    fn queue_derived(&mut self, m: &RawMessage, g: GnssSample) -> Result<()> {
+        let sample = self.with_time_offset(Sample::Gnss(g));
+        if let Some(bad) = self.order_problem(Role::Gnss, sample.time_ns()) {
+            return self.skip(m, Bad::new("bad derived velocity", bad.to_string()));
+        }
+        self.stats
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .derived_velocities += 1;
+        self.queue(Role::Gnss, sample);
         Ok(())
     }
 
@@ -365,11 +456,10 @@ impl SampleStream {
         None
     }
 
-    /// Queues a sample of `role` read from `topic`, for [`Self::pop_ready`].
-    fn queue(&mut self, role: Role, topic: &str, sample: Sample) {
+    /// Queues a sample of `role`, for [`Self::pop_ready`].
+    fn queue(&mut self, role: Role, sample: Sample) {
         let t = sample.time_ns();
         self.last_per_role.insert(role, t);
-        self.count_used(topic);
         self.newest_ns = self.newest_ns.max(t);
         self.heap.push(Reverse(Queued {
             time_ns: t,
@@ -415,16 +505,6 @@ impl SampleStream {
         let Reverse(q) = self.heap.pop()?;
         self.emitted_ns = Some(q.time_ns);
         Some(q.sample)
-    }
-}
-
-/// Decodes a message of `role` by its encoding: `cdr` is ROS 2, anything else native JSON
-/// (which rejects encodings other than `json`).
-fn decode_message(role: Role, m: &RawMessage) -> std::result::Result<Ros, Bad> {
-    if m.channel.message_encoding == "cdr" {
-        decode_ros(role, &m.data)
-    } else {
-        decode(role, &m.channel.message_encoding, &m.data).map(Ros::Sample)
     }
 }
 

@@ -13,6 +13,7 @@
 mod device;
 mod dg;
 pub mod imu;
+pub mod px4;
 pub mod rng;
 mod scenario;
 
