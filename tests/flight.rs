@@ -89,7 +89,10 @@ fn real_copter_flight_meets_the_issue_targets_with_no_configuration() {
         takeoff - start
     );
     let acquired = a["time_s"].as_f64().unwrap() - takeoff;
-    assert!((0.0..30.0).contains(&acquired), "acquired {acquired} s after take-off");
+    assert!(
+        (0.0..30.0).contains(&acquired),
+        "acquired {acquired} s after take-off"
+    );
     // What the yaw bank says of its heading then, and what the filter says at the end, cover
     // the errors: honest sigmas.
     assert!(a["heading_sigma_deg"].as_f64().unwrap() < 5.0, "{a}");

@@ -99,7 +99,7 @@ fn info_roles(log: &Path) -> BTreeMap<String, String> {
 fn a_px4_log_gives_the_ros_logs_headings_at_every_epoch() {
     let r = reference();
     let px4 = dir().join("px4-f64.mcap");
-    let stats = transcode_to_px4(&r.log, &px4, GpsLayout::SensorGpsF64).unwrap();
+    let stats = transcode_to_px4(&r.log, &px4, GpsLayout::SensorGpsF64, None).unwrap();
     assert!(stats.imu > 20_000 && stats.gnss > 1000, "{stats:?}");
     let roles = info_roles(&px4);
     assert_eq!(roles[IMU_TOPIC], "imu");
@@ -125,7 +125,7 @@ fn two_gnss_layouts_of_the_same_readings_give_the_same_run() {
         .into_iter()
         .map(|layout| {
             let px4 = dir().join(format!("px4-{layout:?}.mcap"));
-            transcode_to_px4(&r.log, &px4, layout).unwrap();
+            transcode_to_px4(&r.log, &px4, layout, None).unwrap();
             let roles = info_roles(&px4);
             assert_eq!(roles[GPS_TOPIC], "gnss", "{layout:?}");
             let out = dir().join(format!("px4-{layout:?}.out.mcap"));
@@ -194,7 +194,7 @@ fn same(m: &mcap::Message) -> Vec<(String, String, Vec<u8>, Vec<u8>)> {
 fn bad_px4_messages_are_skipped_and_counted_and_a_bad_schema_names_its_field() {
     let r = reference();
     let px4 = dir().join("px4-for-bad.mcap");
-    transcode_to_px4(&r.log, &px4, GpsLayout::SensorGpsF64).unwrap();
+    transcode_to_px4(&r.log, &px4, GpsLayout::SensorGpsF64, None).unwrap();
     let bad = dir().join("px4-bad.mcap");
     let (mut imu, mut gps) = (0, 0);
     rewrite(&px4, &bad, |_, m| {
@@ -335,8 +335,8 @@ fn a_navsatfix_only_log_derives_its_velocity_from_the_positions() {
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
     let fix = &report["channels"]["/gnss/fix"];
     let derived = fix["derived_velocities"].as_u64().unwrap();
-    // One velocity between each two consecutive fixes.
-    assert_eq!(derived + 1, fix["used"].as_u64().unwrap(), "{fix}");
+    // One velocity at each fix but the first and the last (central differences).
+    assert_eq!(derived + 2, fix["used"].as_u64().unwrap(), "{fix}");
     assert!(
         err.contains(&format!(
             "{derived} velocities derived from the positions of /gnss/fix"

@@ -20,6 +20,11 @@ pub struct Args {
     /// its device filter (so a replay reproduces the device's estimates).
     #[arg(long)]
     pub config_out: Option<PathBuf>,
+    /// The encoding of an IMU-log scenario, overriding its `encoding` key: `json`, `ros2` or
+    /// `px4` (px4_msgs SensorCombined, SensorGps and VehicleAttitude, as PX4 publishes them
+    /// over its ROS 2 bridge).
+    #[arg(long, value_parser = ["json", "ros2", "px4"])]
+    pub encoding: Option<String>,
 }
 
 pub fn run(args: Args) -> Result<(), Failure> {
@@ -28,6 +33,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         seed,
         output,
         config_out,
+        encoding,
     } = args;
     // Strapdown IMU logs (issue 6): a built-in name or a TOML file with `legs`.
     let imu = match dgkf_sim::imu::ImuScenario::built_in(&scenario) {
@@ -40,7 +46,10 @@ pub fn run(args: Args) -> Result<(), Failure> {
             _ => None,
         },
     };
-    if let Some(imu) = imu {
+    if let Some(mut imu) = imu {
+        if let Some(e) = encoding {
+            imu.encoding = e;
+        }
         if config_out.is_some() {
             return Err(Failure::Usage(anyhow::anyhow!(
                 "--config-out is for DG scenarios; `{scenario}` is an IMU-log scenario"
@@ -58,6 +67,11 @@ pub fn run(args: Args) -> Result<(), Failure> {
                 output.display()
             );
         return Ok(());
+    }
+    if encoding.is_some() {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "--encoding is for IMU-log scenarios; `{scenario}` is a DG scenario"
+        )));
     }
     let sc = dgkf_sim::Scenario::resolve(&scenario).map_err(|e| Failure::Usage(e.into()))?;
     if let Some(path) = config_out {

@@ -14,6 +14,6 @@ pub mod epoch;
 pub mod units;
 
 pub use epoch::{
-    DgReading, EastChannel, Epoch, GnssMeasurement, HeadingAid, NavState, Platform, PositionResidual,
-    ZeroRate,
+    DgReading, EastChannel, Epoch, GnssMeasurement, HeadingAid, NavState, Platform,
+    PositionResidual, ZeroRate,
 };

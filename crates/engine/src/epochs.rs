@@ -114,6 +114,8 @@ impl EpochStage {
             }
             Sample::Imu(_) => self.source.transforms(&self.transforms),
             Sample::Dg(_) => {}
+            // The on-board attitude estimate is a reference for the report, not an input.
+            Sample::Attitude(_) => return,
         }
         self.source.push(sample);
     }

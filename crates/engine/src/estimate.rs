@@ -14,10 +14,10 @@ use dgkf_filter::observability::{of_model, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
 use dgkf_nav::{AlignmentMethod, SourceCounts};
-use nalgebra::SMatrix;
 use dgkf_reader::samples::Role;
 use dgkf_reader::{ReadError, SampleStream};
 use dgkf_writer::WriteError;
+use nalgebra::SMatrix;
 
 use crate::batch::Batcher;
 use crate::config::Settings;

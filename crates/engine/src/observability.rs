@@ -32,7 +32,7 @@ pub fn observability_text(
         body_to_platform: level_heading(heading_deg),
         zero_rate: None,
         levelled_attitude: None,
-                heading_aid: None,
+        heading_aid: None,
     });
     let name = settings.kind.name();
     let o = settings

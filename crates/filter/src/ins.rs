@@ -345,7 +345,7 @@ mod tests {
             body_to_platform: c,
             zero_rate: None,
             levelled_attitude: None,
-                heading_aid: None,
+            heading_aid: None,
         });
         e
     }

@@ -140,7 +140,7 @@ impl EpochAssembler {
                 }
                 self.previous_dg = Some(*d);
             }
-            Sample::Truth(_) | Sample::Imu(_) => {}
+            Sample::Truth(_) | Sample::Imu(_) | Sample::Attitude(_) => {}
         }
     }
 

@@ -82,9 +82,10 @@ impl RestDetector {
     /// trailing window is quiet (always false until the window is full).
     pub fn push(&mut self, time_ns: i64, w: Vector3<f64>, f: Vector3<f64>) -> bool {
         // A step back in time or a gap longer than the window starts a new window.
-        let restart = self.window.back().is_some_and(|&(t, _, _)| {
-            time_ns < t || ns_to_s(time_ns - t) > self.settings.window_s
-        });
+        let restart = self
+            .window
+            .back()
+            .is_some_and(|&(t, _, _)| time_ns < t || ns_to_s(time_ns - t) > self.settings.window_s);
         if restart || self.window.is_empty() {
             self.window.clear();
             self.sum = [Vector3::zeros(); 2];
@@ -116,7 +117,9 @@ impl RestDetector {
         });
         let quiet = calm
             && self.halves_agree(max_change + noise)
-            && self.rest_rate.is_none_or(|r| (rate - r).norm() <= max_change);
+            && self
+                .rest_rate
+                .is_none_or(|r| (rate - r).norm() <= max_change);
         self.rest_rate = if quiet {
             self.rest_rate.or(Some(rate))
         } else {
@@ -178,7 +181,12 @@ impl RestDetector {
 mod tests {
     use super::*;
 
-    fn feed(d: &mut RestDetector, t0_s: f64, seconds: f64, sample: impl Fn(f64) -> [f64; 6]) -> bool {
+    fn feed(
+        d: &mut RestDetector,
+        t0_s: f64,
+        seconds: f64,
+        sample: impl Fn(f64) -> [f64; 6],
+    ) -> bool {
         let mut quiet = false;
         let n = (seconds * 100.0) as usize;
         for k in 0..n {
@@ -197,7 +205,16 @@ mod tests {
     fn still_is_quiet_and_vibration_or_turning_is_not() {
         let mut d = RestDetector::new(RestSettings::default());
         // A bias of 1°/s and gravity, with small noise: quiet.
-        let still = |t: f64| [0.0, 0.0, DEG + 1e-3 * (t * 91.0).sin(), 0.01 * (t * 57.0).sin(), 0.0, 9.8];
+        let still = |t: f64| {
+            [
+                0.0,
+                0.0,
+                DEG + 1e-3 * (t * 91.0).sin(),
+                0.01 * (t * 57.0).sin(),
+                0.0,
+                9.8,
+            ]
+        };
         assert!(feed(&mut d, 0.0, 2.0, still));
         // Hover: 1.5 m/s² of vibration on the specific force.
         let hover = |t: f64| [0.0, 0.0, 0.0, 1.5 * (t * 150.0).sin(), 0.0, 9.8];

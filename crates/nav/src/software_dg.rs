@@ -450,7 +450,10 @@ impl SoftwareDg {
                             .unwrap_or(self.default_velocity_sigma_mps);
                         ctx.course = Some((
                             course,
-                            self.ins.params.initial_heading_sigma_rad.hypot(sigma_v / speed),
+                            self.ins
+                                .params
+                                .initial_heading_sigma_rad
+                                .hypot(sigma_v / speed),
                         ));
                     }
                 }

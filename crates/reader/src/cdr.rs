@@ -195,14 +195,18 @@ pub struct RosImu {
     pub angular_velocity: [f64; 3],
     /// Linear acceleration including gravity, m/s² (sensor frame).
     pub linear_acceleration: [f64; 3],
+    /// Orientation `(x, y, z, w)`: the sensor frame relative to ENU (REP 145).
+    pub orientation_xyzw: [f64; 4],
+    /// Its covariance, row-major; `[0] = −1`: no orientation.
+    pub orientation_covariance: [f64; 9],
 }
 
 /// Decodes `sensor_msgs/msg/Imu`.
 pub fn imu(data: &[u8]) -> Result<RosImu, CdrError> {
     let mut c = Cdr::new(data)?;
     let (stamp_ns, frame_id) = c.header()?;
-    let _orientation = c.f64s::<4>()?;
-    let _orientation_cov = c.f64s::<9>()?;
+    let orientation_xyzw = c.f64s::<4>()?;
+    let orientation_covariance = c.f64s::<9>()?;
     let angular_velocity = c.f64s::<3>()?;
     let _gyro_cov = c.f64s::<9>()?;
     let linear_acceleration = c.f64s::<3>()?;
@@ -212,6 +216,8 @@ pub fn imu(data: &[u8]) -> Result<RosImu, CdrError> {
         frame_id,
         angular_velocity,
         linear_acceleration,
+        orientation_xyzw,
+        orientation_covariance,
     })
 }
 

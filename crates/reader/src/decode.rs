@@ -5,6 +5,7 @@ use dgkf_core::units::{wrap_heading_deg, NS_PER_S};
 use dgkf_core::{DgReading, EastChannel};
 use serde::Deserialize;
 
+use crate::attitude::{AttitudeFrame, AttitudeSample};
 use crate::cdr;
 use crate::samples::{Bad, DgSample, GnssSample, ImuSample, Role, Sample, TruthSample};
 
@@ -116,6 +117,8 @@ pub enum Ros {
     Fix(crate::cdr::RosFix),
     /// Static transforms.
     Tf(Vec<crate::cdr::RosTransform>),
+    /// An IMU sample and the orientation its message carries, if any.
+    Imu(ImuSample, Option<AttitudeSample>),
 }
 
 fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
@@ -133,9 +136,9 @@ pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
         Role::GnssFix => ros_fix(data),
         Role::Imu => ros_imu(data),
         Role::Tf => Ok(Ros::Tf(cdr::tf_message(data).map_err(cdr_bad)?)),
-        Role::Dg | Role::Truth => Err(Bad::new(
+        Role::Dg | Role::Truth | Role::Attitude => Err(Bad::new(
             "unsupported encoding",
-            format!("{} has no ROS 2 form", role.schema()),
+            format!("{} has no ROS 2 form dgkf reads by role", role.schema()),
         )),
     }
 }
@@ -222,11 +225,23 @@ fn ros_imu(data: &[u8]) -> std::result::Result<Ros, Bad> {
     let m = cdr::imu(data).map_err(cdr_bad)?;
     finite(&m.angular_velocity)?;
     finite(&m.linear_acceleration)?;
-    Ok(Ros::Sample(Sample::Imu(ImuSample {
+    let imu = ImuSample {
         time_ns: m.stamp_ns,
         angular_velocity_radps: m.angular_velocity,
         linear_acceleration_mps2: m.linear_acceleration,
-    })))
+    };
+    Ok(Ros::Imu(imu, imu_orientation(&m)))
+}
+
+/// The orientation a `sensor_msgs/msg/Imu` carries, when its driver filled it in
+/// (`orientation_covariance[0] >= 0`, a finite quaternion of non-zero norm; [`crate::attitude`]).
+fn imu_orientation(m: &cdr::RosImu) -> Option<AttitudeSample> {
+    let c0 = m.orientation_covariance[0];
+    if c0.is_nan() || c0 < 0.0 {
+        return None;
+    }
+    let [x, y, z, w] = m.orientation_xyzw;
+    AttitudeSample::new(m.stamp_ns, [w, x, y, z], AttitudeFrame::ImuToEnu)
 }
 
 /// How a channel's messages are decoded, chosen once from its schema.
@@ -257,19 +272,13 @@ impl ChannelDecoder {
     }
 
     /// Decodes one message of `role` in `encoding` (`cdr` is ROS 2, anything else native
-    /// JSON, which rejects encodings other than `json`), logged at `log_time_ns`.
-    pub fn decode(
-        &self,
-        role: Role,
-        encoding: &str,
-        data: &[u8],
-        log_time_ns: u64,
-    ) -> std::result::Result<Ros, Bad> {
+    /// JSON, which rejects encodings other than `json`).
+    pub fn decode(&self, role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Ros, Bad> {
         match (self, encoding == "cdr") {
             (ChannelDecoder::ByRole, true) => decode_ros(role, data),
             (ChannelDecoder::ByRole, false) => decode(role, encoding, data).map(Ros::Sample),
             (ChannelDecoder::TwistStamped, true) => decode_twist_stamped(data),
-            (ChannelDecoder::Px4(d), true) => d.sample(data, log_time_ns).map(Ros::Sample),
+            (ChannelDecoder::Px4(d), true) => d.sample(data).map(Ros::Sample),
             (_, false) => Err(Bad::new(
                 "unsupported encoding",
                 format!("message encoding `{encoding}` (expected cdr)"),
@@ -294,7 +303,7 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
         Role::Gnss => gnss(data).map(Sample::Gnss),
         Role::Truth => truth(data).map(Sample::Truth),
         Role::Imu => imu(data).map(Sample::Imu),
-        Role::GnssFix | Role::Tf => Err(Bad::new(
+        Role::GnssFix | Role::Tf | Role::Attitude => Err(Bad::new(
             "unsupported encoding",
             format!("{} is read from ROS 2 CDR only", role.schema()),
         )),
@@ -502,5 +511,29 @@ mod tests {
             decode(Role::Gnss, "cdr", ok).unwrap_err().kind,
             "unsupported encoding"
         );
+    }
+
+    #[test]
+    fn an_imu_orientation_is_an_attitude_only_when_its_covariance_says_so() {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let imu = |cov0: f64, q: [f64; 4]| cdr::RosImu {
+            stamp_ns: 7,
+            frame_id: "imu".into(),
+            angular_velocity: [0.0; 3],
+            linear_acceleration: [0.0, 0.0, 9.8],
+            orientation_xyzw: q,
+            orientation_covariance: [cov0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        };
+        // 90° about ENU's up: the x axis points north, heading 0.
+        let a = imu_orientation(&imu(0.0, [0.0, 0.0, h, h])).unwrap();
+        assert_eq!((a.time_ns, a.frame), (7, AttitudeFrame::ImuToEnu));
+        let north = dgkf_core::units::heading_difference_deg(a.heading_deg(None).unwrap(), 0.0);
+        assert!(north.abs() < 1e-9, "{a:?}");
+        assert!(imu_orientation(&imu(0.01, [0.0, 0.0, h, h])).is_some());
+        // REP 145's −1: no orientation; NaN, a zero or a non-finite quaternion neither.
+        assert_eq!(imu_orientation(&imu(-1.0, [0.0, 0.0, h, h])), None);
+        assert_eq!(imu_orientation(&imu(f64::NAN, [0.0, 0.0, h, h])), None);
+        assert_eq!(imu_orientation(&imu(0.0, [0.0; 4])), None);
+        assert_eq!(imu_orientation(&imu(0.0, [f64::NAN, 0.0, 0.0, 1.0])), None);
     }
 }

@@ -4,6 +4,7 @@
 //! directional-gyro record interpolated at their time (crates/nav pairs them into epochs).
 #![deny(missing_docs)]
 
+pub mod attitude;
 pub mod cdr;
 pub mod decode;
 pub mod derive;
@@ -15,7 +16,10 @@ pub mod samples;
 pub mod source;
 pub mod stream;
 
-pub use samples::{DgSample, GnssSample, ImuSample, Role, RoleFinder, Sample, Topics, TruthSample};
+pub use samples::{
+    AttitudeFrame, AttitudeSample, DgSample, GnssSample, ImuSample, Role, RoleFinder, Sample,
+    Topics, TruthSample,
+};
 pub use source::{InputChunk, McapSource, RawMessage, SourceItem};
 pub use stream::{ChannelStats, Item, SampleStream, StreamOptions};
 

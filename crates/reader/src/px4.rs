@@ -10,10 +10,18 @@
 //!   `s_variance_m_s` (a speed sigma despite its name) as the velocity sigma, `eph` as the
 //!   position sigma; `fix_type` below 3 (no fix or 2D) and `vel_ned_valid` false are skipped.
 //!
-//! Time: PX4's `timestamp` is µs since the autopilot booted, not Unix time, so the sample
-//! time is the MCAP log time (the recorder's clock, like the header stamps of the ROS
-//! channels); `timestamp` is kept in [`Px4Imu`] / [`Px4Gps`].
+//! - `px4_msgs/msg/VehicleAttitude` → an [`AttitudeSample`] (`q`, FRD body → NED), at
+//!   `timestamp_sample` when the layout has it (the IMU sample the estimate is for), else
+//!   `timestamp`.
+//!
+//! Time: the payload's `timestamp` (µs) is the sample time, as for every channel
+//! (INTERFACES.md); the accelerometer's `accelerometer_timestamp_relative` offset from it (PX4:
+//! within one sampling period) is not applied: both vectors are taken at the gyro's time.
+//! PX4 stamps in its own clock (µs since boot unless the bridge synchronises it with the
+//! agent's), so a log whose px4 channels and other channels (a ROS NavSatFix, say) are in
+//! different clocks does not line up; px4 channels alone always do.
 
+use crate::attitude::{AttitudeFrame, AttitudeSample};
 use crate::dyncdr::{self, Value};
 use crate::ros2msg::{Arity, Base, FieldPath, Schema, SchemaError};
 use crate::samples::{Bad, GnssSample, ImuSample};
@@ -24,19 +32,27 @@ pub const SENSOR_COMBINED: &str = "px4_msgs/msg/SensorCombined";
 pub const SENSOR_GPS: &str = "px4_msgs/msg/SensorGps";
 /// The px4 GNSS schema of older versions.
 pub const VEHICLE_GPS_POSITION: &str = "px4_msgs/msg/VehicleGpsPosition";
+/// The px4 attitude estimate schema.
+pub const VEHICLE_ATTITUDE: &str = "px4_msgs/msg/VehicleAttitude";
 /// `SensorCombined.RELATIVE_TIMESTAMP_INVALID`: the accelerometer values are invalid.
 pub const RELATIVE_TIMESTAMP_INVALID: i64 = 2_147_483_647;
 
 /// Is this a px4 schema dgkf decodes?
 pub fn is_px4(schema_name: &str) -> bool {
-    [SENSOR_COMBINED, SENSOR_GPS, VEHICLE_GPS_POSITION].contains(&schema_name)
+    [
+        SENSOR_COMBINED,
+        SENSOR_GPS,
+        VEHICLE_GPS_POSITION,
+        VEHICLE_ATTITUDE,
+    ]
+    .contains(&schema_name)
 }
 
 /// One SensorCombined message as PX4 wrote it (FRD axes, PX4 units).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Px4Imu {
-    /// `timestamp`: µs since boot (the gyro's time).
-    pub timestamp_us: Option<u64>,
+    /// `timestamp`: µs (the gyro's time).
+    pub timestamp_us: u64,
     /// `gyro_rad`: rad/s, FRD.
     pub gyro_rad: [f64; 3],
     /// `gyro_integral_dt`: µs.
@@ -64,8 +80,8 @@ impl Px4Imu {
 /// One SensorGps / VehicleGpsPosition message in SI units (degrees for angles).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Px4Gps {
-    /// `timestamp`: µs since boot.
-    pub timestamp_us: Option<u64>,
+    /// `timestamp`: µs.
+    pub timestamp_us: u64,
     /// Latitude, deg.
     pub latitude_deg: f64,
     /// Longitude, deg.
@@ -156,17 +172,31 @@ impl Named {
         })
     }
 
-    fn vector3(&self, v: &Value) -> Result<[f64; 3], Bad> {
-        match self.value(v)?.as_array() {
-            Some([x, y, z]) => match (x.as_f64(), y.as_f64(), z.as_f64()) {
-                (Some(x), Some(y), Some(z)) => Ok([x, y, z]),
-                _ => Err(Bad::new("invalid cdr", format!("field `{}`", self.name))),
-            },
-            _ => Err(Bad::new(
+    /// A fixed array of `N` numbers.
+    fn array<const N: usize>(&self, v: &Value) -> Result<[f64; N], Bad> {
+        let bad = || {
+            Bad::new(
                 "invalid cdr",
-                format!("field `{}` is not 3 numbers", self.name),
-            )),
+                format!("field `{}` is not {N} numbers", self.name),
+            )
+        };
+        let items = self
+            .value(v)?
+            .as_array()
+            .filter(|a| a.len() == N)
+            .ok_or_else(bad)?;
+        let mut out = [0.0; N];
+        for (o, x) in out.iter_mut().zip(items) {
+            *o = x.as_f64().ok_or_else(bad)?;
         }
+        Ok(out)
+    }
+
+    /// A non-negative integer.
+    fn unsigned(&self, v: &Value) -> Result<u64, Bad> {
+        let i = self.integer(v)?;
+        u64::try_from(i)
+            .map_err(|_| Bad::new("out of range", format!("field `{}` is {i}", self.name)))
     }
 }
 
@@ -177,20 +207,20 @@ fn optional(f: &Option<Named>, v: &Value) -> Result<Option<f64>, Bad> {
 
 /// An optional field's non-negative integer.
 fn optional_u64(f: &Option<Named>, v: &Value) -> Result<Option<u64>, Bad> {
-    f.as_ref()
-        .map(|f| {
-            f.integer(v).and_then(|i| {
-                u64::try_from(i)
-                    .map_err(|_| Bad::new("out of range", format!("field `{}` is {i}", f.name)))
-            })
-        })
-        .transpose()
+    f.as_ref().map(|f| f.unsigned(v)).transpose()
+}
+
+/// A `timestamp` in µs as ns.
+fn us_to_ns(name: &str, us: u64) -> Result<i64, Bad> {
+    us.checked_mul(1000)
+        .and_then(|ns| i64::try_from(ns).ok())
+        .ok_or_else(|| Bad::new("out of range", format!("`{name}` {us} µs")))
 }
 
 /// Where one layout keeps the fields of a SensorCombined.
 #[derive(Clone, Debug)]
 struct ImuFields {
-    timestamp: Option<Named>,
+    timestamp: Named,
     gyro: Named,
     gyro_dt: Option<Named>,
     accel_relative: Option<Named>,
@@ -201,7 +231,7 @@ struct ImuFields {
 /// Where one layout keeps the fields of a GNSS message.
 #[derive(Clone, Debug)]
 struct GpsFields {
-    timestamp: Option<Named>,
+    timestamp: Named,
     latitude: Named,
     longitude: Named,
     altitude: Named,
@@ -213,10 +243,30 @@ struct GpsFields {
     vel_ned_valid: Option<Named>,
 }
 
+/// Where one layout keeps the fields of a VehicleAttitude.
+#[derive(Clone, Debug)]
+struct AttitudeFields {
+    timestamp: Named,
+    timestamp_sample: Option<Named>,
+    q: Named,
+}
+
 #[derive(Clone, Debug)]
 enum Fields {
     Imu(Box<ImuFields>),
     Gps(Box<GpsFields>),
+    Attitude(Box<AttitudeFields>),
+}
+
+/// One VehicleAttitude message.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Px4Attitude {
+    /// `timestamp`: µs.
+    pub timestamp_us: u64,
+    /// `timestamp_sample`: µs, the time of the IMU sample the estimate is for.
+    pub timestamp_sample_us: Option<u64>,
+    /// `q`: (w, x, y, z), FRD body → NED.
+    pub q: [f64; 4],
 }
 
 /// What a px4 message decodes to.
@@ -226,6 +276,8 @@ pub enum Px4Message {
     Imu(Px4Imu),
     /// A SensorGps / VehicleGpsPosition.
     Gps(Px4Gps),
+    /// A VehicleAttitude.
+    Attitude(Px4Attitude),
 }
 
 /// A px4 channel's decoder, made once from the channel's schema.
@@ -240,8 +292,8 @@ pub struct Px4Decoder {
 enum Shape {
     /// One number.
     Scalar,
-    /// A fixed array of three numbers.
-    Vector3,
+    /// A fixed array of this many numbers.
+    Fixed(usize),
 }
 
 /// The field `name` if the schema has it (None), with the `shape` it must have (an error).
@@ -257,7 +309,7 @@ fn find(
     let numeric = matches!(path.ty.base, Base::Primitive(p) if p.is_numeric());
     let arity_ok = match shape {
         Shape::Scalar => path.ty.arity == Arity::Single,
-        Shape::Vector3 => path.ty.arity == Arity::Fixed(3),
+        Shape::Fixed(n) => path.ty.arity == Arity::Fixed(n),
     };
     if numeric && arity_ok {
         return Ok(Some(Named { name, path, scale }));
@@ -269,8 +321,8 @@ fn find(
             "is {}, expected {}",
             schema.type_name(&path.ty),
             match shape {
-                Shape::Scalar => "one number",
-                Shape::Vector3 => "an array of 3 numbers",
+                Shape::Scalar => "one number".to_string(),
+                Shape::Fixed(n) => format!("an array of {n} numbers"),
             }
         ),
     })
@@ -302,11 +354,11 @@ fn required(
 
 fn imu_fields(s: &Schema) -> Result<ImuFields, SchemaError> {
     Ok(ImuFields {
-        timestamp: scalar(s, "timestamp")?,
-        gyro: required(s, &[("gyro_rad", 1.0)], Shape::Vector3)?,
+        timestamp: required(s, &[("timestamp", 1.0)], Shape::Scalar)?,
+        gyro: required(s, &[("gyro_rad", 1.0)], Shape::Fixed(3))?,
         gyro_dt: scalar(s, "gyro_integral_dt")?,
         accel_relative: scalar(s, "accelerometer_timestamp_relative")?,
-        accel: required(s, &[("accelerometer_m_s2", 1.0)], Shape::Vector3)?,
+        accel: required(s, &[("accelerometer_m_s2", 1.0)], Shape::Fixed(3))?,
         accel_dt: scalar(s, "accelerometer_integral_dt")?,
     })
 }
@@ -314,7 +366,7 @@ fn imu_fields(s: &Schema) -> Result<ImuFields, SchemaError> {
 fn gps_fields(s: &Schema) -> Result<GpsFields, SchemaError> {
     let one = |name| required(s, &[(name, 1.0)], Shape::Scalar);
     Ok(GpsFields {
-        timestamp: scalar(s, "timestamp")?,
+        timestamp: one("timestamp")?,
         latitude: required(s, &[("latitude_deg", 1.0), ("lat", 1e-7)], Shape::Scalar)?,
         longitude: required(s, &[("longitude_deg", 1.0), ("lon", 1e-7)], Shape::Scalar)?,
         altitude: required(s, &[("altitude_msl_m", 1.0), ("alt", 1e-3)], Shape::Scalar)?,
@@ -325,6 +377,59 @@ fn gps_fields(s: &Schema) -> Result<GpsFields, SchemaError> {
         fix_type: one("fix_type")?,
         vel_ned_valid: scalar(s, "vel_ned_valid")?,
     })
+}
+
+fn attitude_fields(s: &Schema) -> Result<AttitudeFields, SchemaError> {
+    Ok(AttitudeFields {
+        timestamp: required(s, &[("timestamp", 1.0)], Shape::Scalar)?,
+        timestamp_sample: scalar(s, "timestamp_sample")?,
+        q: required(s, &[("q", 1.0)], Shape::Fixed(4))?,
+    })
+}
+
+impl ImuFields {
+    fn decode(&self, v: &Value) -> Result<Px4Imu, Bad> {
+        Ok(Px4Imu {
+            timestamp_us: self.timestamp.unsigned(v)?,
+            gyro_rad: self.gyro.array(v)?,
+            gyro_integral_dt_us: optional_u64(&self.gyro_dt, v)?,
+            accelerometer_timestamp_relative_us: self
+                .accel_relative
+                .as_ref()
+                .map(|r| r.integer(v))
+                .transpose()?,
+            accelerometer_m_s2: self.accel.array(v)?,
+            accelerometer_integral_dt_us: optional_u64(&self.accel_dt, v)?,
+        })
+    }
+}
+
+impl GpsFields {
+    fn decode(&self, v: &Value) -> Result<Px4Gps, Bad> {
+        let [n, e, d] = &self.velocity_ned;
+        Ok(Px4Gps {
+            timestamp_us: self.timestamp.unsigned(v)?,
+            latitude_deg: self.latitude.number(v)?,
+            longitude_deg: self.longitude.number(v)?,
+            altitude_m: self.altitude.number(v)?,
+            velocity_ned_mps: [n.number(v)?, e.number(v)?, d.number(v)?],
+            speed_sigma_mps: optional(&self.speed_sigma, v)?,
+            eph_m: optional(&self.eph, v)?,
+            epv_m: optional(&self.epv, v)?,
+            fix_type: self.fix_type.integer(v)?,
+            vel_ned_valid: optional(&self.vel_ned_valid, v)?.map(|b| b != 0.0),
+        })
+    }
+}
+
+impl AttitudeFields {
+    fn decode(&self, v: &Value) -> Result<Px4Attitude, Bad> {
+        Ok(Px4Attitude {
+            timestamp_us: self.timestamp.unsigned(v)?,
+            timestamp_sample_us: optional_u64(&self.timestamp_sample, v)?,
+            q: self.q.array(v)?,
+        })
+    }
 }
 
 impl Px4Decoder {
@@ -343,10 +448,10 @@ impl Px4Decoder {
             });
         }
         let schema = Schema::parse(schema_name, text)?;
-        let fields = if schema_name == SENSOR_COMBINED {
-            Fields::Imu(Box::new(imu_fields(&schema)?))
-        } else {
-            Fields::Gps(Box::new(gps_fields(&schema)?))
+        let fields = match schema_name {
+            SENSOR_COMBINED => Fields::Imu(Box::new(imu_fields(&schema)?)),
+            VEHICLE_ATTITUDE => Fields::Attitude(Box::new(attitude_fields(&schema)?)),
+            _ => Fields::Gps(Box::new(gps_fields(&schema)?)),
         };
         Ok(Px4Decoder { schema, fields })
     }
@@ -361,41 +466,14 @@ impl Px4Decoder {
             Bad::new(kind, format!("{}: {e}", self.schema.name()))
         })?;
         Ok(match &self.fields {
-            Fields::Imu(f) => Px4Message::Imu(Px4Imu {
-                timestamp_us: optional_u64(&f.timestamp, &v)?,
-                gyro_rad: f.gyro.vector3(&v)?,
-                gyro_integral_dt_us: optional_u64(&f.gyro_dt, &v)?,
-                accelerometer_timestamp_relative_us: f
-                    .accel_relative
-                    .as_ref()
-                    .map(|r| r.integer(&v))
-                    .transpose()?,
-                accelerometer_m_s2: f.accel.vector3(&v)?,
-                accelerometer_integral_dt_us: optional_u64(&f.accel_dt, &v)?,
-            }),
-            Fields::Gps(f) => Px4Message::Gps(Px4Gps {
-                timestamp_us: optional_u64(&f.timestamp, &v)?,
-                latitude_deg: f.latitude.number(&v)?,
-                longitude_deg: f.longitude.number(&v)?,
-                altitude_m: f.altitude.number(&v)?,
-                velocity_ned_mps: [
-                    f.velocity_ned[0].number(&v)?,
-                    f.velocity_ned[1].number(&v)?,
-                    f.velocity_ned[2].number(&v)?,
-                ],
-                speed_sigma_mps: optional(&f.speed_sigma, &v)?,
-                eph_m: optional(&f.eph, &v)?,
-                epv_m: optional(&f.epv, &v)?,
-                fix_type: f.fix_type.integer(&v)?,
-                vel_ned_valid: optional(&f.vel_ned_valid, &v)?.map(|b| b != 0.0),
-            }),
+            Fields::Imu(f) => Px4Message::Imu(f.decode(&v)?),
+            Fields::Gps(f) => Px4Message::Gps(f.decode(&v)?),
+            Fields::Attitude(f) => Px4Message::Attitude(f.decode(&v)?),
         })
     }
 
-    /// Decodes one message into its sample at MCAP log time `log_time_ns` (module docs).
-    pub fn sample(&self, data: &[u8], log_time_ns: u64) -> Result<crate::Sample, Bad> {
-        let time_ns = i64::try_from(log_time_ns)
-            .map_err(|_| Bad::new("out of range", format!("log time {log_time_ns} ns")))?;
+    /// Decodes one message into its sample at its payload time (module docs).
+    pub fn sample(&self, data: &[u8]) -> Result<crate::Sample, Bad> {
         match self.decode(data)? {
             Px4Message::Imu(m) => {
                 if m.accelerometer_timestamp_relative_us == Some(RELATIVE_TIMESTAMP_INVALID) {
@@ -404,12 +482,25 @@ impl Px4Decoder {
                         "accelerometer_timestamp_relative is RELATIVE_TIMESTAMP_INVALID",
                     ));
                 }
-                let s = m.sample(time_ns);
+                let s = m.sample(us_to_ns("timestamp", m.timestamp_us)?);
                 crate::decode::finite(&s.angular_velocity_radps)?;
                 crate::decode::finite(&s.linear_acceleration_mps2)?;
                 Ok(crate::Sample::Imu(s))
             }
-            Px4Message::Gps(m) => m.sample(time_ns).map(crate::Sample::Gnss),
+            Px4Message::Gps(m) => m
+                .sample(us_to_ns("timestamp", m.timestamp_us)?)
+                .map(crate::Sample::Gnss),
+            Px4Message::Attitude(m) => {
+                let time_ns = match m.timestamp_sample_us {
+                    Some(us) => us_to_ns("timestamp_sample", us)?,
+                    None => us_to_ns("timestamp", m.timestamp_us)?,
+                };
+                AttitudeSample::new(time_ns, m.q, AttitudeFrame::BodyFrdToNed)
+                    .map(crate::Sample::Attitude)
+                    .ok_or_else(|| {
+                        Bad::new("invalid attitude", format!("q {:?} is not a rotation", m.q))
+                    })
+            }
         }
     }
 }
@@ -474,22 +565,26 @@ uint8 gyro_calibration_count
         let Px4Message::Imu(m) = d.decode(&sensor_combined(-200)).unwrap() else {
             panic!()
         };
-        assert_eq!(m.timestamp_us, Some(123_456_789));
+        assert_eq!(m.timestamp_us, 123_456_789);
         assert_eq!(m.gyro_integral_dt_us, Some(4000));
         assert_eq!(m.accelerometer_timestamp_relative_us, Some(-200));
-        let Sample::Imu(s) = d.sample(&sensor_combined(0), 5_000).unwrap() else {
+        let Sample::Imu(s) = d.sample(&sensor_combined(0)).unwrap() else {
             panic!()
         };
-        assert_eq!(s.time_ns, 5_000);
+        // The payload's µs, not the log time.
+        assert_eq!(s.time_ns, 123_456_789_000);
         assert_eq!(s.angular_velocity_radps, [0.125, 0.25, -0.5]);
         assert_eq!(s.linear_acceleration_mps2, [1.0, -2.0, 9.75]);
-        let e = d.sample(&sensor_combined(i32::MAX), 5_000).unwrap_err();
+        let e = d.sample(&sensor_combined(i32::MAX)).unwrap_err();
         assert_eq!(e.kind, "invalid accelerometer");
         let full = sensor_combined(0);
-        let e = d.sample(&full[..26], 5_000).unwrap_err();
+        let e = d.sample(&full[..26]).unwrap_err();
         assert_eq!(e.kind, "truncated cdr");
         assert!(e.detail.contains("`gyro_integral_dt`"), "{e}");
-        assert!(d.sample(&full, u64::MAX).is_err());
+        // A timestamp beyond i64 nanoseconds.
+        let mut late = full.clone();
+        late[4..12].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert_eq!(d.sample(&late).unwrap_err().kind, "out of range");
     }
 
     /// A newer SensorGps (f64 degrees and metres), trimmed to the fields around the ones used.
@@ -589,14 +684,14 @@ bool vel_ned_valid
         let new = Px4Decoder::new(SENSOR_GPS, "ros2msg", SENSOR_GPS_NEW.as_bytes()).unwrap();
         let old =
             Px4Decoder::new(VEHICLE_GPS_POSITION, "ros2msg", VEHICLE_GPS_OLD.as_bytes()).unwrap();
-        let Sample::Gnss(a) = new.sample(&gps_new(3, true), 9).unwrap() else {
+        let Sample::Gnss(a) = new.sample(&gps_new(3, true)).unwrap() else {
             panic!()
         };
-        let Sample::Gnss(b) = old.sample(&gps_old(), 9).unwrap() else {
+        let Sample::Gnss(b) = old.sample(&gps_old()).unwrap() else {
             panic!()
         };
         for g in [a, b] {
-            assert_eq!(g.time_ns, 9);
+            assert_eq!(g.time_ns, 1000);
             assert!((g.latitude_deg - 47.123_456_7).abs() < 1e-12, "{g:?}");
             assert!((g.longitude_deg - 8.765_432_1).abs() < 1e-12, "{g:?}");
             assert!((g.altitude_m - 432.125).abs() < 1e-9, "{g:?}");
@@ -614,12 +709,12 @@ bool vel_ned_valid
     fn no_3d_fix_or_no_valid_velocity_is_skipped() {
         let d = Px4Decoder::new(SENSOR_GPS, "ros2msg", SENSOR_GPS_NEW.as_bytes()).unwrap();
         for fix in [0, 1, 2] {
-            let e = d.sample(&gps_new(fix, true), 1).unwrap_err();
+            let e = d.sample(&gps_new(fix, true)).unwrap_err();
             assert_eq!(e.kind, "no fix");
         }
-        assert!(d.sample(&gps_new(6, true), 1).is_ok());
+        assert!(d.sample(&gps_new(6, true)).is_ok());
         assert_eq!(
-            d.sample(&gps_new(3, false), 1).unwrap_err().kind,
+            d.sample(&gps_new(3, false)).unwrap_err().kind,
             "no velocity"
         );
     }
@@ -644,5 +739,65 @@ bool vel_ned_valid
         assert!(matches!(e, SchemaError::Encoding { .. }), "{e}");
         let e = Px4Decoder::new(SENSOR_GPS, "ros2msg", b"").unwrap_err();
         assert!(matches!(e, SchemaError::Empty { .. }), "{e}");
+    }
+
+    /// PX4 v1.14 `msg/VehicleAttitude.msg` (comments shortened).
+    const VEHICLE_ATTITUDE_V114: &str = "\
+uint64 timestamp # time since system start (microseconds)
+uint64 timestamp_sample # the timestamp of the raw data (microseconds)
+float32[4] q # Quaternion rotation from the FRD body frame to the NED earth frame
+float32[4] delta_q_reset # Amount by which quaternion has changed during last reset
+uint8 quat_reset_counter # Quaternion reset counter
+# TOPICS vehicle_attitude vehicle_attitude_groundtruth vehicle_vision_attitude
+";
+
+    fn vehicle_attitude(q: [f32; 4]) -> Vec<u8> {
+        let mut e = Enc::default();
+        e.put(&2_000_000u64.to_le_bytes())
+            .put(&1_999_000u64.to_le_bytes());
+        q.iter().fold(&mut e, |e, x| e.put(&x.to_le_bytes()));
+        e.f32s([0.0; 3]).put(&0f32.to_le_bytes()).put(&[0]);
+        e.done()
+    }
+
+    #[test]
+    fn vehicle_attitude_is_a_heading_at_its_sample_time() {
+        let d = Px4Decoder::new(
+            VEHICLE_ATTITUDE,
+            "ros2msg",
+            VEHICLE_ATTITUDE_V114.as_bytes(),
+        )
+        .unwrap();
+        // 30° about down (NED): heading 30° clockwise from north.
+        let (s, c) = 15f32.to_radians().sin_cos();
+        let Sample::Attitude(a) = d.sample(&vehicle_attitude([c, 0.0, 0.0, s])).unwrap() else {
+            panic!()
+        };
+        assert_eq!(a.time_ns, 1_999_000_000);
+        assert_eq!(a.frame, AttitudeFrame::BodyFrdToNed);
+        assert!((a.heading_deg(None).unwrap() - 30.0).abs() < 1e-4, "{a:?}");
+        // A zero or NaN quaternion is skipped, named.
+        for q in [[0.0; 4], [f32::NAN, 0.0, 0.0, 1.0]] {
+            let e = d.sample(&vehicle_attitude(q)).unwrap_err();
+            assert_eq!(e.kind, "invalid attitude", "{e}");
+        }
+        // Truncated: the field named.
+        let full = vehicle_attitude([1.0, 0.0, 0.0, 0.0]);
+        let e = d.sample(&full[..30]).unwrap_err();
+        assert!(
+            e.kind == "truncated cdr" && e.detail.contains("`q[2]`"),
+            "{e}"
+        );
+        // Without timestamp_sample (older layouts): at timestamp.
+        let old = VEHICLE_ATTITUDE_V114.replace("uint64 timestamp_sample", "uint64 other");
+        let d = Px4Decoder::new(VEHICLE_ATTITUDE, "ros2msg", old.as_bytes()).unwrap();
+        assert_eq!(d.sample(&full).unwrap().time_ns(), 2_000_000_000);
+        // Without q: the error names it.
+        let no_q = VEHICLE_ATTITUDE_V114.replace("float32[4] q ", "float32[4] quat ");
+        let e = Px4Decoder::new(VEHICLE_ATTITUDE, "ros2msg", no_q.as_bytes()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "px4_msgs/VehicleAttitude: field `q` is missing"
+        );
     }
 }

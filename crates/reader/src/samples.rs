@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use dgkf_core::{DgReading, GnssMeasurement, NavState};
 
+pub use crate::attitude::{AttitudeFrame, AttitudeSample};
 pub use crate::decode::{decode, decode_ros, Ros, MAX_SPEED_MPS};
 pub use crate::stream::{ChannelStats, Item, SampleStream, Skipped, StreamOptions};
 
@@ -36,6 +37,8 @@ pub mod schema {
     pub const PX4_GPS: &str = crate::px4::SENSOR_GPS;
     /// px4 GNSS (older versions).
     pub const PX4_GPS_OLD: &str = crate::px4::VEHICLE_GPS_POSITION;
+    /// px4 on-board attitude estimate.
+    pub const PX4_ATTITUDE: &str = crate::px4::VEHICLE_ATTITUDE;
 }
 
 /// Is `topic` a GNSS one by its name (it contains `gps`, `gnss` or `fix`, in any case)? A
@@ -61,16 +64,19 @@ pub enum Role {
     GnssFix,
     /// Static transforms (ROS `/tf_static`).
     Tf,
+    /// The flight stack's own attitude estimate (px4 VehicleAttitude), a reference only.
+    Attitude,
 }
 
 /// Every role, in the order channels are matched against them.
-pub const ROLES: [Role; 6] = [
+pub const ROLES: [Role; 7] = [
     Role::Dg,
     Role::Gnss,
     Role::Imu,
     Role::Truth,
     Role::GnssFix,
     Role::Tf,
+    Role::Attitude,
 ];
 
 impl Role {
@@ -83,6 +89,7 @@ impl Role {
             Role::Truth => "truth",
             Role::GnssFix => "gnss_fix",
             Role::Tf => "tf",
+            Role::Attitude => "attitude",
         }
     }
     /// The schema name that identifies the role (the native one where there are two).
@@ -104,6 +111,7 @@ impl Role {
             Role::Truth => &[schema::TRUTH],
             Role::GnssFix => &[schema::ROS_FIX],
             Role::Tf => &[schema::ROS_TF],
+            Role::Attitude => &[schema::PX4_ATTITUDE],
         }
     }
 }
@@ -165,7 +173,7 @@ impl Topics {
             Role::Gnss => self.gnss.as_deref(),
             Role::Imu => self.imu.as_deref(),
             Role::Truth => self.truth.as_deref(),
-            Role::GnssFix | Role::Tf => None,
+            Role::GnssFix | Role::Tf | Role::Attitude => None,
         }
     }
 }
@@ -268,6 +276,8 @@ pub enum Sample {
     Gnss(GnssSample),
     /// Truth.
     Truth(TruthSample),
+    /// An on-board attitude estimate (a reference for the report; [`crate::attitude`]).
+    Attitude(AttitudeSample),
 }
 
 impl Sample {
@@ -278,6 +288,15 @@ impl Sample {
             Sample::Gnss(s) => s.time_ns,
             Sample::Truth(s) => s.time_ns,
             Sample::Imu(s) => s.time_ns,
+            Sample::Attitude(s) => s.time_ns,
+        }
+    }
+
+    /// The attitude estimate, when this is one.
+    pub fn attitude(&self) -> Option<&AttitudeSample> {
+        match self {
+            Sample::Attitude(a) => Some(a),
+            _ => None,
         }
     }
 }

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use crate::decode::{ChannelDecoder, Ros, RosVelocity};
 use crate::derive::VelocityFromFixes;
-use crate::samples::{Bad, GnssSample, Role, RoleFinder, Sample, Topics};
+use crate::samples::{AttitudeSample, Bad, GnssSample, Role, RoleFinder, Sample, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result};
 
@@ -28,6 +28,8 @@ pub struct ChannelStats {
     pub skipped: BTreeMap<String, u64>,
     /// GNSS velocities derived from this channel's fixes ([`crate::derive`]).
     pub derived_velocities: u64,
+    /// Attitude samples taken from this IMU channel's orientations ([`crate::attitude`]).
+    pub imu_orientations: u64,
 }
 
 /// A skipped record, for logs.
@@ -328,8 +330,13 @@ impl SampleStream {
     /// gives; a message that cannot be used is skipped (an error in strict mode).
     fn accept(&mut self, role: Role, decoder: &ChannelDecoder, m: &RawMessage) -> Result<()> {
         let c = &m.channel;
-        let sample = match decoder.decode(role, &c.message_encoding, &m.data, m.log_time_ns) {
+        let mut orientation = None;
+        let sample = match decoder.decode(role, &c.message_encoding, &m.data) {
             Ok(Ros::Sample(s)) => s,
+            Ok(Ros::Imu(s, a)) => {
+                orientation = a;
+                Sample::Imu(s)
+            }
             Ok(Ros::Velocity(g)) => match self.positioned(g) {
                 Some(g) => Sample::Gnss(g),
                 None => {
@@ -368,7 +375,27 @@ impl SampleStream {
         }
         self.count_used(&m.channel.topic);
         self.queue(role, sample);
+        if let Some(a) = orientation {
+            self.queue_imu_orientation(&m.channel.topic, a);
+        }
         Ok(())
+    }
+
+    /// Queues the orientation an IMU message of `topic` carries as an attitude sample, unless
+    /// a channel has the attitude role (px4 VehicleAttitude) or its time is out of order (it
+    /// is the IMU sample's, so only another attitude source can make it so): dropped then,
+    /// the IMU sample still used.
+    fn queue_imu_orientation(&mut self, topic: &str, a: AttitudeSample) {
+        if self.finder.claimed().contains_key(&Role::Attitude)
+            || self.order_problem(Role::Attitude, a.time_ns).is_some()
+        {
+            return;
+        }
+        self.stats
+            .entry(topic.to_string())
+            .or_default()
+            .imu_orientations += 1;
+        self.queue(Role::Attitude, Sample::Attitude(a));
     }
 
     /// The GNSS velocity derived from the fixes up to `f`, when this log's are derived.

@@ -41,7 +41,8 @@ pub struct ImuStats {
     pub gnss_outliers: usize,
 }
 
-/// Simulates `scenario` with `seed` and writes the IMU, GNSS and `/truth` channels.
+/// Simulates `scenario` with `seed` and writes the IMU, GNSS and `/truth` channels (for the
+/// `px4` encoding through [`crate::px4::simulate_px4`]).
 pub fn simulate_imu(
     scenario: &ImuScenario,
     seed: u64,
@@ -53,6 +54,9 @@ pub fn simulate_imu(
             path: "scenario".into(),
             message,
         })?;
+    if scenario.encoding == "px4" {
+        return crate::px4::simulate_px4(scenario, seed, output).map(|(stats, _)| stats);
+    }
     let mut sim = ImuSimulation::new(scenario, seed, output)?;
     for k in 0..sim.n_imu {
         let t = k as f64 * sim.dt;

@@ -40,6 +40,9 @@ pub enum SimError {
     /// Discretisation failed.
     #[error(transparent)]
     Filter(#[from] dgkf_filter::FilterError),
+    /// The px4 transcoding of a simulated log failed.
+    #[error(transparent)]
+    Px4(#[from] Box<px4::Px4Error>),
 }
 
 /// A (TOML) error message on one line.

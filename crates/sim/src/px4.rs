@@ -11,10 +11,14 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use dgkf_nav::Mounting;
 use dgkf_reader::cdr::{self, RosFix};
-use dgkf_reader::px4::SENSOR_COMBINED;
+use dgkf_reader::px4::{SENSOR_COMBINED, VEHICLE_ATTITUDE};
 use dgkf_reader::{McapSource, ReadError};
+
+use crate::imu::{ImuScenario, ImuStats};
 use dgkf_writer::{AtomicFile, ChunkedWriter, WriteError};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// PX4 v1.14 `msg/SensorCombined.msg`.
 pub const SENSOR_COMBINED_MSG: &str = "\
@@ -253,6 +257,8 @@ pub enum Wire {
     F64,
     /// `float32[3]`.
     F32x3,
+    /// `float32[4]`.
+    F32x4,
 }
 
 use Wire::*;
@@ -415,8 +421,9 @@ impl Enc {
         self.0.extend_from_slice(bytes);
     }
 
-    /// Writes `value(name)` (three values for a `float32[3]`) for each field.
-    fn fields(mut self, fields: &[(Wire, &str)], value: impl Fn(&str) -> [f64; 3]) -> Vec<u8> {
+    /// Writes `value(name)` (the first one, three for a `float32[3]`, four for a `float32[4]`)
+    /// for each field.
+    fn fields(mut self, fields: &[(Wire, &str)], value: impl Fn(&str) -> [f64; 4]) -> Vec<u8> {
         for &(wire, name) in fields {
             let v = value(name);
             match wire {
@@ -427,7 +434,10 @@ impl Enc {
                 U64 => self.put(&(v[0] as u64).to_le_bytes()),
                 F32 => self.put(&(v[0] as f32).to_le_bytes()),
                 F64 => self.put(&v[0].to_le_bytes()),
-                F32x3 => v.iter().for_each(|x| self.put(&(*x as f32).to_le_bytes())),
+                F32x3 => v[..3]
+                    .iter()
+                    .for_each(|x| self.put(&(*x as f32).to_le_bytes())),
+                F32x4 => v.iter().for_each(|x| self.put(&(*x as f32).to_le_bytes())),
             }
         }
         self.0
@@ -450,11 +460,11 @@ pub struct ImuValues {
 /// Encodes a SensorCombined ([`SENSOR_COMBINED_MSG`]) as CDR.
 pub fn sensor_combined(m: &ImuValues) -> Vec<u8> {
     Enc::new().fields(SENSOR_COMBINED_FIELDS, |name| match name {
-        "timestamp" => [m.timestamp_us as f64; 3],
-        "gyro_rad" => m.gyro_rad,
-        "accelerometer_m_s2" => m.accelerometer_m_s2,
-        "gyro_integral_dt" | "accelerometer_integral_dt" => [f64::from(m.integral_dt_us); 3],
-        _ => [0.0; 3],
+        "timestamp" => [m.timestamp_us as f64; 4],
+        "gyro_rad" => four(m.gyro_rad),
+        "accelerometer_m_s2" => four(m.accelerometer_m_s2),
+        "gyro_integral_dt" | "accelerometer_integral_dt" => [f64::from(m.integral_dt_us); 4],
+        _ => [0.0; 4],
     })
 }
 
@@ -507,8 +517,57 @@ pub fn gps(layout: GpsLayout, m: &GpsValues) -> Vec<u8> {
             "vel_ned_valid" => f64::from(u8::from(m.vel_ned_valid)),
             "satellites_used" => 12.0,
             _ => 0.0,
-        }; 3]
+        }; 4]
     })
+}
+
+/// A vector as the encoder's four values (the fourth unused).
+fn four([x, y, z]: [f64; 3]) -> [f64; 4] {
+    [x, y, z, 0.0]
+}
+
+/// PX4 v1.14 `msg/VehicleAttitude.msg`.
+pub const VEHICLE_ATTITUDE_MSG: &str = "\
+# This is similar to the mavlink message ATTITUDE_QUATERNION, but for onboard use
+
+uint64 timestamp\t\t# time since system start (microseconds)
+
+uint64 timestamp_sample # the timestamp of the raw data (microseconds)
+
+float32[4] q\t\t\t# Quaternion rotation from the FRD body frame to the NED earth frame
+float32[4] delta_q_reset # Amount by which quaternion has changed during last reset
+uint8 quat_reset_counter # Quaternion reset counter
+
+# TOPICS vehicle_attitude vehicle_attitude_groundtruth vehicle_vision_attitude
+";
+
+/// [`VEHICLE_ATTITUDE_MSG`]'s fields in wire order.
+pub const VEHICLE_ATTITUDE_FIELDS: &[(Wire, &str)] = &[
+    (U64, "timestamp"),
+    (U64, "timestamp_sample"),
+    (F32x4, "q"),
+    (F32x4, "delta_q_reset"),
+    (U8, "quat_reset_counter"),
+];
+
+/// Encodes a VehicleAttitude ([`VEHICLE_ATTITUDE_MSG`]) at `timestamp_us` (also its
+/// `timestamp_sample`) with `q` (w, x, y, z), FRD body → NED.
+pub fn vehicle_attitude(timestamp_us: u64, q: [f64; 4]) -> Vec<u8> {
+    Enc::new().fields(VEHICLE_ATTITUDE_FIELDS, |name| match name {
+        "timestamp" | "timestamp_sample" => [timestamp_us as f64; 4],
+        "q" => q,
+        _ => [0.0; 4],
+    })
+}
+
+/// `q_ned←frd` (w, x, y, z) of a `base_link` (FLU) → ENU rotation:
+/// `q_ned←enu ⊗ q_enu←flu ⊗ q_flu←frd`, the outer two 180° turns about (1, 1, 0)/√2 and x.
+pub fn frd_to_ned(enu_from_flu: &UnitQuaternion<f64>) -> [f64; 4] {
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let ned_from_enu = UnitQuaternion::new_unchecked(Quaternion::new(0.0, h, h, 0.0));
+    let flu_from_frd = UnitQuaternion::new_unchecked(Quaternion::new(0.0, 1.0, 0.0, 0.0));
+    let q = ned_from_enu * enu_from_flu * flu_from_frd;
+    [q.w, q.i, q.j, q.k]
 }
 
 /// Why a log could not be transcoded.
@@ -541,6 +600,8 @@ pub struct TranscodeStats {
     pub imu: usize,
     /// GNSS messages (one per velocity record that had a fix before it).
     pub gnss: usize,
+    /// VehicleAttitude messages (one per IMU message, when the truth attitude is given).
+    pub attitude: usize,
     /// Messages of other channels copied as they were.
     pub copied: usize,
 }
@@ -549,6 +610,11 @@ pub struct TranscodeStats {
 pub const IMU_TOPIC: &str = "/fmu/out/sensor_combined";
 /// The px4 GNSS topic written.
 pub const GPS_TOPIC: &str = "/fmu/out/vehicle_gps_position";
+/// The px4 attitude topic written.
+pub const ATTITUDE_TOPIC: &str = "/fmu/out/vehicle_attitude";
+
+/// The true attitude at a log time (ns) as `q_ned←frd` (w, x, y, z), for VehicleAttitude.
+pub type TruthAttitude<'a> = &'a dyn Fn(i64) -> [f64; 4];
 
 /// The output being written: its channels by input channel id or px4 topic.
 struct Out {
@@ -632,13 +698,15 @@ fn gps_values(timestamp_us: u64, fix: &RosFix, twist: &cdr::RosTwist) -> GpsValu
     }
 }
 
-/// The state of one transcoding: the output, the latest fix, the boot clock and the counts.
+/// The state of one transcoding: the output, the latest fix, the IMU's mounting and the
+/// counts.
 struct Transcoder<'a> {
     input: &'a Path,
     layout: GpsLayout,
+    attitude: Option<TruthAttitude<'a>>,
     out: Out,
     last_fix: Option<RosFix>,
-    boot_ns: Option<u64>,
+    mounting: Mounting,
     last_imu_ns: Option<u64>,
     stats: TranscodeStats,
 }
@@ -646,10 +714,8 @@ struct Transcoder<'a> {
 impl Transcoder<'_> {
     /// Writes what one input message becomes.
     fn message(&mut self, m: &dgkf_reader::RawMessage) -> Result<(), Px4Error> {
-        let boot = *self
-            .boot_ns
-            .get_or_insert(m.log_time_ns.saturating_sub(1_000_000_000));
-        let timestamp_us = m.log_time_ns.saturating_sub(boot) / 1000;
+        // px4 stamps in µs; here in the recorder's clock (the bridge's synchronised time).
+        let timestamp_us = m.log_time_ns / 1000;
         let bad = |reason: cdr::CdrError| Px4Error::BadMessage {
             path: self.input.to_path_buf(),
             topic: m.channel.topic.clone(),
@@ -664,21 +730,16 @@ impl Transcoder<'_> {
         match schema.map_or("", |s| s.0) {
             "sensor_msgs/msg/Imu" => {
                 let r = cdr::imu(&m.data).map_err(bad)?;
-                let frd = |[x, y, z]: [f64; 3]| [x, -y, -z];
-                let dt_us = self
-                    .last_imu_ns
-                    .map_or(0, |t| m.log_time_ns.saturating_sub(t) / 1000);
-                self.last_imu_ns = Some(m.log_time_ns);
-                let data = sensor_combined(&ImuValues {
-                    timestamp_us,
-                    gyro_rad: frd(r.angular_velocity),
-                    accelerometer_m_s2: frd(r.linear_acceleration),
-                    integral_dt_us: u32::try_from(dt_us).unwrap_or(u32::MAX),
-                });
-                let schema = (SENSOR_COMBINED, "ros2msg", SENSOR_COMBINED_MSG.as_bytes());
-                let ch = self.out.channel(IMU_TOPIC, Some(schema), "cdr")?;
-                self.out.message(ch, m.log_time_ns, &data)?;
-                self.stats.imu += 1;
+                self.imu(m.log_time_ns, timestamp_us, &r)?;
+            }
+            "tf2_msgs/msg/TFMessage" => {
+                // SensorCombined is in the body frame: the mounting is applied here, not
+                // carried on.
+                let tf = cdr::tf_message(&m.data).map_err(bad)?;
+                if let Some([x, y, z, w]) = tf.first().map(|t| t.rotation) {
+                    self.mounting = Mounting::from_ros_quaternion(x, y, z, w)
+                        .unwrap_or_else(Mounting::identity);
+                }
             }
             "sensor_msgs/msg/NavSatFix" => {
                 self.last_fix = Some(cdr::nav_sat_fix(&m.data).map_err(bad)?);
@@ -703,17 +764,56 @@ impl Transcoder<'_> {
         }
         Ok(())
     }
+
+    /// A SensorCombined (sensor frame → base_link → FRD) and, with the truth attitude, a
+    /// VehicleAttitude at the same time.
+    fn imu(
+        &mut self,
+        log_time_ns: u64,
+        timestamp_us: u64,
+        r: &cdr::RosImu,
+    ) -> Result<(), Px4Error> {
+        let frd = |v: [f64; 3]| {
+            let b = self.mounting.to_base(&Vector3::from(v));
+            [b.x, -b.y, -b.z]
+        };
+        let dt_us = self
+            .last_imu_ns
+            .map_or(0, |t| log_time_ns.saturating_sub(t) / 1000);
+        self.last_imu_ns = Some(log_time_ns);
+        let data = sensor_combined(&ImuValues {
+            timestamp_us,
+            gyro_rad: frd(r.angular_velocity),
+            accelerometer_m_s2: frd(r.linear_acceleration),
+            integral_dt_us: u32::try_from(dt_us).unwrap_or(u32::MAX),
+        });
+        let schema = (SENSOR_COMBINED, "ros2msg", SENSOR_COMBINED_MSG.as_bytes());
+        let ch = self.out.channel(IMU_TOPIC, Some(schema), "cdr")?;
+        self.out.message(ch, log_time_ns, &data)?;
+        self.stats.imu += 1;
+        if let Some(truth) = self.attitude {
+            let q = truth(log_time_ns as i64);
+            let schema = (VEHICLE_ATTITUDE, "ros2msg", VEHICLE_ATTITUDE_MSG.as_bytes());
+            let ch = self.out.channel(ATTITUDE_TOPIC, Some(schema), "cdr")?;
+            self.out
+                .message(ch, log_time_ns, &vehicle_attitude(timestamp_us, q))?;
+            self.stats.attitude += 1;
+        }
+        Ok(())
+    }
 }
 
 /// Transcodes a ROS 2 strapdown log into px4_msgs ([module docs](self)): `sensor_msgs/msg/Imu`
-/// → [`IMU_TOPIC`] (SensorCombined, FLU → FRD), each `TwistWithCovarianceStamped` with the
-/// latest `NavSatFix` → [`GPS_TOPIC`] in `layout` (ENU → NED), the fixes themselves dropped,
-/// every other channel copied; log times kept, `timestamp` a boot clock started a second
-/// before the first message.
+/// → [`IMU_TOPIC`] (SensorCombined: the `/tf_static` mounting applied, FLU → FRD, the
+/// transforms themselves dropped), each `TwistWithCovarianceStamped` with the latest
+/// `NavSatFix` → [`GPS_TOPIC`] in `layout` (ENU → NED), the fixes dropped, with `attitude` a
+/// VehicleAttitude per IMU message → [`ATTITUDE_TOPIC`], every other channel copied; log
+/// times kept, `timestamp` the log time in µs.
 pub fn transcode_to_px4(
     input: &Path,
     output: &Path,
     layout: GpsLayout,
+    attitude: Option<TruthAttitude<'_>>,
 ) -> Result<TranscodeStats, Px4Error> {
     let io = |source| WriteError::Io {
         path: output.to_path_buf(),
@@ -723,6 +823,7 @@ pub fn transcode_to_px4(
     let mut t = Transcoder {
         input,
         layout,
+        attitude,
         out: Out {
             w,
             path: output.to_path_buf(),
@@ -731,7 +832,7 @@ pub fn transcode_to_px4(
             sequence: 0,
         },
         last_fix: None,
-        boot_ns: None,
+        mounting: Mounting::identity(),
         last_imu_ns: None,
         stats: TranscodeStats::default(),
     };
@@ -740,6 +841,38 @@ pub fn transcode_to_px4(
     }
     t.out.w.finish().map_err(io)?.commit()?;
     Ok(t.stats)
+}
+
+/// Simulates `scenario` (an IMU log whose encoding is `px4`) as px4_msgs: the ROS 2 log of
+/// the same seed, transcoded ([`transcode_to_px4`], SensorGps of PX4 v1.15 on) with the
+/// true attitude of the scenario's motion as VehicleAttitude; `/truth` as in every log.
+pub fn simulate_px4(
+    scenario: &ImuScenario,
+    seed: u64,
+    output: &Path,
+) -> Result<(ImuStats, TranscodeStats), crate::SimError> {
+    let ros = ImuScenario {
+        encoding: "ros2".into(),
+        ..scenario.clone()
+    };
+    let dir = output.parent().filter(|d| !d.as_os_str().is_empty());
+    let tmp = tempfile::Builder::new()
+        .prefix(".dgkf-px4-")
+        .suffix(".mcap")
+        .tempfile_in(dir.unwrap_or(Path::new(".")))
+        .map_err(|source| WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        })?;
+    let stats = crate::imu::simulate_imu(&ros, seed, tmp.path())?;
+    let t0_ns = dgkf_core::units::s_to_ns(scenario.start_unix_s);
+    let truth = |t_ns: i64| {
+        let t = dgkf_core::units::ns_to_s(t_ns - t0_ns);
+        frd_to_ned(&scenario.motion(t).q_nb)
+    };
+    let px4 = transcode_to_px4(tmp.path(), output, GpsLayout::SensorGpsF64, Some(&truth))
+        .map_err(Box::new)?;
+    Ok((stats, px4))
 }
 
 #[cfg(test)]
@@ -759,6 +892,7 @@ mod tests {
     fn the_field_lists_are_the_schema_texts() {
         let wire = |ty: &dgkf_reader::ros2msg::FieldType| match (&ty.base, ty.arity) {
             (Base::Primitive(Primitive::F32), Arity::Fixed(3)) => Some(F32x3),
+            (Base::Primitive(Primitive::F32), Arity::Fixed(4)) => Some(F32x4),
             (Base::Primitive(p), Arity::Single) => Some(match p {
                 Primitive::Bool => Bool,
                 Primitive::U8 => U8,
@@ -778,6 +912,11 @@ mod tests {
             SENSOR_COMBINED_FIELDS.to_vec(),
         )];
         cases.extend(LAYOUTS.map(|l| (l.schema_name(), l.text(), l.fields())));
+        cases.push((
+            VEHICLE_ATTITUDE,
+            VEHICLE_ATTITUDE_MSG,
+            VEHICLE_ATTITUDE_FIELDS.to_vec(),
+        ));
         for (name, text, fields) in cases {
             let s = Schema::parse(name, text.as_bytes()).unwrap();
             let parsed: Vec<_> = s.messages[0]
@@ -811,7 +950,7 @@ mod tests {
             let Px4Message::Gps(g) = d.decode(&data).unwrap() else {
                 panic!()
             };
-            assert_eq!(g.timestamp_us, Some(42));
+            assert_eq!(g.timestamp_us, 42);
             assert!(
                 (g.latitude_deg - v.latitude_deg).abs() < 1e-9,
                 "{l:?} {g:?}"
@@ -844,5 +983,41 @@ mod tests {
             (imu.gyro_rad, imu.accelerometer_m_s2)
         );
         assert_eq!(m.gyro_integral_dt_us, Some(10_000));
+    }
+
+    #[test]
+    fn the_true_attitude_is_a_vehicle_attitude_with_the_trues_heading() {
+        let d =
+            Px4Decoder::new(VEHICLE_ATTITUDE, "ros2msg", VEHICLE_ATTITUDE_MSG.as_bytes()).unwrap();
+        for (heading, pitch, roll) in [(0.0, 0.0, 0.0), (30.0, 10.0, -5.0), (250.0, -20.0, 15.0)] {
+            // base_link → ENU: yaw (counter-clockwise from east) = 90° − heading, then pitch
+            // (nose up is negative about y in FLU) and roll.
+            let q: f64 = 90.0 - heading;
+            let enu_from_flu = UnitQuaternion::from_euler_angles(
+                f64::to_radians(roll),
+                -f64::to_radians(pitch),
+                q.to_radians(),
+            );
+            let data = vehicle_attitude(5, frd_to_ned(&enu_from_flu));
+            let dgkf_reader::Sample::Attitude(a) = d.sample(&data).unwrap() else {
+                panic!()
+            };
+            assert_eq!(a.time_ns, 5000);
+            let h = a.heading_deg(None).unwrap();
+            let e = dgkf_core::units::heading_difference_deg(h, heading);
+            // float32 quaternion components: 1e-7 relative, ~1e-5°.
+            assert!(e.abs() < 1e-4, "{heading} {h}");
+            // The same rotation as ROS sees it (IMU along base_link, ENU): the same heading.
+            let r = enu_from_flu;
+            let ros = dgkf_reader::AttitudeSample::new(
+                0,
+                [r.w, r.i, r.j, r.k],
+                dgkf_reader::AttitudeFrame::ImuToEnu,
+            )
+            .unwrap();
+            let e =
+                dgkf_core::units::heading_difference_deg(ros.heading_deg(None).unwrap(), heading);
+            assert!(e.abs() < 1e-9, "{heading}");
+        }
     }
 }

@@ -182,9 +182,12 @@ impl YawBank {
                 )
             })
             .collect();
-        let (s, c) = yaw.iter().zip(&weights).fold((0.0, 0.0), |(s, c), ((p, _), w)| {
-            (s + w * p.sin(), c + w * p.cos())
-        });
+        let (s, c) = yaw
+            .iter()
+            .zip(&weights)
+            .fold((0.0, 0.0), |(s, c), ((p, _), w)| {
+                (s + w * p.sin(), c + w * p.cos())
+            });
         let mean = s.atan2(c);
         let var: f64 = yaw
             .iter()

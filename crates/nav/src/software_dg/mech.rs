@@ -4,8 +4,8 @@
 
 use dgkf_core::units::{heading_difference_deg, ns_to_s};
 use dgkf_core::{
-    DgReading, EastChannel, Epoch, GnssMeasurement, HeadingAid, NavState, Platform, PositionResidual,
-    ZeroRate,
+    DgReading, EastChannel, Epoch, GnssMeasurement, HeadingAid, NavState, Platform,
+    PositionResidual, ZeroRate,
 };
 use dgkf_filter::ins::idx;
 use dgkf_reader::GnssSample;

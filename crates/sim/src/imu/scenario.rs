@@ -85,7 +85,8 @@ pub struct Gait {
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ImuScenario {
-    /// `json` (dgkf.Imu, dgkf.GnssVelocity) or `ros2` (sensor_msgs/Imu, NavSatFix, Twist, tf).
+    /// `json` (dgkf.Imu, dgkf.GnssVelocity), `ros2` (sensor_msgs/Imu, NavSatFix, Twist, tf)
+    /// or `px4` (px4_msgs SensorCombined, SensorGps, VehicleAttitude: [`crate::px4`]).
     pub encoding: String,
     /// Start position: latitude, deg.
     pub latitude_deg: f64,
@@ -293,9 +294,9 @@ impl ImuScenario {
     }
 
     pub(crate) fn validate(&self) -> Result<(), String> {
-        if !matches!(self.encoding.as_str(), "json" | "ros2") {
+        if !matches!(self.encoding.as_str(), "json" | "ros2" | "px4") {
             return Err(format!(
-                "encoding must be \"json\" or \"ros2\", got {:?}",
+                "encoding must be \"json\", \"ros2\" or \"px4\", got {:?}",
                 self.encoding
             ));
         }
