@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use dgkf_sim::px4::{transcode_to_px4, GpsLayout, GPS_TOPIC, IMU_TOPIC};
+use dgkf_sim::px4::{transcode_to_px4, GpsLayout, ATTITUDE_TOPIC, GPS_TOPIC, IMU_TOPIC};
 
 /// A folder for this file's logs (kept under the target directory).
 fn dir() -> PathBuf {
@@ -353,4 +353,82 @@ fn a_navsatfix_only_log_derives_its_velocity_from_the_positions() {
         rms < 3.0 * reference_rms.max(5.0),
         "{rms}' vs {reference_rms}'"
     );
+}
+
+/// Every attitude sample the reader streams from `log`, with the true heading at its time.
+fn attitudes_against_truth(log: &Path) -> Vec<(dgkf_reader::AttitudeSample, f64)> {
+    use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
+    let mut stream = SampleStream::new(McapSource::open(log).unwrap(), StreamOptions::default());
+    let (mut truth, mut attitudes) = (BTreeMap::new(), Vec::new());
+    while let Some(s) = stream.next_sample() {
+        match s.unwrap() {
+            Sample::Truth(t) => {
+                truth.insert(t.time_ns, t.heading_deg);
+            }
+            Sample::Attitude(a) => attitudes.push(a),
+            _ => {}
+        }
+    }
+    attitudes
+        .into_iter()
+        .map(|a| (a, truth[&a.time_ns]))
+        .collect()
+}
+
+/// `dgkf simulate --scenario multirotor --encoding px4`: SensorCombined, SensorGps and the
+/// truth's VehicleAttitude with their PX4 definitions; processed, the same headings as the
+/// ROS 2 encoding of the same seed.
+#[test]
+fn the_multirotor_in_px4_gives_the_ros_encodings_headings() {
+    let (ros, px4) = (
+        dir().join("multirotor-ros.mcap"),
+        dir().join("multirotor-px4.mcap"),
+    );
+    for (log, extra) in [(&ros, None), (&px4, Some("px4"))] {
+        let mut args = vec!["simulate", "--scenario", "multirotor", "--seed", "3", "-o"];
+        args.push(log.to_str().unwrap());
+        if let Some(e) = extra {
+            args.extend(["--encoding", e]);
+        }
+        dgkf_ok(&args);
+    }
+    let roles = info_roles(&px4);
+    assert_eq!(roles[IMU_TOPIC], "imu");
+    assert_eq!(roles[GPS_TOPIC], "gnss");
+    assert_eq!(roles[ATTITUDE_TOPIC], "attitude");
+    let (ch, _) = read_mcap(&px4);
+    assert_eq!(ch[ATTITUDE_TOPIC].schema, "px4_msgs/msg/VehicleAttitude");
+    assert!(ch[ATTITUDE_TOPIC].schema_text.contains("float32[4] q"));
+    assert!(
+        !ch.contains_key("/tf_static"),
+        "the mounting is in SensorCombined"
+    );
+
+    // The attitude samples reach the stream API, one per IMU sample, with the true heading
+    // (float32 quaternion components: 1e-7 relative, a few 1e-5 degrees).
+    let att = attitudes_against_truth(&px4);
+    assert_eq!(att.len(), ch[IMU_TOPIC].messages.len());
+    for (a, truth) in &att {
+        let h = a.heading_deg(None).unwrap();
+        let d = dgkf_core::units::heading_difference_deg(h, *truth).abs();
+        assert!(d < 1e-4, "{a:?}: {h}° vs the truth's {truth}°");
+    }
+    // The ROS 2 simulator's Imu says it has no orientation (covariance[0] = −1).
+    assert!(attitudes_against_truth(&ros).is_empty());
+
+    let (ros_out, px4_out) = (
+        dir().join("multirotor-ros.out.mcap"),
+        dir().join("multirotor-px4.out.mcap"),
+    );
+    let r = process(&ros, &ros_out, &["--smooth"]);
+    let p = process(&px4, &px4_out, &["--smooth"]);
+    assert_eq!(p["epochs"], r["epochs"]);
+    let (hr, hp) = (headings(&ros_out), headings(&px4_out));
+    let fwd = largest_difference_deg(&hp.forward, &hr.forward);
+    let smo = largest_difference_deg(&hp.smoothed, &hr.smoothed);
+    eprintln!("multirotor px4 vs ros: forward {fwd}°, smoothed {smo}°");
+    // float32 rates and specific forces (1e-7 relative: ~1e-7 rad/s on a 1 rad/s turn,
+    // ~1e-6 m/s² of gravity) and float32 NED velocities (~1e-6 m/s) against the ROS log's
+    // float64: integrated over the flight these move the heading by thousandths of a degree.
+    assert!(fwd < 0.01 && smo < 0.01, "forward {fwd}°, smoothed {smo}°");
 }
