@@ -343,16 +343,14 @@ fn a_navsatfix_only_log_derives_its_velocity_from_the_positions() {
         )),
         "{err}"
     );
-    // A 2 cm position over 0.25 s is a 0.11 m/s velocity: the heading is still found.
     let rms = report["truth"]["smoothed"]["rms_arcmin"].as_f64().unwrap();
     let reference_rms = r.report["truth"]["smoothed"]["rms_arcmin"]
         .as_f64()
         .unwrap();
     eprintln!("smoothed rms: derived {rms}', ros {reference_rms}'");
-    assert!(
-        rms < 3.0 * reference_rms.max(5.0),
-        "{rms}' vs {reference_rms}'"
-    );
+    // Measured: 3.27' both (√2 · 2 cm / 0.5 s = 0.06 m/s, near the receiver's own 0.05 m/s, pins the
+    // heading as well as the receiver's own velocity here).
+    assert!(rms < 1.5 * reference_rms, "{rms}' vs {reference_rms}'");
 }
 
 /// Every attitude sample the reader streams from `log`, with the true heading at its time.
@@ -427,8 +425,10 @@ fn the_multirotor_in_px4_gives_the_ros_encodings_headings() {
     let fwd = largest_difference_deg(&hp.forward, &hr.forward);
     let smo = largest_difference_deg(&hp.smoothed, &hr.smoothed);
     eprintln!("multirotor px4 vs ros: forward {fwd}°, smoothed {smo}°");
-    // float32 rates and specific forces (1e-7 relative: ~1e-7 rad/s on a 1 rad/s turn,
-    // ~1e-6 m/s² of gravity) and float32 NED velocities (~1e-6 m/s) against the ROS log's
-    // float64: integrated over the flight these move the heading by thousandths of a degree.
-    assert!(fwd < 0.01 && smo < 0.01, "forward {fwd}°, smoothed {smo}°");
+    // Not bit-identical: PX4's float32 rates and specific forces (1e-7 relative: ~1e-7 rad/s
+    // on a 1 rad/s turn, ~1e-6 m/s² of gravity) and float32 NED velocities (~1e-6 m/s) stand
+    // for the ROS log's float64, and the mounting is applied once more in f64. Measured:
+    // 1.7e-6° forward, 6e-7° smoothed; the bound leaves 50 times that, far below anything a
+    // changed decision (a rejected update, another rest period) would give (tenths of a degree).
+    assert!(fwd < 1e-4 && smo < 1e-4, "forward {fwd}°, smoothed {smo}°");
 }
