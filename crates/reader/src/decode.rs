@@ -5,6 +5,7 @@ use dgkf_core::units::{wrap_heading_deg, NS_PER_S};
 use dgkf_core::{DgReading, EastChannel};
 use serde::Deserialize;
 
+use crate::attitude::{AttitudeFrame, AttitudeSample};
 use crate::cdr;
 use crate::samples::{Bad, DgSample, GnssSample, ImuSample, Role, Sample, TruthSample};
 
@@ -83,7 +84,7 @@ struct TruthJson {
 /// Largest plausible vehicle speed, m/s: faster GNSS records are rejected.
 pub const MAX_SPEED_MPS: f64 = 300.0;
 
-fn finite(values: &[f64]) -> std::result::Result<(), Bad> {
+pub(crate) fn finite(values: &[f64]) -> std::result::Result<(), Bad> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
@@ -116,6 +117,8 @@ pub enum Ros {
     Fix(crate::cdr::RosFix),
     /// Static transforms.
     Tf(Vec<crate::cdr::RosTransform>),
+    /// An IMU sample and the orientation its message carries, if any.
+    Imu(ImuSample, Option<AttitudeSample>),
 }
 
 fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
@@ -129,20 +132,25 @@ fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
 /// Decodes one ROS 2 CDR message of a known role.
 pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
     match role {
-        Role::Gnss => ros_velocity(data),
+        Role::Gnss => ros_velocity(cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?),
         Role::GnssFix => ros_fix(data),
         Role::Imu => ros_imu(data),
         Role::Tf => Ok(Ros::Tf(cdr::tf_message(data).map_err(cdr_bad)?)),
-        Role::Dg | Role::Truth => Err(Bad::new(
+        Role::Dg | Role::Truth | Role::Attitude => Err(Bad::new(
             "unsupported encoding",
-            format!("{} has no ROS 2 form", role.schema()),
+            format!("{} has no ROS 2 form dgkf reads by role", role.schema()),
         )),
     }
 }
 
+/// Decodes one `geometry_msgs/msg/TwistStamped` (a GNSS velocity in ENU without a
+/// covariance: its sigma is the configured default).
+pub fn decode_twist_stamped(data: &[u8]) -> std::result::Result<Ros, Bad> {
+    ros_velocity(cdr::twist_stamped(data).map_err(cdr_bad)?)
+}
+
 /// A ROS GNSS velocity (ENU), still without a position (that comes from the fixes).
-fn ros_velocity(data: &[u8]) -> std::result::Result<Ros, Bad> {
-    let t = cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?;
+fn ros_velocity(t: cdr::RosTwist) -> std::result::Result<Ros, Bad> {
     finite(&t.linear)?;
     let (ve, vn) = (t.linear[0], t.linear[1]);
     let speed = ve.hypot(vn);
@@ -217,11 +225,66 @@ fn ros_imu(data: &[u8]) -> std::result::Result<Ros, Bad> {
     let m = cdr::imu(data).map_err(cdr_bad)?;
     finite(&m.angular_velocity)?;
     finite(&m.linear_acceleration)?;
-    Ok(Ros::Sample(Sample::Imu(ImuSample {
+    let imu = ImuSample {
         time_ns: m.stamp_ns,
         angular_velocity_radps: m.angular_velocity,
         linear_acceleration_mps2: m.linear_acceleration,
-    })))
+    };
+    Ok(Ros::Imu(imu, imu_orientation(&m)))
+}
+
+/// The orientation a `sensor_msgs/msg/Imu` carries, when its driver filled it in
+/// (`orientation_covariance[0] >= 0`, a finite quaternion of non-zero norm; [`crate::attitude`]).
+fn imu_orientation(m: &cdr::RosImu) -> Option<AttitudeSample> {
+    let c0 = m.orientation_covariance[0];
+    if c0.is_nan() || c0 < 0.0 {
+        return None;
+    }
+    let [x, y, z, w] = m.orientation_xyzw;
+    AttitudeSample::new(m.stamp_ns, [w, x, y, z], AttitudeFrame::ImuToEnu)
+}
+
+/// How a channel's messages are decoded, chosen once from its schema.
+#[derive(Clone, Debug)]
+pub enum ChannelDecoder {
+    /// By the channel's role: native JSON, or the fixed ROS 2 layouts ([`decode_ros`]).
+    ByRole,
+    /// `geometry_msgs/msg/TwistStamped` ([`decode_twist_stamped`]).
+    TwistStamped,
+    /// A px4_msgs type, by the layout in the channel's schema text.
+    Px4(Box<crate::px4::Px4Decoder>),
+}
+
+impl ChannelDecoder {
+    /// The decoder for a channel with `schema` (an error when a px4 schema cannot be used).
+    pub fn for_schema(
+        schema: Option<&mcap::Schema<'_>>,
+    ) -> std::result::Result<ChannelDecoder, crate::ros2msg::SchemaError> {
+        Ok(match schema {
+            Some(s) if crate::px4::is_px4(&s.name) => ChannelDecoder::Px4(Box::new(
+                crate::px4::Px4Decoder::new(&s.name, &s.encoding, &s.data)?,
+            )),
+            Some(s) if s.name == crate::samples::schema::ROS_TWIST_STAMPED => {
+                ChannelDecoder::TwistStamped
+            }
+            _ => ChannelDecoder::ByRole,
+        })
+    }
+
+    /// Decodes one message of `role` in `encoding` (`cdr` is ROS 2, anything else native
+    /// JSON, which rejects encodings other than `json`).
+    pub fn decode(&self, role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Ros, Bad> {
+        match (self, encoding == "cdr") {
+            (ChannelDecoder::ByRole, true) => decode_ros(role, data),
+            (ChannelDecoder::ByRole, false) => decode(role, encoding, data).map(Ros::Sample),
+            (ChannelDecoder::TwistStamped, true) => decode_twist_stamped(data),
+            (ChannelDecoder::Px4(d), true) => d.sample(data).map(Ros::Sample),
+            (_, false) => Err(Bad::new(
+                "unsupported encoding",
+                format!("message encoding `{encoding}` (expected cdr)"),
+            )),
+        }
+    }
 }
 
 /// Decodes one native JSON message of a known role.
@@ -240,7 +303,7 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
         Role::Gnss => gnss(data).map(Sample::Gnss),
         Role::Truth => truth(data).map(Sample::Truth),
         Role::Imu => imu(data).map(Sample::Imu),
-        Role::GnssFix | Role::Tf => Err(Bad::new(
+        Role::GnssFix | Role::Tf | Role::Attitude => Err(Bad::new(
             "unsupported encoding",
             format!("{} is read from ROS 2 CDR only", role.schema()),
         )),
@@ -292,6 +355,30 @@ fn dg(data: &[u8]) -> std::result::Result<DgSample, Bad> {
     })
 }
 
+/// A GNSS position in range (latitude within ±90°, longitude within ±360°) and a horizontal
+/// speed up to [`MAX_SPEED_MPS`].
+pub(crate) fn plausible(
+    latitude_deg: f64,
+    longitude_deg: f64,
+    north_mps: f64,
+    east_mps: f64,
+) -> std::result::Result<(), Bad> {
+    if latitude_deg.abs() > 90.0 || longitude_deg.abs() > 360.0 {
+        return Err(Bad::new(
+            "out of range",
+            format!("latitude {latitude_deg} deg, longitude {longitude_deg} deg"),
+        ));
+    }
+    let speed = north_mps.hypot(east_mps);
+    if speed > MAX_SPEED_MPS {
+        return Err(Bad::new(
+            "out of range",
+            format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
+        ));
+    }
+    Ok(())
+}
+
 /// A native GNSS velocity record: finite, in range, with positive sigmas when it has them.
 fn gnss(data: &[u8]) -> std::result::Result<GnssSample, Bad> {
     let m: GnssJson = json(Role::Gnss, data)?;
@@ -304,22 +391,12 @@ fn gnss(data: &[u8]) -> std::result::Result<GnssSample, Bad> {
         m.velocity_up_mps,
         m.velocity_sigma_mps.unwrap_or(1.0),
     ])?;
-    if m.latitude_deg.abs() > 90.0 || m.longitude_deg.abs() > 360.0 {
-        return Err(Bad::new(
-            "out of range",
-            format!(
-                "latitude {} deg, longitude {} deg",
-                m.latitude_deg, m.longitude_deg
-            ),
-        ));
-    }
-    let speed = m.velocity_north_mps.hypot(m.velocity_east_mps);
-    if speed > MAX_SPEED_MPS {
-        return Err(Bad::new(
-            "out of range",
-            format!("speed {speed:.1} m/s above {MAX_SPEED_MPS} m/s"),
-        ));
-    }
+    plausible(
+        m.latitude_deg,
+        m.longitude_deg,
+        m.velocity_north_mps,
+        m.velocity_east_mps,
+    )?;
     for (key, v) in [
         ("velocity_sigma_mps", m.velocity_sigma_mps),
         ("position_sigma_m", m.position_sigma_m),
@@ -434,5 +511,29 @@ mod tests {
             decode(Role::Gnss, "cdr", ok).unwrap_err().kind,
             "unsupported encoding"
         );
+    }
+
+    #[test]
+    fn an_imu_orientation_is_an_attitude_only_when_its_covariance_says_so() {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let imu = |cov0: f64, q: [f64; 4]| cdr::RosImu {
+            stamp_ns: 7,
+            frame_id: "imu".into(),
+            angular_velocity: [0.0; 3],
+            linear_acceleration: [0.0, 0.0, 9.8],
+            orientation_xyzw: q,
+            orientation_covariance: [cov0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        };
+        // 90° about ENU's up: the x axis points north, heading 0.
+        let a = imu_orientation(&imu(0.0, [0.0, 0.0, h, h])).unwrap();
+        assert_eq!((a.time_ns, a.frame), (7, AttitudeFrame::ImuToEnu));
+        let north = dgkf_core::units::heading_difference_deg(a.heading_deg(None).unwrap(), 0.0);
+        assert!(north.abs() < 1e-9, "{a:?}");
+        assert!(imu_orientation(&imu(0.01, [0.0, 0.0, h, h])).is_some());
+        // REP 145's −1: no orientation; NaN, a zero or a non-finite quaternion neither.
+        assert_eq!(imu_orientation(&imu(-1.0, [0.0, 0.0, h, h])), None);
+        assert_eq!(imu_orientation(&imu(f64::NAN, [0.0, 0.0, h, h])), None);
+        assert_eq!(imu_orientation(&imu(0.0, [0.0; 4])), None);
+        assert_eq!(imu_orientation(&imu(0.0, [f64::NAN, 0.0, 0.0, 1.0])), None);
     }
 }

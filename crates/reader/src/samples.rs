@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use dgkf_core::{DgReading, GnssMeasurement, NavState};
 
+pub use crate::attitude::{AttitudeFrame, AttitudeSample};
 pub use crate::decode::{decode, decode_ros, Ros, MAX_SPEED_MPS};
 pub use crate::stream::{ChannelStats, Item, SampleStream, Skipped, StreamOptions};
 
@@ -27,6 +28,25 @@ pub mod schema {
     pub const ROS_IMU: &str = "sensor_msgs/msg/Imu";
     /// ROS 2 transforms (`/tf_static`).
     pub const ROS_TF: &str = "tf2_msgs/msg/TFMessage";
+    /// ROS 2 twist without covariance: a GNSS velocity (ENU) only on a GNSS topic
+    /// ([`super::is_gnss_topic`]), as mavros publishes `/mavros/global_position/raw/gps_vel`.
+    pub const ROS_TWIST_STAMPED: &str = "geometry_msgs/msg/TwistStamped";
+    /// px4 IMU.
+    pub const PX4_IMU: &str = crate::px4::SENSOR_COMBINED;
+    /// px4 GNSS (v1.14 on).
+    pub const PX4_GPS: &str = crate::px4::SENSOR_GPS;
+    /// px4 GNSS (older versions).
+    pub const PX4_GPS_OLD: &str = crate::px4::VEHICLE_GPS_POSITION;
+    /// px4 on-board attitude estimate.
+    pub const PX4_ATTITUDE: &str = crate::px4::VEHICLE_ATTITUDE;
+}
+
+/// Is `topic` a GNSS one by its name (it contains `gps`, `gnss` or `fix`, in any case)? A
+/// `geometry_msgs/msg/TwistStamped` is the GNSS velocity only on such a topic (or on the
+/// configured `[topics] gnss`): other twists (commands, the autopilot's own velocity) are not.
+pub fn is_gnss_topic(topic: &str) -> bool {
+    let t = topic.to_ascii_lowercase();
+    ["gps", "gnss", "fix"].iter().any(|w| t.contains(w))
 }
 
 /// What a channel is used for.
@@ -44,16 +64,19 @@ pub enum Role {
     GnssFix,
     /// Static transforms (ROS `/tf_static`).
     Tf,
+    /// The flight stack's own attitude estimate (px4 VehicleAttitude), a reference only.
+    Attitude,
 }
 
 /// Every role, in the order channels are matched against them.
-pub const ROLES: [Role; 6] = [
+pub const ROLES: [Role; 7] = [
     Role::Dg,
     Role::Gnss,
     Role::Imu,
     Role::Truth,
     Role::GnssFix,
     Role::Tf,
+    Role::Attitude,
 ];
 
 impl Role {
@@ -66,6 +89,7 @@ impl Role {
             Role::Truth => "truth",
             Role::GnssFix => "gnss_fix",
             Role::Tf => "tf",
+            Role::Attitude => "attitude",
         }
     }
     /// The schema name that identifies the role (the native one where there are two).
@@ -76,11 +100,18 @@ impl Role {
     pub fn schemas(self) -> &'static [&'static str] {
         match self {
             Role::Dg => &[schema::DG],
-            Role::Gnss => &[schema::GNSS, schema::ROS_TWIST],
-            Role::Imu => &[schema::IMU, schema::ROS_IMU],
+            Role::Gnss => &[
+                schema::GNSS,
+                schema::ROS_TWIST,
+                schema::ROS_TWIST_STAMPED,
+                schema::PX4_GPS,
+                schema::PX4_GPS_OLD,
+            ],
+            Role::Imu => &[schema::IMU, schema::ROS_IMU, schema::PX4_IMU],
             Role::Truth => &[schema::TRUTH],
             Role::GnssFix => &[schema::ROS_FIX],
             Role::Tf => &[schema::ROS_TF],
+            Role::Attitude => &[schema::PX4_ATTITUDE],
         }
     }
 }
@@ -114,11 +145,16 @@ impl RoleFinder {
         }
     }
 
-    /// The role of a newly seen channel (call once per channel).
+    /// The role of a newly seen channel (call once per channel). A TwistStamped channel has
+    /// the GNSS role by schema only on a GNSS topic ([`is_gnss_topic`]).
     pub fn assign(&mut self, topic: &str, schema_name: &str) -> Option<Role> {
         let role = ROLES.into_iter().find(|&r| match self.topics.get(r) {
             Some(t) => t == topic,
-            None => r.schemas().contains(&schema_name) && !self.claimed.contains_key(&r),
+            None => {
+                r.schemas().contains(&schema_name)
+                    && (schema_name != schema::ROS_TWIST_STAMPED || is_gnss_topic(topic))
+                    && !self.claimed.contains_key(&r)
+            }
         })?;
         self.claimed.insert(role, topic.to_string());
         Some(role)
@@ -137,7 +173,7 @@ impl Topics {
             Role::Gnss => self.gnss.as_deref(),
             Role::Imu => self.imu.as_deref(),
             Role::Truth => self.truth.as_deref(),
-            Role::GnssFix | Role::Tf => None,
+            Role::GnssFix | Role::Tf | Role::Attitude => None,
         }
     }
 }
@@ -240,6 +276,8 @@ pub enum Sample {
     Gnss(GnssSample),
     /// Truth.
     Truth(TruthSample),
+    /// An on-board attitude estimate (a reference for the report; [`crate::attitude`]).
+    Attitude(AttitudeSample),
 }
 
 impl Sample {
@@ -250,6 +288,15 @@ impl Sample {
             Sample::Gnss(s) => s.time_ns,
             Sample::Truth(s) => s.time_ns,
             Sample::Imu(s) => s.time_ns,
+            Sample::Attitude(s) => s.time_ns,
+        }
+    }
+
+    /// The attitude estimate, when this is one.
+    pub fn attitude(&self) -> Option<&AttitudeSample> {
+        match self {
+            Sample::Attitude(a) => Some(a),
+            _ => None,
         }
     }
 }
