@@ -431,4 +431,20 @@ fn the_multirotor_in_px4_gives_the_ros_encodings_headings() {
     // 1.7e-6° forward, 6e-7° smoothed; the bound leaves 50 times that, far below anything a
     // changed decision (a rejected update, another rest period) would give (tenths of a degree).
     assert!(fwd < 1e-4 && smo < 1e-4, "forward {fwd}°, smoothed {smo}°");
+
+    // The report's `reference.*`: the headings against the log's own VehicleAttitude — here
+    // the truth's, so the same as `truth.*` (which is in arcmin); none for the ROS log.
+    assert!(r.get("reference").is_none(), "{r}");
+    for track in ["forward", "smoothed"] {
+        let reference = &p["reference"][track];
+        let truth = &p["truth"][track];
+        let rms = reference["rms_deg"].as_f64().unwrap();
+        let true_rms = truth["rms_arcmin"].as_f64().unwrap() / 60.0;
+        eprintln!("multirotor px4 {track}: {rms}° RMS vs VehicleAttitude, {true_rms}° vs truth");
+        assert!((rms - true_rms).abs() < 1e-4, "{reference} vs {truth}");
+        assert_eq!(reference["epochs"], truth["epochs"]);
+        let p95 = reference["p95_deg"].as_f64().unwrap();
+        assert!((p95 - truth["p95_arcmin"].as_f64().unwrap() / 60.0).abs() < 0.02 * p95);
+        assert!(reference["mean_deg"].as_f64().unwrap().abs() <= rms);
+    }
 }

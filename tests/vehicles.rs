@@ -71,7 +71,10 @@ fn simulated_fixed_wing_heading_with_crab_and_a_10_hz_imu() {
     // The aliased vibration (0.4°/s on x and y, 0.2°/s on z, at 47.3 Hz read at 10 Hz) is
     // measured from the log per axis, not the car's default.
     let gyro = f64s(&r["imu_noise"]["gyro_noise_deg_rt_h"]);
-    assert!((7.5..9.5).contains(&gyro[0]) && (7.5..9.5).contains(&gyro[1]), "{gyro:?}");
+    assert!(
+        (7.5..9.5).contains(&gyro[0]) && (7.5..9.5).contains(&gyro[1]),
+        "{gyro:?}"
+    );
     assert!((3.5..5.5).contains(&gyro[2]), "{gyro:?}");
     assert_eq!(r["imu_noise"]["gyro_source"][2], "measured");
 }

@@ -141,6 +141,9 @@ pub struct Epoch {
     pub platform: Option<Platform>,
     /// True heading from the log's `/truth`, deg, when it has one.
     pub truth_heading_deg: Option<f64>,
+    /// The on-board estimator's heading (px4 VehicleAttitude, or an Imu orientation with a
+    /// valid covariance), deg, when the log carries one.
+    pub reference_heading_deg: Option<f64>,
 }
 
 impl Epoch {

@@ -91,6 +91,11 @@ impl TruthTrack {
 pub(crate) struct EpochStage {
     source: Box<dyn EpochSource>,
     truth: TruthTrack,
+    /// The on-board estimator's heading, tracked as the truth is.
+    reference: TruthTrack,
+    /// `[mounting]` as (x, y, z, w), else the first `/tf_static` transform's: the Imu
+    /// orientation's IMU frame is carried to base_link with it.
+    mounting_xyzw: Option<[f64; 4]>,
     outages: Outages,
     transforms: Vec<RosTransform>,
     /// GNSS records dropped inside the outage windows.
@@ -98,11 +103,18 @@ pub(crate) struct EpochStage {
 }
 
 impl EpochStage {
-    /// Epochs from `source`, with GNSS dropped inside `outages`.
-    pub(crate) fn new(source: Box<dyn EpochSource>, outages: Outages) -> Self {
+    /// Epochs from `source`, with GNSS dropped inside `outages`; `mounting_xyzw` is the
+    /// configured IMU mounting (None: `/tf_static`'s).
+    pub(crate) fn new(
+        source: Box<dyn EpochSource>,
+        outages: Outages,
+        mounting_xyzw: Option<[f64; 4]>,
+    ) -> Self {
         EpochStage {
             source,
             truth: TruthTrack::default(),
+            reference: TruthTrack::default(),
+            mounting_xyzw,
             outages,
             transforms: Vec::new(),
             dropped_in_outages: 0,
@@ -129,7 +141,15 @@ impl EpochStage {
             Sample::Imu(_) => self.source.transforms(&self.transforms),
             Sample::Dg(_) => {}
             // The on-board attitude estimate is a reference for the report, not an input.
-            Sample::Attitude(_) => return,
+            Sample::Attitude(a) => {
+                let mounting = self
+                    .mounting_xyzw
+                    .or_else(|| self.transforms.first().map(|t| t.rotation));
+                if let Some(h) = a.heading_deg(mounting) {
+                    self.reference.push(a.time_ns, h);
+                }
+                return;
+            }
         }
         self.source.push(sample);
     }
@@ -138,6 +158,7 @@ impl EpochStage {
     pub(crate) fn pop(&mut self) -> Option<Epoch> {
         let mut e = self.source.pop()?;
         e.truth_heading_deg = self.truth.at(e.time_ns);
+        e.reference_heading_deg = self.reference.at(e.time_ns);
         Some(e)
     }
 

@@ -24,7 +24,7 @@ use crate::config::Settings;
 use crate::epochs::{EpochStage, Outages};
 use crate::error::ProcessError;
 use crate::read::{ReadItem, ReaderStage};
-use crate::report::{ErrorStats, GnssReport, Summary, TruthReport, OBS_TOLERANCE};
+use crate::report::{ErrorStats, GnssReport, ReferenceReport, Summary, TruthReport, OBS_TOLERANCE};
 use crate::tape::FileTape;
 use crate::write::{corrected_heading_deg, Estimated, OutRecord, Track};
 
@@ -71,6 +71,8 @@ struct Estimator<'a, Mo, const N: usize, const M: usize> {
     epochs: usize,
     raw_err: ErrorStats,
     fwd_err: ErrorStats,
+    /// The forward heading against the on-board estimator's.
+    fwd_ref: ErrorStats,
     last_measured_ns: Option<i64>,
     span_ns: Option<(i64, i64)>,
     observability: ObservabilityWatch<N>,
@@ -122,6 +124,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             epochs: 0,
             raw_err: ErrorStats::new(!outages.windows_s().is_empty()),
             fwd_err: ErrorStats::new(!outages.windows_s().is_empty()),
+            fwd_ref: ErrorStats::default(),
             last_measured_ns: None,
             span_ns: None,
             observability: ObservabilityWatch {
@@ -195,12 +198,11 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             track.truth_heading_deg,
             in_outage,
         );
-        self.fwd_err.add(
-            e.time_ns,
-            corrected_heading_deg(track.raw_heading_deg, gamma_rad),
-            track.truth_heading_deg,
-            in_outage,
-        );
+        let forward_deg = corrected_heading_deg(track.raw_heading_deg, gamma_rad);
+        self.fwd_err
+            .add(e.time_ns, forward_deg, track.truth_heading_deg, in_outage);
+        self.fwd_ref
+            .add(e.time_ns, forward_deg, track.reference_heading_deg, false);
         if let Some(s) = self.smoother.as_mut() {
             s.push(
                 e.time_ns,
@@ -283,15 +285,16 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             0.0
         };
         progress.phase("smoothing");
-        let smoothed_err = match self.smoother.take() {
+        let (smoothed_err, smoothed_ref) = match self.smoother.take() {
             Some(sm) => Some(smooth_out::<_, N, M>(
                 sm,
                 sink,
                 self.path,
                 self.model.gamma_index(),
                 epochs.outages(),
-            )?),
-            None => None,
+            )?)
+            .unzip(),
+            None => (None, None),
         };
         let truth = match (self.raw_err.metric(), self.fwd_err.metric()) {
             (Some(raw), Some(forward)) => Some(TruthReport {
@@ -301,11 +304,19 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             }),
             _ => None,
         };
+        let reference = self
+            .fwd_ref
+            .reference_metric()
+            .map(|forward| ReferenceReport {
+                forward,
+                smoothed: smoothed_ref.and_then(|s| s.reference_metric()),
+            });
         Ok(Summary {
             alignment: counts.alignment,
             rest_periods_ns: counts.rest_periods_ns,
             epochs: self.epochs,
             truth,
+            reference,
             gnss: self.gnss,
             first_ns,
             last_ns,
@@ -474,8 +485,9 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
     path: &Path,
     gamma_index: usize,
     outages: &Outages,
-) -> Result<ErrorStats, ProcessError> {
+) -> Result<(ErrorStats, ErrorStats), ProcessError> {
     let mut errors = ErrorStats::new(!outages.windows_s().is_empty());
+    let mut reference = ErrorStats::default();
     let filter_err = |source| ProcessError::Smoother {
         path: path.to_path_buf(),
         source,
@@ -491,12 +503,14 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
         let s = s.map_err(filter_err)?;
         let x = s.estimate.x;
         let track = Track::from_tape(&s.aux);
+        let smoothed_deg = corrected_heading_deg(track.raw_heading_deg, x[gamma_index]);
         errors.add(
             s.time_ns,
-            corrected_heading_deg(track.raw_heading_deg, x[gamma_index]),
+            smoothed_deg,
             track.truth_heading_deg,
             outages.contains(s.time_ns),
         );
+        reference.add(s.time_ns, smoothed_deg, track.reference_heading_deg, false);
         block.push(OutRecord::Smoothed(Estimated {
             time_ns: s.time_ns,
             x: x.into(),
@@ -508,5 +522,5 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
         }
     }
     send(&mut block, sink)?;
-    Ok(errors)
+    Ok((errors, reference))
 }

@@ -183,8 +183,15 @@ impl ModelVisitor for Run<'_> {
         self,
         model: &Mo,
     ) -> Self::Output {
-        let mut epochs =
-            EpochStage::new(self.source, Outages::new(self.options.gnss_outages.clone()));
+        let mounting_xyzw = self.settings.software.mounting.map(|m| {
+            let c = m.base_from_imu.coords;
+            [c.x, c.y, c.z, c.w]
+        });
+        let mut epochs = EpochStage::new(
+            self.source,
+            Outages::new(self.options.gnss_outages.clone()),
+            mounting_xyzw,
+        );
         run(
             model,
             &mut epochs,

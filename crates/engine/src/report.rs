@@ -117,6 +117,29 @@ pub struct TruthMetric {
     pub outage_epochs: Option<usize>,
 }
 
+/// Agreement of one heading track with the on-board estimator's, deg.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ReferenceMetric {
+    /// RMS of dgkf − reference over the epochs with a reference, deg.
+    pub rms_deg: f64,
+    /// Mean of dgkf − reference, deg.
+    pub mean_deg: f64,
+    /// 95th percentile of |dgkf − reference|, deg (to within 1 %).
+    pub p95_deg: Option<f64>,
+    /// Epochs compared.
+    pub epochs: usize,
+}
+
+/// `reference` in the report (present when the log carries an on-board attitude estimate).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ReferenceReport {
+    /// The forward heading.
+    pub forward: ReferenceMetric,
+    /// The smoothed heading (with `--smooth`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub smoothed: Option<ReferenceMetric>,
+}
+
 /// `truth` in the report (present when the input has `/truth`).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct TruthReport {
@@ -132,6 +155,7 @@ pub struct TruthReport {
 /// Accumulates heading errors (epochs in time order) for a [`TruthMetric`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ErrorStats {
+    pub(crate) sum: f64,
     pub(crate) sum_sq: f64,
     pub(crate) n: usize,
     /// (time, |error|) of the epochs in the last [`Self::WINDOW_NS`] before `newest_ns`.
@@ -232,6 +256,7 @@ impl ErrorStats {
             return;
         };
         let err_arcmin = heading_difference_deg(estimate_deg, truth_deg) * 60.0;
+        self.sum += err_arcmin;
         self.sum_sq += err_arcmin * err_arcmin;
         self.n += 1;
         self.histogram.add(err_arcmin);
@@ -249,6 +274,16 @@ impl ErrorStats {
         while self.last.front().is_some_and(|&(t, _)| t < window_start) {
             self.last.pop_front();
         }
+    }
+
+    /// The statistics as an agreement with a reference, deg.
+    pub(crate) fn reference_metric(&self) -> Option<ReferenceMetric> {
+        (self.n > 0).then(|| ReferenceMetric {
+            rms_deg: (self.sum_sq / self.n as f64).sqrt() / 60.0,
+            mean_deg: self.sum / self.n as f64 / 60.0,
+            p95_deg: self.histogram.quantile(0.95).map(|q| q / 60.0),
+            epochs: self.n,
+        })
     }
 
     pub(crate) fn metric(&self) -> Option<TruthMetric> {
@@ -271,6 +306,7 @@ pub(crate) struct Summary<const N: usize> {
     pub(crate) rest_periods_ns: Vec<(i64, i64)>,
     pub(crate) epochs: usize,
     pub(crate) truth: Option<TruthReport>,
+    pub(crate) reference: Option<ReferenceReport>,
     pub(crate) gnss: GnssReport,
     pub(crate) first_ns: i64,
     pub(crate) last_ns: i64,
@@ -328,6 +364,10 @@ pub struct Report {
     /// Heading errors against `/truth` (simulated logs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<TruthReport>,
+    /// dgkf's heading against the on-board estimator's (px4 VehicleAttitude, or an Imu
+    /// orientation with `orientation_covariance[0] >= 0`), when the log carries one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<ReferenceReport>,
     /// How and when the heading was acquired (software DG).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub alignment: Option<AlignmentReport>,
@@ -387,6 +427,7 @@ impl Report {
             rest_periods_ns,
             epochs,
             truth,
+            reference,
             gnss,
             first_ns: t_first,
             last_ns: t_last,
@@ -434,6 +475,7 @@ impl Report {
                 sigma: sigma.iter().copied().collect(),
             },
             truth,
+            reference,
             alignment: summary_alignment.map(|a| AlignmentReport {
                 method: a.method,
                 time_s: ns_to_s(a.time_ns),

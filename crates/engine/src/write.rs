@@ -25,11 +25,12 @@ pub(crate) struct Track {
     pub(crate) nav: NavState,
     pub(crate) measured: bool,
     pub(crate) truth_heading_deg: Option<f64>,
+    pub(crate) reference_heading_deg: Option<f64>,
 }
 
 impl Track {
     /// f64s per track on the smoother's tape.
-    pub(crate) const LEN: usize = 9;
+    pub(crate) const LEN: usize = 10;
 
     pub(crate) fn of(e: &Epoch) -> Self {
         Track {
@@ -37,11 +38,12 @@ impl Track {
             nav: e.nav,
             measured: e.measured(),
             truth_heading_deg: e.truth_heading_deg,
+            reference_heading_deg: e.reference_heading_deg,
         }
     }
 
     /// The tape's encoding: raw heading, latitude, longitude, altitude, velocity east, north,
-    /// up, 1/0 for measured/coast, true heading or NaN.
+    /// up, 1/0 for measured/coast, true heading or NaN, reference heading or NaN.
     pub(crate) fn to_tape(self) -> [f64; Self::LEN] {
         let n = &self.nav;
         let [ve, vn, vu] = n.velocity_enu_mps;
@@ -55,6 +57,7 @@ impl Track {
             vu,
             if self.measured { 1.0 } else { 0.0 },
             self.truth_heading_deg.unwrap_or(f64::NAN),
+            self.reference_heading_deg.unwrap_or(f64::NAN),
         ]
     }
 
@@ -70,6 +73,7 @@ impl Track {
             },
             measured: a[7] != 0.0,
             truth_heading_deg: (!a[8].is_nan()).then_some(a[8]),
+            reference_heading_deg: (!a[9].is_nan()).then_some(a[9]),
         }
     }
 }

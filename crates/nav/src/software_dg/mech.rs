@@ -231,6 +231,7 @@ impl Mech {
                 }),
             }),
             truth_heading_deg: None,
+            reference_heading_deg: None,
         };
         self.interval = Interval::default();
         e
