@@ -5,8 +5,9 @@
 #
 #   scripts/identity.sh > /tmp/now.sha256 && diff scripts/identity.sha256 /tmp/now.sha256
 #
-# scripts/identity.sha256 holds the hashes recorded before the architecture change, plus (since
-# issue 13, the earlier lines unchanged) those of the multirotor, fixed-wing and walker scenarios.
+# scripts/identity.sha256 holds the hashes recorded before the architecture change, plus those
+# of the multirotor, fixed-wing and walker scenarios; with issue 13 the software DG's outputs
+# (the real drive and every IMU scenario) were recorded again, the DG logs' lines unchanged.
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail
