@@ -112,10 +112,11 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     eprintln!("real drive, heading vs course on {n} straight fast epochs: forward {fwd:.3}°, smoothed {smo:.3}° RMS");
     // The independent tool counts the same epochs (the output starts at the alignment).
     assert_eq!(n, 822);
-    // Issue 6's targets (the public Python filter: 0.73° forward).
-    assert!(fwd < 0.75, "forward {fwd}");
-    assert!(smo < 0.6, "smoothed {smo}");
-    assert!(smo < fwd);
+    // Issue 13's no-regression bounds (issue 6's targets were 0.75° and 0.6°; the public
+    // Python filter: 0.73° forward).
+    assert!(fwd <= 0.65, "forward {fwd}");
+    assert!(smo <= 0.25, "smoothed {smo}");
+    assert!(smo <= fwd);
 
     // Three 20 s GNSS outages cut in: < 0.6° inside them (the public filter: 0.46°).
     let cut = dir.path().join("drive_outages.mcap");
@@ -133,8 +134,9 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     let (smo_out, _) = heading_vs_course(&input, &cut, "/dgkf/smoothed/heading", &OUTAGES);
     eprintln!("real drive, inside the outages ({n_out} epochs): forward {fwd_out:.3}°, smoothed {smo_out:.3}° RMS");
     assert!(n_out > 100, "{n_out}");
-    assert!(smo_out < 0.6, "smoothed in outages {smo_out}");
-    assert!(fwd_out < 0.6, "forward in outages {fwd_out}");
+    // No worse than before issue 13 (0.307° forward, 0.261° smoothed; issue 6: < 0.6°).
+    assert!(smo_out <= 0.261, "smoothed in outages {smo_out}");
+    assert!(fwd_out <= 0.307, "forward in outages {fwd_out}");
 }
 
 #[test]

@@ -95,3 +95,59 @@ fn simulated_walker_heading_at_walking_speed() {
     );
     assert_eq!(rest.len(), 3, "{rest:?}");
 }
+
+/// The GNSS latency is found from the log: the fixed-wing's GNSS stamps made 0.15 s late
+/// (`[gnss] time_offset_s`) are found 0.15 s late, and the heading is as without the delay;
+/// `[gnss] latency_s` fixes it and the report says so.
+#[test]
+fn gnss_latency_is_estimated_from_the_log_and_fixed_by_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("fw.mcap");
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        "fixed-wing",
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+    let run = |name: &str, toml: &str| {
+        let config = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&config, toml).unwrap();
+        let out = dir.path().join(format!("{name}.out.mcap"));
+        process(
+            &log,
+            &out,
+            &["--smooth", "--config", config.to_str().unwrap()],
+        )
+    };
+    let smoothed = |r: &serde_json::Value| r["truth"]["smoothed"]["rms_arcmin"].as_f64().unwrap();
+    let clean = run("clean", "");
+    assert_eq!(clean["gnss"]["latency"]["source"], "estimated");
+    assert!(
+        clean["gnss"]["latency"]["latency_s"].as_f64().unwrap() < 0.02,
+        "{}",
+        clean["gnss"]
+    );
+    let late = run("late", "[gnss]\ntime_offset_s = 0.15\n");
+    let latency = &late["gnss"]["latency"];
+    eprintln!(
+        "GNSS 0.15 s late: latency {latency}, smoothed {:.2}′ (on time {:.2}′)",
+        smoothed(&late),
+        smoothed(&clean)
+    );
+    let found = latency["latency_s"].as_f64().unwrap();
+    assert!((found - 0.15).abs() < 0.02, "{latency}");
+    // The curve: one mean NIS per probed latency, lowest near the delay.
+    let curve = latency["nis_by_latency"].as_array().unwrap();
+    assert_eq!(curve.len(), 11);
+    let best = curve
+        .iter()
+        .min_by(|a, b| a[1].as_f64().unwrap().total_cmp(&b[1].as_f64().unwrap()))
+        .unwrap();
+    assert!((best[0].as_f64().unwrap() - 0.15).abs() < 0.06, "{curve:?}");
+    assert!(smoothed(&late) < 1.1 * smoothed(&clean) + 1.0);
+    let fixed = run("fixed", "[gnss]\ntime_offset_s = 0.15\nlatency_s = 0.15\n");
+    assert_eq!(fixed["gnss"]["latency"]["source"], "config");
+    assert_eq!(fixed["gnss"]["latency"]["latency_s"], 0.15);
+    assert!(fixed["gnss"]["latency"].get("nis_by_latency").is_none());
+}

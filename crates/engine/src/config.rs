@@ -626,9 +626,23 @@ impl Config {
             )?,
             ..d.bank
         };
+        // The bank's sigma is of a circular mean: above 30° it says nothing about the heading.
+        if bank.acquire_sigma_rad > 30.0 * DEG {
+            return Err(format!(
+                "[imu] acquire_heading_sigma_deg must be at most 30, got {}",
+                bank.acquire_sigma_rad / DEG
+            ));
+        }
+        // The window must hold several samples of any IMU and stay short next to a rest.
+        let window_s =
+            check_opt("[imu] rest_window_s", imu.rest_window_s, true)?.unwrap_or(d.rest.window_s);
+        if !(0.2..=10.0).contains(&window_s) {
+            return Err(format!(
+                "[imu] rest_window_s must be between 0.2 and 10 s, got {window_s}"
+            ));
+        }
         let rest = dgkf_nav::RestSettings {
-            window_s: check_opt("[imu] rest_window_s", imu.rest_window_s, true)?
-                .unwrap_or(d.rest.window_s),
+            window_s,
             gyro_std_max_radps: deg(
                 "[imu] rest_gyro_std_max_deg_s",
                 imu.rest_gyro_std_max_deg_s,

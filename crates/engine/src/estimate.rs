@@ -462,8 +462,15 @@ fn no_epochs_reason(
             "the GNSS speed never exceeded {} m/s ([imu] align_speed_mps) on a steady course, so the software DG never took its initial heading from the GNSS course",
             sw.align_speed_mps
         )
+    } else if closed_loop && counts.gnss_received == 0 {
+        "no GNSS record reached the software DG: all were skipped (the report's `channels` says why; `--strict` names the first) or the log has none inside the IMU's time span".to_string()
+    } else if closed_loop && counts.rest_periods_ns.is_empty() {
+        format!(
+            "the software DG never levelled: the IMU was never at rest and never filled a {} s window ([imu] rest_window_s) to level in motion",
+            sw.rest.window_s
+        )
     } else if closed_loop {
-        "the vehicle never moved: the IMU stayed at rest through the whole log (or no GNSS record came), and without a magnetometer the heading is found only from motion".to_string()
+        "the vehicle never moved: the IMU stayed at rest through the whole log, and without a magnetometer the heading is found only from motion".to_string()
     } else {
         format!(
             "no GNSS record falls between two DG records ({} before the first DG, {} after the last, {} in DG gaps > {} s)",

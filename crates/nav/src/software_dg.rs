@@ -197,6 +197,17 @@ pub struct SoftwareDg {
     points_where_it_moves: PointsWhereItMoves,
 }
 
+/// Has GNSS record `g` stopped? Its speed below `stop_speed_mps`, or below three times its
+/// velocity sigma (else `default_sigma_mps`) when that is larger.
+pub(super) fn gnss_stopped(
+    g: &GnssSample,
+    settings: &SoftwareDgSettings,
+    default_sigma_mps: f64,
+) -> bool {
+    let sigma = g.velocity_sigma_mps.unwrap_or(default_sigma_mps);
+    g.velocity_north_mps.hypot(g.velocity_east_mps) < settings.stop_speed_mps.max(3.0 * sigma)
+}
+
 /// Is `g` an outlier? A GNSS velocity further than `[imu] outlier_velocity_mps` from `m`'s
 /// mechanisation, within a few seconds of the last measured epoch (so not after an outage, when
 /// the mechanisation may have drifted) and once `m` has been measured at all (`measured`): no
@@ -275,19 +286,18 @@ impl SoftwareDg {
     /// walker's 0.4 m/s receiver read 0.2 m/s at rest half the time). The IMU decides rest; this
     /// only keeps a smooth ride at constant speed from counting.
     fn stopped(&self) -> bool {
-        self.latest_gnss.is_none_or(|g| {
-            let sigma = g
-                .velocity_sigma_mps
-                .unwrap_or(self.default_velocity_sigma_mps);
-            g.velocity_north_mps.hypot(g.velocity_east_mps)
-                < self.settings.stop_speed_mps.max(3.0 * sigma)
-        })
+        self.latest_gnss
+            .is_none_or(|g| gnss_stopped(&g, &self.settings, self.default_velocity_sigma_mps))
     }
 
     /// Records the rest periods (IMU quiet and GNSS stopped), for the report.
     fn note_rest(&mut self, time_ns: i64, at_rest: bool) {
         match (at_rest, self.rest_since_ns) {
-            (true, None) => self.rest_since_ns = Some(time_ns),
+            // The detector has just seen a whole quiet window: the rest began with it.
+            (true, None) => {
+                let window_ns = (self.settings.rest.window_s * 1e9) as i64;
+                self.rest_since_ns = Some(time_ns - window_ns);
+            }
             (false, Some(start)) => {
                 self.close_rest(start, time_ns);
                 self.rest_since_ns = None;
@@ -553,7 +563,10 @@ impl EpochSource for SoftwareDg {
     fn push(&mut self, sample: &Sample) {
         match sample {
             Sample::Imu(s) => self.imu(s),
-            Sample::Gnss(g) => self.gnss(g),
+            Sample::Gnss(g) => {
+                self.counts.gnss_received += 1;
+                self.gnss(g)
+            }
             _ => {}
         }
     }

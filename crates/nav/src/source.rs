@@ -39,6 +39,8 @@ pub struct SourceCounts {
     pub levelled_in_motion: bool,
     /// Rest periods found from the IMU (and GNSS): (start, end), ns.
     pub rest_periods_ns: Vec<(i64, i64)>,
+    /// GNSS records that reached the source (software DG).
+    pub gnss_received: usize,
 }
 
 /// Turns samples into epochs.

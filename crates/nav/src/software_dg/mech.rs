@@ -175,8 +175,9 @@ impl Mech {
         // z gyro measures its bias (a vehicle yawing in place has no GNSS speed either).
         let zero_rate = fix
             .filter(|g| {
-                let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
-                speed < settings.stop_speed_mps && self.interval.n > 0 && !self.interval.moved
+                super::gnss_stopped(g, settings, ctx.default_velocity_sigma_mps)
+                    && self.interval.n > 0
+                    && !self.interval.moved
             })
             .map(|_| ZeroRate {
                 residual_radps: self.interval.z_rate_residual / n,
