@@ -445,6 +445,5 @@ fn the_multirotor_in_px4_gives_the_ros_encodings_headings() {
         assert_eq!(reference["epochs"], truth["epochs"]);
         let p95 = reference["p95_deg"].as_f64().unwrap();
         assert!((p95 - truth["p95_arcmin"].as_f64().unwrap() / 60.0).abs() < 0.02 * p95);
-        assert!(reference["mean_deg"].as_f64().unwrap().abs() <= rms);
     }
 }

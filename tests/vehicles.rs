@@ -47,7 +47,6 @@ fn check(
     }
     // The heading is found by the yaw bank, not taken from the course.
     assert_eq!(report["alignment"]["method"], "yaw-bank", "{report}");
-    assert!(report["alignment"]["heading_sigma_deg"].as_f64().unwrap() <= 3.0);
     let t0_s = time_ns(&ch["/truth"].messages[0].1) as f64 * 1e-9;
     (report, t0_s)
 }

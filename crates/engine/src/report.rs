@@ -155,6 +155,7 @@ pub struct TruthReport {
 /// Accumulates heading errors (epochs in time order) for a [`TruthMetric`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ErrorStats {
+    /// Sum of the errors, arcmin, and of their squares, arcmin².
     pub(crate) sum: f64,
     pub(crate) sum_sq: f64,
     pub(crate) n: usize,

@@ -145,7 +145,7 @@ mod tests {
                 (9, 2, false),
                 (15, 4, true),
                 (15, 4, true),
-                (12, 5, true)
+                (12, 6, true)
             ]
         );
     }

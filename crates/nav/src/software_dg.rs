@@ -77,6 +77,31 @@ enum PointsWhereItMoves {
     No,
 }
 
+impl PointsWhereItMoves {
+    /// The decision after one more fast straight epoch with heading − course `d_deg`: made
+    /// after NH_EPOCHS of them, from their RMS.
+    fn with(self, d_deg: f64) -> Self {
+        match self {
+            PointsWhereItMoves::Unknown(n, sum) if n + 1 >= NH_EPOCHS => {
+                if ((sum + d_deg * d_deg) / (n + 1) as f64).sqrt() <= NH_MAX_RMS_DEG {
+                    PointsWhereItMoves::Yes
+                } else {
+                    PointsWhereItMoves::No
+                }
+            }
+            PointsWhereItMoves::Unknown(n, sum) => {
+                PointsWhereItMoves::Unknown(n + 1, sum + d_deg * d_deg)
+            }
+            decided => decided,
+        }
+    }
+}
+
+/// The GNSS course over ground of `g`, deg clockwise from north.
+fn course_deg(g: &GnssSample) -> f64 {
+    g.velocity_east_mps.atan2(g.velocity_north_mps).to_degrees()
+}
+
 /// How the heading is first found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AlignmentMethod {
@@ -424,12 +449,11 @@ impl SoftwareDg {
 
     fn gnss(&mut self, g: &GnssSample) {
         let previous = self.latest_gnss.replace(*g);
-        let course = g.velocity_east_mps.atan2(g.velocity_north_mps).to_degrees();
+        let course = course_deg(g);
         // Course rate over the last two records (deg/s); unknown counts as turning.
         let course_rate = previous.and_then(|p| {
             let dt = ns_to_s(g.time_ns - p.time_ns);
-            let before = p.velocity_east_mps.atan2(p.velocity_north_mps).to_degrees();
-            let d = heading_difference_deg(course, before).abs();
+            let d = heading_difference_deg(course, course_deg(&p)).abs();
             (dt > 0.0).then(|| d / dt)
         });
         // Steady over the last three records: both rates known and below the limit.
@@ -442,113 +466,135 @@ impl SoftwareDg {
         self.course_rate_degps = course_rate;
         let speed = g.velocity_north_mps.hypot(g.velocity_east_mps);
         let fast_straight = speed > self.settings.align_speed_mps && steady;
-        let mut ctx = EpochContext {
-            settings: &self.settings,
+        match &self.phase {
+            Phase::Levelling => {}
+            Phase::Acquiring(_) => self.acquiring(g),
+            Phase::Course(_) => {
+                if fast_straight {
+                    self.align_to_course(g, course, speed);
+                } else if let Phase::Course(m) = &mut self.phase {
+                    // The course is the heading only when driving straight: wait for speed
+                    // and a steady course (while turning, course and heading differ by the
+                    // sideslip).
+                    m.sd.height_m = g.altitude_m;
+                    m.clear_interval();
+                }
+            }
+            Phase::Aligned(_) => self.aligned(g, fast_straight.then_some((course, speed))),
+        }
+    }
+
+    /// The context an epoch is made in, with `settings` (a copy of the DG's, so that the
+    /// phase can be borrowed mutably beside it).
+    fn context<'a>(&self, settings: &'a SoftwareDgSettings) -> EpochContext<'a> {
+        EpochContext {
+            settings,
             default_velocity_sigma_mps: self.default_velocity_sigma_mps,
             last_imu_ns: self.previous.map(|p| p.0),
             course: None,
+        }
+    }
+
+    /// A GNSS record while the yaw bank looks for the heading.
+    fn acquiring(&mut self, g: &GnssSample) {
+        let settings = self.settings;
+        let ctx = self.context(&settings);
+        let Phase::Acquiring(bank) = &mut self.phase else {
+            return;
         };
-        match &mut self.phase {
-            Phase::Levelling => {}
-            Phase::Acquiring(bank) => {
-                bank.mechs().for_each(|m| m.sd.height_m = g.altitude_m);
-                // Outliers are checked against the most likely member: one that reached every
-                // member would shift their velocities and likelihoods alike.
-                if bank.best_mech().is_some_and(|m| {
-                    is_outlier(
-                        &self.settings,
-                        self.last_measured_ns,
-                        m,
-                        g,
-                        bank.updates() > 0,
-                    )
-                }) {
-                    self.counts.outliers_rejected += 1;
-                    return;
-                }
-                self.last_measured_ns = Some(g.time_ns);
-                if let Some(a) = bank.gnss(g, &ctx) {
-                    self.counts.alignment = Some(Alignment {
-                        method: "yaw-bank",
-                        time_ns: g.time_ns,
-                        heading_sigma_deg: a.heading_sigma_deg,
-                    });
-                    self.prior = Some(a.prior.as_slice().to_vec());
-                    self.phase = Phase::Aligned(Box::new(a.mech));
-                    self.last_measured_ns = Some(g.time_ns);
-                    self.push_epoch(a.epoch);
-                } else {
-                    self.counts.acquisition_best_sigma_deg = Some(bank.best_sigma_deg);
-                }
-            }
-            Phase::Course(m) => {
-                m.sd.height_m = g.altitude_m;
-                // The course is the heading only when driving straight: wait for speed and a
-                // steady course (while turning, course and heading differ by the sideslip).
-                if speed <= self.settings.align_speed_mps || !steady {
-                    m.clear_interval();
-                    return;
-                }
-                // Heading from the course: γ = reading − course, removed from the platform;
-                // the velocity and position integrated with the unknown heading are replaced
-                // by GNSS's.
-                let gamma = heading_difference_deg(m.sd.heading_deg(), course);
-                m.rotate(&Vector3::new(0.0, 0.0, gamma.to_radians()));
-                m.reset_to_gnss(g, &self.settings);
-                let e = m.epoch(g.time_ns, g.nav(), Some(g), &ctx);
+        bank.mechs().for_each(|m| m.sd.height_m = g.altitude_m);
+        // Outliers are checked against the most likely member: one that reached every member
+        // would shift their velocities and likelihoods alike.
+        let measured = bank.updates() > 0;
+        if bank
+            .best_mech()
+            .is_some_and(|m| is_outlier(&settings, self.last_measured_ns, m, g, measured))
+        {
+            self.counts.outliers_rejected += 1;
+            return;
+        }
+        self.last_measured_ns = Some(g.time_ns);
+        match bank.gnss(g, &ctx) {
+            Some(a) => {
                 self.counts.alignment = Some(Alignment {
-                    method: "course",
+                    method: "yaw-bank",
                     time_ns: g.time_ns,
-                    heading_sigma_deg: self.ins.params.initial_heading_sigma_rad.to_degrees(),
+                    heading_sigma_deg: a.heading_sigma_deg,
                 });
-                if let Phase::Course(m) = std::mem::replace(&mut self.phase, Phase::Levelling) {
-                    self.phase = Phase::Aligned(m);
-                }
-                self.last_measured_ns = Some(g.time_ns);
-                self.push_epoch(e);
+                self.prior = Some(a.prior.as_slice().to_vec());
+                self.phase = Phase::Aligned(Box::new(a.mech));
+                self.push_epoch(a.epoch);
             }
-            Phase::Aligned(m) => {
-                m.sd.height_m = g.altitude_m;
-                if fast_straight {
-                    // Heading − course on fast straight epochs decides, once, whether the
-                    // course aids the heading; from then on it does on every such epoch, with
-                    // the course's own noise and a sideslip allowance.
-                    let d = heading_difference_deg(m.sd.heading_deg(), course);
-                    self.points_where_it_moves = match self.points_where_it_moves {
-                        PointsWhereItMoves::Unknown(n, sum) if n + 1 >= NH_EPOCHS => {
-                            if ((sum + d * d) / (n + 1) as f64).sqrt() <= NH_MAX_RMS_DEG {
-                                PointsWhereItMoves::Yes
-                            } else {
-                                PointsWhereItMoves::No
-                            }
-                        }
-                        PointsWhereItMoves::Unknown(n, sum) => {
-                            PointsWhereItMoves::Unknown(n + 1, sum + d * d)
-                        }
-                        decided => decided,
-                    };
-                    if self.points_where_it_moves == PointsWhereItMoves::Yes {
-                        let sigma_v = g
-                            .velocity_sigma_mps
-                            .unwrap_or(self.default_velocity_sigma_mps);
-                        ctx.course = Some((
-                            course,
-                            self.ins
-                                .params
-                                .initial_heading_sigma_rad
-                                .hypot(sigma_v / speed),
-                        ));
-                    }
-                }
-                if is_outlier(&self.settings, self.last_measured_ns, m, g, true) {
-                    self.counts.outliers_rejected += 1;
-                    return;
-                }
-                self.last_measured_ns = Some(g.time_ns);
-                let e = m.epoch(g.time_ns, g.nav(), Some(g), &ctx);
-                self.push_epoch(e);
+            None => self.counts.acquisition_best_sigma_deg = Some(bank.best_sigma_deg),
+        }
+    }
+
+    /// The course alignment on a fast straight record: γ = reading − course, removed from the
+    /// platform; the velocity and position integrated with the unknown heading are replaced by
+    /// GNSS's.
+    fn align_to_course(&mut self, g: &GnssSample, course: f64, speed_mps: f64) {
+        let settings = self.settings;
+        let ctx = self.context(&settings);
+        let Phase::Course(m) = &mut self.phase else {
+            return;
+        };
+        m.sd.height_m = g.altitude_m;
+        let gamma = heading_difference_deg(m.sd.heading_deg(), course);
+        m.rotate(&Vector3::new(0.0, 0.0, gamma.to_radians()));
+        m.reset_to_gnss(g, &settings);
+        let e = m.epoch(g.time_ns, g.nav(), Some(g), &ctx);
+        // The prior's heading sigma (Ins::initial_covariance_at): the allowance and the
+        // course's own noise.
+        let sigma_v = g
+            .velocity_sigma_mps
+            .unwrap_or(self.default_velocity_sigma_mps);
+        let heading_sigma_rad = self
+            .ins
+            .params
+            .initial_heading_sigma_rad
+            .hypot(sigma_v / speed_mps);
+        self.counts.alignment = Some(Alignment {
+            method: "course",
+            time_ns: g.time_ns,
+            heading_sigma_deg: heading_sigma_rad.to_degrees(),
+        });
+        if let Phase::Course(m) = std::mem::replace(&mut self.phase, Phase::Levelling) {
+            self.phase = Phase::Aligned(m);
+        }
+        self.last_measured_ns = Some(g.time_ns);
+        self.push_epoch(e);
+    }
+
+    /// A GNSS record after the alignment; `fast_straight`: (course deg, speed m/s) when the
+    /// record is fast and on a steady course.
+    fn aligned(&mut self, g: &GnssSample, fast_straight: Option<(f64, f64)>) {
+        let settings = self.settings;
+        let mut ctx = self.context(&settings);
+        let Phase::Aligned(m) = &mut self.phase else {
+            return;
+        };
+        m.sd.height_m = g.altitude_m;
+        if let Some((course, speed)) = fast_straight {
+            // Heading − course on fast straight epochs decides, once, whether the course aids
+            // the heading; from then on it does on every such epoch, with the course's own
+            // noise and a sideslip allowance.
+            let d = heading_difference_deg(m.sd.heading_deg(), course);
+            self.points_where_it_moves = self.points_where_it_moves.with(d);
+            if self.points_where_it_moves == PointsWhereItMoves::Yes {
+                let sigma_v = g
+                    .velocity_sigma_mps
+                    .unwrap_or(self.default_velocity_sigma_mps);
+                let allowance = self.ins.params.initial_heading_sigma_rad;
+                ctx.course = Some((course, allowance.hypot(sigma_v / speed)));
             }
         }
+        if is_outlier(&settings, self.last_measured_ns, m, g, true) {
+            self.counts.outliers_rejected += 1;
+            return;
+        }
+        self.last_measured_ns = Some(g.time_ns);
+        let e = m.epoch(g.time_ns, g.nav(), Some(g), &ctx);
+        self.push_epoch(e);
     }
 
     fn push_epoch(&mut self, e: Epoch) {
