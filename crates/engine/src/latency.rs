@@ -35,7 +35,8 @@ const SETTLE_S: f64 = 10.0;
 pub struct LatencyEstimate {
     /// The latency applied, s (GNSS records moved back by it).
     pub latency_s: f64,
-    /// `estimated` (from the probes) or `config` (`[gnss] latency_s`).
+    /// `estimated` (from the probes), `config` (`[gnss] latency_s`) or `default` (no probe
+    /// could be compared: 0 s).
     pub source: &'static str,
     /// Mean NIS of each probe: `[latency s, NIS]` (empty when fixed by config).
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -80,9 +81,15 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
             }
         }
     }
+    // No probe measured over a common span (a log too short, or one that never aligns):
+    // nothing was estimated, and the latency stays 0.
     Ok(LatencyEstimate {
         latency_s: minimum(&nis).unwrap_or(0.0),
-        source: "estimated",
+        source: if nis.is_empty() {
+            "default"
+        } else {
+            "estimated"
+        },
         nis_by_latency: nis,
     })
 }
