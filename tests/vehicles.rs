@@ -59,6 +59,7 @@ fn simulated_multirotor_heading_without_course_or_rest() {
     let (r, _) = check(dir.path(), "multirotor", 2.0, 3.0);
     // Never at rest: no rest period, levelled in motion.
     assert!(r["rest_periods_s"].as_array().unwrap().is_empty(), "{r}");
+    assert_eq!(r["alignment"]["levelled_in_motion"], true);
 }
 
 /// 10 Hz IMU, crabbing 12–17° into the wind, banked turns.
@@ -149,4 +150,39 @@ fn gnss_latency_is_estimated_from_the_log_and_fixed_by_config() {
     assert_eq!(fixed["gnss"]["latency"]["source"], "config");
     assert_eq!(fixed["gnss"]["latency"]["latency_s"], 0.15);
     assert!(fixed["gnss"]["latency"].get("nis_by_latency").is_none());
+}
+
+/// A slow IMU still levels at rest: the simulated drive's IMU at 5 Hz (its 19 s stop at the
+/// start is 95 samples) — the rest is a duration, not a sample count.
+#[test]
+fn a_5_hz_imu_levels_at_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("slow.toml");
+    let drive = std::fs::read_to_string(root().join("data/scenarios/imu-drive.toml")).unwrap();
+    std::fs::write(
+        &sc,
+        drive.replace("imu_rate_hz = 100.0", "imu_rate_hz = 5.0"),
+    )
+    .unwrap();
+    let log = dir.path().join("slow.mcap");
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+    let out = dir.path().join("slow.out.mcap");
+    let r = process(&log, &out, &[]);
+    assert_eq!(
+        r["alignment"]["levelled_in_motion"], false,
+        "{}",
+        r["alignment"]
+    );
+    let rest = f64s(&r["rest_periods_s"][0]);
+    let t0 = time_ns(&read_mcap(&out).0["/truth"].messages[0].1) as f64 * 1e-9;
+    assert!(
+        rest[0] - t0 < 2.0 && rest[1] - t0 > 15.0,
+        "{rest:?} from {t0}"
+    );
 }

@@ -392,6 +392,8 @@ pub struct AlignmentReport {
     pub time_s: f64,
     /// The heading's sigma then, deg.
     pub heading_sigma_deg: f64,
+    /// Levelled in motion (no rest of at least 1 s before the vehicle moved), not at rest.
+    pub levelled_in_motion: bool,
 }
 
 impl Report {
@@ -481,6 +483,7 @@ impl Report {
                 method: a.method,
                 time_s: ns_to_s(a.time_ns),
                 heading_sigma_deg: a.heading_sigma_deg,
+                levelled_in_motion: a.levelled_in_motion,
             }),
             rest_periods_s: (!rest_periods_ns.is_empty()).then(|| {
                 rest_periods_ns

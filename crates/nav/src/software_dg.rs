@@ -3,7 +3,7 @@
 //!
 //! **Levelling** and the initial gyro biases come from IMU samples taken at rest — the IMU
 //! quiet ([`crate::rest`]) and GNSS, when it has reported, below `stop_speed_mps` — once at
-//! least [`LEVEL_SAMPLES`] were averaged and the rest ends. A log that does not start at rest
+//! least [`LEVEL_MIN_S`] of samples were averaged and the rest ends. A log that does not start at rest
 //! (in the air, moving) is levelled in motion from one window's mean specific force, with no
 //! gyro bias and the wide priors [`MOTION_TILT_SIGMA_RAD`] and [`MOTION_GYRO_BIAS_SIGMA_RADPS`]:
 //! the filter learns tilt and biases from the GNSS velocity.
@@ -46,8 +46,11 @@ use crate::{level_from_specific_force, Mounting, Strapdown};
 
 /// The outlier check applies within this of the last measured epoch, ns.
 const OUTLIER_RECENT_NS: i64 = 2_000_000_000;
-/// Fewest IMU samples at rest averaged for levelling and the initial gyro biases.
-pub const LEVEL_SAMPLES: usize = 100;
+/// Shortest rest averaged for levelling and the initial gyro biases, s of IMU samples (100
+/// samples at 100 Hz; a 5 Hz IMU needs as long, not 20 s), and the fewest samples.
+pub const LEVEL_MIN_S: f64 = 1.0;
+/// See [`LEVEL_MIN_S`].
+pub const LEVEL_MIN_SAMPLES: usize = 5;
 /// Prior sigma of the tilts after levelling in motion, rad: a window's mean specific force is
 /// off the vertical by the vehicle's mean horizontal acceleration over g (1 m/s² ≈ 6°).
 pub const MOTION_TILT_SIGMA_RAD: f64 = 5.0 * DEG;
@@ -189,6 +192,22 @@ struct Level {
     f: Vector3<f64>,
     w: Vector3<f64>,
     n: usize,
+    /// Times of the first and the latest sample averaged, ns.
+    first_ns: Option<i64>,
+    last_ns: i64,
+}
+
+impl Level {
+    /// Enough rest averaged: LEVEL_MIN_SAMPLES and LEVEL_MIN_S of samples (n intervals of the
+    /// mean spacing).
+    fn enough(&self) -> bool {
+        let Some(first) = self.first_ns else {
+            return false;
+        };
+        let n = self.n as f64;
+        let span_s = ns_to_s(self.last_ns - first) * n / (n - 1.0).max(1.0);
+        self.n >= LEVEL_MIN_SAMPLES && span_s >= LEVEL_MIN_S - 1e-6
+    }
 }
 
 /// The software DG.
@@ -350,7 +369,7 @@ impl SoftwareDg {
         let at_rest = quiet && self.stopped();
         self.note_rest(s.time_ns, at_rest);
         if let Phase::Levelling = self.phase {
-            self.levelling(w, f, at_rest);
+            self.levelling(s.time_ns, w, f, at_rest);
             self.previous = Some((s.time_ns, w, f));
             return;
         }
@@ -393,22 +412,30 @@ impl SoftwareDg {
     }
 
     /// Levelling: averages while at rest, and starts mechanising once the rest ends (at least
-    /// LEVEL_SAMPLES averaged) or, with no rest, once GNSS has reported and the IMU is busy.
-    fn levelling(&mut self, w: Vector3<f64>, f: Vector3<f64>, at_rest: bool) {
+    /// LEVEL_MIN_S averaged) or, with no rest, once GNSS has reported and the IMU is busy.
+    fn levelling(&mut self, time_ns: i64, w: Vector3<f64>, f: Vector3<f64>, at_rest: bool) {
         if at_rest {
             self.level.f += f;
             self.level.w += w;
             self.level.n += 1;
+            self.level.first_ns.get_or_insert(time_ns);
+            self.level.last_ns = time_ns;
             return;
         }
         let Some(g) = self.latest_gnss else {
             return;
         };
         let lat = g.latitude_deg.to_radians();
-        let (f0, w0, in_motion) = if self.level.n >= LEVEL_SAMPLES {
+        let (f0, w0, in_motion) = if self.level.enough() {
             let n = self.level.n as f64;
             (self.level.f / n, self.level.w / n, false)
         } else {
+            // A rest too short so far that is interrupted for less than a window (one noisy
+            // window, GNSS speed noise) may go on: wait before levelling in motion.
+            let window_ns = (self.settings.rest.window_s * 1e9) as i64;
+            if self.level.first_ns.is_some() && time_ns - self.level.last_ns < window_ns {
+                return;
+            }
             // No rest (yet): level in motion once a whole window is not quiet.
             match self.rest.mean() {
                 Some((_, f_mean)) if self.rest.full() => (f_mean, Vector3::zeros(), true),
@@ -520,6 +547,7 @@ impl SoftwareDg {
                     method: "yaw-bank",
                     time_ns: g.time_ns,
                     heading_sigma_deg: a.heading_sigma_deg,
+                    levelled_in_motion: self.counts.levelled_in_motion,
                 });
                 self.prior = Some(a.prior.as_slice().to_vec());
                 self.phase = Phase::Aligned(Box::new(a.mech));
@@ -557,6 +585,7 @@ impl SoftwareDg {
             method: "course",
             time_ns: g.time_ns,
             heading_sigma_deg: heading_sigma_rad.to_degrees(),
+            levelled_in_motion: self.counts.levelled_in_motion,
         });
         if let Phase::Course(m) = std::mem::replace(&mut self.phase, Phase::Levelling) {
             self.phase = Phase::Aligned(m);

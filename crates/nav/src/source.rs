@@ -16,6 +16,8 @@ pub struct Alignment {
     pub time_ns: i64,
     /// The heading's sigma then, deg.
     pub heading_sigma_deg: f64,
+    /// Levelled in motion (no rest), not at rest.
+    pub levelled_in_motion: bool,
 }
 
 /// What a source could not use or used beyond the epochs, counted for the report.
