@@ -453,6 +453,17 @@ impl Settings {
             ins: self.ins,
         }
     }
+
+    /// How the input is read: the topic overrides and the clock offsets (the caller adds
+    /// strictness, or moves the GNSS clock further).
+    pub(crate) fn stream_options(&self) -> dgkf_reader::StreamOptions {
+        dgkf_reader::StreamOptions {
+            topics: self.topics.clone(),
+            imu_time_offset_ns: self.imu_time_offset_ns,
+            gnss_time_offset_ns: self.gnss_time_offset_ns,
+            ..Default::default()
+        }
+    }
 }
 
 impl Config {

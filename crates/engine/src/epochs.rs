@@ -7,7 +7,7 @@
 
 use dgkf_core::units::{lerp_heading_deg, ns_to_s};
 use dgkf_core::Epoch;
-use dgkf_nav::{EpochSource, SourceCounts};
+use dgkf_nav::{EpochSource, Mounting, SourceCounts};
 use dgkf_reader::cdr::RosTransform;
 use dgkf_reader::Sample;
 
@@ -93,9 +93,9 @@ pub(crate) struct EpochStage {
     truth: TruthTrack,
     /// The on-board estimator's heading, tracked as the truth is.
     reference: TruthTrack,
-    /// `[mounting]` as (x, y, z, w), else the first `/tf_static` transform's: the Imu
-    /// orientation's IMU frame is carried to base_link with it.
-    mounting_xyzw: Option<[f64; 4]>,
+    /// `[mounting]`, else the first `/tf_static` transform's: the Imu orientation's IMU frame
+    /// is carried to base_link with it.
+    mounting: Option<Mounting>,
     outages: Outages,
     transforms: Vec<RosTransform>,
     /// GNSS records dropped inside the outage windows.
@@ -103,18 +103,18 @@ pub(crate) struct EpochStage {
 }
 
 impl EpochStage {
-    /// Epochs from `source`, with GNSS dropped inside `outages`; `mounting_xyzw` is the
-    /// configured IMU mounting (None: `/tf_static`'s).
+    /// Epochs from `source`, with GNSS dropped inside `outages`; `mounting` is the configured
+    /// IMU mounting (None: `/tf_static`'s).
     pub(crate) fn new(
         source: Box<dyn EpochSource>,
         outages: Outages,
-        mounting_xyzw: Option<[f64; 4]>,
+        mounting: Option<Mounting>,
     ) -> Self {
         EpochStage {
             source,
             truth: TruthTrack::default(),
             reference: TruthTrack::default(),
-            mounting_xyzw,
+            mounting,
             outages,
             transforms: Vec::new(),
             dropped_in_outages: 0,
@@ -142,10 +142,8 @@ impl EpochStage {
             Sample::Dg(_) => {}
             // The on-board attitude estimate is a reference for the report, not an input.
             Sample::Attitude(a) => {
-                let mounting = self
-                    .mounting_xyzw
-                    .or_else(|| self.transforms.first().map(|t| t.rotation));
-                if let Some(h) = a.heading_deg(mounting) {
+                let mounting = Mounting::configured_or_tf(self.mounting, &self.transforms);
+                if let Some(h) = a.heading_deg(mounting.map(|m| m.ros_quaternion())) {
                     self.reference.push(a.time_ns, h);
                 }
                 return;

@@ -120,10 +120,8 @@ fn probe(input: &Path, settings: &Settings, lag_s: f64) -> Result<Vec<(i64, f64)
     let mut stream = SampleStream::new(
         McapSource::open(input)?,
         StreamOptions {
-            topics: settings.topics.clone(),
-            imu_time_offset_ns: settings.imu_time_offset_ns,
             gnss_time_offset_ns: settings.gnss_time_offset_ns - s_to_ns(lag_s),
-            ..Default::default()
+            ..settings.stream_options()
         },
     );
     let ins = Ins {

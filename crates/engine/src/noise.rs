@@ -7,7 +7,7 @@ use std::path::Path;
 use dgkf_core::units::{DEG, RT_H};
 use dgkf_nav::scatter::Scatter;
 use dgkf_nav::Mounting;
-use dgkf_reader::{McapSource, Sample, SampleStream, StreamOptions};
+use dgkf_reader::{McapSource, Sample, SampleStream};
 use nalgebra::Vector3;
 use serde::Serialize;
 
@@ -43,14 +43,7 @@ pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise,
     );
     let (mut accel, mut gyro) = (Scatter::new(), Scatter::new());
     if !(accel_fixed && gyro_fixed) {
-        let mut stream = SampleStream::new(
-            McapSource::open(input)?,
-            StreamOptions {
-                topics: settings.topics.clone(),
-                imu_time_offset_ns: settings.imu_time_offset_ns,
-                ..Default::default()
-            },
-        );
+        let mut stream = SampleStream::new(McapSource::open(input)?, settings.stream_options());
         // The gyros are measured per base_link axis: the mounting as the software DG takes it
         // (config, else the first /tf_static transform, else the identity).
         let mut mounting = settings.software.mounting;
@@ -58,10 +51,7 @@ pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise,
         while let Some(sample) = stream.next_sample() {
             if let Ok(Sample::Imu(s)) = sample {
                 if mounting.is_none() {
-                    mounting = stream.transforms().first().and_then(|t| {
-                        let [x, y, z, w] = t.rotation;
-                        Mounting::from_ros_quaternion(x, y, z, w)
-                    });
+                    mounting = Mounting::configured_or_tf(None, stream.transforms());
                 }
                 let to_base = mounting.unwrap_or_else(Mounting::identity);
                 let w = to_base.to_base(&Vector3::from(s.angular_velocity_radps));

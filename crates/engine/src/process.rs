@@ -183,14 +183,10 @@ impl ModelVisitor for Run<'_> {
         self,
         model: &Mo,
     ) -> Self::Output {
-        let mounting_xyzw = self.settings.software.mounting.map(|m| {
-            let c = m.base_from_imu.coords;
-            [c.x, c.y, c.z, c.w]
-        });
         let mut epochs = EpochStage::new(
             self.source,
             Outages::new(self.options.gnss_outages.clone()),
-            mounting_xyzw,
+            self.settings.software.mounting,
         );
         run(
             model,
@@ -273,11 +269,8 @@ fn open_stream(
     Ok(SampleStream::new(
         mcap_source,
         StreamOptions {
-            topics: settings.topics.clone(),
             strict: options.strict,
-            imu_time_offset_ns: settings.imu_time_offset_ns,
-            gnss_time_offset_ns: settings.gnss_time_offset_ns,
-            ..Default::default()
+            ..settings.stream_options()
         },
     ))
 }

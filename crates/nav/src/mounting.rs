@@ -1,6 +1,7 @@
 //! The IMU's mounting: the rotation from the IMU's sensor frame to the vehicle's `base_link`
 //! (FLU), from a ROS `/tf_static` quaternion or from roll/pitch/yaw in degrees.
 
+use dgkf_reader::cdr::RosTransform;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 /// `R_base_from_imu`: a vector measured in the IMU frame, expressed in `base_link`.
@@ -27,6 +28,21 @@ impl Mounting {
         (n.is_finite() && n > 1e-9).then(|| Mounting {
             base_from_imu: UnitQuaternion::from_quaternion(q),
         })
+    }
+
+    /// The mounting the software DG uses: `configured` (`[mounting]`), else the first
+    /// `/tf_static` transform's rotation when it is one (None: neither; the identity applies).
+    pub fn configured_or_tf(configured: Option<Self>, transforms: &[RosTransform]) -> Option<Self> {
+        configured.or_else(|| {
+            let [x, y, z, w] = transforms.first()?.rotation;
+            Self::from_ros_quaternion(x, y, z, w)
+        })
+    }
+
+    /// The rotation as a ROS quaternion `(x, y, z, w)`.
+    pub fn ros_quaternion(&self) -> [f64; 4] {
+        let c = self.base_from_imu.coords;
+        [c.x, c.y, c.z, c.w]
     }
 
     /// From roll, pitch, yaw in degrees: `R = Rz(yaw) · Ry(pitch) · Rx(roll)` (intrinsic

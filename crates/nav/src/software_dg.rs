@@ -30,7 +30,7 @@ mod mech;
 use std::collections::VecDeque;
 
 use dgkf_core::epoch::COAST_INTERVAL_NS;
-use dgkf_core::units::{heading_difference_deg, ns_to_s, DEG};
+use dgkf_core::units::{heading_difference_deg, ns_to_s, s_to_ns, DEG};
 use dgkf_core::Epoch;
 use dgkf_filter::ins::Ins;
 use dgkf_reader::{GnssSample, ImuSample, Sample};
@@ -339,7 +339,7 @@ impl SoftwareDg {
         match (at_rest, self.rest_since_ns) {
             // The detector has just seen a whole quiet window: the rest began with it.
             (true, None) => {
-                let window_ns = (self.settings.rest.window_s * 1e9) as i64;
+                let window_ns = s_to_ns(self.settings.rest.window_s);
                 self.rest_since_ns = Some(time_ns - window_ns);
             }
             (false, Some(start)) => {
@@ -353,7 +353,7 @@ impl SoftwareDg {
     /// Ends the rest period `start..end_ns`; one that begins less than the detector's window
     /// after the previous one ended continues it (a single noisy window is not a take-off).
     fn close_rest(&mut self, start: i64, end_ns: i64) {
-        let gap_ns = (self.settings.rest.window_s * 1e9) as i64;
+        let gap_ns = s_to_ns(self.settings.rest.window_s);
         match self.counts.rest_periods_ns.last_mut() {
             Some(last) if start - last.1 < gap_ns => last.1 = end_ns,
             _ => self.counts.rest_periods_ns.push((start, end_ns)),
@@ -432,7 +432,7 @@ impl SoftwareDg {
         } else {
             // A rest too short so far that is interrupted for less than a window (one noisy
             // window, GNSS speed noise) may go on: wait before levelling in motion.
-            let window_ns = (self.settings.rest.window_s * 1e9) as i64;
+            let window_ns = s_to_ns(self.settings.rest.window_s);
             if self.level.first_ns.is_some() && time_ns - self.level.last_ns < window_ns {
                 return;
             }

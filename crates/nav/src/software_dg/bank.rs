@@ -117,10 +117,16 @@ impl YawBank {
 
     /// The most likely member's mechanisation (the one an outlier check compares with).
     pub fn best_mech(&self) -> Option<&Mech> {
-        self.members
-            .iter()
-            .max_by(|a, b| a.log_likelihood.total_cmp(&b.log_likelihood))
-            .map(|m| &m.mech)
+        self.best().map(|k| &self.members[k].mech)
+    }
+
+    /// The most likely member (the largest weight).
+    fn best(&self) -> Option<usize> {
+        (0..self.members.len()).max_by(|&a, &b| {
+            self.members[a]
+                .log_likelihood
+                .total_cmp(&self.members[b].log_likelihood)
+        })
     }
 
     /// Weighs GNSS record `g` in every member; returns the acquired heading when the bank has
@@ -143,12 +149,12 @@ impl YawBank {
             }
         });
         self.updates += 1;
-        let (weights, yaw_sigma_rad) = self.combined()?;
+        let yaw_sigma_rad = self.combined_yaw_sigma_rad()?;
         self.best_sigma_deg = self.best_sigma_deg.min(yaw_sigma_rad * RAD2DEG);
         let decided = self.updates >= self.settings.min_updates
             && yaw_sigma_rad <= self.settings.acquire_sigma_rad;
         if decided {
-            let best = (0..weights.len()).max_by(|&a, &b| weights[a].total_cmp(&weights[b]))?;
+            let best = self.best()?;
             let (epoch, prior) = made.swap_remove(best);
             let member = self.members.swap_remove(best);
             return Some(Acquired {
@@ -165,8 +171,9 @@ impl YawBank {
         None
     }
 
-    /// The normalised weights and the combined yaw sigma, rad (None: no member left).
-    fn combined(&self) -> Option<(Vec<f64>, f64)> {
+    /// The combined yaw sigma over the members' normalised weights, rad (None: no member
+    /// left).
+    fn combined_yaw_sigma_rad(&self) -> Option<f64> {
         let top = self
             .members
             .iter()
@@ -210,7 +217,7 @@ impl YawBank {
                 w * (v + d * d)
             })
             .sum();
-        Some((weights, var.sqrt()))
+        Some(var.sqrt())
     }
 }
 
