@@ -18,7 +18,9 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 DGKF = os.environ.get("DGKF", str(ROOT / "target" / "release" / "dgkf"))
 SHARED = ROOT.parent / "shared"
 DOC = ROOT / "docs" / "vehicles.md"
-VEHICLES = ["multirotor", "fixed-wing", "walker"]
+# (name in the table, --scenario): the built-ins, and the hover after a short manoeuvre.
+VEHICLES = [("multirotor", "multirotor"), ("fixed-wing", "fixed-wing"), ("walker", "walker"),
+            ("multirotor-hover", str(ROOT / "data" / "scenarios" / "multirotor-hover.toml"))]
 SEEDS = [1, 2, 3]
 FLIGHT = SHARED / "data" / "flight_copter_1018.mcap"
 FLIGHT_REF = SHARED / "data" / "flight_copter_1018.reference.csv"
@@ -51,14 +53,15 @@ def against_truth(out, topic):
     ref = np.degrees(np.interp(te, t, h))
     e = (np.array([m["heading_deg"] for m in est]) - ref + 540.0) % 360.0 - 180.0
     s = np.array([m["heading_sigma_deg"] for m in est])
-    return float(np.sqrt(np.mean(e**2))), float(np.mean(np.abs(e) <= 3 * s)), len(e)
+    return (float(np.sqrt(np.mean(e**2))), float(np.mean(np.abs(e) <= 3 * s)), len(e),
+            float(s[-1]))
 
 
-def vehicle(tmp, name, seed):
+def vehicle(tmp, name, scenario, seed):
     log = tmp / f"{name}.{seed}.mcap"
     out = tmp / f"{name}.{seed}.out.mcap"
     rep = tmp / f"{name}.{seed}.json"
-    run("simulate", "--scenario", name, "--seed", seed, "-o", log)
+    run("simulate", "--scenario", scenario, "--seed", seed, "-o", log)
     run("process", log, "-o", out, "--smooth", "--report", rep)
     r = json.loads(rep.read_text())
     t0 = stamp(next(messages(out, "/truth")))
@@ -135,24 +138,28 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         tmp = pathlib.Path(d)
         with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-            sims = {(v, s): pool.submit(vehicle, tmp, v, s) for v in VEHICLES for s in SEEDS}
+            sims = {(v, s): pool.submit(vehicle, tmp, v, sc, s) for v, sc in VEHICLES
+                    for s in SEEDS}
             fl = pool.submit(flight, tmp)
             dr = pool.submit(drive, tmp)
             sims = {k: f.result() for k, f in sims.items()}
             fl, dr = fl.result(), dr.result()
     lines = ["Simulated vehicles (`dgkf simulate --scenario NAME --seed N`, then `dgkf process "
              "--smooth` with no configuration) against their truth, from the alignment on: "
-             "heading RMS and the share of epochs inside the filter's own ±3σ "
+             "heading RMS, the share of epochs inside the filter's own ±3σ and the smoothed heading's "
+             "σ at the last epoch "
              "(`target/refenv/bin/python scripts/vehicle_figures.py`).", "",
-             "| scenario | seed | aligned at | smoothed RMS | inside ±3σ | forward RMS | inside ±3σ | gyro noise used (x/y/z) | accel noise used |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| scenario | seed | aligned at | smoothed RMS | inside ±3σ | σ at the end | forward RMS | inside ±3σ | gyro noise used (x/y/z) | accel noise used |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for (v, s), r in sims.items():
         lines.append(
             f"| `{v}` | {s} | {r['aligned_s']:.1f} s | {r['smoothed'][0]:.2f}° | "
-            f"{100 * r['smoothed'][1]:.0f} % | {r['forward'][0]:.2f}° | {100 * r['forward'][1]:.0f} % | "
+            f"{100 * r['smoothed'][1]:.0f} % | {r['smoothed'][3]:.2f}° | {r['forward'][0]:.2f}° | "
+            f"{100 * r['forward'][1]:.0f} % | "
             f"{'/'.join(f'{g:.1f}' for g in r['noise']['gyro_noise_deg_rt_h'])}°/√h | "
             f"{r['noise']['accel_noise_mps_rt_h']:.1f} m/s/√h |")
-    lines += ["| *issue 13 target* | | | *< 2° (walker < 5°)* | *≥ 95 %* | | | | |", ""]
+    lines += ["| *issue 13 target* | | | *< 2° (walker < 5°; hover: none)* | *≥ 95 %* | | | *≥ 95 %* | | |",
+              ""]
     lat = fl["latency"]
     lines += [
         "Real copter flight (`dgkf process ../shared/data/flight_copter_1018.mcap --smooth`, then "

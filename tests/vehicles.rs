@@ -96,6 +96,54 @@ fn simulated_walker_heading_at_walking_speed() {
     assert_eq!(rest.len(), 3, "{rest:?}");
 }
 
+/// A short manoeuvre, then 150 s of hover (`data/scenarios/multirotor-hover.toml`): the heading
+/// found in the manoeuvre is unobservable in the hover and drifts with the gyro bias errors;
+/// its sigma must say so. Before the azimuth's coupling into the velocities took only the true
+/// horizontal specific force (`Ins::interval_system_matrix`), the noise and the tilt errors
+/// made the hover look observed: seed 2 had 5 % of its smoothed epochs inside ±3σ, seed 3 39 %.
+#[test]
+fn a_heading_that_drifts_in_a_hover_says_so_through_its_sigma() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/scenarios/multirotor-hover.toml");
+    for seed in ["1", "2", "3"] {
+        let log = dir.path().join(format!("hover.{seed}.mcap"));
+        dgkf_ok(&[
+            "simulate",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--seed",
+            seed,
+            "-o",
+            log.to_str().unwrap(),
+        ]);
+        let out = dir.path().join(format!("hover.{seed}.out.mcap"));
+        let report = process(&log, &out, &["--smooth"]);
+        assert_eq!(report["alignment"]["method"], "yaw-bank", "{report}");
+        let (ch, _) = read_mcap(&out);
+        for topic in ["/dgkf/smoothed/heading", "/dgkf/forward/heading"] {
+            let errors = truth_errors(&ch, topic);
+            let inside = errors.iter().filter(|e| e.1.abs() <= 3.0 * e.2).count();
+            let share = inside as f64 / errors.len() as f64;
+            let last = errors.last().unwrap();
+            eprintln!(
+                "hover seed {seed} {topic}: {:.1} % inside ±3σ, last error {:.1}° σ {:.1}°",
+                100.0 * share,
+                last.1,
+                last.2
+            );
+            assert!(errors.len() > 700, "{} epochs", errors.len());
+            assert!(share >= 0.95, "seed {seed} {topic}: {share} inside ±3σ");
+            // After 150 s without a heading measurement the sigma is no longer a few degrees.
+            assert!(
+                last.2 > 10.0,
+                "seed {seed} {topic}: final sigma {}°",
+                last.2
+            );
+        }
+    }
+}
+
 /// The GNSS latency is found from the log: the fixed-wing's GNSS stamps made 0.15 s late
 /// (`[gnss] time_offset_s`) are found 0.15 s late, and the heading is as without the delay;
 /// `[gnss] latency_s` fixes it and the report says so.

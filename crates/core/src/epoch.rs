@@ -135,7 +135,8 @@ pub struct Epoch {
     /// The DG's reading.
     pub dg: DgReading,
     /// Vehicle horizontal acceleration (east, north), m/s², for the consistent-form models:
-    /// the mechanisation's, or filtered GNSS velocity differences for a hardware DG.
+    /// the mechanisation's specific force (the mean over the interval ending at this epoch),
+    /// or filtered GNSS velocity differences for a hardware DG.
     pub accel_en_mps2: [f64; 2],
     /// The strapdown platform (software DG epochs only).
     pub platform: Option<Platform>,

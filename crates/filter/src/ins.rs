@@ -238,6 +238,42 @@ impl Model<N, M> for Ins {
         }
         a
     }
+    /// `A` at `start` with the azimuth's coupling into the velocities, `dv_n' = −a_E gamma`,
+    /// `dv_e' = a_N gamma`, taken from the interval itself (its mean specific force, which
+    /// `end` carries: `start`'s is the interval before) and only as far as the specific force
+    /// stands out of what its errors alone would give.
+    ///
+    /// The coupling is the *true* horizontal specific force: the exact velocity error is
+    /// `Ĉ f̃ − C f = Ĉ n − ψ × C f`, and the rotation about the vertical of the part of `f̃` that
+    /// is noise (`n`), or that tilt errors make of gravity (`−ψ × g`, second order with
+    /// `gamma`), leaves the GNSS velocity unchanged. Taken as the coefficient, that part makes
+    /// the azimuth look observed in a hover or any steady motion while it drifts: a heading
+    /// tens of degrees wrong with a sigma of a few (docs/vehicles.md, "Hover"). The mean's
+    /// error per axis has the variance `σ_e² = q_a / Δt + g² (P_ββ + P_αα) / 2`; the true
+    /// force's squared norm is estimated by `|f̃|² − 2 σ_e²`, and the coefficient is `f̃`
+    /// scaled by `max(0, 1 − 2 σ_e² / |f̃|²)` (positive-part empirical Bayes).
+    fn interval_system_matrix(
+        &self,
+        start: &Epoch,
+        end: &Epoch,
+        p: &SMatrix<f64, N, N>,
+        dt_s: f64,
+    ) -> SMatrix<f64, N, N> {
+        let mut a = self.system_matrix(start);
+        let [f_e, f_n] = end.accel_en_mps2;
+        let g = self.params.gravity_mps2;
+        let tilt_var_rad2 = 0.5 * (p[(idx::BETA, idx::BETA)] + p[(idx::ALPHA, idx::ALPHA)]);
+        let error_var = self.params.accel_noise_mps_per_rt_s.powi(2) / dt_s + g * g * tilt_var_rad2;
+        let f2 = f_e * f_e + f_n * f_n;
+        let k = if f2 > 0.0 {
+            (1.0 - 2.0 * error_var / f2).max(0.0)
+        } else {
+            0.0
+        };
+        a[(idx::DV_N, idx::GAMMA)] = -k * f_e;
+        a[(idx::DV_E, idx::GAMMA)] = k * f_n;
+        a
+    }
     fn noise_intensity(&self) -> SMatrix<f64, N, N> {
         self.noise_intensity_at(&Epoch {
             platform: Some(Platform {
@@ -359,6 +395,49 @@ mod tests {
         // FLU body at this heading, level: x forward = (sin h, cos h, 0) in ENU.
         let (s, c) = heading_deg.to_radians().sin_cos();
         Matrix3::new(s, -c, 0.0, c, s, 0.0, 0.0, 0.0, 1.0)
+    }
+
+    /// The azimuth's coupling over an interval is the interval's own mean specific force (the
+    /// end epoch's), whole when it stands far out of its errors, none when the errors explain
+    /// it; every other entry is `A` at the start.
+    #[test]
+    fn azimuth_coupling_takes_the_interval_force_beyond_its_errors() {
+        let m = Ins {
+            params: InsParams::default(),
+        };
+        let start = epoch(yaw(30.0));
+        let p = m.initial_covariance();
+        let dt_s = 0.1;
+        let coupling = |f_en: [f64; 2], p: &SMatrix<f64, N, N>| {
+            let mut end = start;
+            end.accel_en_mps2 = f_en;
+            let a = m.interval_system_matrix(&start, &end, p, dt_s);
+            let mut rest = a;
+            let a0 = m.system_matrix(&start);
+            rest[(idx::DV_N, idx::GAMMA)] = a0[(idx::DV_N, idx::GAMMA)];
+            rest[(idx::DV_E, idx::GAMMA)] = a0[(idx::DV_E, idx::GAMMA)];
+            assert_eq!(rest, a0);
+            (a[(idx::DV_N, idx::GAMMA)], a[(idx::DV_E, idx::GAMMA)])
+        };
+        // σ_e² = 0.02² / 0.1 + g² (0.1°)² = 0.0043 m²/s⁴: 3 m/s² is taken at 99.9 %, from
+        // the end epoch (the start's is [0.4, −0.3]).
+        let (dvn, dve) = coupling([3.0, 0.0], &p);
+        assert!((dvn + 3.0).abs() < 0.01 && dve == 0.0, "{dvn} {dve}");
+        // 0.05 m/s² is inside its errors: no coupling.
+        assert_eq!(coupling([0.05, 0.0], &p), (0.0, 0.0));
+        assert_eq!(coupling([0.0, 0.0], &p), (0.0, 0.0));
+        // A 5° tilt sigma makes 0.86 m/s² of gravity uncertain: 2 m/s² is taken only in part.
+        let mut tilted = p;
+        tilted[(idx::BETA, idx::BETA)] = (5.0 * DEG).powi(2);
+        tilted[(idx::ALPHA, idx::ALPHA)] = (5.0 * DEG).powi(2);
+        let (_, dve) = coupling([0.0, 2.0], &tilted);
+        let g = m.params.gravity_mps2;
+        let error_var = 0.02f64.powi(2) / dt_s + (g * 5.0 * DEG).powi(2);
+        let expected = 2.0 * (1.0 - 2.0 * error_var / 4.0);
+        assert!(
+            (dve - expected).abs() < 1e-9 && dve < 1.5,
+            "{dve} vs {expected}"
+        );
     }
 
     /// The platform block is dg15-consistent's (same angles, velocities, couplings).
