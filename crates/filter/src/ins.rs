@@ -241,32 +241,27 @@ impl Model<N, M> for Ins {
     /// `A` at `start` with the azimuth's coupling into the velocities, `dv_n' = −a_E gamma`,
     /// `dv_e' = a_N gamma`, taken from the interval itself (its mean specific force, which
     /// `end` carries: `start`'s is the interval before) and only as far as the specific force
-    /// stands out of what its errors alone would give.
+    /// stands out of the accelerometer noise.
     ///
     /// The coupling is the *true* horizontal specific force: the exact velocity error is
-    /// `Ĉ f̃ − C f = Ĉ n − ψ × C f`, and the rotation about the vertical of the part of `f̃` that
-    /// is noise (`n`), or that tilt errors make of gravity (`−ψ × g`, second order with
-    /// `gamma`), leaves the GNSS velocity unchanged. Taken as the coefficient, that part makes
-    /// the azimuth look observed in a hover or any steady motion while it drifts: a heading
-    /// tens of degrees wrong with a sigma of a few (docs/vehicles.md, "Hover"). The mean's
-    /// error per axis has the variance `σ_e² = q_a / Δt + g² (P_ββ + P_αα) / 2`; the true
-    /// force's squared norm is estimated by `|f̃|² − 2 σ_e²`, and the coefficient is `f̃`
-    /// scaled by `max(0, 1 − 2 σ_e² / |f̃|²)` (positive-part empirical Bayes).
-    fn interval_system_matrix(
-        &self,
-        start: &Epoch,
-        end: &Epoch,
-        p: &SMatrix<f64, N, N>,
-        dt_s: f64,
-    ) -> SMatrix<f64, N, N> {
+    /// `Ĉ f̃ − C f = Ĉ n − ψ × C f`, and rotating the noise `n` in `f̃` about the vertical
+    /// leaves the GNSS velocity unchanged. Taken as the coefficient, the noise makes the
+    /// azimuth look observed in a hover or any steady motion while it drifts: a heading tens
+    /// of degrees wrong with a sigma of a few (docs/vehicles.md, "Hover"). The mean's noise
+    /// has the variance `σ_e² = q_a / Δt` per axis, and the coefficient is `f̃` scaled by
+    /// `max(0, 1 − 3 σ_e² / |f̃|²)`: nothing of a force the noise alone exceeds 22 % of the
+    /// time (`|n|² / σ_e²` is χ² with 2 degrees of freedom), nearly all of one well beyond.
+    /// The factor 3 and the noise-only `σ_e` are measured choices (docs/vehicles.md): 1 or 1.5
+    /// left hover seeds inconsistent, and adding the tilt errors' share of gravity
+    /// (`g² P_tilt`) blinded the yaw bank's members (tilt sigma in degrees) and made the real
+    /// drive's heading without the course aid path-dependent.
+    fn interval_system_matrix(&self, start: &Epoch, end: &Epoch, dt_s: f64) -> SMatrix<f64, N, N> {
         let mut a = self.system_matrix(start);
         let [f_e, f_n] = end.accel_en_mps2;
-        let g = self.params.gravity_mps2;
-        let tilt_var_rad2 = 0.5 * (p[(idx::BETA, idx::BETA)] + p[(idx::ALPHA, idx::ALPHA)]);
-        let error_var = self.params.accel_noise_mps_per_rt_s.powi(2) / dt_s + g * g * tilt_var_rad2;
+        let noise_var = self.params.accel_noise_mps_per_rt_s.powi(2) / dt_s;
         let f2 = f_e * f_e + f_n * f_n;
         let k = if f2 > 0.0 {
-            (1.0 - 2.0 * error_var / f2).max(0.0)
+            (1.0 - 3.0 * noise_var / f2).max(0.0)
         } else {
             0.0
         };
@@ -398,20 +393,19 @@ mod tests {
     }
 
     /// The azimuth's coupling over an interval is the interval's own mean specific force (the
-    /// end epoch's), whole when it stands far out of its errors, none when the errors explain
-    /// it; every other entry is `A` at the start.
+    /// end epoch's), nearly whole when it stands far out of its noise, none when the noise
+    /// explains it; every other entry is `A` at the start.
     #[test]
-    fn azimuth_coupling_takes_the_interval_force_beyond_its_errors() {
+    fn azimuth_coupling_takes_the_interval_force_beyond_its_noise() {
         let m = Ins {
             params: InsParams::default(),
         };
         let start = epoch(yaw(30.0));
-        let p = m.initial_covariance();
         let dt_s = 0.1;
-        let coupling = |f_en: [f64; 2], p: &SMatrix<f64, N, N>| {
+        let coupling = |f_en: [f64; 2]| {
             let mut end = start;
             end.accel_en_mps2 = f_en;
-            let a = m.interval_system_matrix(&start, &end, p, dt_s);
+            let a = m.interval_system_matrix(&start, &end, dt_s);
             let mut rest = a;
             let a0 = m.system_matrix(&start);
             rest[(idx::DV_N, idx::GAMMA)] = a0[(idx::DV_N, idx::GAMMA)];
@@ -419,25 +413,16 @@ mod tests {
             assert_eq!(rest, a0);
             (a[(idx::DV_N, idx::GAMMA)], a[(idx::DV_E, idx::GAMMA)])
         };
-        // σ_e² = 0.02² / 0.1 + g² (0.1°)² = 0.0043 m²/s⁴: 3 m/s² is taken at 99.9 %, from
-        // the end epoch (the start's is [0.4, −0.3]).
-        let (dvn, dve) = coupling([3.0, 0.0], &p);
-        assert!((dvn + 3.0).abs() < 0.01 && dve == 0.0, "{dvn} {dve}");
-        // 0.05 m/s² is inside its errors: no coupling.
-        assert_eq!(coupling([0.05, 0.0], &p), (0.0, 0.0));
-        assert_eq!(coupling([0.0, 0.0], &p), (0.0, 0.0));
-        // A 5° tilt sigma makes 0.86 m/s² of gravity uncertain: 2 m/s² is taken only in part.
-        let mut tilted = p;
-        tilted[(idx::BETA, idx::BETA)] = (5.0 * DEG).powi(2);
-        tilted[(idx::ALPHA, idx::ALPHA)] = (5.0 * DEG).powi(2);
-        let (_, dve) = coupling([0.0, 2.0], &tilted);
-        let g = m.params.gravity_mps2;
-        let error_var = 0.02f64.powi(2) / dt_s + (g * 5.0 * DEG).powi(2);
-        let expected = 2.0 * (1.0 - 2.0 * error_var / 4.0);
-        assert!(
-            (dve - expected).abs() < 1e-9 && dve < 1.5,
-            "{dve} vs {expected}"
-        );
+        // σ_e² = 0.02² / 0.1 = 0.004 m²/s⁴: 3 m/s² is taken at 99.9 %, from the end epoch
+        // (the start's is [0.4, −0.3]).
+        let (dvn, dve) = coupling([3.0, 0.0]);
+        assert!((dvn + 3.0 * (1.0 - 0.012 / 9.0)).abs() < 1e-12 && dve == 0.0);
+        // 0.2 m/s²: 1 − 0.012 / 0.04 = 70 %.
+        let (_, dve) = coupling([0.0, 0.2]);
+        assert!((dve - 0.2 * 0.7).abs() < 1e-12, "{dve}");
+        // 0.1 m/s² is inside the noise: no coupling.
+        assert_eq!(coupling([0.1, 0.0]), (0.0, 0.0));
+        assert_eq!(coupling([0.0, 0.0]), (0.0, 0.0));
     }
 
     /// The platform block is dg15-consistent's (same angles, velocities, couplings).

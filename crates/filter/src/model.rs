@@ -36,15 +36,13 @@ pub trait Model<const N: usize, const M: usize> {
     }
     /// System matrix `A` for the interval starting at epoch `e`.
     fn system_matrix(&self, e: &Epoch) -> SMatrix<f64, N, N>;
-    /// System matrix for the interval of `dt_s` from epoch `start` (whose posterior
-    /// covariance is `p`) to epoch `end`: `A` at `start` (MODEL.md's discretisation) unless
-    /// the model takes something from the interval itself (a strapdown model's mean specific
-    /// force, which `end` carries).
+    /// System matrix for the interval of `dt_s` from epoch `start` to epoch `end`: `A` at
+    /// `start` (MODEL.md's discretisation) unless the model takes something from the interval
+    /// itself (a strapdown model's mean specific force, which `end` carries).
     fn interval_system_matrix(
         &self,
         start: &Epoch,
         _end: &Epoch,
-        _p: &SMatrix<f64, N, N>,
         _dt_s: f64,
     ) -> SMatrix<f64, N, N> {
         self.system_matrix(start)
@@ -159,9 +157,7 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
                         time_ns: e.time_ns,
                     });
                 }
-                let a = self
-                    .model
-                    .interval_system_matrix(&prev, e, &self.estimate.p, dt_s);
+                let a = self.model.interval_system_matrix(&prev, e, dt_s);
                 let d = discretize(&a, &self.model.noise_intensity_at(&prev), dt_s)?;
                 // x⁻ = Phi x⁺ + Gamma u,  Gamma u = (∫ expm(As) ds) (B u)
                 let gamma_u = d.integral * self.model.control(&prev);
