@@ -296,3 +296,107 @@ fn unusable_files_fail_with_one_line_and_no_output() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+/// The real drive with its IMU silent for `len_s` from `from_s` after the first record while
+/// GNSS goes on (issue 14, IMU stalls).
+fn drive_with_imu_stall(dir: &Path, from_s: f64, len_s: f64) -> PathBuf {
+    let out = dir.join(format!("stall-{from_s}-{len_s}.mcap"));
+    let mut t0 = None;
+    rewrite(
+        &shared().join("data/drive_0708.mcap"),
+        &out,
+        true,
+        |topic, _, t, data| {
+            let t0 = *t0.get_or_insert(t);
+            let s = (t as i64 - t0 as i64) as f64 * 1e-9;
+            if topic == "/imu/data" && s >= from_s && s < from_s + len_s {
+                vec![]
+            } else {
+                vec![(t, data.to_vec())]
+            }
+        },
+    );
+    out
+}
+
+/// An IMU stall after the heading was found ends the run with one line naming the gap and
+/// the key, and leaves no output (before: 30 s or 10 min of stall went unpropagated and the
+/// headings came out 60–150° off with σ 0.15°); one before it restarts the levelling, and the
+/// headings after it agree with the clean run's within 3σ + 0.5°.
+#[test]
+fn an_imu_stall_is_never_carried_as_a_small_sigma() {
+    let dir = tempfile::tempdir().unwrap();
+    for len_s in [30.0, 600.0] {
+        let log = drive_with_imu_stall(dir.path(), 200.0, len_s);
+        let out = dir.path().join("stalled.out.mcap");
+        let o = dgkf(&[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("the IMU has no sample from t =") && err.contains("[imu] max_gap_s"),
+            "{err}"
+        );
+        assert!(
+            err.contains(log.file_name().unwrap().to_str().unwrap()),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    // Inside the first rest (38 s), before the heading is found: the levelling starts again.
+    let clean_out = dir.path().join("clean.mcap");
+    process(&shared().join("data/drive_0708.mcap"), &clean_out, &[]);
+    let log = drive_with_imu_stall(dir.path(), 10.0, 15.0);
+    let out = dir.path().join("early.out.mcap");
+    process(&log, &out, &[]);
+    let heading = |p: &Path| -> BTreeMap<i64, (f64, f64)> {
+        let (ch, _) = read_mcap(p);
+        ch["/dgkf/forward/heading"]
+            .messages
+            .iter()
+            .map(|(_, m)| {
+                let h = (
+                    m["heading_deg"].as_f64().unwrap(),
+                    m["heading_sigma_deg"].as_f64().unwrap(),
+                );
+                (time_ns(m), h)
+            })
+            .collect()
+    };
+    let (clean, early) = (heading(&clean_out), heading(&out));
+    let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
+    let mut common = 0;
+    for (t, (h, s)) in &early {
+        if let Some((hc, sc)) = clean.get(t) {
+            common += 1;
+            let d = wrap(h - hc).abs();
+            assert!(
+                d <= 3.0 * s.max(*sc) + 0.5,
+                "at {t}: {d}° (σ {s}°, clean σ {sc}°)"
+            );
+        }
+    }
+    assert!(common > 1500, "{common} common epochs");
+    // `[imu] max_gap_s` is checked as a number with its key named.
+    let cfg = dir.path().join("gap.toml");
+    std::fs::write(&cfg, "[imu]\nmax_gap_s = 0.01\n").unwrap();
+    let o = dgkf(&[
+        "process",
+        log.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("[imu] max_gap_s must be between 0.05 and 60 s"),
+        "{err}"
+    );
+}

@@ -105,6 +105,10 @@ pub struct ImuSection {
     /// Rest: the window, s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rest_window_s: Option<f64>,
+    /// The longest IMU gap the mechanisation bridges, s: a longer one before the heading is
+    /// found restarts the levelling, one after it ends the run with an error.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_gap_s: Option<f64>,
 }
 
 /// `[imu] alignment`.
@@ -678,7 +682,15 @@ impl Config {
             Some(CourseAidKey::Never) => dgkf_nav::CourseAid::Never,
             None => d.course_aid,
         };
+        let max_imu_gap_s =
+            check_opt("[imu] max_gap_s", imu.max_gap_s, true)?.unwrap_or(d.max_imu_gap_s);
+        if !(0.05..=60.0).contains(&max_imu_gap_s) {
+            return Err(format!(
+                "[imu] max_gap_s must be between 0.05 and 60 s, got {max_imu_gap_s}"
+            ));
+        }
         Ok(dgkf_nav::SoftwareDgSettings {
+            max_imu_gap_s,
             alignment,
             course_aid,
             bank,

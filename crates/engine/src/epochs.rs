@@ -152,6 +152,11 @@ impl EpochStage {
         self.source.push(sample);
     }
 
+    /// An IMU gap the source cannot bridge (see [`dgkf_nav::EpochSource::imu_gap_ns`]).
+    pub(crate) fn imu_gap_ns(&self) -> Option<(i64, i64)> {
+        self.source.imu_gap_ns()
+    }
+
     /// The next ready epoch, with its true heading.
     pub(crate) fn pop(&mut self) -> Option<Epoch> {
         let mut e = self.source.pop()?;

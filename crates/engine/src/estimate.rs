@@ -354,6 +354,14 @@ pub(crate) fn produce<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
             ReadItem::Item(dgkf_reader::Item::Chunk(c)) => sink.send(OutRecord::Chunk(c))?,
             ReadItem::Item(dgkf_reader::Item::Sample(sample)) => {
                 epochs.push(&sample);
+                if let Some((from_ns, to_ns)) = epochs.imu_gap_ns() {
+                    return Err(ProcessError::ImuGap {
+                        path: path.to_path_buf(),
+                        from_s: ns_to_s(from_ns),
+                        gap_s: ns_to_s(to_ns - from_ns),
+                        max_gap_s: settings.software.max_imu_gap_s,
+                    });
+                }
                 while let Some(e) = epochs.pop() {
                     estimator.epoch(e, epochs, sink)?;
                 }

@@ -153,6 +153,9 @@ pub struct SoftwareDgSettings {
     pub outlier_velocity_mps: Option<f64>,
     /// The GNSS antenna relative to the IMU in base_link (FLU), m.
     pub lever_arm_m: [f64; 3],
+    /// The longest IMU gap the mechanisation may bridge, s (`[imu] max_gap_s`): a longer one
+    /// before the heading is found restarts the levelling, one after it ends the run.
+    pub max_imu_gap_s: f64,
 }
 
 impl Default for SoftwareDgSettings {
@@ -170,6 +173,7 @@ impl Default for SoftwareDgSettings {
             position_sigma_max_m: 0.5,
             outlier_velocity_mps: Some(2.0),
             lever_arm_m: [0.0; 3],
+            max_imu_gap_s: 1.0,
         }
     }
 }
@@ -239,6 +243,9 @@ pub struct SoftwareDg {
     /// Found from the log: the GNSS course aids the heading only on a vehicle that points
     /// where it moves.
     points_where_it_moves: PointsWhereItMoves,
+    /// An IMU gap longer than `max_imu_gap_s` after the heading was found: (last sample
+    /// before it, the sample or GNSS record that found it), ns.
+    imu_gap_ns: Option<(i64, i64)>,
 }
 
 /// Has GNSS record `g` stopped? Its speed below `stop_speed_mps`, or below three times its
@@ -299,6 +306,7 @@ impl SoftwareDg {
                 }
                 (CourseAid::Auto, AlignmentMethod::YawBank) => PointsWhereItMoves::Unknown(0, 0.0),
             },
+            imu_gap_ns: None,
         }
     }
 
@@ -376,7 +384,11 @@ impl SoftwareDg {
         // The interval from the previous sample is mechanised with the mean of its two ends.
         if let Some((t_p, w_p, f_p)) = self.previous {
             let dt = ns_to_s(s.time_ns - t_p);
-            if dt > 0.0 && dt < 1.0 {
+            if dt >= self.settings.max_imu_gap_s && self.imu_gap(t_p, s.time_ns) {
+                self.previous = Some((s.time_ns, w, f));
+                return;
+            }
+            if dt > 0.0 && dt < self.settings.max_imu_gap_s {
                 // Below TRAPEZOID_MIN_RATE_HZ the interval's readings are the mean of its two
                 // ends (a low-rate, instantaneous IMU loses rotation in turns otherwise); at
                 // higher rates the earlier sample is held over the interval.
@@ -474,7 +486,34 @@ impl SoftwareDg {
         };
     }
 
+    /// An IMU gap from `from_ns` to `to_ns` longer than the mechanisation may bridge: before
+    /// the heading is found, levelling starts again (returns true: the sample is not
+    /// mechanised); after it, the gap is kept for the run to end on.
+    fn imu_gap(&mut self, from_ns: i64, to_ns: i64) -> bool {
+        match self.phase {
+            Phase::Levelling | Phase::Acquiring(_) => {
+                self.level = Level::default();
+                self.phase = Phase::Levelling;
+                self.rest = RestDetector::new(self.settings.rest);
+                true
+            }
+            Phase::Course(_) | Phase::Aligned(_) => {
+                self.imu_gap_ns.get_or_insert((from_ns, to_ns));
+                false
+            }
+        }
+    }
+
     fn gnss(&mut self, g: &GnssSample) {
+        // GNSS going on while the IMU is silent: the mechanisation stands still.
+        if let Some((t_p, _, _)) = self.previous {
+            if ns_to_s(g.time_ns - t_p) >= self.settings.max_imu_gap_s {
+                self.imu_gap(t_p, g.time_ns);
+                if self.imu_gap_ns.is_some() {
+                    return;
+                }
+            }
+        }
         let previous = self.latest_gnss.replace(*g);
         let course = course_deg(g);
         // Course rate over the last two records (deg/s); unknown counts as turning.
@@ -635,6 +674,9 @@ impl SoftwareDg {
 }
 
 impl EpochSource for SoftwareDg {
+    fn imu_gap_ns(&self) -> Option<(i64, i64)> {
+        self.imu_gap_ns
+    }
     fn push(&mut self, sample: &Sample) {
         match sample {
             Sample::Imu(s) => self.imu(s),

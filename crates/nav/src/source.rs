@@ -49,6 +49,11 @@ pub struct SourceCounts {
 pub trait EpochSource {
     /// Feeds one sample (in time order).
     fn push(&mut self, sample: &Sample);
+    /// An IMU gap the source cannot bridge (software DG, after the heading was found): the
+    /// last sample before it and the sample or GNSS record that found it, ns. The run ends.
+    fn imu_gap_ns(&self) -> Option<(i64, i64)> {
+        None
+    }
     /// The next ready epoch.
     fn pop(&mut self) -> Option<Epoch>;
     /// Static transforms seen so far (the IMU mounting).
