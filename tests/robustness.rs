@@ -320,13 +320,14 @@ fn drive_with_imu_stall(dir: &Path, from_s: f64, len_s: f64) -> PathBuf {
 }
 
 /// An IMU stall after the heading was found ends the run with one line naming the gap and
-/// the key, and leaves no output (before: 30 s or 10 min of stall went unpropagated and the
+/// the key, and leaves no output (an IMU that stops before the GNSS does only leaves the last
+/// GNSS records unused) (before: 30 s or 10 min of stall went unpropagated and the
 /// headings came out 60–150° off with σ 0.15°); one before it restarts the levelling, and the
 /// headings after it agree with the clean run's within 3σ + 0.5°.
 #[test]
 fn an_imu_stall_is_never_carried_as_a_small_sigma() {
     let dir = tempfile::tempdir().unwrap();
-    for len_s in [30.0, 600.0] {
+    for len_s in [30.0, 120.0] {
         let log = drive_with_imu_stall(dir.path(), 200.0, len_s);
         let out = dir.path().join("stalled.out.mcap");
         let o = dgkf(&[
@@ -339,7 +340,7 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(
-            err.contains("the IMU has no sample from t =") && err.contains("[imu] max_gap_s"),
+            err.contains("the IMU has no sample for") && err.contains("[imu] max_gap_s"),
             "{err}"
         );
         assert!(
@@ -348,6 +349,11 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
         );
         assert!(!out.exists());
     }
+    // An IMU that stops 20 s before the GNSS does: those GNSS records are unused, counted.
+    let log = drive_with_imu_stall(dir.path(), 530.0, 100.0);
+    let r = process(&log, &dir.path().join("ends.out.mcap"), &[]);
+    let dropped = r["gnss"]["dropped_in_imu_gap"].as_u64().unwrap();
+    assert!((50..=90).contains(&dropped), "{dropped}");
     // Inside the first rest (38 s), before the heading is found: the levelling starts again.
     let clean_out = dir.path().join("clean.mcap");
     process(&shared().join("data/drive_0708.mcap"), &clean_out, &[]);

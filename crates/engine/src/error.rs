@@ -59,13 +59,13 @@ pub enum ProcessError {
         time_s: f64,
     },
     /// The IMU stopped for longer than the mechanisation may bridge after the heading was found.
-    #[error("{path}: the IMU has no sample from t = {from_s:.3} s for at least {gap_s:.1} s (more than [imu] max_gap_s = {max_gap_s} s): the heading cannot be carried over the gap; split the log there, or raise [imu] max_gap_s to bridge it with a stale attitude")]
+    #[error("{path}: the IMU has no sample for {gap_s:.1} s from t = {from_s:.3} s (more than [imu] max_gap_s = {max_gap_s} s): the heading cannot be carried over the gap; split the log there, or raise [imu] max_gap_s to bridge it with a stale attitude")]
     ImuGap {
         /// Input file.
         path: PathBuf,
         /// The last IMU sample before the gap, s (sensor time).
         from_s: f64,
-        /// The gap (to the next IMU sample, or to a GNSS record inside it), s.
+        /// The gap (to the next IMU sample), s.
         gap_s: f64,
         /// The bound, s.
         max_gap_s: f64,

@@ -265,6 +265,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         gnss.dropped_before_first_dg = counts.dropped_before_first_dg;
         gnss.dropped_after_last_dg = counts.dropped_after_last_dg;
         gnss.dropped_in_dg_gap = counts.dropped_in_dg_gap;
+        gnss.dropped_in_imu_gap = counts.dropped_in_imu_gap;
         gnss.position_updates = counts.position_updates;
         gnss.outliers_rejected = counts.outliers_rejected;
         if let Some(e) = missing_roles(stream, self.settings, epochs.closed_loop(), self.path) {

@@ -62,6 +62,10 @@ pub struct GnssReport {
     pub dropped_after_last_dg: usize,
     /// GNSS records inside a DG gap.
     pub dropped_in_dg_gap: usize,
+    /// GNSS records while the IMU was silent longer than `[imu] max_gap_s` after the heading
+    /// was found (an IMU that stops before the GNSS does); absent when none.
+    #[serde(skip_serializing_if = "is_zero_usize")]
+    pub dropped_in_imu_gap: usize,
     /// GNSS records dropped by `--gnss-outage`.
     pub dropped_in_outages: usize,
     /// Epochs with a GNSS position measurement (IMU logs; `[gnss] use_positions`).
@@ -94,6 +98,10 @@ pub struct ChannelReport {
 }
 
 fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
+fn is_zero_usize(n: &usize) -> bool {
     *n == 0
 }
 

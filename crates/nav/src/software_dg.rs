@@ -244,7 +244,7 @@ pub struct SoftwareDg {
     /// where it moves.
     points_where_it_moves: PointsWhereItMoves,
     /// An IMU gap longer than `max_imu_gap_s` after the heading was found: (last sample
-    /// before it, the sample or GNSS record that found it), ns.
+    /// before it, the sample after it), ns.
     imu_gap_ns: Option<(i64, i64)>,
 }
 
@@ -488,7 +488,7 @@ impl SoftwareDg {
 
     /// An IMU gap from `from_ns` to `to_ns` longer than the mechanisation may bridge: before
     /// the heading is found, levelling starts again (returns true: the sample is not
-    /// mechanised); after it, the gap is kept for the run to end on.
+    /// mechanised); after it, the gap (ended by this IMU sample) is kept for the run to end on.
     fn imu_gap(&mut self, from_ns: i64, to_ns: i64) -> bool {
         match self.phase {
             Phase::Levelling | Phase::Acquiring(_) => {
@@ -505,13 +505,16 @@ impl SoftwareDg {
     }
 
     fn gnss(&mut self, g: &GnssSample) {
-        // GNSS going on while the IMU is silent: the mechanisation stands still.
+        // GNSS going on while the IMU is silent: the mechanisation stands still, so the record
+        // is not used (an IMU that resumes after this ends the run; one that never does only
+        // leaves the log's last GNSS records unused).
         if let Some((t_p, _, _)) = self.previous {
             if ns_to_s(g.time_ns - t_p) >= self.settings.max_imu_gap_s {
-                self.imu_gap(t_p, g.time_ns);
-                if self.imu_gap_ns.is_some() {
+                if matches!(self.phase, Phase::Course(_) | Phase::Aligned(_)) {
+                    self.counts.dropped_in_imu_gap += 1;
                     return;
                 }
+                self.imu_gap(t_p, g.time_ns);
             }
         }
         let previous = self.latest_gnss.replace(*g);

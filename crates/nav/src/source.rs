@@ -43,6 +43,9 @@ pub struct SourceCounts {
     pub rest_periods_ns: Vec<(i64, i64)>,
     /// GNSS records that reached the source (software DG).
     pub gnss_received: usize,
+    /// GNSS records while the IMU was silent for longer than `[imu] max_gap_s` after the
+    /// heading was found (software DG: an IMU that stops before the GNSS does).
+    pub dropped_in_imu_gap: usize,
 }
 
 /// Turns samples into epochs.
@@ -50,7 +53,7 @@ pub trait EpochSource {
     /// Feeds one sample (in time order).
     fn push(&mut self, sample: &Sample);
     /// An IMU gap the source cannot bridge (software DG, after the heading was found): the
-    /// last sample before it and the sample or GNSS record that found it, ns. The run ends.
+    /// last sample before it and the first after it, ns. The run ends.
     fn imu_gap_ns(&self) -> Option<(i64, i64)> {
         None
     }
