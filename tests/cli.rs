@@ -282,10 +282,7 @@ fn observability_command() {
 fn exit_codes_and_one_line_errors() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nope.mcap");
-    let out = dgkf(&["process", missing.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    let err = dgkf_fails(&["process", missing.to_str().unwrap()], 1);
     assert!(err.contains("nope.mcap"), "{err}");
     assert!(!dir.path().join("nope.corrected.mcap").exists());
 

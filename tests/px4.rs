@@ -235,15 +235,15 @@ fn bad_px4_messages_are_skipped_and_counted_and_a_bad_schema_names_its_field() {
         }
         out
     });
-    let o = dgkf(&[
-        "process",
-        broken.to_str().unwrap(),
-        "-o",
-        dir().join("x.mcap").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    let err = dgkf_fails(
+        &[
+            "process",
+            broken.to_str().unwrap(),
+            "-o",
+            dir().join("x.mcap").to_str().unwrap(),
+        ],
+        1,
+    );
     assert!(
         err.contains("topic /fmu/out/sensor_combined")
             && err.contains("px4_msgs/SensorCombined: field `gyro_rad` is missing"),

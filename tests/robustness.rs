@@ -277,15 +277,15 @@ fn unusable_files_fail_with_one_line_and_no_output() {
             d.join(name)
         };
         let out = d.join(format!("{name}.out.mcap").replace("../", ""));
-        let res = dgkf(&[
-            "process",
-            input.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
-        let err = String::from_utf8_lossy(&res.stderr);
-        assert_eq!(res.status.code(), Some(1), "{name}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{name}: {err}");
+        let err = dgkf_fails(
+            &[
+                "process",
+                input.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            1,
+        );
         assert!(err.contains(expect), "{name}: {err}");
         assert!(!out.exists(), "{name}: output left behind");
     }
@@ -330,15 +330,15 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
     for len_s in [30.0, 120.0] {
         let log = drive_with_imu_stall(dir.path(), 200.0, len_s);
         let out = dir.path().join("stalled.out.mcap");
-        let o = dgkf(&[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{err}");
-        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        let err = dgkf_fails(
+            &[
+                "process",
+                log.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            1,
+        );
         assert!(
             err.contains("the IMU has no sample for") && err.contains("[imu] max_gap_s"),
             "{err}"
@@ -391,16 +391,17 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
     // `[imu] max_gap_s` is checked as a number with its key named.
     let cfg = dir.path().join("gap.toml");
     std::fs::write(&cfg, "[imu]\nmax_gap_s = 0.01\n").unwrap();
-    let o = dgkf(&[
-        "process",
-        log.to_str().unwrap(),
-        "--config",
-        cfg.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        2,
+    );
     assert!(
         err.contains("[imu] max_gap_s must be between 0.05 and 60 s"),
         "{err}"

@@ -22,6 +22,15 @@ pub fn dgkf_ok(args: &[&str]) -> String {
     err
 }
 
+/// Runs dgkf and asserts that it fails with exit `code` and a one-line error, returning it.
+pub fn dgkf_fails(args: &[&str], code: i32) -> String {
+    let out = dgkf(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(code), "dgkf {args:?}: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "dgkf {args:?}: {err}");
+    err
+}
+
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }

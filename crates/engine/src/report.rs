@@ -64,7 +64,7 @@ pub struct GnssReport {
     pub dropped_in_dg_gap: usize,
     /// GNSS records while the IMU was silent longer than `[imu] max_gap_s` after the heading
     /// was found (an IMU that stops before the GNSS does); absent when none.
-    #[serde(skip_serializing_if = "is_zero_usize")]
+    #[serde(skip_serializing_if = "is_zero")]
     pub dropped_in_imu_gap: usize,
     /// GNSS records dropped by `--gnss-outage`.
     pub dropped_in_outages: usize,
@@ -97,12 +97,8 @@ pub struct ChannelReport {
     pub derived_velocities: u64,
 }
 
-fn is_zero(n: &u64) -> bool {
-    *n == 0
-}
-
-fn is_zero_usize(n: &usize) -> bool {
-    *n == 0
+fn is_zero<T: Default + PartialEq>(n: &T) -> bool {
+    *n == T::default()
 }
 
 /// Heading error against `/truth` of one track.

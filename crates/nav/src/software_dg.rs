@@ -320,13 +320,18 @@ impl SoftwareDg {
                 // A mounting that arrives late (a /tf_static recorded after the first IMU
                 // samples) restarts the levelling, unless the heading is already known.
                 if !matches!(self.phase, Phase::Aligned(_)) {
-                    self.level = Level::default();
-                    self.phase = Phase::Levelling;
+                    self.restart_levelling();
                     self.previous = None;
-                    self.rest = RestDetector::new(self.settings.rest);
                 }
             }
         }
+    }
+
+    /// Starts the levelling again: nothing averaged, no rest window.
+    fn restart_levelling(&mut self) {
+        self.level = Level::default();
+        self.phase = Phase::Levelling;
+        self.rest = RestDetector::new(self.settings.rest);
     }
 
     fn base(&self, v: [f64; 3]) -> Vector3<f64> {
@@ -492,9 +497,7 @@ impl SoftwareDg {
     fn imu_gap(&mut self, from_ns: i64, to_ns: i64) -> bool {
         match self.phase {
             Phase::Levelling | Phase::Acquiring(_) => {
-                self.level = Level::default();
-                self.phase = Phase::Levelling;
-                self.rest = RestDetector::new(self.settings.rest);
+                self.restart_levelling();
                 true
             }
             Phase::Course(_) | Phase::Aligned(_) => {
