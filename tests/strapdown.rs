@@ -469,7 +469,7 @@ fn the_antenna_lever_arm_is_compensated_when_configured() {
     let compensated = run("compensated", arm);
     eprintln!("lever arm 1.5/0.5/1.2 m: forward after 60 s/smoothed {ignored:.2?}′ ignored, {compensated:.2?}′ compensated");
     // The simulated drive without a lever arm (seed 3): 2.0′ forward after 60 s, 1.35′
-    // smoothed; compensated 2.0′ and 1.37′, ignored 4.5′ and 3.2′.
+    // smoothed (when written); compensated 2.1′ and 1.40′, ignored 4.5′ and 3.2′.
     assert!(
         compensated.0 < 2.5 && compensated.1 < 1.8,
         "{compensated:?}"
