@@ -360,34 +360,7 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
     let log = drive_with_imu_stall(dir.path(), 10.0, 15.0);
     let out = dir.path().join("early.out.mcap");
     process(&log, &out, &[]);
-    let heading = |p: &Path| -> BTreeMap<i64, (f64, f64)> {
-        let (ch, _) = read_mcap(p);
-        ch["/dgkf/forward/heading"]
-            .messages
-            .iter()
-            .map(|(_, m)| {
-                let h = (
-                    m["heading_deg"].as_f64().unwrap(),
-                    m["heading_sigma_deg"].as_f64().unwrap(),
-                );
-                (time_ns(m), h)
-            })
-            .collect()
-    };
-    let (clean, early) = (heading(&clean_out), heading(&out));
-    let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
-    let mut common = 0;
-    for (t, (h, s)) in &early {
-        if let Some((hc, sc)) = clean.get(t) {
-            common += 1;
-            let d = wrap(h - hc).abs();
-            assert!(
-                d <= 3.0 * s.max(*sc) + 0.5,
-                "at {t}: {d}° (σ {s}°, clean σ {sc}°)"
-            );
-        }
-    }
-    assert!(common > 1500, "{common} common epochs");
+    assert_within_3_sigma_of(&clean_out, &out, 1500);
     // `[imu] max_gap_s` is checked as a number with its key named.
     let cfg = dir.path().join("gap.toml");
     std::fs::write(&cfg, "[imu]\nmax_gap_s = 0.01\n").unwrap();
@@ -405,5 +378,167 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
     assert!(
         err.contains("[imu] max_gap_s must be between 0.05 and 60 s"),
         "{err}"
+    );
+}
+
+/// The real drive with its `/tf_static` replaced by `transforms` (parent, child, ROS
+/// quaternion x, y, z, w).
+fn drive_with_tf(dir: &Path, name: &str, transforms: &[(&str, &str, [f64; 4])]) -> PathBuf {
+    let out = dir.join(format!("{name}.mcap"));
+    rewrite(
+        &shared().join("data/drive_0708.mcap"),
+        &out,
+        true,
+        |topic, _, t, data| {
+            if topic != "/tf_static" {
+                return vec![(t, data.to_vec())];
+            }
+            let stamp = dgkf_reader::cdr::tf_message(data).unwrap();
+            assert_eq!(stamp.len(), 1);
+            let mut w = dgkf_writer::CdrWriter::default();
+            w.u32(transforms.len() as u32);
+            for (parent, child, q) in transforms {
+                w.header(t as i64, parent).string(child);
+                for v in [0.0, 0.0, 0.0].iter().chain(q) {
+                    w.f64(*v);
+                }
+            }
+            vec![(t, w.finish())]
+        },
+    );
+    out
+}
+
+/// The drive's own mounting base_link → imu_link, as a unit quaternion.
+fn drive_mounting() -> nalgebra::UnitQuaternion<f64> {
+    let buf = std::fs::read(shared().join("data/drive_0708.mcap")).unwrap();
+    let m = mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(Result::unwrap)
+        .find(|m| m.channel.topic == "/tf_static")
+        .unwrap();
+    let [x, y, z, w] = dgkf_reader::cdr::tf_message(&m.data).unwrap()[0].rotation;
+    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+}
+
+fn xyzw(q: nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
+    [q.i, q.j, q.k, q.w]
+}
+
+/// `/tf_static` is matched by the IMU's `frame_id` (before: its first transform was taken
+/// whatever frame it was for, so another frame's transform first, a chain through a chassis
+/// frame or the inverse direction each gave headings off by the wrong rotation, with a small
+/// sigma; a zero quaternion fell back to the identity silently). A chain or an inverse is
+/// composed to the same mounting (headings within 3σ + 0.5° of the clean run's, in fact
+/// 1e-6°); a zero quaternion on the way is an error naming the transform; an IMU frame no
+/// transform names is said in the report and on stderr.
+#[test]
+fn tf_static_is_matched_by_the_imus_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = dir.path().join("clean.out.mcap");
+    process(&shared().join("data/drive_0708.mcap"), &clean, &[]);
+    let mount = drive_mounting();
+    let yaw30 = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 30f64.to_radians());
+    let cases: [(&str, Vec<(&str, &str, [f64; 4])>); 3] = [
+        (
+            "other-first",
+            vec![
+                ("base_link", "gnss_antenna", xyzw(yaw30)),
+                ("base_link", "imu_link", xyzw(mount)),
+            ],
+        ),
+        (
+            "chain",
+            vec![
+                ("chassis", "imu_link", xyzw(yaw30.inverse() * mount)),
+                ("base_link", "chassis", xyzw(yaw30)),
+            ],
+        ),
+        (
+            "inverse",
+            vec![("imu_link", "base_link", xyzw(mount.inverse()))],
+        ),
+    ];
+    for (name, tfs) in cases {
+        let log = drive_with_tf(dir.path(), name, &tfs);
+        let out = dir.path().join(format!("{name}.out.mcap"));
+        let r = process(&log, &out, &[]);
+        assert!(r.get("warnings").is_none(), "{name}: {r}");
+        let worst = assert_within_3_sigma_of(&clean, &out, 1900);
+        assert!(worst < 1e-3, "{name}: {worst}°");
+    }
+    // A zero quaternion between base_link and the IMU: one line naming the transform.
+    let log = drive_with_tf(
+        dir.path(),
+        "zero",
+        &[
+            ("base_link", "chassis", xyzw(yaw30)),
+            ("chassis", "imu_link", [0.0; 4]),
+        ],
+    );
+    let out = dir.path().join("zero.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("zero.mcap")
+            && err.contains("/tf_static transform chassis → imu_link")
+            && err.contains("not a unit quaternion"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // Only another frame's transform: the mounting is unknown (taken as the identity, the
+    // drive's heading would be 174° off the course with σ 0.5°), said in one line naming the
+    // key to set.
+    let log = drive_with_tf(
+        dir.path(),
+        "unmatched",
+        &[("base_link", "gnss", xyzw(mount))],
+    );
+    let out = dir.path().join("unmatched.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains(
+            "no /tf_static transform names the IMU's frame imu_link (it has base_link → gnss)"
+        ) && err.contains("[mounting]"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // The IMU's frame as the tree's root (its transforms go to other sensors): along
+    // base_link, said as a warning in the report and on stderr.
+    let log = drive_with_tf(dir.path(), "root", &[("imu_link", "gnss", xyzw(yaw30))]);
+    let report = dir.path().join("root.json");
+    let o = dgkf(&[
+        "process",
+        log.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("dgkf: warning: the IMU's frame imu_link is the root of /tf_static's tree"),
+        "{stderr}"
+    );
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert!(
+        r["warnings"][0].as_str().unwrap().contains("imu_link"),
+        "{r}"
     );
 }

@@ -41,7 +41,7 @@ fn real_drive_decodes_every_ros_channel() {
     let base_z = 0.117716 * a[0] + 0.011024 * a[1] + 0.992986 * a[2];
     assert!((base_z - 9.8).abs() < 0.3, "{base_z}");
     // /tf_static: base_link → imu_link with the README's rotation (R[0][0] = −0.98866).
-    let t = s.transforms();
+    let t = &s.frames().transforms;
     assert_eq!(t.len(), 1);
     assert_eq!(
         (t[0].frame_id.as_str(), t[0].child_frame_id.as_str()),
@@ -195,7 +195,7 @@ fn real_drive_mounting_levelling_and_raw_heading_drift() {
             }
         }
     }
-    let [x, y, z, w] = s.transforms()[0].rotation;
+    let [x, y, z, w] = s.frames().transforms[0].rotation;
     let m = Mounting::from_ros_quaternion(x, y, z, w).unwrap();
     let readme = Matrix3::new(
         -0.98866, -0.092586, 0.118231, 0.093239, -0.995644, 0.0, 0.117716, 0.011024, 0.992986,

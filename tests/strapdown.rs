@@ -192,10 +192,10 @@ fn mounting_config_and_time_offsets_act_as_documented() {
     process(&input, &base, &["--config", no_aid.to_str().unwrap()]);
     // The tf's rotation, read as the tool reads it.
     let mut s = SampleStream::new(McapSource::open(&input).unwrap(), StreamOptions::default());
-    while s.transforms().is_empty() {
+    while s.frames().transforms.is_empty() {
         s.next().unwrap().unwrap();
     }
-    let [x, y, z, w] = s.transforms()[0].rotation;
+    let [x, y, z, w] = s.frames().transforms[0].rotation;
     let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
     let (roll, pitch, yaw) = q.euler_angles();
     let run = |name: &str, toml: String| {

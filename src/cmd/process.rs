@@ -104,6 +104,9 @@ pub fn run(args: Args) -> Result<(), Failure> {
             rep.final_estimate.gamma_sigma_arcmin,
             output.display()
         );
+    for w in &rep.warnings {
+        eprintln!("dgkf: warning: {w}");
+    }
     for (topic, c) in &rep.channels {
         if c.derived_velocities > 0 {
             eprintln!(

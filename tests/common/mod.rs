@@ -267,3 +267,42 @@ pub fn rms(errors: impl IntoIterator<Item = f64>) -> f64 {
         .fold((0.0, 0usize), |(s, n), e| (s + e * e, n + 1));
     (sum / n as f64).sqrt()
 }
+
+/// An output's `(heading_deg, heading_sigma_deg)` on `topic` by epoch time, ns.
+pub fn heading_track(out: &Path, topic: &str) -> BTreeMap<i64, (f64, f64)> {
+    let (ch, _) = read_mcap(out);
+    ch[topic]
+        .messages
+        .iter()
+        .map(|(_, m)| {
+            let h = (
+                m["heading_deg"].as_f64().unwrap(),
+                m["heading_sigma_deg"].as_f64().unwrap(),
+            );
+            (time_ns(m), h)
+        })
+        .collect()
+}
+
+/// Issue 14's bar for a faulty log: at every epoch it shares with the clean run, the forward
+/// heading is within 3σ + 0.5° of the clean one (σ the larger of the two), over at least
+/// `min_common` common epochs. Returns the largest difference, deg.
+pub fn assert_within_3_sigma_of(clean: &Path, faulty: &Path, min_common: usize) -> f64 {
+    let topic = "/dgkf/forward/heading";
+    let (clean, faulty) = (heading_track(clean, topic), heading_track(faulty, topic));
+    let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
+    let (mut common, mut worst) = (0, 0.0f64);
+    for (t, (h, s)) in &faulty {
+        if let Some((hc, sc)) = clean.get(t) {
+            common += 1;
+            let d = wrap(h - hc).abs();
+            worst = worst.max(d);
+            assert!(
+                d <= 3.0 * s.max(*sc) + 0.5,
+                "at {t}: {d}° (σ {s}°, clean σ {sc}°)"
+            );
+        }
+    }
+    assert!(common >= min_common, "{common} common epochs");
+    worst
+}

@@ -7,8 +7,8 @@
 
 use dgkf_core::units::{lerp_heading_deg, ns_to_s};
 use dgkf_core::Epoch;
-use dgkf_nav::{EpochSource, Mounting, SourceCounts};
-use dgkf_reader::cdr::RosTransform;
+use dgkf_nav::{EpochSource, Mounting, SourceCounts, TfError, TfMounting};
+use dgkf_reader::Frames;
 use dgkf_reader::Sample;
 
 /// The `--gnss-outage` windows, anchored at the first GNSS record once it is seen.
@@ -93,11 +93,17 @@ pub(crate) struct EpochStage {
     truth: TruthTrack,
     /// The on-board estimator's heading, tracked as the truth is.
     reference: TruthTrack,
-    /// `[mounting]`, else the first `/tf_static` transform's: the Imu orientation's IMU frame
-    /// is carried to base_link with it.
+    /// `[mounting]`: the Imu orientation's IMU frame is carried to base_link with it.
     mounting: Option<Mounting>,
+    /// Else the mounting `/tf_static` gave for the IMU's frame.
+    tf_mounting: Option<Mounting>,
+    /// It, until the source has it (with the next IMU sample).
+    tf_pending: Option<Mounting>,
+    /// Why `/tf_static` gave none, for the report (the latest reason).
+    tf_identity_why: Option<String>,
+    /// `/tf_static` does not name the IMU's frame (an error at the end unless it comes).
+    tf_unnamed: Option<TfError>,
     outages: Outages,
-    transforms: Vec<RosTransform>,
     /// GNSS records dropped inside the outage windows.
     pub(crate) dropped_in_outages: usize,
 }
@@ -115,15 +121,48 @@ impl EpochStage {
             truth: TruthTrack::default(),
             reference: TruthTrack::default(),
             mounting,
+            tf_mounting: None,
+            tf_pending: None,
+            tf_identity_why: None,
+            tf_unnamed: None,
             outages,
-            transforms: Vec::new(),
             dropped_in_outages: 0,
         }
     }
 
-    /// The static transforms read so far (handed to the source with the next IMU sample).
-    pub(crate) fn set_transforms(&mut self, transforms: Vec<RosTransform>) {
-        self.transforms = transforms;
+    /// The static transforms and IMU frame read so far: unless `[mounting]` is configured,
+    /// the IMU's mounting from them ([`Mounting::from_frames`]; the first found is kept and
+    /// handed to the source with the next IMU sample).
+    pub(crate) fn set_frames(&mut self, frames: &Frames) -> Result<(), TfError> {
+        if self.mounting.is_some() || self.tf_mounting.is_some() {
+            return Ok(());
+        }
+        match Mounting::from_frames(frames)? {
+            TfMounting::Found { mounting, .. } => {
+                self.tf_mounting = Some(mounting);
+                self.tf_pending = Some(mounting);
+                self.tf_identity_why = None;
+                self.tf_unnamed = None;
+            }
+            TfMounting::Identity { why } => self.tf_identity_why = Some(why),
+            TfMounting::Unnamed(e) => self.tf_unnamed = Some(e),
+            TfMounting::Unknown => {}
+        }
+        Ok(())
+    }
+
+    /// `/tf_static` never named the IMU's frame: its mounting is unknown (end of input).
+    pub(crate) fn take_tf_unnamed(&mut self) -> Option<TfError> {
+        self.tf_unnamed.take()
+    }
+
+    /// Why the IMU is taken as mounted along base_link although the log has `/tf_static`.
+    pub(crate) fn mounting_warning(&self) -> Option<String> {
+        self.tf_identity_why.as_ref().map(|why| {
+            format!(
+                "{why}: the IMU is taken as mounted along base_link (set [mounting] if it is not)"
+            )
+        })
     }
 
     /// Feeds one sample: truth is tracked, GNSS inside an outage window dropped, the rest
@@ -138,11 +177,15 @@ impl EpochStage {
                     return;
                 }
             }
-            Sample::Imu(_) => self.source.transforms(&self.transforms),
+            Sample::Imu(_) => {
+                if let Some(m) = self.tf_pending.take() {
+                    self.source.tf_mounting(m);
+                }
+            }
             Sample::Dg(_) => {}
             // The on-board attitude estimate is a reference for the report, not an input.
             Sample::Attitude(a) => {
-                let mounting = Mounting::configured_or_tf(self.mounting, &self.transforms);
+                let mounting = self.mounting.or(self.tf_mounting);
                 if let Some(h) = a.heading_deg(mounting.map(|m| m.ros_quaternion())) {
                     self.reference.push(a.time_ns, h);
                 }

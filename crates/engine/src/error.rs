@@ -58,6 +58,14 @@ pub enum ProcessError {
         /// Epoch time, s (sensor time).
         time_s: f64,
     },
+    /// `/tf_static` cannot give the IMU's mounting.
+    #[error("{path}: {cause}")]
+    Mounting {
+        /// Input file.
+        path: PathBuf,
+        /// Cause.
+        cause: dgkf_nav::TfError,
+    },
     /// The IMU stopped for longer than the mechanisation may bridge after the heading was found.
     #[error("{path}: the IMU has no sample for {gap_s:.1} s from t = {from_s:.3} s (more than [imu] max_gap_s = {max_gap_s} s): the heading cannot be carried over the gap; split the log there, or raise [imu] max_gap_s to bridge it with a stale attitude")]
     ImuGap {

@@ -260,6 +260,12 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         progress: &crate::progress::Progress,
     ) -> Result<Summary<N>, ProcessError> {
         let counts = epochs.finish();
+        if let Some(cause) = epochs.take_tf_unnamed() {
+            return Err(ProcessError::Mounting {
+                path: self.path.to_path_buf(),
+                cause,
+            });
+        }
         let gnss = &mut self.gnss;
         gnss.dropped_in_outages = epochs.dropped_in_outages;
         gnss.dropped_before_first_dg = counts.dropped_before_first_dg;
@@ -325,6 +331,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             worst,
             rank_max: self.observability.rank_max,
             evaluated: self.observability.evaluated,
+            warnings: epochs.mounting_warning().into_iter().collect(),
         })
     }
 }
@@ -350,7 +357,14 @@ pub(crate) fn produce<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     for item in reader.rx.iter().flatten() {
         match item? {
             ReadItem::Skipped(s) => sink.send(OutRecord::Skipped(s))?,
-            ReadItem::Transforms(t) => epochs.set_transforms(t),
+            ReadItem::Frames(f) => {
+                epochs
+                    .set_frames(&f)
+                    .map_err(|cause| ProcessError::Mounting {
+                        path: path.to_path_buf(),
+                        cause,
+                    })?
+            }
             ReadItem::Item(dgkf_reader::Item::Raw(raw)) => sink.send(OutRecord::Copy(raw))?,
             ReadItem::Item(dgkf_reader::Item::Chunk(c)) => sink.send(OutRecord::Chunk(c))?,
             ReadItem::Item(dgkf_reader::Item::Sample(sample)) => {

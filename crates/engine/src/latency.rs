@@ -15,7 +15,7 @@ use std::path::Path;
 use dgkf_core::units::{ns_to_s, s_to_ns};
 use dgkf_filter::ins::{Ins, M, N};
 use dgkf_filter::model::ForwardFilter;
-use dgkf_nav::{EpochSource, SoftwareDg};
+use dgkf_nav::{EpochSource, Mounting, SoftwareDg, TfMounting};
 use dgkf_reader::{McapSource, SampleStream, StreamOptions};
 use nalgebra::SMatrix;
 use serde::Serialize;
@@ -129,15 +129,18 @@ fn probe(input: &Path, settings: &Settings, lag_s: f64) -> Result<Vec<(i64, f64)
     };
     let mut source = SoftwareDg::new(settings.software, ins, settings.default_velocity_sigma_mps);
     let mut kf = ForwardFilter::<Ins, N, M>::new(&ins, None);
-    let (mut transforms, mut first_ns) = (0, None);
+    let (mut frames, mut first_ns) = (0, None);
     let mut nis = Vec::new();
     let lag_ns = s_to_ns(lag_s);
     // Bad records are the real run's business (skipped or, with --strict, an error).
     while let Some(sample) = stream.next_sample() {
         let Ok(sample) = sample else { continue };
-        if stream.transforms().len() != transforms {
-            transforms = stream.transforms().len();
-            source.transforms(stream.transforms());
+        if stream.frames().version != frames {
+            frames = stream.frames().version;
+            // A bad transform is the real run's error.
+            if let Ok(TfMounting::Found { mounting, .. }) = Mounting::from_frames(stream.frames()) {
+                source.tf_mounting(mounting);
+            }
         }
         source.push(&sample);
         while let Some(e) = source.pop() {

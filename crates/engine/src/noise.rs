@@ -6,7 +6,7 @@ use std::path::Path;
 
 use dgkf_core::units::{DEG, RT_H};
 use dgkf_nav::scatter::Scatter;
-use dgkf_nav::Mounting;
+use dgkf_nav::{Mounting, TfMounting};
 use dgkf_reader::{McapSource, Sample, SampleStream};
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -45,13 +45,18 @@ pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise,
     if !(accel_fixed && gyro_fixed) {
         let mut stream = SampleStream::new(McapSource::open(input)?, settings.stream_options());
         // The gyros are measured per base_link axis: the mounting as the software DG takes it
-        // (config, else the first /tf_static transform, else the identity).
+        // (config, else /tf_static's for the IMU's frame, else the identity).
         let mut mounting = settings.software.mounting;
         // Bad records are the real run's business.
         while let Some(sample) = stream.next_sample() {
             if let Ok(Sample::Imu(s)) = sample {
                 if mounting.is_none() {
-                    mounting = Mounting::configured_or_tf(None, stream.transforms());
+                    // A bad transform is the real run's error.
+                    if let Ok(TfMounting::Found { mounting: m, .. }) =
+                        Mounting::from_frames(stream.frames())
+                    {
+                        mounting = Some(m);
+                    }
                 }
                 let to_base = mounting.unwrap_or_else(Mounting::identity);
                 let w = to_base.to_base(&Vector3::from(s.angular_velocity_radps));

@@ -52,8 +52,8 @@ pub(crate) enum ReadItem {
     Item(dgkf_reader::Item),
     /// A record the reader skipped (for /dgkf/log), before the raw message it was.
     Skipped(Skipped),
-    /// The static transforms read so far, whenever more have been read.
-    Transforms(Vec<dgkf_reader::cdr::RosTransform>),
+    /// The static transforms and IMU frame read so far, whenever they have changed.
+    Frames(dgkf_reader::Frames),
 }
 
 impl Weigh for Result<ReadItem, ReadError> {
@@ -94,7 +94,7 @@ pub(crate) fn read_loop(
     let mut out = Batcher::new(tx);
     // The messages of the last chunk read went through with it.
     let mut chunk_copied = false;
-    let mut transforms = 0;
+    let mut frames = 0;
     let mut items = 0u64;
     let mut now = Vec::new();
     while let Some(item) = stream.next() {
@@ -128,9 +128,9 @@ pub(crate) fn read_loop(
                 }
             }
             Ok(item) => {
-                if stream.transforms().len() != transforms {
-                    transforms = stream.transforms().len();
-                    now.push(Ok(ReadItem::Transforms(stream.transforms().to_vec())));
+                if stream.frames().version != frames {
+                    frames = stream.frames().version;
+                    now.push(Ok(ReadItem::Frames(stream.frames().clone())));
                 }
                 now.push(Ok(ReadItem::Item(item)));
             }

@@ -319,6 +319,7 @@ pub(crate) struct Summary<const N: usize> {
     pub(crate) worst: (Observability<N>, i64),
     pub(crate) rank_max: usize,
     pub(crate) evaluated: usize,
+    pub(crate) warnings: Vec<String>,
 }
 
 /// Relative tolerance of the observability rank (stated in the report).
@@ -385,6 +386,9 @@ pub struct Report {
     pub imu_noise: Option<crate::noise::ImuNoise>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
+    /// What the run assumed that the user should know (also printed on stderr).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// How and when the heading was acquired.
@@ -442,6 +446,7 @@ impl Report {
             worst: (worst_obs, worst_t),
             rank_max,
             evaluated,
+            warnings,
         } = summary;
         let gi = gamma_index;
         let sigma = last.sigma();
@@ -497,6 +502,7 @@ impl Report {
             }),
             imu_noise: None,
             peak_rss_kb: peak_rss_kb(),
+            warnings,
         }
     }
 }

@@ -24,7 +24,7 @@ pub mod source;
 pub mod strapdown;
 
 pub use assembler::{interpolate, Dropped, EpochAssembler};
-pub use mounting::Mounting;
+pub use mounting::{Mounting, TfError, TfMounting};
 pub use rest::RestSettings;
 pub use software_dg::{AlignmentMethod, BankSettings, CourseAid, SoftwareDg, SoftwareDgSettings};
 pub use source::{Alignment, EpochSource, SourceCounts};

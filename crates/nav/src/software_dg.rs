@@ -310,19 +310,17 @@ impl SoftwareDg {
         }
     }
 
-    /// The mounting from a ROS `/tf_static` rotation (x, y, z, w), unless fixed by config.
-    pub fn set_mounting_from_tf(&mut self, rotation: [f64; 4]) {
+    /// The mounting from `/tf_static` ([`Mounting::from_frames`]), unless fixed by config
+    /// or by an earlier one.
+    pub fn set_mounting_from_tf(&mut self, mounting: Mounting) {
         if !self.mounting_fixed {
-            let [x, y, z, w] = rotation;
-            if let Some(m) = Mounting::from_ros_quaternion(x, y, z, w) {
-                self.mounting = m;
-                self.mounting_fixed = true;
-                // A mounting that arrives late (a /tf_static recorded after the first IMU
-                // samples) restarts the levelling, unless the heading is already known.
-                if !matches!(self.phase, Phase::Aligned(_)) {
-                    self.restart_levelling();
-                    self.previous = None;
-                }
+            self.mounting = mounting;
+            self.mounting_fixed = true;
+            // A mounting that arrives late (a /tf_static recorded after the first IMU
+            // samples) restarts the levelling, unless the heading is already known.
+            if !matches!(self.phase, Phase::Aligned(_)) {
+                self.restart_levelling();
+                self.previous = None;
             }
         }
     }
@@ -702,10 +700,8 @@ impl EpochSource for SoftwareDg {
         }
         std::mem::take(&mut self.counts)
     }
-    fn transforms(&mut self, transforms: &[dgkf_reader::cdr::RosTransform]) {
-        if let (false, Some(t)) = (self.mounting_fixed, transforms.first()) {
-            self.set_mounting_from_tf(t.rotation);
-        }
+    fn tf_mounting(&mut self, mounting: Mounting) {
+        self.set_mounting_from_tf(mounting);
     }
     fn feedback(&mut self, x: &[f64]) {
         if let Phase::Aligned(m) = &mut self.phase {

@@ -4,7 +4,6 @@
 //! back after every epoch (closed loop).
 
 use dgkf_core::Epoch;
-use dgkf_reader::cdr::RosTransform;
 use dgkf_reader::Sample;
 
 /// How and when the heading was first found (software DG).
@@ -59,8 +58,8 @@ pub trait EpochSource {
     }
     /// The next ready epoch.
     fn pop(&mut self) -> Option<Epoch>;
-    /// Static transforms seen so far (the IMU mounting).
-    fn transforms(&mut self, _transforms: &[RosTransform]) {}
+    /// The IMU mounting `/tf_static` gives ([`crate::Mounting::from_frames`]).
+    fn tf_mounting(&mut self, _mounting: crate::Mounting) {}
     /// End of input: releases what waits, and counts what could not be used.
     fn finish(&mut self) -> SourceCounts {
         SourceCounts::default()

@@ -117,8 +117,8 @@ pub enum Ros {
     Fix(crate::cdr::RosFix),
     /// Static transforms.
     Tf(Vec<crate::cdr::RosTransform>),
-    /// An IMU sample and the orientation its message carries, if any.
-    Imu(ImuSample, Option<AttitudeSample>),
+    /// An IMU sample, the orientation its message carries (if any) and its `header.frame_id`.
+    Imu(ImuSample, Option<AttitudeSample>, String),
 }
 
 fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
@@ -230,7 +230,8 @@ fn ros_imu(data: &[u8]) -> std::result::Result<Ros, Bad> {
         angular_velocity_radps: m.angular_velocity,
         linear_acceleration_mps2: m.linear_acceleration,
     };
-    Ok(Ros::Imu(imu, imu_orientation(&m)))
+    let orientation = imu_orientation(&m);
+    Ok(Ros::Imu(imu, orientation, m.frame_id))
 }
 
 /// The orientation a `sensor_msgs/msg/Imu` carries, when its driver filled it in

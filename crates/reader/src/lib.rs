@@ -21,7 +21,7 @@ pub use samples::{
     Topics, TruthSample,
 };
 pub use source::{InputChunk, McapSource, RawMessage, SourceItem};
-pub use stream::{ChannelStats, Item, SampleStream, StreamOptions};
+pub use stream::{ChannelStats, Frames, Item, SampleStream, StreamOptions};
 
 use std::path::PathBuf;
 

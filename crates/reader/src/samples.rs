@@ -8,7 +8,7 @@ use dgkf_core::{DgReading, GnssMeasurement, NavState};
 
 pub use crate::attitude::{AttitudeFrame, AttitudeSample};
 pub use crate::decode::{decode, decode_ros, Ros, MAX_SPEED_MPS};
-pub use crate::stream::{ChannelStats, Item, SampleStream, Skipped, StreamOptions};
+pub use crate::stream::{ChannelStats, Frames, Item, SampleStream, Skipped, StreamOptions};
 
 /// Schema names of the native channels.
 pub mod schema {

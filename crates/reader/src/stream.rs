@@ -88,11 +88,23 @@ pub struct SampleStream {
     last_fix: Option<crate::cdr::RosFix>,
     /// A queued GNSS velocity has no fix at its stamp yet.
     awaiting_fix: bool,
-    transforms: Vec<crate::cdr::RosTransform>,
+    frames: Frames,
     /// When GNSS velocities are derived from the fixes.
     derive: Derive,
     velocity_from_fixes: VelocityFromFixes,
     done: bool,
+}
+
+/// What the IMU's mounting is found from: the `/tf_static` transforms read so far and the
+/// `header.frame_id` of the IMU channel's first message (ROS IMUs only).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Frames {
+    /// Every transform read, in file order (a later one for the same child replaces it).
+    pub transforms: Vec<crate::cdr::RosTransform>,
+    /// The IMU's frame (None: no ROS IMU message yet).
+    pub imu_frame: Option<String>,
+    /// Counts the changes: a reader that has seen this version has seen everything above.
+    pub version: u64,
 }
 
 /// When [`SampleStream`] derives GNSS velocities from fixes ([`crate::derive`]): decided by
@@ -166,7 +178,7 @@ impl SampleStream {
             skipped_log: Vec::new(),
             last_fix: None,
             awaiting_fix: false,
-            transforms: Vec::new(),
+            frames: Frames::default(),
             derive,
             velocity_from_fixes: VelocityFromFixes::default(),
             done: false,
@@ -184,9 +196,9 @@ impl SampleStream {
         self.finder.claimed()
     }
 
-    /// Static transforms read so far (`/tf_static`).
-    pub fn transforms(&self) -> &[crate::cdr::RosTransform] {
-        &self.transforms
+    /// The static transforms and the IMU's frame read so far.
+    pub fn frames(&self) -> &Frames {
+        &self.frames
     }
 
     /// Takes the records skipped since the last call.
@@ -333,8 +345,12 @@ impl SampleStream {
         let mut orientation = None;
         let sample = match decoder.decode(role, &c.message_encoding, &m.data) {
             Ok(Ros::Sample(s)) => s,
-            Ok(Ros::Imu(s, a)) => {
+            Ok(Ros::Imu(s, a, frame)) => {
                 orientation = a;
+                if self.frames.imu_frame.is_none() {
+                    self.frames.imu_frame = Some(frame);
+                    self.frames.version += 1;
+                }
                 Sample::Imu(s)
             }
             Ok(Ros::Velocity(g)) => match self.positioned(g) {
@@ -364,7 +380,8 @@ impl SampleStream {
             }
             Ok(Ros::Tf(t)) => {
                 self.count_used(&m.channel.topic);
-                self.transforms.extend(t);
+                self.frames.transforms.extend(t);
+                self.frames.version += 1;
                 return Ok(());
             }
             Err(reason) => return self.skip(m, reason),
