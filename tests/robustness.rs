@@ -15,6 +15,24 @@ fn rewrite(
     compress: bool,
     mut edit: impl FnMut(&str, usize, u64, &[u8]) -> Vec<(u64, Vec<u8>)>,
 ) {
+    rewrite_to_topics(input, output, compress, &[], |topic, i, t, data| {
+        edit(topic, i, t, data)
+            .into_iter()
+            .map(|(t, d)| (topic.to_string(), t, d))
+            .collect()
+    })
+}
+
+/// As [`rewrite`], but `edit` also names each new message's topic: one the input does not have
+/// takes the schema and encoding of the input topic `like` pairs it with, else of the
+/// message's own channel.
+fn rewrite_to_topics(
+    input: &Path,
+    output: &Path,
+    compress: bool,
+    like: &[(&str, &str)],
+    mut edit: impl FnMut(&str, usize, u64, &[u8]) -> Vec<(String, u64, Vec<u8>)>,
+) {
     let buf = std::fs::read(input).unwrap();
     let f = std::io::BufWriter::new(std::fs::File::create(output).unwrap());
     let mut w = mcap::WriteOptions::new()
@@ -27,12 +45,24 @@ fn rewrite(
         .unwrap();
     let mut ids: BTreeMap<String, u16> = BTreeMap::new();
     let mut index: BTreeMap<String, usize> = BTreeMap::new();
+    let channels: BTreeMap<String, mcap::Channel> = mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| {
+            let ch = m.unwrap().channel;
+            (ch.topic.clone(), (*ch).clone())
+        })
+        .collect();
     for m in mcap::MessageStream::new(&buf).unwrap() {
         let m = m.unwrap();
         let topic = m.channel.topic.clone();
-        let id = copied_channel(&mut w, &mut ids, &m.channel);
         let i = index.entry(topic.clone()).or_default();
-        for (t, data) in edit(&topic, *i, m.log_time, &m.data) {
+        for (to, t, data) in edit(&topic, *i, m.log_time, &m.data) {
+            let mut ch = match like.iter().find(|(new, _)| *new == to) {
+                Some((_, old)) => channels[*old].clone(),
+                None => (*m.channel).clone(),
+            };
+            ch.topic = to;
+            let id = copied_channel(&mut w, &mut ids, &ch);
             put(&mut w, id, 0, t, &data);
         }
         *i += 1;
@@ -381,9 +411,11 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
     );
 }
 
-/// The real drive with its `/tf_static` replaced by `transforms` (parent, child, ROS
-/// quaternion x, y, z, w).
-fn drive_with_tf(dir: &Path, name: &str, transforms: &[(&str, &str, [f64; 4])]) -> PathBuf {
+/// A transform: parent, child, ROS quaternion x, y, z, w.
+type Tf<'a> = (&'a str, &'a str, [f64; 4]);
+
+/// The real drive with its `/tf_static` replaced by `transforms`.
+fn drive_with_tf(dir: &Path, name: &str, transforms: &[Tf]) -> PathBuf {
     let out = dir.join(format!("{name}.mcap"));
     rewrite(
         &shared().join("data/drive_0708.mcap"),
@@ -439,7 +471,7 @@ fn tf_static_is_matched_by_the_imus_frame() {
     process(&shared().join("data/drive_0708.mcap"), &clean, &[]);
     let mount = drive_mounting();
     let yaw30 = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 30f64.to_radians());
-    let cases: [(&str, Vec<(&str, &str, [f64; 4])>); 3] = [
+    let cases: [(&str, Vec<Tf>); 3] = [
         (
             "other-first",
             vec![
@@ -541,4 +573,105 @@ fn tf_static_is_matched_by_the_imus_frame() {
         r["warnings"][0].as_str().unwrap().contains("imu_link"),
         "{r}"
     );
+}
+
+/// A second channel that could have a role is refused, naming both and the `[topics]` key
+/// (before: the first channel took the role silently, whichever the user meant); `[topics]`
+/// picks one, a `[topics]` key naming a topic the file lacks or one of another schema is
+/// named as such (before: velocities were derived from the fixes and the run ended in "the
+/// GNSS speed never exceeded 5 m/s"); a `/tf` of moving frames is not `/tf_static`.
+#[test]
+fn a_second_channel_for_a_role_is_refused_unless_topics_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let clean = dir.path().join("clean.out.mcap");
+    process(&drive, &clean, &[]);
+    // A raw copy of the IMU on /imu/data_raw, recorded as mavros and many drivers do.
+    let log = dir.path().join("two-imus.mcap");
+    rewrite_to_topics(&drive, &log, true, &[], |topic, _, t, data| {
+        let mut out = vec![(topic.to_string(), t, data.to_vec())];
+        if topic == "/imu/data" {
+            out.push(("/imu/data_raw".to_string(), t, data.to_vec()));
+        }
+        out
+    });
+    let out = dir.path().join("two.out.mcap");
+    let args = |config: &Path| {
+        vec![
+            "process".to_string(),
+            log.display().to_string(),
+            "-o".into(),
+            out.display().to_string(),
+            "--config".into(),
+            config.display().to_string(),
+        ]
+    };
+    let run_fails = |config: &Path| {
+        let a = args(config);
+        dgkf_fails(&a.iter().map(String::as_str).collect::<Vec<_>>(), 1)
+    };
+    let empty = dir.path().join("empty.toml");
+    std::fs::write(&empty, "").unwrap();
+    let err = run_fails(&empty);
+    assert_eq!(
+        err.trim_end(),
+        format!("dgkf: error: {}: two channels could be the IMU: /imu/data (sensor_msgs/msg/Imu) and /imu/data_raw (sensor_msgs/msg/Imu); set [topics] imu = \"/imu/data\" (or the other) to choose", log.display())
+    );
+    assert!(!out.exists());
+    let chosen = dir.path().join("chosen.toml");
+    std::fs::write(&chosen, "[topics]\nimu = \"/imu/data\"\n").unwrap();
+    let a = args(&chosen);
+    dgkf_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(assert_within_3_sigma_of(&clean, &out, 1900), 0.0);
+    // A [topics] key naming no channel, or a channel of another schema.
+    let wrong = dir.path().join("wrong.toml");
+    std::fs::write(
+        &wrong,
+        "[topics]\nimu = \"/imu/data\"\ngnss = \"/gnss/velocity\"\n",
+    )
+    .unwrap();
+    let err = run_fails(&wrong);
+    assert!(
+        err.contains(
+            "[topics] gnss = \"/gnss/velocity\" names no channel with messages in the file"
+        ) && err.contains("/gnss/fix_velocity (geometry_msgs/msg/TwistWithCovarianceStamped)"),
+        "{err}"
+    );
+    std::fs::write(
+        &wrong,
+        "[topics]\nimu = \"/imu/data\"\ngnss = \"/gnss/fix\"\n",
+    )
+    .unwrap();
+    let err = run_fails(&wrong);
+    assert!(
+        err.contains("[topics] gnss = \"/gnss/fix\" names a channel of schema sensor_msgs/msg/NavSatFix; the GNSS velocity role takes dgkf.GnssVelocity or geometry_msgs/msg/TwistWithCovarianceStamped"),
+        "{err}"
+    );
+    // /tf (moving frames, here odom → base_link turning) recorded before /tf_static.
+    let log = dir.path().join("tf.mcap");
+    let mut turn = 0.0f64;
+    rewrite_to_topics(
+        &drive,
+        &log,
+        true,
+        &[("/tf", "/tf_static")],
+        |topic, i, t, data| {
+            let mut out = Vec::new();
+            if (topic == "/imu/data" && i % 10 == 0) || topic == "/tf_static" {
+                turn += 0.01;
+                let mut w = dgkf_writer::CdrWriter::default();
+                w.u32(1).header(t as i64, "odom").string("base_link");
+                let (s, c) = (turn / 2.0).sin_cos();
+                for v in [1.0, 2.0, 0.0, 0.0, 0.0, s, c] {
+                    w.f64(v);
+                }
+                out.push(("/tf".to_string(), t, w.finish()));
+            }
+            out.push((topic.to_string(), t, data.to_vec()));
+            out
+        },
+    );
+    let out = dir.path().join("tf.out.mcap");
+    process(&log, &out, &[]);
+    assert_eq!(assert_within_3_sigma_of(&clean, &out, 1900), 0.0);
 }

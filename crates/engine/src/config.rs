@@ -357,6 +357,9 @@ pub struct TopicsSection {
     /// Truth topic.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<String>,
+    /// GNSS fix topic (ROS `sensor_msgs/msg/NavSatFix`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gnss_fix: Option<String>,
 }
 
 /// A validated configuration, in SI units.
@@ -800,6 +803,7 @@ impl Config {
                 gnss: self.topics.gnss.clone(),
                 imu: self.topics.imu.clone(),
                 truth: self.topics.truth.clone(),
+                gnss_fix: self.topics.gnss_fix.clone(),
             },
             imu_time_offset_ns: offset_ns(
                 "[imu] time_offset_s",

@@ -409,6 +409,16 @@ fn missing_roles(
         format!("no {what} channel (looked for schema {schemas}{by_topic})")
     };
     let mut missing = Vec::new();
+    // A `[topics]` key naming a topic the file does not have.
+    for role in dgkf_reader::samples::ROLES {
+        if let (Some(key), Some(topic)) = (role.topics_key(), settings.topics.get(role)) {
+            if claimed.get(&role).map(String::as_str) != Some(topic) {
+                missing.push(format!(
+                    "[topics] {key} = \"{topic}\" names no channel with messages in the file"
+                ));
+            }
+        }
+    }
     // Velocities derived from a NavSatFix-only log's fixes stand in for a velocity channel.
     if !claimed.contains_key(&Role::Gnss) && stream.derived_velocities() == 0 {
         missing.push(looked_for(

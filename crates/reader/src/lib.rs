@@ -59,6 +59,14 @@ pub enum ReadError {
         #[source]
         source: Box<ros2msg::SchemaError>,
     },
+    /// Which channel has a role cannot be told, or `[topics]` names an unusable one.
+    #[error("{path}: {problem}")]
+    Roles {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: Box<RoleProblem>,
+    },
     /// A record that could not be used (only an error in strict mode).
     #[error("{path}: topic {topic}, message at log time {log_time_ns} ns: {reason}")]
     BadRecord {
@@ -70,6 +78,41 @@ pub enum ReadError {
         log_time_ns: u64,
         /// What was wrong.
         reason: String,
+    },
+}
+
+/// Why the channels' roles cannot be given ([`ReadError::Roles`]).
+#[derive(Debug, thiserror::Error)]
+pub enum RoleProblem {
+    /// Two channels could have a role that one channel has, and `[topics]` does not say which.
+    #[error("two channels could be the {what}: {first} ({first_schema}) and {second} ({second_schema}); set [topics] {key} = \"{first}\" (or the other) to choose")]
+    Ambiguous {
+        /// The role in words.
+        what: &'static str,
+        /// The channel that had it first.
+        first: String,
+        /// Its schema.
+        first_schema: String,
+        /// The other one.
+        second: String,
+        /// Its schema.
+        second_schema: String,
+        /// The `[topics]` key.
+        key: &'static str,
+    },
+    /// A `[topics]` key names a channel whose schema the role cannot take.
+    #[error("[topics] {key} = \"{topic}\" names a channel of schema {schema}; the {what} role takes {expected}")]
+    TopicSchema {
+        /// The `[topics]` key.
+        key: &'static str,
+        /// The topic.
+        topic: String,
+        /// Its schema.
+        schema: String,
+        /// The role in words.
+        what: &'static str,
+        /// The schemas the role takes.
+        expected: String,
     },
 }
 

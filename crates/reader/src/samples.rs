@@ -92,6 +92,29 @@ impl Role {
             Role::Attitude => "attitude",
         }
     }
+    /// The `[topics]` key that names the role's topic (None: the first channel has it).
+    pub fn topics_key(self) -> Option<&'static str> {
+        match self {
+            Role::Dg => Some("dg"),
+            Role::Gnss => Some("gnss"),
+            Role::Imu => Some("imu"),
+            Role::Truth => Some("truth"),
+            Role::GnssFix => Some("gnss_fix"),
+            Role::Tf | Role::Attitude => None,
+        }
+    }
+    /// The role in words.
+    pub fn what(self) -> &'static str {
+        match self {
+            Role::Dg => "directional gyro",
+            Role::Gnss => "GNSS velocity",
+            Role::Imu => "IMU",
+            Role::Truth => "truth",
+            Role::GnssFix => "GNSS fix",
+            Role::Tf => "static transforms",
+            Role::Attitude => "on-board attitude",
+        }
+    }
     /// The schema name that identifies the role (the native one where there are two).
     pub fn schema(self) -> &'static str {
         self.schemas()[0]
@@ -127,13 +150,32 @@ pub struct Topics {
     pub imu: Option<String>,
     /// Topic of the truth channel.
     pub truth: Option<String>,
+    /// Topic of the GNSS fixes (ROS NavSatFix).
+    pub gnss_fix: Option<String>,
 }
 
-/// Gives channels their roles: by configured topic, else by schema name (first channel wins).
+/// Gives channels their roles: by configured topic, else by schema name. A second channel
+/// with the schema of a role that has a `[topics]` key ([`Role::topics_key`]) is a rival
+/// ([`RoleFinder::rival`]: which one is meant cannot be told); for the other roles the first
+/// channel wins. `tf2_msgs/msg/TFMessage` is the static transforms only on a topic ending in
+/// `tf_static` (`/tf` holds moving frames).
 #[derive(Clone, Debug, Default)]
 pub struct RoleFinder {
     topics: Topics,
-    claimed: BTreeMap<Role, String>,
+    claimed: BTreeMap<Role, (String, String)>,
+    topics_claimed: BTreeMap<Role, String>,
+    rival: Option<Rival>,
+}
+
+/// Two channels for one role (see [`RoleFinder`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Rival {
+    /// The role.
+    pub role: Role,
+    /// The first channel's topic and schema.
+    pub first: (String, String),
+    /// The second's.
+    pub second: (String, String),
 }
 
 impl RoleFinder {
@@ -141,39 +183,64 @@ impl RoleFinder {
     pub fn new(topics: Topics) -> Self {
         RoleFinder {
             topics,
-            claimed: BTreeMap::new(),
+            ..RoleFinder::default()
         }
     }
 
     /// The role of a newly seen channel (call once per channel). A TwistStamped channel has
     /// the GNSS role by schema only on a GNSS topic ([`is_gnss_topic`]).
     pub fn assign(&mut self, topic: &str, schema_name: &str) -> Option<Role> {
+        let by_schema = |r: Role| {
+            r.schemas().contains(&schema_name)
+                && (schema_name != schema::ROS_TWIST_STAMPED || is_gnss_topic(topic))
+                && (schema_name != schema::ROS_TF || topic.ends_with("tf_static"))
+        };
         let role = ROLES.into_iter().find(|&r| match self.topics.get(r) {
             Some(t) => t == topic,
-            None => {
-                r.schemas().contains(&schema_name)
-                    && (schema_name != schema::ROS_TWIST_STAMPED || is_gnss_topic(topic))
-                    && !self.claimed.contains_key(&r)
+            None => by_schema(r) && !self.claimed.contains_key(&r),
+        });
+        let Some(role) = role else {
+            if let Some(r) = ROLES
+                .into_iter()
+                .find(|&r| r.topics_key().is_some() && self.topics.get(r).is_none() && by_schema(r))
+            {
+                if let (None, Some(first)) = (&self.rival, self.claimed.get(&r)) {
+                    self.rival = Some(Rival {
+                        role: r,
+                        first: first.clone(),
+                        second: (topic.to_string(), schema_name.to_string()),
+                    });
+                }
             }
-        })?;
-        self.claimed.insert(role, topic.to_string());
+            return None;
+        };
+        self.claimed
+            .insert(role, (topic.to_string(), schema_name.to_string()));
+        self.topics_claimed.insert(role, topic.to_string());
         Some(role)
     }
 
     /// The topic that has each role.
     pub fn claimed(&self) -> &BTreeMap<Role, String> {
-        &self.claimed
+        &self.topics_claimed
+    }
+
+    /// The first channel seen that could have a role another channel already has.
+    pub fn rival(&self) -> Option<&Rival> {
+        self.rival.as_ref()
     }
 }
 
 impl Topics {
-    fn get(&self, role: Role) -> Option<&str> {
+    /// The topic configured for `role`, if any.
+    pub fn get(&self, role: Role) -> Option<&str> {
         match role {
             Role::Dg => self.dg.as_deref(),
             Role::Gnss => self.gnss.as_deref(),
             Role::Imu => self.imu.as_deref(),
             Role::Truth => self.truth.as_deref(),
-            Role::GnssFix | Role::Tf | Role::Attitude => None,
+            Role::GnssFix => self.gnss_fix.as_deref(),
+            Role::Tf | Role::Attitude => None,
         }
     }
 }

@@ -11,7 +11,7 @@ use crate::decode::{ChannelDecoder, Ros, RosVelocity};
 use crate::derive::VelocityFromFixes;
 use crate::samples::{AttitudeSample, Bad, GnssSample, Role, RoleFinder, Sample, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
-use crate::{ReadError, Result};
+use crate::{ReadError, Result, RoleProblem};
 
 /// Per-channel counts kept while streaming.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -227,6 +227,33 @@ impl SampleStream {
         }
         let schema_name = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
         let role = self.finder.assign(&ch.topic, schema_name);
+        if let Some(r) =
+            role.filter(|r| !schema_name.is_empty() && !r.schemas().contains(&schema_name))
+        {
+            return Err(ReadError::Roles {
+                path: self.path(),
+                problem: Box::new(RoleProblem::TopicSchema {
+                    key: r.topics_key().unwrap_or_default(),
+                    topic: ch.topic.clone(),
+                    schema: schema_name.to_string(),
+                    what: r.what(),
+                    expected: r.schemas().join(" or "),
+                }),
+            });
+        }
+        if let Some(r) = self.finder.rival() {
+            return Err(ReadError::Roles {
+                path: self.path(),
+                problem: Box::new(RoleProblem::Ambiguous {
+                    what: r.role.what(),
+                    first: r.first.0.clone(),
+                    first_schema: r.first.1.clone(),
+                    second: r.second.0.clone(),
+                    second_schema: r.second.1.clone(),
+                    key: r.role.topics_key().unwrap_or_default(),
+                }),
+            });
+        }
         let st = self.stats.entry(ch.topic.clone()).or_default();
         st.role = role;
         st.schema = schema_name.to_string();
