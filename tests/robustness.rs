@@ -675,3 +675,79 @@ fn a_second_channel_for_a_role_is_refused_unless_topics_names_it() {
     process(&log, &out, &[]);
     assert_eq!(assert_within_3_sigma_of(&clean, &out, 1900), 0.0);
 }
+
+/// `data` (a ROS 2 CDR message starting with a header) with its stamp moved by `secs`.
+fn restamped(data: &[u8], secs: i32) -> Vec<u8> {
+    let mut d = data.to_vec();
+    let sec = i32::from_le_bytes(d[4..8].try_into().unwrap());
+    d[4..8].copy_from_slice(&(sec + secs).to_le_bytes());
+    d
+}
+
+/// One record stamped 5 s in the future (IMU and GNSS velocity) is skipped alone and counted
+/// (before: it became its channel's reference, and the 500 IMU samples / 20 GNSS records after
+/// it were skipped as "backwards"); an IMU clock that steps back 1 s while its log times go on
+/// is an error naming the step (before: 100 samples were skipped and the rest of the IMU ran
+/// 1 s behind the GNSS, a 4.5° bias).
+#[test]
+fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let clean = dir.path().join("clean.out.mcap");
+    process(&drive, &clean, &[]);
+    let log = dir.path().join("glitch.mcap");
+    rewrite(&drive, &log, true, |topic, i, t, data| {
+        let glitch = matches!(
+            (topic, i),
+            ("/imu/data", 20_000) | ("/gnss/fix_velocity", 1000)
+        );
+        vec![(
+            t,
+            if glitch {
+                restamped(data, 5)
+            } else {
+                data.to_vec()
+            },
+        )]
+    });
+    let out = dir.path().join("glitch.out.mcap");
+    let r = process(&log, &out, &[]);
+    for topic in ["/imu/data", "/gnss/fix_velocity"] {
+        assert_eq!(
+            r["channels"][topic]["skipped"],
+            serde_json::json!({"timestamp out of line": 1}),
+            "{topic}: {}",
+            r["channels"][topic]
+        );
+    }
+    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 0.05);
+    // The IMU's clock steps back 1 s at its 30 000th sample and keeps that offset.
+    let log = dir.path().join("step.mcap");
+    rewrite(&drive, &log, true, |topic, i, t, data| {
+        let step = topic == "/imu/data" && i >= 30_000;
+        vec![(
+            t,
+            if step {
+                restamped(data, -1)
+            } else {
+                data.to_vec()
+            },
+        )]
+    });
+    let out = dir.path().join("step.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("step.mcap: topic /imu/data: the header stamps step back 1.000 s after t = ")
+            && err.contains("the sensor's clock was reset"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

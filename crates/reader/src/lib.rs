@@ -67,6 +67,20 @@ pub enum ReadError {
         /// What is wrong.
         problem: Box<RoleProblem>,
     },
+    /// A channel's stamps stepped back while its log times went on: its clock was reset.
+    #[error("{path}: topic {topic}: the header stamps step back {step_s:.3} s after t = {stamp_s:.3} s ({records} records in a row stamped before the last one used, while their log times go on): the sensor's clock was reset; split the log there, or re-stamp the records after it")]
+    ClockStep {
+        /// The file.
+        path: PathBuf,
+        /// The channel's topic.
+        topic: String,
+        /// How far back, s.
+        step_s: f64,
+        /// The last stamp used before the step, s.
+        stamp_s: f64,
+        /// The records in a row before it.
+        records: usize,
+    },
     /// A record that could not be used (only an error in strict mode).
     #[error("{path}: topic {topic}, message at log time {log_time_ns} ns: {reason}")]
     BadRecord {

@@ -89,6 +89,17 @@ pub struct SampleStream {
     /// A queued GNSS velocity has no fix at its stamp yet.
     awaiting_fix: bool,
     frames: Frames,
+    /// Per role, a sample that jumped ahead of its channel and of every other one, held until
+    /// it is known whether its time was real ([`SampleStream::hold_or_queue`]).
+    held: BTreeMap<Role, Held>,
+    /// Per role, the typical interval between its records, ns (a running mean of those not
+    /// much longer than it).
+    interval_ns: BTreeMap<Role, i64>,
+    /// Per role, the log time of its last record used, ns.
+    last_log_ns: BTreeMap<Role, u64>,
+    /// Per role, the records in a row stamped before its last one used, and the first one's
+    /// stamp, ns.
+    backwards: BTreeMap<Role, (usize, i64)>,
     /// When GNSS velocities are derived from the fixes.
     derive: Derive,
     velocity_from_fixes: VelocityFromFixes,
@@ -106,6 +117,27 @@ pub struct Frames {
     /// Counts the changes: a reader that has seen this version has seen everything above.
     pub version: u64,
 }
+
+/// A sample held by [`SampleStream::hold_or_queue`].
+#[derive(Clone, Debug)]
+struct Held {
+    sample: Sample,
+    orientation: Option<AttitudeSample>,
+    topic: String,
+    log_time_ns: u64,
+    /// How far it is ahead of its channel's previous record, ns.
+    jump_ns: i64,
+}
+
+/// A record is held when it is ahead of its channel's previous record and of every channel's
+/// newest by more than this many typical intervals of its channel ...
+const HOLD_INTERVALS: i64 = 4;
+/// ... and by more than this, ns.
+const HOLD_MIN_NS: i64 = 50_000_000;
+
+/// This many records of a channel in a row stamped before its last one used, while their log
+/// times go on past that one's, are a clock that stepped back (an error, not skipped records).
+const CLOCK_STEP_RECORDS: usize = 10;
 
 /// When [`SampleStream`] derives GNSS velocities from fixes ([`crate::derive`]): decided by
 /// the file's summary when it has one (no GNSS velocity channel with messages: derive), else
@@ -179,6 +211,10 @@ impl SampleStream {
             last_fix: None,
             awaiting_fix: false,
             frames: Frames::default(),
+            held: BTreeMap::new(),
+            interval_ns: BTreeMap::new(),
+            last_log_ns: BTreeMap::new(),
+            backwards: BTreeMap::new(),
             derive,
             velocity_from_fixes: VelocityFromFixes::default(),
             done: false,
@@ -276,24 +312,164 @@ impl SampleStream {
     }
 
     fn skip(&mut self, m: &RawMessage, bad: Bad) -> Result<()> {
+        self.skip_at(&m.channel.topic, m.log_time_ns, bad)
+    }
+
+    /// Skips the message of `topic` at `log_time_ns` (an error in strict mode).
+    fn skip_at(&mut self, topic: &str, log_time_ns: u64, bad: Bad) -> Result<()> {
         let reason = bad.to_string();
         if self.options.strict {
             return Err(ReadError::BadRecord {
                 path: self.path(),
-                topic: m.channel.topic.clone(),
-                log_time_ns: m.log_time_ns,
+                topic: topic.to_string(),
+                log_time_ns,
                 reason,
             });
         }
-        let st = self.stats.entry(m.channel.topic.clone()).or_default();
+        let st = self.stats.entry(topic.to_string()).or_default();
         // Count by kind, keep the detail in the log.
         *st.skipped.entry(bad.kind.to_string()).or_default() += 1;
         self.skipped_log.push(Skipped {
-            topic: m.channel.topic.clone(),
-            log_time_ns: m.log_time_ns,
+            topic: topic.to_string(),
+            log_time_ns,
             reason,
         });
         Ok(())
+    }
+
+    /// The held sample of `role` (if any) against this record's time `t`: when `t` is back
+    /// on the channel's timeline (after its previous record, before the held one), the held
+    /// record was out of line and is skipped alone; when `t` is at or past it, its time was
+    /// real and it is queued; a `t` before the channel's previous record leaves it held.
+    fn settle_held(&mut self, role: Role, t: i64) -> Result<()> {
+        let Some(h) = self.held.remove(&role) else {
+            return Ok(());
+        };
+        let h_ns = h.sample.time_ns();
+        let last = self.last_per_role.get(&role).copied().unwrap_or(i64::MIN);
+        if t <= last {
+            self.held.insert(role, h);
+            Ok(())
+        } else if t < h_ns {
+            self.skip_at(
+                &h.topic,
+                h.log_time_ns,
+                Bad::new(
+                    "timestamp out of line",
+                    format!(
+                        "{h_ns} ns is {:.3} s ahead of its channel's records before and after it",
+                        h.jump_ns as f64 * 1e-9
+                    ),
+                ),
+            )
+        } else {
+            self.release(role, h);
+            Ok(())
+        }
+    }
+
+    /// A record of `role` stamped `t`, before the channel's last one used: after
+    /// [`CLOCK_STEP_RECORDS`] such records in a row whose log times go on past that one's, the
+    /// sensor's clock has stepped back — an error naming the step (skipping on would lose the
+    /// records until the clock catches up, and put the rest of the channel off in time).
+    fn clock_step(&mut self, role: Role, t: i64, m: &RawMessage) -> Result<()> {
+        let Some(&last) = self.last_per_role.get(&role) else {
+            return Ok(());
+        };
+        if t >= last || !matches!(role, Role::Dg | Role::Gnss | Role::Imu) {
+            return Ok(());
+        }
+        let (run, first_ns) = self.backwards.entry(role).or_insert((0, t));
+        *run += 1;
+        // The first record after the step would have come one interval after the last one.
+        let interval = self.interval_ns.get(&role).copied().unwrap_or(0);
+        let (run, step_ns) = (*run, last + interval - *first_ns);
+        let logged_on = self
+            .last_log_ns
+            .get(&role)
+            .is_some_and(|&l| m.log_time_ns > l);
+        if run >= CLOCK_STEP_RECORDS && logged_on {
+            return Err(ReadError::ClockStep {
+                path: self.path(),
+                topic: m.channel.topic.clone(),
+                step_s: step_ns as f64 * 1e-9,
+                stamp_s: last as f64 * 1e-9,
+                records: run,
+            });
+        }
+        Ok(())
+    }
+
+    /// Queues a held sample whose time turned out real.
+    fn release(&mut self, role: Role, h: Held) {
+        self.last_log_ns.insert(role, h.log_time_ns);
+        self.count_used(&h.topic);
+        self.queue(role, h.sample);
+        if let Some(a) = h.orientation {
+            self.queue_imu_orientation(&h.topic, a);
+        }
+    }
+
+    /// Releases the held samples that another channel's records have now reached (or all, at
+    /// the end of the file).
+    fn release_reached(&mut self, all: bool) {
+        let reached: Vec<Role> = self
+            .held
+            .iter()
+            .filter(|(_, h)| all || h.sample.time_ns() <= self.newest_ns)
+            .map(|(&r, _)| r)
+            .collect();
+        for r in reached {
+            if let Some(h) = self.held.remove(&r) {
+                self.release(r, h);
+            }
+        }
+    }
+
+    /// Queues `sample` (of `role`, from message `m`), or holds it: a DG, GNSS or IMU record
+    /// ahead of its channel's previous record and of every channel's newest by more than
+    /// [`HOLD_INTERVALS`] of its channel's intervals (and [`HOLD_MIN_NS`]) is either a clock
+    /// glitch (a future stamp: the next record goes back to the old timeline) or real time
+    /// (the next record, or another channel's, reaches it). Taken as it came, a glitch would
+    /// make every later record of its channel "backwards" until its time.
+    fn hold_or_queue(
+        &mut self,
+        role: Role,
+        sample: Sample,
+        orientation: Option<AttitudeSample>,
+        m: &RawMessage,
+    ) {
+        let t = sample.time_ns();
+        let previous = self.last_per_role.get(&role).copied();
+        if let (true, Some(last)) = (matches!(role, Role::Dg | Role::Gnss | Role::Imu), previous) {
+            let jump = t - last;
+            let interval = self.interval_ns.get(&role).copied();
+            let bound = interval.map_or(i64::MAX, |i| (HOLD_INTERVALS * i).max(HOLD_MIN_NS));
+            if jump > bound && t.saturating_sub(self.newest_ns) > bound {
+                self.held.insert(
+                    role,
+                    Held {
+                        sample,
+                        orientation,
+                        topic: m.channel.topic.clone(),
+                        log_time_ns: m.log_time_ns,
+                        jump_ns: jump,
+                    },
+                );
+                return;
+            }
+            if jump <= bound {
+                let i = self.interval_ns.entry(role).or_insert(jump);
+                *i += (jump - *i) / 16;
+            }
+        }
+        self.last_log_ns.insert(role, m.log_time_ns);
+        self.count_used(&m.channel.topic);
+        self.queue(role, sample);
+        if let Some(a) = orientation {
+            self.queue_imu_orientation(&m.channel.topic, a);
+        }
+        self.release_reached(false);
     }
 
     /// Reads the next raw message, decoding it if it has a role. Returns the raw message so
@@ -316,6 +492,7 @@ impl SampleStream {
         }
         let m = match self.source.next_item() {
             None => {
+                self.release_reached(true);
                 self.done = true;
                 return None;
             }
@@ -414,14 +591,13 @@ impl SampleStream {
             Err(reason) => return self.skip(m, reason),
         };
         let sample = self.with_time_offset(sample);
+        self.settle_held(role, sample.time_ns())?;
         if let Some(bad) = self.order_problem(role, sample.time_ns()) {
+            self.clock_step(role, sample.time_ns(), m)?;
             return self.skip(m, bad);
         }
-        self.count_used(&m.channel.topic);
-        self.queue(role, sample);
-        if let Some(a) = orientation {
-            self.queue_imu_orientation(&m.channel.topic, a);
-        }
+        self.backwards.remove(&role);
+        self.hold_or_queue(role, sample, orientation, m);
         Ok(())
     }
 
