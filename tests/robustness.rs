@@ -751,3 +751,116 @@ fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
     );
     assert!(!out.exists());
 }
+
+/// A NavSatFix as the drive's: `f` re-encoded with `status` at (`lat`, `lon`).
+fn nav_sat_fix(f: &dgkf_reader::cdr::RosFix, status: i8, lat: f64, lon: f64) -> Vec<u8> {
+    let mut w = dgkf_writer::CdrWriter::default();
+    w.header(f.stamp_ns, "gnss")
+        .u8(status as u8)
+        .u16(1)
+        .f64(lat)
+        .f64(lon)
+        .f64(f.altitude_m);
+    for v in f.position_covariance {
+        w.f64(v);
+    }
+    w.u8(f.position_covariance_type);
+    w.finish()
+}
+
+/// The real drive with its GNSS edited: `edit(index, fix)` gives a fix's (status, lat, lon),
+/// `zero(index)` whether the velocity record of that index reads 0 (as receivers publish
+/// during no-fix).
+fn drive_with_fixes(
+    dir: &Path,
+    name: &str,
+    edit: impl Fn(usize, &dgkf_reader::cdr::RosFix) -> (i8, f64, f64),
+    zero: impl Fn(usize) -> bool,
+) -> PathBuf {
+    let out = dir.join(format!("{name}.mcap"));
+    rewrite(
+        &shared().join("data/drive_0708.mcap"),
+        &out,
+        true,
+        |topic, i, t, data| {
+            let data = match topic {
+                "/gnss/fix" => {
+                    let f = dgkf_reader::cdr::nav_sat_fix(data).unwrap();
+                    let (status, lat, lon) = edit(i, &f);
+                    nav_sat_fix(&f, status, lat, lon)
+                }
+                "/gnss/fix_velocity" if zero(i) => {
+                    let v = dgkf_reader::cdr::twist_with_covariance_stamped(data).unwrap();
+                    let mut w = dgkf_writer::CdrWriter::default();
+                    w.header(v.stamp_ns, "gnss");
+                    for x in [0.0; 6].iter().chain(&v.covariance) {
+                        w.f64(*x);
+                    }
+                    w.finish()
+                }
+                _ => data.to_vec(),
+            };
+            vec![(t, data)]
+        },
+    );
+    out
+}
+
+/// GNSS sanity: fixes at (0, 0), at longitude +400 or 1 km from their neighbours are skipped
+/// and counted, and so are the zero velocities a receiver publishes while it says "no fix"
+/// (before: all used, a (0, 0) fix giving the next velocities latitude 0); the headings stay
+/// within 3σ + 0.5° of the clean run's. A log whose fixes all say "no fix" ends with the counts
+/// of what was skipped and why (before: "the GNSS speed never exceeded 5 m/s").
+#[test]
+fn gnss_records_no_receiver_would_mean_are_skipped_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let clean = dir.path().join("clean.out.mcap");
+    process(&drive, &clean, &[]);
+    // 40 fixes (10 s) of "no fix" at +75 s while moving, with zero velocities; then bad places.
+    let lost = 1300..1340;
+    let log = drive_with_fixes(
+        dir.path(),
+        "gnss-faults",
+        |i, f| match i {
+            _ if lost.contains(&i) => (-1, f.latitude_deg, f.longitude_deg),
+            500 => (2, 0.0, 0.0),
+            600 => (2, f.latitude_deg, 400.0),
+            700 => (2, f.latitude_deg + 0.01, f.longitude_deg),
+            _ => (f.status, f.latitude_deg, f.longitude_deg),
+        },
+        |i| lost.contains(&i),
+    );
+    let out = dir.path().join("gnss-faults.out.mcap");
+    let r = process(&log, &out, &[]);
+    let skipped = |topic: &str| r["channels"][topic]["skipped"].clone();
+    assert_eq!(
+        skipped("/gnss/fix"),
+        serde_json::json!({"no fix": 41, "out of range": 1, "position jump": 1}),
+        "{r}"
+    );
+    let no_fix = skipped("/gnss/fix_velocity")["no fix"].as_u64().unwrap();
+    assert!((39..=41).contains(&no_fix), "{no_fix}");
+    assert_within_3_sigma_of(&clean, &out, 1800);
+    // Every fix "no fix".
+    let log = drive_with_fixes(
+        dir.path(),
+        "no-fix",
+        |_, f| (-1, f.latitude_deg, f.longitude_deg),
+        |_| false,
+    );
+    let out = dir.path().join("no-fix.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("records skipped: /gnss/fix: 2197 no fix; /gnss/fix_velocity: 2197 no fix"),
+        "{err}"
+    );
+}

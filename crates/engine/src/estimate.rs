@@ -280,9 +280,12 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         let (Some((first_ns, last_ns)), Some(last), Some(worst)) =
             (self.span_ns, self.last, self.observability.worst.take())
         else {
+            let mut reason =
+                no_epochs_reason(&self.gnss, self.settings, &counts, epochs.closed_loop());
+            reason.push_str(&skipped_by_reason(stream));
             return Err(ProcessError::NoEpochs {
                 path: self.path.to_path_buf(),
-                reason: no_epochs_reason(&self.gnss, self.settings, &counts, epochs.closed_loop()),
+                reason,
             });
         };
         let accepted = self.gnss.epochs - self.gnss.rejected;
@@ -512,6 +515,29 @@ fn no_epochs_reason(
             gnss.dropped_in_dg_gap,
             ns_to_s(MAX_DG_GAP_NS)
         )
+    }
+}
+
+/// The records skipped, by topic and reason (`"; records skipped: /t: 3 no fix, …"`; empty
+/// when none were): what an empty result's reason may lie in.
+fn skipped_by_reason(stream: &SampleStream) -> String {
+    let per_topic: Vec<String> = stream
+        .stats()
+        .iter()
+        .filter(|(_, st)| !st.skipped.is_empty())
+        .map(|(topic, st)| {
+            let reasons: Vec<String> = st
+                .skipped
+                .iter()
+                .map(|(reason, n)| format!("{n} {reason}"))
+                .collect();
+            format!("{topic}: {}", reasons.join(", "))
+        })
+        .collect();
+    if per_topic.is_empty() {
+        String::new()
+    } else {
+        format!("; records skipped: {}", per_topic.join("; "))
     }
 }
 

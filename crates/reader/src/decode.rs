@@ -204,21 +204,35 @@ impl RosVelocity {
     }
 }
 
-/// A ROS GNSS fix: one with a fix (status not negative) and a possible latitude.
+/// A ROS GNSS fix: one with a fix (status not negative) at a position in range (latitude
+/// within ±90°, longitude within ±180°, as `sensor_msgs/NavSatFix` defines them) that is not
+/// exactly (0, 0), the placeholder receivers and drivers publish before a fix.
 fn ros_fix(data: &[u8]) -> std::result::Result<Ros, Bad> {
     let f = cdr::nav_sat_fix(data).map_err(cdr_bad)?;
     finite(&[f.latitude_deg, f.longitude_deg, f.altitude_m])?;
     if f.status < 0 {
-        return Err(Bad::new("no fix", format!("NavSatFix status {}", f.status)));
+        return Err(Bad::new(NO_FIX, format!("NavSatFix status {}", f.status)));
     }
-    if f.latitude_deg.abs() > 90.0 {
+    if f.latitude_deg.abs() > 90.0 || f.longitude_deg.abs() > 180.0 {
         return Err(Bad::new(
             "out of range",
-            format!("latitude {} deg", f.latitude_deg),
+            format!(
+                "latitude {} deg, longitude {} deg",
+                f.latitude_deg, f.longitude_deg
+            ),
+        ));
+    }
+    if f.latitude_deg == 0.0 && f.longitude_deg == 0.0 {
+        return Err(Bad::new(
+            NO_FIX,
+            "NavSatFix at latitude 0, longitude 0 (a placeholder, not a position)",
         ));
     }
     Ok(Ros::Fix(f))
 }
+
+/// The skip reason of a NavSatFix without a fix, and of the GNSS velocities recorded then.
+pub const NO_FIX: &str = "no fix";
 
 /// A ROS IMU sample.
 fn ros_imu(data: &[u8]) -> std::result::Result<Ros, Bad> {

@@ -7,11 +7,13 @@ use std::path::PathBuf;
 
 use std::sync::Arc;
 
+use crate::decode::MAX_SPEED_MPS;
 use crate::decode::{ChannelDecoder, Ros, RosVelocity};
 use crate::derive::VelocityFromFixes;
 use crate::samples::{AttitudeSample, Bad, GnssSample, Role, RoleFinder, Sample, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result, RoleProblem};
+use dgkf_core::earth::Wgs84;
 
 /// Per-channel counts kept while streaming.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -86,6 +88,10 @@ pub struct SampleStream {
     last_per_role: BTreeMap<Role, i64>,
     skipped_log: Vec<Skipped>,
     last_fix: Option<crate::cdr::RosFix>,
+    /// The latest NavSatFix said "no fix": the GNSS velocities recorded now are not used.
+    fix_lost: bool,
+    /// NavSatFix records in a row that jumped from the last fix used (and the first of them).
+    jumps: (usize, Option<crate::cdr::RosFix>),
     /// A queued GNSS velocity has no fix at its stamp yet.
     awaiting_fix: bool,
     frames: Frames,
@@ -134,6 +140,11 @@ struct Held {
 const HOLD_INTERVALS: i64 = 4;
 /// ... and by more than this, ns.
 const HOLD_MIN_NS: i64 = 50_000_000;
+
+/// Fixes in a row that jump from the last fix used before they are taken as the new place.
+const JUMP_FIXES: usize = 5;
+/// Receiver noise allowed on top of the distance a vehicle covers between two fixes, m.
+const JUMP_SLACK_M: f64 = 100.0;
 
 /// This many records of a channel in a row stamped before its last one used, while their log
 /// times go on past that one's, are a clock that stepped back (an error, not skipped records).
@@ -209,6 +220,8 @@ impl SampleStream {
             last_per_role: BTreeMap::new(),
             skipped_log: Vec::new(),
             last_fix: None,
+            fix_lost: false,
+            jumps: (0, None),
             awaiting_fix: false,
             frames: Frames::default(),
             held: BTreeMap::new(),
@@ -557,6 +570,15 @@ impl SampleStream {
                 }
                 Sample::Imu(s)
             }
+            Ok(Ros::Velocity(_)) if self.fix_lost => {
+                return self.skip(
+                    m,
+                    Bad::new(
+                        crate::decode::NO_FIX,
+                        "GNSS velocity while the latest NavSatFix says the receiver has no fix",
+                    ),
+                )
+            }
             Ok(Ros::Velocity(g)) => match self.positioned(g) {
                 Some(g) => Sample::Gnss(g),
                 None => {
@@ -570,6 +592,10 @@ impl SampleStream {
                 }
             },
             Ok(Ros::Fix(f)) => {
+                self.fix_lost = false;
+                if let Some(bad) = self.position_jump(&f) {
+                    return self.skip(m, bad);
+                }
                 self.count_used(&m.channel.topic);
                 if self.awaiting_fix {
                     self.attach_late_fix(&f);
@@ -588,7 +614,12 @@ impl SampleStream {
                 self.frames.version += 1;
                 return Ok(());
             }
-            Err(reason) => return self.skip(m, reason),
+            Err(reason) => {
+                if role == Role::GnssFix && reason.kind == crate::decode::NO_FIX {
+                    self.fix_lost = true;
+                }
+                return self.skip(m, reason);
+            }
         };
         let sample = self.with_time_offset(sample);
         self.settle_held(role, sample.time_ns())?;
@@ -648,6 +679,48 @@ impl SampleStream {
             .derived_velocities += 1;
         self.queue(Role::Gnss, sample);
         Ok(())
+    }
+
+    /// Why fix `f` is not used: it is farther from the last fix used than any vehicle gets
+    /// in the time between them ([`crate::MAX_SPEED_MPS`] and 100 m for the receivers'
+    /// noise). After [`JUMP_FIXES`] such fixes in a row, the first of them within reach of
+    /// the others, the vehicle is there (a log that starts with a bad fix, or one spliced)
+    /// and the fixes are used from it on.
+    fn position_jump(&mut self, f: &crate::cdr::RosFix) -> Option<Bad> {
+        let reach = |a: &crate::cdr::RosFix, b: &crate::cdr::RosFix| {
+            let dt = ((b.stamp_ns - a.stamp_ns) as f64 * 1e-9).abs();
+            let (r_n, r_e) = Wgs84::default().radii_m(a.latitude_deg.to_radians());
+            let dn = (b.latitude_deg - a.latitude_deg).to_radians() * r_n;
+            let dlon = (b.longitude_deg - a.longitude_deg + 540.0).rem_euclid(360.0) - 180.0;
+            let de = dlon.to_radians() * r_e * a.latitude_deg.to_radians().cos();
+            let distance = dn.hypot(de);
+            (distance, MAX_SPEED_MPS * dt + JUMP_SLACK_M)
+        };
+        let last = self.last_fix.as_ref()?;
+        let (distance, bound) = reach(last, f);
+        if distance <= bound {
+            self.jumps = (0, None);
+            return None;
+        }
+        let (n, first) = &mut self.jumps;
+        let together = first.as_ref().is_none_or(|p| {
+            let (d, b) = reach(p, f);
+            d <= b
+        });
+        *n = if together { *n + 1 } else { 1 };
+        if *n == 1 {
+            *first = Some(f.clone());
+        }
+        if *n >= JUMP_FIXES {
+            self.jumps = (0, None);
+            return None;
+        }
+        Some(Bad::new(
+            "position jump",
+            format!(
+                "NavSatFix {distance:.0} m from the previous fix used, more than a vehicle covers in the time between ({bound:.0} m)"
+            ),
+        ))
     }
 
     /// A ROS GNSS velocity with the latest fix's position (None before the first fix).
