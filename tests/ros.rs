@@ -235,3 +235,175 @@ fn real_drive_mounting_levelling_and_raw_heading_drift() {
         "heading drift {drift_deg_h} deg/h, z rate {z_rate_deg_h} deg/h"
     );
 }
+
+/// Every message of a ROS 1 MCAP written by an independent writer (`rosbags`, via
+/// tests/data/make_ros1.py) decodes to the same sample as its ROS 2 original: Imu, NavSatFix,
+/// TwistWithCovarianceStamped, TwistStamped and TFMessage, from `ros1` messages with
+/// `ros1msg` schemas named `pkg/Type` (before: not read at all).
+#[test]
+fn a_ros1_mcap_decodes_as_its_ros2_original() {
+    use dgkf_reader::decode::ChannelDecoder;
+    use dgkf_reader::samples::{ros2_schema_name, ROLES};
+    let read = |name: &str| std::fs::read(root().join("tests/data").join(name)).unwrap();
+    let (ros1, ros2) = (read("ros1_pair.ros1.mcap"), read("ros1_pair.ros2.mcap"));
+    let decode = |m: &mcap::Message| {
+        let schema = m.channel.schema.as_deref().unwrap();
+        let name = ros2_schema_name(&schema.name);
+        let role = ROLES
+            .into_iter()
+            .find(|r| r.schemas().contains(&&*name))
+            .unwrap_or_else(|| panic!("{name}"));
+        let decoder = ChannelDecoder::for_schema(Some(schema)).unwrap();
+        decoder
+            .decode(role, &m.channel.message_encoding, &m.data)
+            .unwrap()
+    };
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    let ros2_messages = mcap::MessageStream::new(&ros2).unwrap();
+    for (a, b) in mcap::MessageStream::new(&ros1).unwrap().zip(ros2_messages) {
+        let (a, b) = (a.unwrap(), b.unwrap());
+        assert_eq!(a.channel.topic, b.channel.topic);
+        assert_eq!(
+            (
+                a.channel.message_encoding.as_str(),
+                b.channel.message_encoding.as_str()
+            ),
+            ("ros1", "cdr")
+        );
+        assert_eq!(
+            decode(&a),
+            decode(&b),
+            "{} at {}",
+            a.channel.topic,
+            a.log_time
+        );
+        *counts.entry(a.channel.topic.clone()).or_default() += 1;
+    }
+    assert_eq!(
+        counts,
+        BTreeMap::from([
+            ("/gnss/fix".to_string(), 13),
+            ("/gnss/fix_velocity".to_string(), 13),
+            ("/gps/vel".to_string(), 13),
+            ("/imu/data".to_string(), 301),
+            ("/tf_static".to_string(), 1),
+        ])
+    );
+}
+
+/// ROS 1 serialisation of the drive's message types (little-endian, packed, strings without
+/// the NUL, a header with `seq` and an unsigned time), from their decoded ROS 2 fields.
+struct Ros1(Vec<u8>);
+
+impl Ros1 {
+    fn u32(&mut self, v: u32) -> &mut Self {
+        self.0.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    fn f64s(&mut self, v: &[f64]) -> &mut Self {
+        for x in v {
+            self.0.extend_from_slice(&x.to_le_bytes());
+        }
+        self
+    }
+    fn string(&mut self, s: &str) -> &mut Self {
+        self.u32(s.len() as u32);
+        self.0.extend_from_slice(s.as_bytes());
+        self
+    }
+    fn header(&mut self, stamp_ns: i64, frame: &str) -> &mut Self {
+        self.u32(0)
+            .u32((stamp_ns / 1_000_000_000) as u32)
+            .u32((stamp_ns % 1_000_000_000) as u32)
+            .string(frame)
+    }
+}
+
+/// The message `data` of ROS 2 type `schema`, re-encoded for ROS 1.
+fn to_ros1(schema: &str, data: &[u8]) -> Vec<u8> {
+    use dgkf_reader::cdr;
+    let mut w = Ros1(Vec::new());
+    match schema {
+        "sensor_msgs/msg/Imu" => {
+            let m = cdr::imu(data).unwrap();
+            w.header(m.stamp_ns, &m.frame_id)
+                .f64s(&m.orientation_xyzw)
+                .f64s(&m.orientation_covariance)
+                .f64s(&m.angular_velocity)
+                .f64s(&[0.0; 9])
+                .f64s(&m.linear_acceleration)
+                .f64s(&[0.0; 9]);
+        }
+        "sensor_msgs/msg/NavSatFix" => {
+            let f = cdr::nav_sat_fix(data).unwrap();
+            w.header(f.stamp_ns, "gnss");
+            w.0.push(f.status as u8);
+            w.0.extend_from_slice(&1u16.to_le_bytes());
+            w.f64s(&[f.latitude_deg, f.longitude_deg, f.altitude_m])
+                .f64s(&f.position_covariance);
+            w.0.push(f.position_covariance_type);
+        }
+        "geometry_msgs/msg/TwistWithCovarianceStamped" => {
+            let t = cdr::twist_with_covariance_stamped(data).unwrap();
+            w.header(t.stamp_ns, "gnss")
+                .f64s(&t.linear)
+                .f64s(&[0.0; 3])
+                .f64s(&t.covariance);
+        }
+        "tf2_msgs/msg/TFMessage" => {
+            let tfs = cdr::tf_message(data).unwrap();
+            w.u32(tfs.len() as u32);
+            for t in tfs {
+                w.header(0, &t.frame_id)
+                    .string(&t.child_frame_id)
+                    .f64s(&t.translation)
+                    .f64s(&t.rotation);
+            }
+        }
+        other => panic!("{other}"),
+    }
+    w.0
+}
+
+/// The real drive as a ROS 1 MCAP gives the same headings as the ROS 2 one (the bar
+/// is 0.01°; they are equal). `scripts/ros1_from_ros2.py` makes the same file with `rosbags`
+/// (docs/usage.md, "ROS 1 MCAPs").
+#[test]
+fn the_real_drive_as_ros1_gives_the_ros2_headings() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let ros1 = dir.path().join("drive_ros1.mcap");
+    let buf = std::fs::read(&drive).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(&ros1).unwrap(),
+        ))
+        .unwrap();
+    let mut ids: BTreeMap<String, u16> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_deref().unwrap().name.clone();
+        let id = *ids.entry(m.channel.topic.clone()).or_insert_with(|| {
+            let sid = w
+                .add_schema(&schema.replace("/msg/", "/"), "ros1msg", b"")
+                .unwrap();
+            w.add_channel(sid, &m.channel.topic, "ros1", &BTreeMap::new())
+                .unwrap()
+        });
+        put(&mut w, id, 0, m.log_time, &to_ros1(&schema, &m.data));
+    }
+    w.finish().unwrap();
+    let (a, b) = (
+        dir.path().join("ros1.out.mcap"),
+        dir.path().join("ros2.out.mcap"),
+    );
+    process(&ros1, &a, &["--smooth"]);
+    process(&drive, &b, &["--smooth"]);
+    for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
+        let (ha, hb) = (heading_track(&a, topic), heading_track(&b, topic));
+        assert_eq!(ha.len(), hb.len());
+        assert!(ha.len() > 2000, "{}", ha.len());
+        assert_eq!(ha, hb, "{topic}");
+    }
+}

@@ -4,6 +4,11 @@
 //! Layout: a 4-byte encapsulation header (`00 01` little-endian, `00 00` big-endian, then two
 //! option bytes), then the fields, each aligned to its own size relative to the end of the
 //! header. Strings are a u32 length (including the terminating NUL) and the bytes.
+//!
+//! The same types in ROS 1's serialisation ([`Wire::Ros1`], message encoding `ros1`) have the
+//! same fields in the same order, little-endian and packed: no encapsulation header, no
+//! alignment, strings without the NUL, and a header that starts with a `uint32 seq` and has
+//! an unsigned `time` (u32 seconds, u32 nanoseconds).
 
 use dgkf_core::units::NS_PER_S;
 
@@ -60,11 +65,46 @@ impl std::fmt::Display for CdrError {
     }
 }
 
-/// A bounds-checked CDR reader.
+/// How a message's bytes are laid out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wire {
+    /// ROS 2 CDR (message encoding `cdr`).
+    Cdr,
+    /// ROS 1 serialisation (message encoding `ros1`).
+    Ros1,
+}
+
+impl Wire {
+    /// The wire of a message encoding dgkf reads ROS messages in (`cdr` or `ros1`).
+    pub fn of_encoding(encoding: &str) -> Option<Wire> {
+        match encoding {
+            "cdr" => Some(Wire::Cdr),
+            "ros1" => Some(Wire::Ros1),
+            _ => None,
+        }
+    }
+
+    /// A reader of `data`.
+    pub fn reader(self, data: &[u8]) -> Result<Cdr<'_>, CdrError> {
+        match self {
+            Wire::Cdr => Cdr::new(data),
+            Wire::Ros1 => Ok(Cdr {
+                data,
+                pos: 0,
+                little: true,
+                ros1: true,
+            }),
+        }
+    }
+}
+
+/// A bounds-checked CDR (or ROS 1) reader.
 pub struct Cdr<'a> {
     data: &'a [u8],
     pos: usize,
     little: bool,
+    /// ROS 1: packed, and its header.
+    ros1: bool,
 }
 
 impl<'a> Cdr<'a> {
@@ -85,11 +125,16 @@ impl<'a> Cdr<'a> {
             data: &data[4..],
             pos: 0,
             little,
+            ros1: false,
         })
     }
 
     fn take<const K: usize>(&mut self) -> Result<[u8; K], CdrError> {
-        let start = self.pos.next_multiple_of(K.max(1));
+        let start = if self.ros1 {
+            self.pos
+        } else {
+            self.pos.next_multiple_of(K.max(1))
+        };
         let end = start + K;
         let bytes = self.data.get(start..end).ok_or(CdrError::Truncated {
             needed: end + 4,
@@ -174,7 +219,12 @@ impl<'a> Cdr<'a> {
     }
     /// `std_msgs/Header`: stamp (ns) and frame id.
     pub fn header(&mut self) -> Result<(i64, String), CdrError> {
-        let sec = self.i32()? as i64;
+        let sec = if self.ros1 {
+            let _seq = self.u32()?;
+            i64::from(self.u32()?)
+        } else {
+            i64::from(self.i32()?)
+        };
         let nsec = self.u32()?;
         if i64::from(nsec) >= NS_PER_S {
             return Err(CdrError::BadNanosec(nsec));
@@ -203,7 +253,12 @@ pub struct RosImu {
 
 /// Decodes `sensor_msgs/msg/Imu`.
 pub fn imu(data: &[u8]) -> Result<RosImu, CdrError> {
-    let mut c = Cdr::new(data)?;
+    imu_in(Wire::Cdr, data)
+}
+
+/// As [`imu`], in `wire`.
+pub fn imu_in(wire: Wire, data: &[u8]) -> Result<RosImu, CdrError> {
+    let mut c = wire.reader(data)?;
     let (stamp_ns, frame_id) = c.header()?;
     let orientation_xyzw = c.f64s::<4>()?;
     let orientation_covariance = c.f64s::<9>()?;
@@ -264,7 +319,12 @@ impl RosFix {
 
 /// Decodes `sensor_msgs/msg/NavSatFix`.
 pub fn nav_sat_fix(data: &[u8]) -> Result<RosFix, CdrError> {
-    let mut c = Cdr::new(data)?;
+    nav_sat_fix_in(Wire::Cdr, data)
+}
+
+/// As [`nav_sat_fix`], in `wire`.
+pub fn nav_sat_fix_in(wire: Wire, data: &[u8]) -> Result<RosFix, CdrError> {
+    let mut c = wire.reader(data)?;
     let (stamp_ns, _) = c.header()?;
     let status = c.i8()?;
     let _service = c.u16()?;
@@ -297,7 +357,12 @@ pub struct RosTwist {
 
 /// Decodes `geometry_msgs/msg/TwistWithCovarianceStamped`.
 pub fn twist_with_covariance_stamped(data: &[u8]) -> Result<RosTwist, CdrError> {
-    let mut c = Cdr::new(data)?;
+    twist_with_covariance_stamped_in(Wire::Cdr, data)
+}
+
+/// As [`twist_with_covariance_stamped`], in `wire`.
+pub fn twist_with_covariance_stamped_in(wire: Wire, data: &[u8]) -> Result<RosTwist, CdrError> {
+    let mut c = wire.reader(data)?;
     let (stamp_ns, _) = c.header()?;
     let linear = c.f64s::<3>()?;
     let _angular = c.f64s::<3>()?;
@@ -312,7 +377,12 @@ pub fn twist_with_covariance_stamped(data: &[u8]) -> Result<RosTwist, CdrError> 
 /// Decodes `geometry_msgs/msg/TwistStamped` (mavros' GNSS velocity, ENU): a twist without a
 /// covariance, so the covariance is all zero (unknown).
 pub fn twist_stamped(data: &[u8]) -> Result<RosTwist, CdrError> {
-    let mut c = Cdr::new(data)?;
+    twist_stamped_in(Wire::Cdr, data)
+}
+
+/// As [`twist_stamped`], in `wire`.
+pub fn twist_stamped_in(wire: Wire, data: &[u8]) -> Result<RosTwist, CdrError> {
+    let mut c = wire.reader(data)?;
     let (stamp_ns, _) = c.header()?;
     let linear = c.f64s::<3>()?;
     let _angular = c.f64s::<3>()?;
@@ -338,7 +408,12 @@ pub struct RosTransform {
 
 /// Decodes `tf2_msgs/msg/TFMessage`.
 pub fn tf_message(data: &[u8]) -> Result<Vec<RosTransform>, CdrError> {
-    let mut c = Cdr::new(data)?;
+    tf_message_in(Wire::Cdr, data)
+}
+
+/// As [`tf_message`], in `wire`.
+pub fn tf_message_in(wire: Wire, data: &[u8]) -> Result<Vec<RosTransform>, CdrError> {
+    let mut c = wire.reader(data)?;
     let n = c.u32()?;
     // Each transform takes at least 60 bytes: a count beyond that is corruption.
     if n as usize > data.len() / 60 + 1 {

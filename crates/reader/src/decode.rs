@@ -7,6 +7,7 @@ use serde::Deserialize;
 
 use crate::attitude::{AttitudeFrame, AttitudeSample};
 use crate::cdr;
+use crate::cdr::Wire;
 use crate::samples::{Bad, DgSample, GnssSample, ImuSample, Role, Sample, TruthSample};
 
 #[derive(Deserialize)]
@@ -121,21 +122,34 @@ pub enum Ros {
     Imu(ImuSample, Option<AttitudeSample>, String),
 }
 
-fn cdr_bad(e: crate::cdr::CdrError) -> Bad {
+fn cdr_bad(wire: Wire, e: crate::cdr::CdrError) -> Bad {
+    let (truncated, invalid) = match wire {
+        Wire::Cdr => ("truncated cdr", "invalid cdr"),
+        Wire::Ros1 => ("truncated ros1", "invalid ros1"),
+    };
     match e {
-        crate::cdr::CdrError::Truncated { .. } => Bad::new("truncated cdr", e.to_string()),
+        crate::cdr::CdrError::Truncated { .. } => Bad::new(truncated, e.to_string()),
         crate::cdr::CdrError::BadNanosec(_) => Bad::new("out of range", e.to_string()),
-        _ => Bad::new("invalid cdr", e.to_string()),
+        _ => Bad::new(invalid, e.to_string()),
     }
 }
 
 /// Decodes one ROS 2 CDR message of a known role.
 pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
+    decode_ros_in(role, Wire::Cdr, data)
+}
+
+/// Decodes one ROS message of a known role in `wire` (ROS 2 CDR or ROS 1).
+pub fn decode_ros_in(role: Role, wire: Wire, data: &[u8]) -> std::result::Result<Ros, Bad> {
     match role {
-        Role::Gnss => ros_velocity(cdr::twist_with_covariance_stamped(data).map_err(cdr_bad)?),
-        Role::GnssFix => ros_fix(data),
-        Role::Imu => ros_imu(data),
-        Role::Tf => Ok(Ros::Tf(cdr::tf_message(data).map_err(cdr_bad)?)),
+        Role::Gnss => ros_velocity(
+            cdr::twist_with_covariance_stamped_in(wire, data).map_err(|e| cdr_bad(wire, e))?,
+        ),
+        Role::GnssFix => ros_fix(wire, data),
+        Role::Imu => ros_imu(wire, data),
+        Role::Tf => Ok(Ros::Tf(
+            cdr::tf_message_in(wire, data).map_err(|e| cdr_bad(wire, e))?,
+        )),
         Role::Dg | Role::Truth | Role::Attitude => Err(Bad::new(
             "unsupported encoding",
             format!("{} has no ROS 2 form dgkf reads by role", role.schema()),
@@ -145,8 +159,8 @@ pub fn decode_ros(role: Role, data: &[u8]) -> std::result::Result<Ros, Bad> {
 
 /// Decodes one `geometry_msgs/msg/TwistStamped` (a GNSS velocity in ENU without a
 /// covariance: its sigma is the configured default).
-pub fn decode_twist_stamped(data: &[u8]) -> std::result::Result<Ros, Bad> {
-    ros_velocity(cdr::twist_stamped(data).map_err(cdr_bad)?)
+pub fn decode_twist_stamped(wire: Wire, data: &[u8]) -> std::result::Result<Ros, Bad> {
+    ros_velocity(cdr::twist_stamped_in(wire, data).map_err(|e| cdr_bad(wire, e))?)
 }
 
 /// A ROS GNSS velocity (ENU), still without a position (that comes from the fixes).
@@ -207,8 +221,8 @@ impl RosVelocity {
 /// A ROS GNSS fix: one with a fix (status not negative) at a position in range (latitude
 /// within ±90°, longitude within ±180°, as `sensor_msgs/NavSatFix` defines them) that is not
 /// exactly (0, 0), the placeholder receivers and drivers publish before a fix.
-fn ros_fix(data: &[u8]) -> std::result::Result<Ros, Bad> {
-    let f = cdr::nav_sat_fix(data).map_err(cdr_bad)?;
+fn ros_fix(wire: Wire, data: &[u8]) -> std::result::Result<Ros, Bad> {
+    let f = cdr::nav_sat_fix_in(wire, data).map_err(|e| cdr_bad(wire, e))?;
     finite(&[f.latitude_deg, f.longitude_deg, f.altitude_m])?;
     if f.status < 0 {
         return Err(Bad::new(NO_FIX, format!("NavSatFix status {}", f.status)));
@@ -235,8 +249,8 @@ fn ros_fix(data: &[u8]) -> std::result::Result<Ros, Bad> {
 pub const NO_FIX: &str = "no fix";
 
 /// A ROS IMU sample.
-fn ros_imu(data: &[u8]) -> std::result::Result<Ros, Bad> {
-    let m = cdr::imu(data).map_err(cdr_bad)?;
+fn ros_imu(wire: Wire, data: &[u8]) -> std::result::Result<Ros, Bad> {
+    let m = cdr::imu_in(wire, data).map_err(|e| cdr_bad(wire, e))?;
     finite(&m.angular_velocity)?;
     finite(&m.linear_acceleration)?;
     let imu = ImuSample {
@@ -279,22 +293,25 @@ impl ChannelDecoder {
             Some(s) if crate::px4::is_px4(&s.name) => ChannelDecoder::Px4(Box::new(
                 crate::px4::Px4Decoder::new(&s.name, &s.encoding, &s.data)?,
             )),
-            Some(s) if s.name == crate::samples::schema::ROS_TWIST_STAMPED => {
+            Some(s)
+                if crate::samples::ros2_schema_name(&s.name)
+                    == crate::samples::schema::ROS_TWIST_STAMPED =>
+            {
                 ChannelDecoder::TwistStamped
             }
             _ => ChannelDecoder::ByRole,
         })
     }
 
-    /// Decodes one message of `role` in `encoding` (`cdr` is ROS 2, anything else native
-    /// JSON, which rejects encodings other than `json`).
+    /// Decodes one message of `role` in `encoding` (`cdr` is ROS 2, `ros1` ROS 1, anything
+    /// else native JSON, which rejects encodings other than `json`).
     pub fn decode(&self, role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Ros, Bad> {
-        match (self, encoding == "cdr") {
-            (ChannelDecoder::ByRole, true) => decode_ros(role, data),
-            (ChannelDecoder::ByRole, false) => decode(role, encoding, data).map(Ros::Sample),
-            (ChannelDecoder::TwistStamped, true) => decode_twist_stamped(data),
-            (ChannelDecoder::Px4(d), true) => d.sample(data).map(Ros::Sample),
-            (_, false) => Err(Bad::new(
+        match (self, Wire::of_encoding(encoding)) {
+            (ChannelDecoder::ByRole, Some(wire)) => decode_ros_in(role, wire, data),
+            (ChannelDecoder::ByRole, None) => decode(role, encoding, data).map(Ros::Sample),
+            (ChannelDecoder::TwistStamped, Some(wire)) => decode_twist_stamped(wire, data),
+            (ChannelDecoder::Px4(d), Some(Wire::Cdr)) => d.sample(data).map(Ros::Sample),
+            (ChannelDecoder::Px4(_), Some(Wire::Ros1)) | (_, None) => Err(Bad::new(
                 "unsupported encoding",
                 format!("message encoding `{encoding}` (expected cdr)"),
             )),
@@ -327,8 +344,18 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
 
 /// The JSON message of `role` (`invalid json` when it does not parse as one).
 fn json<'a, T: Deserialize<'a>>(role: Role, data: &'a [u8]) -> std::result::Result<T, Bad> {
-    serde_json::from_slice(data)
-        .map_err(|e| Bad::new("invalid json", format!("{}: {e}", role.schema())))
+    serde_json::from_slice(data).map_err(|e| {
+        // ROS 2 CDR starts with its encapsulation header: say so, not where the JSON broke.
+        let detail = if data.starts_with(&[0x00, 0x01, 0x00, 0x00]) {
+            format!(
+                "{}: the bytes are ROS 2 CDR (they start with its encapsulation header 00 01 00 00), but the channel's message encoding says json",
+                role.schema()
+            )
+        } else {
+            format!("{}: {e}", role.schema())
+        };
+        Bad::new("invalid json", detail)
+    })
 }
 
 /// A native directional-gyro record: finite, the east channel whole or absent.

@@ -51,7 +51,7 @@ pub fn summarize(path: &Path, topics: &Topics) -> Result<Vec<ChannelInfo>> {
                 .as_ref()
                 .map(|s| s.name.clone())
                 .unwrap_or_default();
-            let role = finder.assign(&ch.topic, &schema);
+            let role = finder.assign(&ch.topic, &crate::samples::ros2_schema_name(&schema));
             ChannelInfo {
                 topic: ch.topic.clone(),
                 schema,
@@ -123,7 +123,7 @@ pub fn summary_roles(path: &Path, topics: &Topics) -> Option<std::collections::B
             continue;
         }
         let schema = schemas.get(&schema_id).map(String::as_str).unwrap_or("");
-        if let Some(role) = finder.assign(&topic, schema) {
+        if let Some(role) = finder.assign(&topic, &crate::samples::ros2_schema_name(schema)) {
             roles.insert(role);
         }
     }

@@ -41,6 +41,19 @@ pub mod schema {
     pub const PX4_ATTITUDE: &str = crate::px4::VEHICLE_ATTITUDE;
 }
 
+/// A schema name as ROS 2 spells it: ROS 1's `pkg/Type` (a bag converted to MCAP keeps them,
+/// with `ros1msg` schemas) is `pkg/msg/Type`, and ROS 1's `tf/tfMessage` (the same layout) is
+/// `tf2_msgs/msg/TFMessage`; other names are as they are.
+pub fn ros2_schema_name(name: &str) -> std::borrow::Cow<'_, str> {
+    match name.split('/').collect::<Vec<_>>()[..] {
+        ["tf", "tfMessage"] => schema::ROS_TF.into(),
+        [package, ty] if !package.is_empty() && !ty.is_empty() => {
+            format!("{package}/msg/{ty}").into()
+        }
+        _ => name.into(),
+    }
+}
+
 /// Is `topic` a GNSS one by its name (it contains `gps`, `gnss` or `fix`, in any case)? A
 /// `geometry_msgs/msg/TwistStamped` is the GNSS velocity only on such a topic (or on the
 /// configured `[topics] gnss`): other twists (commands, the autopilot's own velocity) are not.

@@ -274,7 +274,8 @@ impl SampleStream {
         if let Some(r) = self.roles.get(&ch.id) {
             return Ok(r.clone());
         }
-        let schema_name = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        let written = ch.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+        let schema_name = &*crate::samples::ros2_schema_name(written);
         let role = self.finder.assign(&ch.topic, schema_name);
         if let Some(r) =
             role.filter(|r| !schema_name.is_empty() && !r.schemas().contains(&schema_name))
@@ -284,7 +285,7 @@ impl SampleStream {
                 problem: Box::new(RoleProblem::TopicSchema {
                     key: r.topics_key().unwrap_or_default(),
                     topic: ch.topic.clone(),
-                    schema: schema_name.to_string(),
+                    schema: written.to_string(),
                     what: r.what(),
                     expected: r.schemas().join(" or "),
                 }),
@@ -305,7 +306,7 @@ impl SampleStream {
         }
         let st = self.stats.entry(ch.topic.clone()).or_default();
         st.role = role;
-        st.schema = schema_name.to_string();
+        st.schema = written.to_string();
         let with_decoder = match role {
             Some(role) => {
                 let decoder =
