@@ -549,7 +549,8 @@ fn dgkf_bounded(args: &[&str], stdout: std::process::Stdio) -> (Option<i32>, Str
 }
 
 /// Issue 14's hangs and panics: `observability` at a NaN/inf operating point or with
-/// overflowing model parameters ends with a one-line error (it looped in the SVD); output to a
+/// overflowing model parameters ends with a one-line error (it looped in the SVD; the
+/// parameters are now refused by key before any maths); output to a
 /// full disk is an error naming it (observability panicked, info exited 0 with its output lost).
 #[test]
 fn no_hang_or_panic_on_bad_numbers_or_a_full_disk() {
@@ -560,9 +561,16 @@ fn no_hang_or_panic_on_bad_numbers_or_a_full_disk() {
         let expected = if v == "1e308" { 0 } else { 2 };
         assert_eq!(code, Some(expected), "{v}: {err}");
     }
-    for section in [
-        "[model]\nearth_radius_m = 1e-308\n",
-        "[gyro]\nx_random_sigma_deg_h = 1e300\n[model]\nearth_radius_m = 1e-300\n",
+    // Overflowing parameters are refused by key, with the value as written.
+    for (section, named) in [
+        (
+            "[model]\nearth_radius_m = 1e-308\n",
+            "[model] earth_radius_m = 1e-308 is out of range",
+        ),
+        (
+            "[gyro]\nx_random_sigma_deg_h = 1e300\n[model]\nearth_radius_m = 1e-300\n",
+            "[gyro] x_random_sigma_deg_h = 1e300 is out of range",
+        ),
     ] {
         let cfg = dir.path().join("c.toml");
         std::fs::write(&cfg, section).unwrap();
@@ -571,10 +579,7 @@ fn no_hang_or_panic_on_bad_numbers_or_a_full_disk() {
             null(),
         );
         assert_eq!(code, Some(2), "{section}: {err}");
-        assert!(
-            err.contains("NaN or infinity") && err.lines().count() == 1,
-            "{err}"
-        );
+        assert!(err.contains(named) && err.lines().count() == 1, "{err}");
     }
     let full = || {
         std::fs::OpenOptions::new()

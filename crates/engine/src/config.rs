@@ -40,7 +40,10 @@ pub struct Config {
 #[serde(deny_unknown_fields, default)]
 pub struct ImuSection {
     /// Gyro white noise (angle random walk) per body axis, deg/√h.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "three_numbers_opt"
+    )]
     pub gyro_noise_deg_rt_h: Option<[f64; 3]>,
     /// Accelerometer white noise (velocity random walk), m/s/√h.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -284,6 +287,7 @@ pub struct GnssSection {
     /// Added to every GNSS timestamp (velocity and position), s.
     pub time_offset_s: f64,
     /// IMU logs: the GNSS antenna's position relative to the IMU in base_link (FLU), m.
+    #[serde(deserialize_with = "three_numbers")]
     pub antenna_lever_arm_m: [f64; 3],
     /// IMU logs: the GNSS velocity's latency (valid this long before its stamp), s; unset =
     /// estimated from the log (docs/vehicles.md).
@@ -421,6 +425,78 @@ pub enum ConfigError {
         /// What is wrong.
         message: String,
     },
+}
+
+/// A vector of exactly three numbers (serde's arrays take the first three of a longer list).
+fn three_numbers<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    <[f64; 3]>::try_from(v.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "expected 3 numbers [x, y, z], got {} ({v:?})",
+            v.len()
+        ))
+    })
+}
+
+/// As [`three_numbers`], for an optional key (a `default` field: absent is None).
+fn three_numbers_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
+    three_numbers(d).map(Some)
+}
+
+/// A number as a person writes it: `2.5`, `0.001`, `1e308`, `-2e-9`.
+fn as_written(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// Numbers every key must stay within, by magnitude: beyond them the model's noise and
+/// discretisation overflow or underflow (the run would fail with a numerical error naming no
+/// key). Zero is allowed where the key's own check allows it.
+const MAGNITUDE: std::ops::RangeInclusive<f64> = 1e-9..=1e9;
+
+/// Every number in `config` (walked by key, as written in the file): finite, 0 or of a
+/// magnitude within [`MAGNITUDE`]; keys of sigmas and correlation times not negative, and
+/// prior sigmas (`*sigma0*`, `[initial]`) and correlation times (`*_tau_s`) positive. The
+/// message names the key and its value as written.
+fn check_numbers(config: &Config) -> Result<(), String> {
+    let value = toml::Value::try_from(config).map_err(|e| e.to_string())?;
+    let Some(sections) = value.as_table() else {
+        return Ok(());
+    };
+    for (section, table) in sections {
+        let Some(table) = table.as_table() else {
+            continue;
+        };
+        for (key, v) in table {
+            let numbers: Vec<f64> = match v {
+                toml::Value::Float(f) => vec![*f],
+                toml::Value::Integer(i) => vec![*i as f64],
+                toml::Value::Array(a) => a.iter().filter_map(toml::Value::as_float).collect(),
+                _ => continue,
+            };
+            let name = format!("[{section}] {key}");
+            for x in numbers {
+                let shown = as_written(x);
+                if !x.is_finite() || (x != 0.0 && !MAGNITUDE.contains(&x.abs())) {
+                    return Err(format!(
+                        "{name} = {shown} is out of range: every number must be finite, and 0 or between 1e-9 and 1e9 in size"
+                    ));
+                }
+                let sigma = key.contains("sigma") && key != "gate_sigma";
+                let prior = key.contains("sigma0") || section == "initial";
+                if (prior || key.ends_with("_tau_s")) && x <= 0.0 {
+                    return Err(format!("{name} must be positive, got {shown}"));
+                }
+                if sigma && x < 0.0 {
+                    return Err(format!("{name} must be 0 or positive, got {shown}"));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// An optional key checked by [`check`] (None stays None).
@@ -764,6 +840,7 @@ impl Config {
             path: name.to_string(),
             message,
         };
+        check_numbers(self).map_err(invalid)?;
         let kind = self.model.kind;
         let params = self.dg_params();
         params.validate().map_err(invalid)?;
@@ -969,5 +1046,51 @@ mod tests {
         assert!(c.settings("c").is_err());
         let c = Config::parse("[initial]\ngamma_sigma_arcmin = 0.0\n", "c").unwrap();
         assert!(c.settings("c").is_err());
+    }
+
+    /// Overflowing and negative values are refused by key with the value as written (before:
+    /// numerical failures naming no key, or a prior sigma named by its state in SI units);
+    /// a vector of four numbers is not taken as three.
+    #[test]
+    fn numbers_are_checked_by_key_as_written() {
+        for (text, expected) in [
+            (
+                "[gyro]\nx_random_sigma_deg_h = 1e308\n",
+                "c.toml: [gyro] x_random_sigma_deg_h = 1e308 is out of range",
+            ),
+            (
+                "[imu]\ngyro_bias_walk_deg_h_rt_h = 2e-12\n",
+                "[imu] gyro_bias_walk_deg_h_rt_h = 2e-12 is out of range",
+            ),
+            (
+                "[gyro]\nz_systematic_sigma0_deg_h = -2.5\n",
+                "[gyro] z_systematic_sigma0_deg_h must be positive, got -2.5",
+            ),
+            (
+                "[accel_east]\nrandom_sigma_mps2 = -0.001\n",
+                "[accel_east] random_sigma_mps2 must be 0 or positive, got -0.001",
+            ),
+            (
+                "[initial]\nbeta_sigma_arcmin = 0.0\n",
+                "[initial] beta_sigma_arcmin must be positive, got 0",
+            ),
+        ] {
+            let e = Config::parse(text, "c.toml")
+                .unwrap()
+                .settings("c.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(expected), "{text}: {e}");
+        }
+        for text in [
+            "[gnss]\nantenna_lever_arm_m = [1.0, 0.5, 1.2, 7.0]\n",
+            "[imu]\ngyro_noise_deg_rt_h = [0.3, 0.3]\n",
+        ] {
+            let e = Config::parse(text, "c.toml").unwrap_err().to_string();
+            assert!(e.contains("expected 3 numbers [x, y, z]"), "{text}: {e}");
+        }
+        // The defaults pass, and 0 where a key allows it.
+        let c = Config::parse("[gnss]\ngate_sigma = 0.0\ntime_offset_s = 0\n", "c").unwrap();
+        assert!(c.settings("c").is_ok());
     }
 }
