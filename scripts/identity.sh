@@ -8,7 +8,8 @@
 # scripts/identity.sha256 holds the hashes recorded before the architecture change, plus those
 # of the multirotor, fixed-wing and walker scenarios; with issue 13 the software DG's outputs
 # (the real drive and every IMU scenario) were recorded again, the DG logs' lines unchanged;
-# so again when the strapdown model's azimuth coupling took only the true specific force.
+# so again when the strapdown model's azimuth coupling took only the true specific force; the
+# --smooth reports again when they gained smoother_temp_file_bytes (every .mcap unchanged).
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail

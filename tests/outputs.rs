@@ -186,3 +186,40 @@ fn a_signal_removes_the_unfinished_outputs() {
     }
     assert!(input.exists());
 }
+
+/// A temporary folder that cannot take the smoother's tape is named, with TMPDIR, before the
+/// run starts (before: "smoother storage: No such file or directory" at some epoch); the
+/// report gives the tape file's largest size; without --smooth no temporary file is needed.
+#[test]
+fn a_missing_tmpdir_is_named_and_the_tape_size_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let sample = root().join("data/sample.mcap");
+    let out = dir.path().join("out.mcap");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_dgkf"))
+        .args([
+            "process",
+            sample.to_str().unwrap(),
+            "--smooth",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .env("TMPDIR", dir.path().join("missing"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the smoother's temporary file cannot be made in")
+            && err.contains(
+                "missing (the system temporary folder; TMPDIR sets it): No such file or directory"
+            )
+            && err.lines().count() == 1,
+        "{err}"
+    );
+    assert!(!out.exists());
+    let r = process(&sample, &out, &["--smooth"]);
+    // 1200 epochs of dg9 fit in the 8 MB kept in memory.
+    assert_eq!(r["smoother_temp_file_bytes"], 0, "{r}");
+    let r = process(&sample, &out, &[]);
+    assert!(r.get("smoother_temp_file_bytes").is_none(), "{r}");
+}

@@ -58,6 +58,16 @@ pub enum ProcessError {
         /// Epoch time, s (sensor time).
         time_s: f64,
     },
+    /// The smoother's temporary file cannot be made.
+    #[error("the smoother's temporary file cannot be made in {dir} (the system temporary folder; TMPDIR sets it): {cause}; set TMPDIR to a writable folder with room for {bytes_per_epoch} bytes per epoch")]
+    TempDir {
+        /// The folder.
+        dir: PathBuf,
+        /// The tape's bytes per epoch (beyond the first 8 MB, kept in memory).
+        bytes_per_epoch: usize,
+        /// Cause.
+        cause: std::io::Error,
+    },
     /// `/tf_static` cannot give the IMU's mounting.
     #[error("{path}: {cause}")]
     Mounting {

@@ -16,7 +16,6 @@ use dgkf_filter::FilterError;
 use dgkf_nav::{AlignmentMethod, SourceCounts};
 use dgkf_reader::samples::Role;
 use dgkf_reader::{ReadError, SampleStream};
-use dgkf_writer::WriteError;
 use nalgebra::SMatrix;
 
 use crate::batch::Batcher;
@@ -63,6 +62,8 @@ struct Estimator<'a, Mo, const N: usize, const M: usize> {
     model: &'a Mo,
     kf: ForwardFilter<Mo, N, M>,
     smoother: Option<RtsSmoother<FileTape, N, { Track::LEN }>>,
+    /// The smoother tape's largest temporary file, bytes.
+    tape_disk_bytes: Option<std::sync::Arc<std::sync::atomic::AtomicU64>>,
     settings: &'a Settings,
     path: &'a Path,
     smooth: bool,
@@ -97,15 +98,19 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         } else {
             nis_threshold(settings.gate_sigma, M)
         };
-        let smoother = if smooth {
-            let tape =
-                FileTape::new(record_len(N, Track::LEN)).map_err(|source| WriteError::Io {
-                    path: std::env::temp_dir(),
-                    source,
-                })?;
-            Some(RtsSmoother::new(tape))
+        let (smoother, tape_disk_bytes) = if smooth {
+            let bytes_per_epoch = record_len(N, Track::LEN) * 8;
+            let tape = FileTape::new(record_len(N, Track::LEN)).map_err(|cause| {
+                ProcessError::TempDir {
+                    dir: std::env::temp_dir(),
+                    bytes_per_epoch,
+                    cause,
+                }
+            })?;
+            let bytes = tape.peak_disk_bytes();
+            (Some(RtsSmoother::new(tape)), Some(bytes))
         } else {
-            None
+            (None, None)
         };
         let gnss = GnssReport {
             gate_nis,
@@ -116,6 +121,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             model,
             kf: ForwardFilter::new(model, gate_nis),
             smoother,
+            tape_disk_bytes,
             settings,
             path,
             smooth,
@@ -335,6 +341,9 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             rank_max: self.observability.rank_max,
             evaluated: self.observability.evaluated,
             warnings: epochs.mounting_warning().into_iter().collect(),
+            smoother_temp_file_bytes: self
+                .tape_disk_bytes
+                .map(|b| b.load(std::sync::atomic::Ordering::Relaxed)),
         })
     }
 }

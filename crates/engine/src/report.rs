@@ -320,6 +320,7 @@ pub(crate) struct Summary<const N: usize> {
     pub(crate) rank_max: usize,
     pub(crate) evaluated: usize,
     pub(crate) warnings: Vec<String>,
+    pub(crate) smoother_temp_file_bytes: Option<u64>,
 }
 
 /// Relative tolerance of the observability rank (stated in the report).
@@ -386,6 +387,10 @@ pub struct Report {
     pub imu_noise: Option<crate::noise::ImuNoise>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
+    /// With `--smooth`: the largest size of the smoother's temporary file (in `TMPDIR`,
+    /// deleted at the end), bytes; 0 when the tape fitted in memory (8 MB).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub smoother_temp_file_bytes: Option<u64>,
     /// What the run assumed that the user should know (also printed on stderr).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
@@ -447,6 +452,7 @@ impl Report {
             rank_max,
             evaluated,
             warnings,
+            smoother_temp_file_bytes,
         } = summary;
         let gi = gamma_index;
         let sigma = last.sigma();
@@ -502,6 +508,7 @@ impl Report {
             }),
             imu_noise: None,
             peak_rss_kb: peak_rss_kb(),
+            smoother_temp_file_bytes,
             warnings,
         }
     }

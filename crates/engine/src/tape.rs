@@ -6,6 +6,8 @@
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 use dgkf_filter::smoother::{Tape, TapeError};
 
@@ -28,13 +30,22 @@ pub struct FileTape {
     bytes: Vec<u8>,
     /// Records in the file.
     on_disk: u64,
+    /// The largest size the file has had, bytes (shared with whoever reports it).
+    peak_disk_bytes: Arc<AtomicU64>,
 }
 
 impl FileTape {
-    /// A tape for records of `record_len` f64 (its file, if it needs one, goes in the system
-    /// temporary folder).
+    /// A tape for records of `record_len` f64, its file made now in the system temporary
+    /// folder (`TMPDIR`), so that a folder that cannot take it fails the run before it starts.
     pub fn new(record_len: usize) -> std::io::Result<Self> {
-        Self::with_budget(record_len, RESIDENT_BYTES)
+        let mut tape = Self::with_budget(record_len, RESIDENT_BYTES)?;
+        tape.file()?;
+        Ok(tape)
+    }
+
+    /// The largest size its file has had so far, bytes (a handle that outlives the tape).
+    pub fn peak_disk_bytes(&self) -> Arc<AtomicU64> {
+        Arc::clone(&self.peak_disk_bytes)
     }
 
     /// A tape that keeps about `resident_bytes` of records in memory.
@@ -49,6 +60,7 @@ impl FileTape {
             buf: Vec::new(),
             bytes: Vec::new(),
             on_disk: 0,
+            peak_disk_bytes: Arc::default(),
         })
     }
 
@@ -79,6 +91,8 @@ impl FileTape {
         self.bytes = bytes;
         written?;
         self.on_disk += (n / self.record_len) as u64;
+        self.peak_disk_bytes
+            .fetch_max(self.offset(self.on_disk), Ordering::Relaxed);
         Ok(())
     }
 
@@ -179,5 +193,16 @@ mod tests {
             assert!(t.resident.len() + t.buf.len() < (100 + BLOCK_RECORDS) * 10);
         }
         assert!(t.on_disk > 0);
+        // The file's largest size is what the report gives (each record 10 f64).
+        let peak = t.peak_disk_bytes();
+        assert_eq!(
+            peak.load(Ordering::Relaxed),
+            t.on_disk * 80,
+            "{} records on disk",
+            t.on_disk
+        );
+        let mut r = [0.0; 10];
+        while t.pop(&mut r).unwrap() {}
+        assert!(peak.load(Ordering::Relaxed) > 0);
     }
 }
