@@ -864,3 +864,70 @@ fn gnss_records_no_receiver_would_mean_are_skipped_and_counted() {
         "{err}"
     );
 }
+
+/// Misleading errors (issue 14): a log whose clock jumps 3 years between two epochs ends
+/// naming the jump (before: it was carried over as a gap, or ended in "innovation covariance
+/// S not positive definite"); an IMU whose header stamps are all 0 ends naming that (before:
+/// "the software DG never levelled").
+#[test]
+fn a_time_jump_and_unstamped_messages_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    const YEARS_3_S: i64 = 3 * 365 * 86_400;
+    let log = dir.path().join("years.mcap");
+    let mut t0 = None;
+    rewrite(&sample(), &log, true, |_, _, t, data| {
+        let t0 = *t0.get_or_insert(t);
+        if t - t0 < 60_000_000_000 {
+            return vec![(t, data.to_vec())];
+        }
+        let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+        let sec = v["timestamp"]["sec"].as_i64().unwrap();
+        v["timestamp"]["sec"] = (sec + YEARS_3_S).into();
+        vec![(
+            t + YEARS_3_S as u64 * 1_000_000_000,
+            serde_json::to_vec(&v).unwrap(),
+        )]
+    });
+    let out = dir.path().join("years.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("years.mcap: the time jumps from t = ")
+            && err.contains("(1095.0 days): a clock that jumped, or logs joined into one"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let log = dir.path().join("unstamped.mcap");
+    rewrite(
+        &shared().join("data/drive_0708.mcap"),
+        &log,
+        true,
+        |topic, _, t, data| {
+            let mut d = data.to_vec();
+            if topic == "/imu/data" {
+                d[4..12].fill(0);
+            }
+            vec![(t, d)]
+        },
+    );
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("no IMU sample was usable: all were skipped; records skipped: /imu/data: 54858 zero stamp"),
+        "{err}"
+    );
+}

@@ -58,6 +58,16 @@ pub enum ProcessError {
         /// Epoch time, s (sensor time).
         time_s: f64,
     },
+    /// Two epochs more than a day apart.
+    #[error("{path}: the time jumps from t = {from_s:.3} s to t = {to_s:.3} s between two epochs ({days:.1} days): a clock that jumped, or logs joined into one, not a gap a heading can be carried over; split the log there", days = (to_s - from_s) / 86400.0)]
+    TimeJump {
+        /// Input file.
+        path: PathBuf,
+        /// The last epoch before the jump, s.
+        from_s: f64,
+        /// The first after it, s.
+        to_s: f64,
+    },
     /// The smoother's temporary file cannot be made.
     #[error("the smoother's temporary file cannot be made in {dir} (the system temporary folder; TMPDIR sets it): {cause}; set TMPDIR to a writable folder with room for {bytes_per_epoch} bytes per epoch")]
     TempDir {

@@ -57,6 +57,10 @@ impl<const N: usize> ObservabilityWatch<N> {
     }
 }
 
+/// Epochs further apart than this (1 day) are a clock that jumped or logs joined, not a gap
+/// a heading is carried over: the run ends, naming the jump.
+const MAX_EPOCH_INTERVAL_NS: i64 = 86_400 * 1_000_000_000;
+
 /// The forward pass over the log: filter, tape, accounting.
 struct Estimator<'a, Mo, const N: usize, const M: usize> {
     model: &'a Mo,
@@ -173,6 +177,15 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
                     .set_initial_covariance(SMatrix::<f64, N, N>::from_column_slice(&p));
             }
         }
+        if let Some((_, last_ns)) = self.span_ns {
+            if e.time_ns - last_ns > MAX_EPOCH_INTERVAL_NS {
+                return Err(ProcessError::TimeJump {
+                    path: self.path.to_path_buf(),
+                    from_s: ns_to_s(last_ns),
+                    to_s: ns_to_s(e.time_ns),
+                });
+            }
+        }
         let step = self.kf.step(&e).map_err(self.filter_error(e.time_ns))?;
         if epochs.closed_loop() {
             // The correction goes into the mechanisation; the filter restarts from zero error.
@@ -286,8 +299,16 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         let (Some((first_ns, last_ns)), Some(last), Some(worst)) =
             (self.span_ns, self.last, self.observability.worst.take())
         else {
-            let mut reason =
-                no_epochs_reason(&self.gnss, self.settings, &counts, epochs.closed_loop());
+            let imu_used = stream
+                .claimed()
+                .get(&Role::Imu)
+                .and_then(|topic| stream.stats().get(topic))
+                .is_some_and(|st| st.used > 0);
+            let mut reason = if epochs.closed_loop() && !imu_used {
+                "no IMU sample was usable: all were skipped".to_string()
+            } else {
+                no_epochs_reason(&self.gnss, self.settings, &counts, epochs.closed_loop())
+            };
             reason.push_str(&skipped_by_reason(stream));
             return Err(ProcessError::NoEpochs {
                 path: self.path.to_path_buf(),

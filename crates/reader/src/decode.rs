@@ -163,8 +163,20 @@ pub fn decode_twist_stamped(wire: Wire, data: &[u8]) -> std::result::Result<Ros,
     ros_velocity(cdr::twist_stamped_in(wire, data).map_err(|e| cdr_bad(wire, e))?)
 }
 
+/// A ROS header stamp that is a time: exactly 0 is a message its driver never stamped.
+fn stamped(stamp_ns: i64) -> std::result::Result<(), Bad> {
+    if stamp_ns == 0 {
+        return Err(Bad::new(
+            "zero stamp",
+            "header stamp 0 (the driver did not stamp the message)",
+        ));
+    }
+    Ok(())
+}
+
 /// A ROS GNSS velocity (ENU), still without a position (that comes from the fixes).
 fn ros_velocity(t: cdr::RosTwist) -> std::result::Result<Ros, Bad> {
+    stamped(t.stamp_ns)?;
     finite(&t.linear)?;
     let (ve, vn) = (t.linear[0], t.linear[1]);
     let speed = ve.hypot(vn);
@@ -223,6 +235,7 @@ impl RosVelocity {
 /// exactly (0, 0), the placeholder receivers and drivers publish before a fix.
 fn ros_fix(wire: Wire, data: &[u8]) -> std::result::Result<Ros, Bad> {
     let f = cdr::nav_sat_fix_in(wire, data).map_err(|e| cdr_bad(wire, e))?;
+    stamped(f.stamp_ns)?;
     finite(&[f.latitude_deg, f.longitude_deg, f.altitude_m])?;
     if f.status < 0 {
         return Err(Bad::new(NO_FIX, format!("NavSatFix status {}", f.status)));
@@ -251,6 +264,7 @@ pub const NO_FIX: &str = "no fix";
 /// A ROS IMU sample.
 fn ros_imu(wire: Wire, data: &[u8]) -> std::result::Result<Ros, Bad> {
     let m = cdr::imu_in(wire, data).map_err(|e| cdr_bad(wire, e))?;
+    stamped(m.stamp_ns)?;
     finite(&m.angular_velocity)?;
     finite(&m.linear_acceleration)?;
     let imu = ImuSample {
