@@ -185,3 +185,32 @@ fn anyhow_like(e: &dyn std::error::Error) -> String {
     }
     s
 }
+
+/// A chunk whose header claims more than dgkf's 4 GB limit decompressed is refused by that
+/// limit, named as such (exit 1, one line), not as an unreadable file or an allocation.
+#[test]
+fn a_chunk_beyond_the_size_limit_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut buf = std::fs::read(root().join("data/sample.mcap")).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+    // Chunk record: opcode, length (u64), start and end time (u64 each), uncompressed size.
+    let at = summary.chunk_indexes[0].chunk_start_offset as usize + 1 + 8 + 16;
+    buf[at..at + 8].copy_from_slice(&(5u64 << 30).to_le_bytes());
+    let bad = dir.path().join("huge.mcap");
+    std::fs::write(&bad, &buf).unwrap();
+    let out = dir.path().join("huge.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            bad.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("huge.mcap: a chunk decompresses to 5120 MB, more than dgkf's limit of 4096 MB for one chunk"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

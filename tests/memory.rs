@@ -96,3 +96,42 @@ fn large_pass_through_data_stays_bounded() {
         "peak RSS {rss} kB for a {size_kb} kB log"
     );
 }
+
+/// A valid chunk larger than the reader's old 256 MB record limit (one 260 MB message on a
+/// topic dgkf does not use, in an uncompressed chunk) is read and passed through (before: "not
+/// a readable MCAP file"); the limit now is the file's length for a record, and 4 GB
+/// decompressed for a chunk, named as such when a chunk claims more.
+#[test]
+#[ignore = "long: run by .ci/run with --release"]
+fn a_chunk_over_256_mb_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("huge-chunk.mcap");
+    let buf = std::fs::read(root().join("data/sample.mcap")).unwrap();
+    let f = std::io::BufWriter::new(std::fs::File::create(&input).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .compression(None)
+        .chunk_size(Some(1 << 20))
+        .create(f)
+        .unwrap();
+    let schema = w.add_schema("raw", "", b"").unwrap();
+    let lidar = w
+        .add_channel(schema, "/lidar/sweep", "raw", &Default::default())
+        .unwrap();
+    let mut ids = std::collections::BTreeMap::new();
+    for (n, m) in mcap::MessageStream::new(&buf).unwrap().enumerate() {
+        let m = m.unwrap();
+        let id = copied_channel(&mut w, &mut ids, &m.channel);
+        if n == 10 {
+            put(&mut w, lidar, 0, m.log_time, &vec![7u8; 260 << 20]);
+        }
+        put(&mut w, id, m.sequence, m.log_time, &m.data);
+    }
+    w.finish().unwrap();
+    drop(w);
+    let out = dir.path().join("huge-chunk.out.mcap");
+    let r = process(&input, &out, &[]);
+    assert_eq!(r["channels"]["/lidar/sweep"]["messages"], 1, "{r}");
+    assert_eq!(r["epochs"], 1200);
+    let (ch, _) = read_mcap(&out);
+    assert!(ch.contains_key("/lidar/sweep"));
+}

@@ -81,6 +81,16 @@ pub enum ReadError {
         /// The records in a row before it.
         records: usize,
     },
+    /// A chunk larger decompressed than dgkf holds in memory.
+    #[error("{path}: a chunk decompresses to {mb} MB, more than dgkf's limit of {limit_mb} MB for one chunk (it is held in memory whole); rewrite the file with smaller chunks (mcap convert, or your recorder's chunk size)")]
+    ChunkTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The chunk's decompressed size, MB.
+        mb: u64,
+        /// The limit, MB.
+        limit_mb: u64,
+    },
     /// A record that could not be used (only an error in strict mode).
     #[error("{path}: topic {topic}, message at log time {log_time_ns} ns: {reason}")]
     BadRecord {

@@ -15,8 +15,9 @@ use mcap::McapError;
 
 use crate::{ReadError, Result};
 
-/// Records larger than this are treated as corruption rather than allocated.
-const RECORD_LENGTH_LIMIT: usize = 256 << 20;
+/// A chunk that decompresses to more than this is refused (it is held in memory whole); a
+/// record longer than the file is corruption (the reader's limit is the file's length).
+pub const DECOMPRESSED_CHUNK_LIMIT: u64 = 4 << 30;
 
 /// One message as stored, with its channel.
 #[derive(Clone, Debug)]
@@ -160,7 +161,7 @@ impl McapSource {
         })?;
         let options = LinearReaderOptions::default()
             .with_emit_chunks(true)
-            .with_record_length_limit(RECORD_LENGTH_LIMIT);
+            .with_record_length_limit(usize::try_from(meta.len()).unwrap_or(usize::MAX));
         let read = Arc::new(AtomicU64::new(0));
         let decompressor = zstd::bulk::Decompressor::new().map_err(|source| ReadError::Io {
             path: path.clone(),
@@ -209,6 +210,13 @@ impl McapSource {
         self.failed = true;
         self.pending.clear();
         self.chunk = None;
+        if let McapError::ChunkTooLarge(bytes) = cause {
+            return Some(Err(ReadError::ChunkTooLarge {
+                path: self.path.clone(),
+                mb: bytes >> 20,
+                limit_mb: DECOMPRESSED_CHUNK_LIMIT >> 20,
+            }));
+        }
         Some(Err(ReadError::Mcap {
             path: self.path.clone(),
             detail: crate::one_line(&cause),
@@ -344,7 +352,7 @@ fn decompressed<'a>(
     data: &'a [u8],
 ) -> std::result::Result<&'a [u8], McapError> {
     let size = header.uncompressed_size;
-    if size > RECORD_LENGTH_LIMIT as u64 {
+    if size > DECOMPRESSED_CHUNK_LIMIT {
         return Err(McapError::ChunkTooLarge(size));
     }
     let size = size as usize;
