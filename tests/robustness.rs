@@ -23,9 +23,9 @@ fn rewrite(
     })
 }
 
-/// As [`rewrite`], but `edit` also names each new message's topic: one the input does not have
-/// takes the schema and encoding of the input topic `like` pairs it with, else of the
-/// message's own channel.
+/// As [`rewrite`], but `edit` also names each new message's topic: an input topic keeps its
+/// channel; one the input does not have takes the schema and encoding of the input topic
+/// `like` pairs it with, else of the message's own channel.
 fn rewrite_to_topics(
     input: &Path,
     output: &Path,
@@ -59,7 +59,7 @@ fn rewrite_to_topics(
         for (to, t, data) in edit(&topic, *i, m.log_time, &m.data) {
             let mut ch = match like.iter().find(|(new, _)| *new == to) {
                 Some((_, old)) => channels[*old].clone(),
-                None => (*m.channel).clone(),
+                None => channels.get(&to).cloned().unwrap_or((*m.channel).clone()),
             };
             ch.topic = to;
             let id = copied_channel(&mut w, &mut ids, &ch);
@@ -930,4 +930,82 @@ fn a_time_jump_and_unstamped_messages_are_named() {
         err.contains("no IMU sample was usable: all were skipped; records skipped: /imu/data: 54858 zero stamp"),
         "{err}"
     );
+}
+
+/// Channels on different clocks, and a channel logged late (issue 14). The real drive with its
+/// IMU stamped on a clock 3600.25 s behind (a boot clock) ends naming the offset and the key
+/// (before: "the GNSS speed never exceeded 5 m/s"; `time_offset_s` was capped at ±60 s), and
+/// with that key set gives the clean headings. The drive with every GNSS record written 3 s
+/// after its stamp (a receiver logged late) is read whole: the reorder window widens to take
+/// it (before: the GNSS records came "out of order", all dropped).
+#[test]
+fn a_boot_clock_is_named_and_a_channel_logged_late_is_waited_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let clean = dir.path().join("clean.out.mcap");
+    process(&drive, &clean, &[]);
+    let log = dir.path().join("boot-clock.mcap");
+    rewrite(&drive, &log, true, |topic, _, t, data| {
+        let mut d = data.to_vec();
+        if topic == "/imu/data" {
+            let stamp = dgkf_reader::cdr::imu(data).unwrap().stamp_ns - 3_600_250_000_000;
+            d[4..8].copy_from_slice(&((stamp / 1_000_000_000) as i32).to_le_bytes());
+            d[8..12].copy_from_slice(&((stamp % 1_000_000_000) as u32).to_le_bytes());
+        }
+        vec![(t, d)]
+    });
+    let out = dir.path().join("boot-clock.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains(
+            "boot-clock.mcap: the IMU's header stamps and the GNSS velocity's differ by 3600.2"
+        ) && err.contains("set [imu] time_offset_s = 3600.25"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let config = dir.path().join("boot.toml");
+    std::fs::write(&config, "[imu]\ntime_offset_s = 3600.25\n").unwrap();
+    process(&log, &out, &["--config", config.to_str().unwrap()]);
+    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 1e-6);
+    // GNSS velocity and fixes written 3 s after their stamps, among the IMU's records.
+    let log = dir.path().join("late.mcap");
+    let late_ns = 3_000_000_000u64;
+    let mut waiting: std::collections::VecDeque<(String, u64, Vec<u8>)> = Default::default();
+    rewrite_to_topics(&drive, &log, true, &[], |topic, _, t, data| {
+        if topic.starts_with("/gnss") {
+            waiting.push_back((topic.to_string(), t + late_ns, data.to_vec()));
+            return vec![];
+        }
+        let mut out = Vec::new();
+        while waiting.front().is_some_and(|w| w.1 <= t) {
+            out.push(waiting.pop_front().unwrap());
+        }
+        out.push((topic.to_string(), t, data.to_vec()));
+        out
+    });
+    let out = dir.path().join("late.out.mcap");
+    let r = process(&log, &out, &[]);
+    assert!(
+        r["channels"]["/gnss/fix_velocity"]
+            .get("skipped")
+            .is_none_or(|s| {
+                s.as_object()
+                    .unwrap()
+                    .values()
+                    .map(|v| v.as_u64().unwrap())
+                    .sum::<u64>()
+                    < 10
+            }),
+        "{}",
+        r["channels"]
+    );
+    assert_within_3_sigma_of(&clean, &out, 1900);
 }

@@ -504,12 +504,12 @@ fn check_opt(key: &str, v: Option<f64>, positive: bool) -> Result<Option<f64>, S
     v.map(|v| check(key, v, positive)).transpose()
 }
 
-/// A time offset in ns: finite and within ±60 s (more is a unit mistake, not a delay).
+/// A time offset in ns: finite and within ±1e9 s (a boot clock may be decades off UTC).
 fn offset_ns(key: &str, v: f64) -> Result<i64, String> {
-    if v.is_finite() && v.abs() <= 60.0 {
+    if v.is_finite() && v.abs() <= 1e9 {
         Ok(s_to_ns(v))
     } else {
-        Err(format!("{key} must be within ±60 s, got {v}"))
+        Err(format!("{key} must be within ±1e9 s, got {v}"))
     }
 }
 
@@ -1015,7 +1015,7 @@ mod tests {
                 "accel_noise_mps_rt_h",
             ),
             ("[imu]\nstop_speed_mps = 6.0\n", "stop_speed_mps"),
-            ("[imu]\ntime_offset_s = 125.0\n", "time_offset_s"),
+            ("[imu]\ntime_offset_s = 2e9\n", "time_offset_s"),
             (
                 "[gnss]\nposition_sigma_max_m = -1.0\n",
                 "position_sigma_max_m",

@@ -81,6 +81,23 @@ pub enum ReadError {
         /// The records in a row before it.
         records: usize,
     },
+    /// Two channels' stamps are on different clocks (their offsets from the log times differ
+    /// by more than a minute).
+    #[error("{path}: the {what}'s header stamps and the {other}'s differ by {diff_s:.3} s against their log times: they are on different clocks (a boot clock?); {}", if key.is_empty() { "re-stamp one of them".to_string() } else { format!("set {key} = {offset_s:.3} to put the {what} on the {other}'s clock") })]
+    ClockMismatch {
+        /// The file.
+        path: PathBuf,
+        /// The channel to move, in words.
+        what: &'static str,
+        /// The channel whose clock is kept.
+        other: &'static str,
+        /// How far apart, s.
+        diff_s: f64,
+        /// The key that moves it ("" when there is none).
+        key: &'static str,
+        /// The value to set, s.
+        offset_s: f64,
+    },
     /// A chunk larger decompressed than dgkf holds in memory.
     #[error("{path}: a chunk decompresses to {mb} MB, more than dgkf's limit of {limit_mb} MB for one chunk (it is held in memory whole); rewrite the file with smaller chunks (mcap convert, or your recorder's chunk size)")]
     ChunkTooLarge {

@@ -101,6 +101,9 @@ pub struct SampleStream {
     /// Per role, the typical interval between its records, ns (a running mean of those not
     /// much longer than it).
     interval_ns: BTreeMap<Role, i64>,
+    /// Per role (DG, GNSS, IMU), its first record's stamp minus its log time, ns (with the
+    /// configured time offsets): channels on different clocks, or logged late, differ.
+    clock_offset_ns: BTreeMap<Role, i64>,
     /// Per role, the log time of its last record used, ns.
     last_log_ns: BTreeMap<Role, u64>,
     /// Per role, the records in a row stamped before its last one used, and the first one's
@@ -140,6 +143,11 @@ struct Held {
 const HOLD_INTERVALS: i64 = 4;
 /// ... and by more than this, ns.
 const HOLD_MIN_NS: i64 = 50_000_000;
+
+/// Channels whose stamps differ from their log times by more than this against each other
+/// are on different clocks (a boot clock against UTC): an error naming the offset to set.
+/// Less is a channel logged late: the reorder window widens to take it.
+pub const CLOCK_MISMATCH_NS: i64 = 60_000_000_000;
 
 /// Fixes in a row that jump from the last fix used before they are taken as the new place.
 const JUMP_FIXES: usize = 5;
@@ -226,6 +234,7 @@ impl SampleStream {
             frames: Frames::default(),
             held: BTreeMap::new(),
             interval_ns: BTreeMap::new(),
+            clock_offset_ns: BTreeMap::new(),
             last_log_ns: BTreeMap::new(),
             backwards: BTreeMap::new(),
             derive,
@@ -348,6 +357,47 @@ impl SampleStream {
             log_time_ns,
             reason,
         });
+        Ok(())
+    }
+
+    /// The first DG, GNSS or IMU record of its channel (stamped `t`, offsets applied) against
+    /// the other channels' first records: stamp − log time differing by more than
+    /// [`CLOCK_MISMATCH_NS`] is an error naming the offset that puts the channel on the
+    /// GNSS's clock (or the other channel's); less widens the reorder window to hold the
+    /// channels logged earlier until the late one's records come.
+    fn check_clock(&mut self, role: Role, t: i64, m: &RawMessage) -> Result<()> {
+        if !matches!(role, Role::Dg | Role::Gnss | Role::Imu)
+            || self.clock_offset_ns.contains_key(&role)
+        {
+            return Ok(());
+        }
+        let d = t.saturating_sub(m.log_time_ns as i64);
+        for (&other, &d_other) in &self.clock_offset_ns {
+            let diff = d - d_other;
+            if diff.abs() > CLOCK_MISMATCH_NS {
+                // Put the non-GNSS channel on the GNSS's clock.
+                let (fix, by_ns, to) = if other == Role::Gnss {
+                    (role, -diff, other)
+                } else {
+                    (other, diff, role)
+                };
+                return Err(ReadError::ClockMismatch {
+                    path: self.path(),
+                    what: fix.what(),
+                    other: to.what(),
+                    diff_s: (d_other - d).abs() as f64 * 1e-9,
+                    key: match fix {
+                        Role::Imu => "[imu] time_offset_s",
+                        Role::Gnss => "[gnss] time_offset_s",
+                        _ => "",
+                    },
+                    offset_s: by_ns as f64 * 1e-9,
+                });
+            }
+            let needed = diff.abs().saturating_add(1_000_000_000);
+            self.options.reorder_window_ns = self.options.reorder_window_ns.max(needed);
+        }
+        self.clock_offset_ns.insert(role, d);
         Ok(())
     }
 
@@ -623,6 +673,7 @@ impl SampleStream {
             }
         };
         let sample = self.with_time_offset(sample);
+        self.check_clock(role, sample.time_ns(), m)?;
         self.settle_held(role, sample.time_ns())?;
         if let Some(bad) = self.order_problem(role, sample.time_ns()) {
             self.clock_step(role, sample.time_ns(), m)?;
