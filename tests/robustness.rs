@@ -1009,3 +1009,67 @@ fn a_boot_clock_is_named_and_a_channel_logged_late_is_waited_for() {
     );
     assert_within_3_sigma_of(&clean, &out, 1900);
 }
+
+/// The real drive written grouped by topic: every IMU record, then every fix, then every
+/// velocity, in 1 MB chunks (with or without chunk indexes in the summary).
+fn drive_grouped_by_topic(path: &Path, indexed: bool) {
+    let buf = std::fs::read(shared().join("data/drive_0708.mcap")).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .chunk_size(Some(1 << 20))
+        .emit_chunk_indexes(indexed)
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(path).unwrap(),
+        ))
+        .unwrap();
+    let mut ids = BTreeMap::new();
+    for topic in ["/tf_static", "/imu/data", "/gnss/fix", "/gnss/fix_velocity"] {
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            let m = m.unwrap();
+            if m.channel.topic == topic {
+                let id = copied_channel(&mut w, &mut ids, &m.channel);
+                put(&mut w, id, m.sequence, m.log_time, &m.data);
+            }
+        }
+    }
+    w.finish().unwrap();
+}
+
+/// Records grouped by topic (a legal MCAP whose chunks overlap in log time) are read in
+/// log-time order through the summary's chunk indexes (before: the GNSS records came "out of
+/// order" and all were dropped); the headings are the clean run's. Without chunk indexes the
+/// file cannot be put in order in bounded memory: one line says so and what to do.
+#[test]
+fn records_grouped_by_topic_are_read_in_log_time_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = dir.path().join("clean.out.mcap");
+    process(&shared().join("data/drive_0708.mcap"), &clean, &[]);
+    let log = dir.path().join("grouped.mcap");
+    drive_grouped_by_topic(&log, true);
+    let out = dir.path().join("grouped.out.mcap");
+    let r = process(&log, &out, &[]);
+    for topic in ["/imu/data", "/gnss/fix_velocity", "/gnss/fix"] {
+        assert_eq!(
+            r["channels"][topic]["skipped"],
+            serde_json::json!({}),
+            "{topic}: {}",
+            r["channels"][topic]
+        );
+    }
+    assert!(assert_within_3_sigma_of(&clean, &out, 2000) < 1e-6);
+    let log = dir.path().join("grouped-unindexed.mcap");
+    drive_grouped_by_topic(&log, false);
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("grouped-unindexed.mcap: topic /gnss/fix_velocity: its records come more than the reorder window (2 s) after later records of other channels, 10 in a row: the file is not in log-time order"),
+        "{err}"
+    );
+}

@@ -73,35 +73,12 @@ pub fn summarize(path: &Path, topics: &Topics) -> Result<Vec<ChannelInfo>> {
 /// rules as the stream: configured topics, else schema names). `None` when the file has no
 /// readable summary (a truncated recording, say): then only reading it tells.
 pub fn summary_roles(path: &Path, topics: &Topics) -> Option<std::collections::BTreeSet<Role>> {
-    use std::io::{Read, Seek, SeekFrom};
-    // Footer: opcode, length, summary start, summary offset start, CRC; then the magic.
-    const FOOTER: u64 = 1 + 8 + 8 + 8 + 4;
-    let mut f = std::fs::File::open(path).ok()?;
-    let len = f.metadata().ok()?.len();
-    let tail = FOOTER + mcap::MAGIC.len() as u64;
-    if len < tail + mcap::MAGIC.len() as u64 {
-        return None;
-    }
-    let mut end = vec![0u8; tail as usize];
-    f.seek(SeekFrom::Start(len - tail)).ok()?;
-    f.read_exact(&mut end).ok()?;
-    if end[0] != mcap::records::op::FOOTER || end[FOOTER as usize..] != mcap::MAGIC[..] {
-        return None;
-    }
-    let summary_start = u64::from_le_bytes(end[9..17].try_into().ok()?);
-    let summary_len = (len - tail).checked_sub(summary_start)?;
-    if summary_start == 0 || summary_len > 64 << 20 {
-        return None;
-    }
-    let mut summary = vec![0u8; summary_len as usize];
-    f.seek(SeekFrom::Start(summary_start)).ok()?;
-    f.read_exact(&mut summary).ok()?;
+    let records = crate::source::summary_records(path)?;
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
     let mut channels: Vec<(u16, String, u16)> = Vec::new();
     let mut counts: Option<BTreeMap<u16, u64>> = None;
-    for record in crate::source::framed_records(&summary) {
-        let (_, op, body) = record.ok()?;
-        match mcap::parse_record(op, body).ok()? {
+    for record in records {
+        match record {
             mcap::records::Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
             }

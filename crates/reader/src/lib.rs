@@ -98,6 +98,18 @@ pub enum ReadError {
         /// The value to set, s.
         offset_s: f64,
     },
+    /// Records come too far out of log-time order to be put back in order.
+    #[error("{path}: topic {topic}: its records come more than the reorder window ({window_s:.0} s) after later records of other channels, 10 in a row: {}", if *merged { "the file's chunks are read in log-time order, but the messages inside them are not in order; sort the file (mcap sort)" } else { "the file is not in log-time order (records grouped by topic?) and has no summary with chunk indexes to read it in order; re-index it (mcap recover) or sort it (mcap sort)" })]
+    FileOrder {
+        /// The file.
+        path: PathBuf,
+        /// The channel's topic.
+        topic: String,
+        /// The window, s.
+        window_s: f64,
+        /// It was read through its chunk indexes.
+        merged: bool,
+    },
     /// A chunk larger decompressed than dgkf holds in memory.
     #[error("{path}: a chunk decompresses to {mb} MB, more than dgkf's limit of {limit_mb} MB for one chunk (it is held in memory whole); rewrite the file with smaller chunks (mcap convert, or your recorder's chunk size)")]
     ChunkTooLarge {

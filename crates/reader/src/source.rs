@@ -104,6 +104,122 @@ pub struct McapSource {
     len: u64,
     decompressor: zstd::bulk::Decompressor<'static>,
     scratch: Vec<u8>,
+    /// Chunks that overlap in log time: read through the summary's chunk indexes instead.
+    merge: Option<Merge>,
+}
+
+/// Chunks whose log times overlap by more than this (a reorder window's worth) are read in
+/// log-time order through the summary's chunk indexes ([`Merge`]).
+pub const MERGE_OVERLAP_NS: u64 = 2_000_000_000;
+
+/// Reading a file whose chunks overlap in log time (records grouped by topic, or chunks
+/// written by several writers): chunks are loaded in order of their first log time, and
+/// their messages merged by log time — a chunk is loaded once the messages held reach its
+/// first log time, so only the chunks that overlap are in memory at once.
+struct Merge {
+    file: File,
+    /// The chunk indexes by first log time (then file offset).
+    order: Vec<mcap::records::ChunkIndex>,
+    next: usize,
+    /// The loaded messages, by (log time, load order).
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<ByLogTime>>,
+    arrival: u64,
+}
+
+/// A message keyed for [`Merge`]'s heap.
+struct ByLogTime(u64, u64, RawMessage);
+
+impl PartialEq for ByLogTime {
+    fn eq(&self, other: &Self) -> bool {
+        (self.0, self.1) == (other.0, other.1)
+    }
+}
+impl Eq for ByLogTime {}
+impl PartialOrd for ByLogTime {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for ByLogTime {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        (self.0, self.1).cmp(&(other.0, other.1))
+    }
+}
+
+/// The summary section's records (None: no summary, or one that cannot be read: the file is
+/// then read front to back and any problem reported there).
+pub(crate) fn summary_records(path: &Path) -> Option<Vec<Record<'static>>> {
+    use std::io::{Read, Seek, SeekFrom};
+    // Footer: opcode, length, summary start, summary offset start, CRC; then the magic.
+    const FOOTER: u64 = 1 + 8 + 8 + 8 + 4;
+    let mut f = File::open(path).ok()?;
+    let len = f.metadata().ok()?.len();
+    let tail = FOOTER + mcap::MAGIC.len() as u64;
+    if len < tail + mcap::MAGIC.len() as u64 {
+        return None;
+    }
+    let mut end = vec![0u8; tail as usize];
+    f.seek(SeekFrom::Start(len - tail)).ok()?;
+    f.read_exact(&mut end).ok()?;
+    if end[0] != mcap::records::op::FOOTER || end[FOOTER as usize..] != mcap::MAGIC[..] {
+        return None;
+    }
+    let summary_start = u64::from_le_bytes(end[9..17].try_into().ok()?);
+    let summary_len = (len - tail).checked_sub(summary_start)?;
+    if summary_start == 0 || summary_len > 64 << 20 {
+        return None;
+    }
+    let mut summary = vec![0u8; summary_len as usize];
+    f.seek(SeekFrom::Start(summary_start)).ok()?;
+    f.read_exact(&mut summary).ok()?;
+    framed_records(&summary)
+        .map(|r| {
+            let (_, op, body) = r.ok()?;
+            Some(mcap::parse_record(op, body).ok()?.into_owned())
+        })
+        .collect()
+}
+
+impl Merge {
+    /// The merge for `path` when its summary has chunk indexes that overlap by more than
+    /// [`MERGE_OVERLAP_NS`] (in file order), with the summary's schemas and channels added
+    /// to `channels` (a chunk may use those another chunk defines).
+    fn plan(path: &Path, channels: &mut ChannelAccumulator<'static>) -> Option<Merge> {
+        let records = summary_records(path)?;
+        let mut chunks: Vec<mcap::records::ChunkIndex> = records
+            .iter()
+            .filter_map(|r| match r {
+                Record::ChunkIndex(c) => Some(c.clone()),
+                _ => None,
+            })
+            .collect();
+        chunks.sort_by_key(|c| c.chunk_start_offset);
+        let mut latest_end = 0u64;
+        let overlapping = chunks.iter().any(|c| {
+            let late = c.message_start_time.saturating_add(MERGE_OVERLAP_NS) < latest_end;
+            latest_end = latest_end.max(c.message_end_time);
+            late
+        });
+        if !overlapping {
+            return None;
+        }
+        for r in records {
+            // Conflicting definitions are the chunks' to report, when they are read.
+            let _ = match r {
+                Record::Schema { header, data } => channels.add_schema(header, data),
+                Record::Channel(c) => channels.add_channel(c),
+                _ => Ok(()),
+            };
+        }
+        chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
+        Some(Merge {
+            file: File::open(path).ok()?,
+            order: chunks,
+            next: 0,
+            heap: Default::default(),
+            arrival: 0,
+        })
+    }
 }
 
 impl McapSource {
@@ -187,7 +303,95 @@ impl McapSource {
             len: meta.len(),
             decompressor,
             scratch: Vec::new(),
+            merge: None,
         })
+        .map(|mut s: McapSource| {
+            s.merge = Merge::plan(&s.path, &mut s.channels);
+            s
+        })
+    }
+
+    /// Is the file read in log-time order through its chunk indexes (its chunks overlap)?
+    pub fn merging(&self) -> bool {
+        self.merge.is_some()
+    }
+
+    /// The next message in log-time order of a file whose chunks overlap ([`Merge`]).
+    fn next_merged(&mut self) -> Option<Result<SourceItem>> {
+        loop {
+            let merge = self.merge.as_mut()?;
+            let held = merge.heap.peek().map(|m| m.0 .0);
+            let due = merge
+                .order
+                .get(merge.next)
+                .filter(|c| held.is_none_or(|t| c.message_start_time <= t))
+                .cloned();
+            let Some(chunk) = due else {
+                return merge
+                    .heap
+                    .pop()
+                    .map(|std::cmp::Reverse(ByLogTime(_, _, m))| Ok(SourceItem::Message(m)));
+            };
+            merge.next += 1;
+            if let Err(e) = self.load_chunk(&chunk) {
+                return Some(Err(e));
+            }
+        }
+    }
+
+    /// Reads, checks and decompresses one chunk (by its index) into the merge's heap.
+    fn load_chunk(&mut self, chunk: &mcap::records::ChunkIndex) -> Result<()> {
+        use std::io::{Read, Seek, SeekFrom};
+        let io = |path: &Path, source| ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let merge = self.merge.as_mut().expect("merging");
+        let mut record = vec![
+            0u8;
+            usize::try_from(chunk.chunk_length)
+                .unwrap_or(usize::MAX)
+                .min(self.len as usize)
+        ];
+        merge
+            .file
+            .seek(SeekFrom::Start(chunk.chunk_start_offset))
+            .and_then(|_| merge.file.read_exact(&mut record))
+            .map_err(|e| io(&self.path, e))?;
+        self.read.fetch_add(record.len() as u64, Ordering::Relaxed);
+        let mut pending = VecDeque::new();
+        let parsed = (|| {
+            let (_, op, body) = framed_records(&record)
+                .next()
+                .ok_or(McapError::UnexpectedEof)??;
+            match mcap::parse_record(op, body)? {
+                Record::Chunk { header, data } => Records {
+                    channels: &mut self.channels,
+                    decompressor: &mut self.decompressor,
+                    scratch: &mut self.scratch,
+                    pending: &mut pending,
+                }
+                .chunk(body, header, &data, false)
+                .map(|_| ()),
+                _ => Err(McapError::BadIndex),
+            }
+        })();
+        if let Err(cause) = parsed {
+            return match self.fail(cause) {
+                Some(Err(e)) => Err(e),
+                _ => Ok(()),
+            };
+        }
+        let merge = self.merge.as_mut().expect("merging");
+        for m in pending {
+            merge.arrival += 1;
+            merge.heap.push(std::cmp::Reverse(ByLogTime(
+                m.log_time_ns,
+                merge.arrival,
+                m,
+            )));
+        }
+        Ok(())
     }
 
     /// Also yield each chunk record as read ([`SourceItem::Chunk`]), for verbatim
@@ -228,6 +432,9 @@ impl McapSource {
     pub fn next_item(&mut self) -> Option<Result<SourceItem>> {
         if self.failed {
             return None;
+        }
+        if self.merge.is_some() {
+            return self.next_merged();
         }
         loop {
             if let Some(c) = self.chunk.take() {

@@ -106,6 +106,8 @@ pub struct SampleStream {
     clock_offset_ns: BTreeMap<Role, i64>,
     /// Per role, the log time of its last record used, ns.
     last_log_ns: BTreeMap<Role, u64>,
+    /// Per role, the records in a row that came after later samples had been processed.
+    late: BTreeMap<Role, usize>,
     /// Per role, the records in a row stamped before its last one used, and the first one's
     /// stamp, ns.
     backwards: BTreeMap<Role, (usize, i64)>,
@@ -148,6 +150,9 @@ const HOLD_MIN_NS: i64 = 50_000_000;
 /// are on different clocks (a boot clock against UTC): an error naming the offset to set.
 /// Less is a channel logged late: the reorder window widens to take it.
 pub const CLOCK_MISMATCH_NS: i64 = 60_000_000_000;
+
+/// The skip reason of a record that came after later samples were processed.
+const OUT_OF_ORDER: &str = "out of order";
 
 /// Fixes in a row that jump from the last fix used before they are taken as the new place.
 const JUMP_FIXES: usize = 5;
@@ -237,6 +242,7 @@ impl SampleStream {
             clock_offset_ns: BTreeMap::new(),
             last_log_ns: BTreeMap::new(),
             backwards: BTreeMap::new(),
+            late: BTreeMap::new(),
             derive,
             velocity_from_fixes: VelocityFromFixes::default(),
             done: false,
@@ -464,6 +470,26 @@ impl SampleStream {
         Ok(())
     }
 
+    /// A record of `role` that came after later samples had left the reorder window: after
+    /// [`CLOCK_STEP_RECORDS`] in a row, the file is not in log-time order (records grouped
+    /// by topic) and has no chunk index to read it in order — an error, not records dropped.
+    fn file_order(&mut self, role: Role, bad: &Bad, m: &RawMessage) -> Result<()> {
+        if bad.kind != OUT_OF_ORDER {
+            return Ok(());
+        }
+        let n = self.late.entry(role).or_default();
+        *n += 1;
+        if *n >= CLOCK_STEP_RECORDS {
+            return Err(ReadError::FileOrder {
+                path: self.path(),
+                topic: m.channel.topic.clone(),
+                window_s: self.options.reorder_window_ns as f64 * 1e-9,
+                merged: self.source.merging(),
+            });
+        }
+        Ok(())
+    }
+
     /// Queues a held sample whose time turned out real.
     fn release(&mut self, role: Role, h: Held) {
         self.last_log_ns.insert(role, h.log_time_ns);
@@ -677,9 +703,11 @@ impl SampleStream {
         self.settle_held(role, sample.time_ns())?;
         if let Some(bad) = self.order_problem(role, sample.time_ns()) {
             self.clock_step(role, sample.time_ns(), m)?;
+            self.file_order(role, &bad, m)?;
             return self.skip(m, bad);
         }
         self.backwards.remove(&role);
+        self.late.remove(&role);
         self.hold_or_queue(role, sample, orientation, m);
         Ok(())
     }
@@ -819,7 +847,7 @@ impl SampleStream {
         }
         if self.emitted_ns.is_some_and(|e| t < e) {
             return Some(Bad::new(
-                "out of order",
+                OUT_OF_ORDER,
                 format!(
                     "{t} ns arrived after later samples were processed (beyond the reorder window)"
                 ),
