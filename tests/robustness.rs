@@ -1073,3 +1073,43 @@ fn records_grouped_by_topic_are_read_in_log_time_order() {
         "{err}"
     );
 }
+
+/// A channel whose message encoding says `json` but whose bytes are ROS 2 CDR is named as such
+/// in the one-line error (before: "the GNSS speed never exceeded 5 m/s").
+#[test]
+fn cdr_bytes_under_a_json_encoding_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let buf = std::fs::read(shared().join("data/drive_0708.mcap")).unwrap();
+    let log = dir.path().join("json-says.mcap");
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(&log).unwrap(),
+        ))
+        .unwrap();
+    let mut ids = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let mut ch = (*m.channel).clone();
+        if ch.topic == "/imu/data" {
+            ch.message_encoding = "json".into();
+        }
+        let id = copied_channel(&mut w, &mut ids, &ch);
+        put(&mut w, id, m.sequence, m.log_time, &m.data);
+    }
+    w.finish().unwrap();
+    drop(w);
+    let out = dir.path().join("json-says.out.mcap");
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("no IMU sample was usable: all were skipped; records skipped: /imu/data: 54858 ROS 2 CDR bytes, not json"),
+        "{err}"
+    );
+}

@@ -360,15 +360,17 @@ pub fn decode(role: Role, encoding: &str, data: &[u8]) -> std::result::Result<Sa
 fn json<'a, T: Deserialize<'a>>(role: Role, data: &'a [u8]) -> std::result::Result<T, Bad> {
     serde_json::from_slice(data).map_err(|e| {
         // ROS 2 CDR starts with its encapsulation header: say so, not where the JSON broke.
-        let detail = if data.starts_with(&[0x00, 0x01, 0x00, 0x00]) {
-            format!(
-                "{}: the bytes are ROS 2 CDR (they start with its encapsulation header 00 01 00 00), but the channel's message encoding says json",
-                role.schema()
+        if data.starts_with(&[0x00, 0x01, 0x00, 0x00]) {
+            Bad::new(
+                "ROS 2 CDR bytes, not json",
+                format!(
+                    "{}: the bytes start with CDR's encapsulation header 00 01 00 00, but the channel's message encoding says json",
+                    role.schema()
+                ),
             )
         } else {
-            format!("{}: {e}", role.schema())
-        };
-        Bad::new("invalid json", detail)
+            Bad::new("invalid json", format!("{}: {e}", role.schema()))
+        }
     })
 }
 
