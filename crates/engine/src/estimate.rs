@@ -518,7 +518,12 @@ fn no_epochs_reason(
     closed_loop: bool,
 ) -> String {
     let sw = &settings.software;
-    if let Some(best) = counts.acquisition_best_sigma_deg {
+    let (updates, min_updates) = counts.acquisition_updates;
+    if let (Some(best), true) = (counts.acquisition_best_sigma_deg, updates < min_updates) {
+        format!(
+            "the software DG never acquired the heading: the yaw bank had {updates} GNSS updates before the log ended, and it decides after {min_updates} (its combined yaw sigma was down to {best:.1}°) — the log moves too little after the IMU levelled"
+        )
+    } else if let Some(best) = counts.acquisition_best_sigma_deg {
         format!(
             "the software DG never acquired the heading: the yaw bank's combined yaw sigma got down to {best:.1}° only, above the {:.1}° it needs — the vehicle never accelerated horizontally enough for its heading to show in the GNSS velocity (`[imu] alignment = \"course\"` takes the heading from the GNSS course instead, for a vehicle that points where it moves)",
             sw.bank.acquire_sigma_rad.to_degrees()

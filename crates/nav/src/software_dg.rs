@@ -596,7 +596,10 @@ impl SoftwareDg {
                 self.phase = Phase::Aligned(Box::new(a.mech));
                 self.push_epoch(a.epoch);
             }
-            None => self.counts.acquisition_best_sigma_deg = Some(bank.best_sigma_deg),
+            None => {
+                self.counts.acquisition_best_sigma_deg = Some(bank.best_sigma_deg);
+                self.counts.acquisition_updates = (bank.updates, bank.settings.min_updates);
+            }
         }
     }
 

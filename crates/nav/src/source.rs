@@ -36,6 +36,8 @@ pub struct SourceCounts {
     pub alignment: Option<Alignment>,
     /// The yaw bank's smallest combined yaw sigma while the heading was not acquired, deg.
     pub acquisition_best_sigma_deg: Option<f64>,
+    /// The GNSS updates the yaw bank had then, and the number it needs before it decides.
+    pub acquisition_updates: (usize, usize),
     /// Levelled in motion (no rest before the vehicle moved).
     pub levelled_in_motion: bool,
     /// Rest periods found from the IMU (and GNSS): (start, end), ns.

@@ -278,12 +278,17 @@ fn ros_imu(wire: Wire, data: &[u8]) -> std::result::Result<Ros, Bad> {
 
 /// The orientation a `sensor_msgs/msg/Imu` carries, when its driver filled it in
 /// (`orientation_covariance[0] >= 0`, a finite quaternion of non-zero norm; [`crate::attitude`]).
+/// The identity with an all-zero covariance is what a driver that fills neither leaves: not an
+/// orientation.
 fn imu_orientation(m: &cdr::RosImu) -> Option<AttitudeSample> {
     let c0 = m.orientation_covariance[0];
     if c0.is_nan() || c0 < 0.0 {
         return None;
     }
     let [x, y, z, w] = m.orientation_xyzw;
+    if [x, y, z, w] == [0.0, 0.0, 0.0, 1.0] && m.orientation_covariance.iter().all(|&c| c == 0.0) {
+        return None;
+    }
     AttitudeSample::new(m.stamp_ns, [w, x, y, z], AttitudeFrame::ImuToEnu)
 }
 
@@ -593,5 +598,8 @@ mod tests {
         assert_eq!(imu_orientation(&imu(f64::NAN, [0.0, 0.0, h, h])), None);
         assert_eq!(imu_orientation(&imu(0.0, [0.0; 4])), None);
         assert_eq!(imu_orientation(&imu(0.0, [f64::NAN, 0.0, 0.0, 1.0])), None);
+        // The identity with an all-zero covariance: a driver that filled neither.
+        assert_eq!(imu_orientation(&imu(0.0, [0.0, 0.0, 0.0, 1.0])), None);
+        assert!(imu_orientation(&imu(0.01, [0.0, 0.0, 0.0, 1.0])).is_some());
     }
 }

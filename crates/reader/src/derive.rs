@@ -24,8 +24,9 @@ use dgkf_core::units::heading_difference_deg;
 use crate::cdr::RosFix;
 use crate::samples::{Bad, GnssSample};
 
-/// The longest interval between two consecutive fixes a velocity is derived across, ns.
-pub const MAX_INTERVAL_NS: i64 = 1_000_000_000;
+/// The longest interval between two consecutive fixes a velocity is derived across, ns: a
+/// 1 Hz receiver's jitter, or one fix missed at 2 Hz, is not a gap.
+pub const MAX_INTERVAL_NS: i64 = 2_500_000_000;
 
 /// Derives velocities from consecutive fixes ([module docs](self)).
 #[derive(Clone, Debug, Default)]
@@ -159,15 +160,21 @@ mod tests {
             .push(&fix(3.0, 10.0, -179.99998, 0.0, 1.0))
             .unwrap()
             .is_some());
-        // A gap: two more fixes before the next velocity.
-        assert_eq!(d.push(&fix(5.0, 10.0, 0.0, 0.0, 1.0)).unwrap(), None);
-        assert_eq!(d.push(&fix(5.5, 10.0, 0.0, 0.0, 1.0)).unwrap(), None);
+        // A gap (3 s): two more fixes before the next velocity.
+        assert_eq!(d.push(&fix(6.0, 10.0, 0.0, 0.0, 1.0)).unwrap(), None);
+        assert_eq!(d.push(&fix(6.5, 10.0, 0.0, 0.0, 1.0)).unwrap(), None);
         // Unknown covariance: unknown sigma.
-        let mut f = fix(6.0, 10.0, 0.0, 0.0, 1.0);
+        let mut f = fix(7.0, 10.0, 0.0, 0.0, 1.0);
         f.position_covariance_type = 0;
         assert_eq!(d.push(&f).unwrap().unwrap().velocity_sigma_mps, None);
         // A jump of a degree in 0.5 s is no vehicle's speed.
-        let e = d.push(&fix(6.5, 11.0, 0.0, 0.0, 1.0)).unwrap_err();
+        let e = d.push(&fix(7.5, 11.0, 0.0, 0.0, 1.0)).unwrap_err();
         assert_eq!(e.kind, "out of range");
+        // A 1 Hz receiver with jitter (1.02 s, 1.1 s) is not gapped.
+        let mut d = VelocityFromFixes::default();
+        for t in [0.0, 1.02, 2.12] {
+            let v = d.push(&fix(t, 10.0, 0.0, 0.0, 1.0)).unwrap();
+            assert_eq!(v.is_some(), t > 2.0, "{t}");
+        }
     }
 }

@@ -72,8 +72,8 @@ pub(super) struct Acquired {
 /// The bank.
 pub(super) struct YawBank {
     members: Vec<Member>,
-    settings: BankSettings,
-    updates: usize,
+    pub(crate) settings: BankSettings,
+    pub(crate) updates: usize,
     /// The smallest combined yaw sigma so far, deg (for the error when nothing is acquired).
     pub best_sigma_deg: f64,
 }
