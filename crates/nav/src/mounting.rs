@@ -74,6 +74,12 @@ pub enum TfMounting {
     Unnamed(TfError),
 }
 
+/// A frame's name as tf2 compares it: without ROS 1's leading `/` (`/imu_link` is
+/// `imu_link`).
+fn frame_name(name: &str) -> &str {
+    name.strip_prefix('/').unwrap_or(name)
+}
+
 /// `parent → child, …`.
 fn list<'a>(edges: impl Iterator<Item = &'a Edge<'a>>) -> String {
     edges
@@ -147,17 +153,17 @@ impl Mounting {
     /// whose messages name no frame takes the only transform there is, and is an error when
     /// there are several.
     pub fn from_frames(frames: &Frames) -> Result<TfMounting, TfError> {
-        let Some(imu) = frames.imu_frame.as_deref() else {
+        let Some(imu) = frames.imu_frame.as_deref().map(frame_name) else {
             return Ok(TfMounting::Unknown);
         };
         // The tree: each child's latest transform.
         let mut by_child: BTreeMap<&str, Edge> = BTreeMap::new();
         for t in &frames.transforms {
             by_child.insert(
-                &t.child_frame_id,
+                frame_name(&t.child_frame_id),
                 Edge {
-                    parent: &t.frame_id,
-                    child: &t.child_frame_id,
+                    parent: frame_name(&t.frame_id),
+                    child: frame_name(&t.child_frame_id),
                     rotation: t.rotation,
                 },
             );
@@ -360,6 +366,9 @@ mod tests {
         let (m, chain) = found(&f);
         assert!(close(&m, &expected));
         assert_eq!(chain, ["base_link", "imu_link"]);
+        // ROS 1's leading slash is not part of the name.
+        let f = frames("/imu_link", vec![tf("/base_link", "imu_link", yaw90)]);
+        assert_eq!(found(&f).1, ["base_link", "imu_link"]);
         // No base_link: the root of the IMU's tree.
         let f = frames("imu", vec![tf("chassis", "imu", yaw90)]);
         assert_eq!(found(&f).1, ["chassis", "imu"]);
