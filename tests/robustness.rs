@@ -573,6 +573,66 @@ fn tf_static_is_matched_by_the_imus_frame() {
         r["warnings"][0].as_str().unwrap().contains("imu_link"),
         "{r}"
     );
+    // A /tf_static recorded 100 s in, after the heading was found with the IMU along
+    // base_link: an error (before: applied mid-run, 115° off at σ 0.5°).
+    let log = dir.path().join("late-tf.mcap");
+    let mut tf = None;
+    rewrite_to_topics(
+        &shared().join("data/drive_0708.mcap"),
+        &log,
+        true,
+        &[],
+        |topic, i, t, data| match topic {
+            "/tf_static" => {
+                tf = Some(data.to_vec());
+                vec![]
+            }
+            "/imu/data" if i == 10_000 => vec![
+                ("/tf_static".to_string(), t, tf.take().unwrap()),
+                (topic.to_string(), t, data.to_vec()),
+            ],
+            _ => vec![(topic.to_string(), t, data.to_vec())],
+        },
+    );
+    let err = dgkf_fails(
+        &[
+            "process",
+            log.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(
+        err.contains("/tf_static's transform for the IMU (base_link → imu_link) came after the heading had been found"),
+        "{err}"
+    );
+    // No /tf_static at all: a warning that the IMU is taken along base_link.
+    let log = dir.path().join("no-tf.mcap");
+    rewrite(
+        &shared().join("data/drive_0708.mcap"),
+        &log,
+        true,
+        |topic, _, t, data| {
+            if topic == "/tf_static" {
+                vec![]
+            } else {
+                vec![(t, data.to_vec())]
+            }
+        },
+    );
+    let o = dgkf(&[
+        "process",
+        log.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("dgkf: warning: no /tf_static transform was read (the IMU's frame is imu_link): the IMU is taken as mounted along base_link"),
+        "{stderr}"
+    );
 }
 
 /// A second channel that could have a role is refused, naming both and the `[topics]` key
@@ -635,6 +695,17 @@ fn a_second_channel_for_a_role_is_refused_unless_topics_names_it() {
         err.contains(
             "[topics] gnss = \"/gnss/velocity\" names no channel with messages in the file"
         ) && err.contains("/gnss/fix_velocity (geometry_msgs/msg/TwistWithCovarianceStamped)"),
+        "{err}"
+    );
+    // A key names its topic even where another role's schema would claim it.
+    std::fs::write(
+        &wrong,
+        "[topics]\nimu = \"/imu/data\"\ngnss_fix = \"/gnss/fix_velocity\"\n",
+    )
+    .unwrap();
+    let err = run_fails(&wrong);
+    assert!(
+        err.contains("[topics] gnss_fix = \"/gnss/fix_velocity\" names a channel of schema geometry_msgs/msg/TwistWithCovarianceStamped; the GNSS fix role takes sensor_msgs/msg/NavSatFix"),
         "{err}"
     );
     std::fs::write(
@@ -842,6 +913,34 @@ fn gnss_records_no_receiver_would_mean_are_skipped_and_counted() {
     let no_fix = skipped("/gnss/fix_velocity")["no fix"].as_u64().unwrap();
     assert!((39..=41).contains(&no_fix), "{no_fix}");
     assert_within_3_sigma_of(&clean, &out, 1800);
+    // One fix 20 m or 150 m off with its cm covariance: the software DG does not use the
+    // position (it is not where the last fix and the velocities put it); the headings stay
+    // (before: 177° off at σ 0.14°, then 20° off for 25 s).
+    for off_m in [20.0, 150.0] {
+        let name = format!("glitch-{off_m}");
+        let log = drive_with_fixes(
+            dir.path(),
+            &name,
+            |i, f| match i {
+                1000 => (
+                    f.status,
+                    f.latitude_deg + off_m / 111_000.0,
+                    f.longitude_deg,
+                ),
+                _ => (f.status, f.latitude_deg, f.longitude_deg),
+            },
+            |_| false,
+        );
+        let out = dir.path().join(format!("{name}.out.mcap"));
+        let r = process(&log, &out, &[]);
+        assert_eq!(
+            r["gnss"]["position_outliers"], 1,
+            "{off_m} m: {}",
+            r["gnss"]
+        );
+        let worst = assert_within_3_sigma_of(&clean, &out, 2000);
+        assert!(worst < 0.05, "{off_m} m: {worst}°");
+    }
     // Every fix "no fix".
     let log = drive_with_fixes(
         dir.path(),

@@ -431,8 +431,10 @@ pub enum ConfigError {
 fn three_numbers<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
     let v = Vec::<f64>::deserialize(d)?;
     <[f64; 3]>::try_from(v.as_slice()).map_err(|_| {
+        let shown: Vec<f64> = v.iter().copied().take(6).collect();
+        let more = if v.len() > 6 { ", …" } else { "" };
         serde::de::Error::custom(format!(
-            "expected 3 numbers [x, y, z], got {} ({v:?})",
+            "expected 3 numbers [x, y, z], got {} ({shown:?}{more})",
             v.len()
         ))
     })

@@ -101,6 +101,12 @@ pub(crate) struct EpochStage {
     tf_pending: Option<Mounting>,
     /// Why `/tf_static` gave none, for the report (the latest reason).
     tf_identity_why: Option<String>,
+    /// The vehicle frame the mounting found is relative to, when it is not base_link.
+    tf_root: Option<String>,
+    /// The IMU's frame, once an IMU message named it.
+    imu_frame: Option<String>,
+    /// Epochs handed on so far.
+    popped: usize,
     /// `/tf_static` does not name the IMU's frame (an error at the end unless it comes).
     tf_unnamed: Option<TfError>,
     outages: Outages,
@@ -124,6 +130,9 @@ impl EpochStage {
             tf_mounting: None,
             tf_pending: None,
             tf_identity_why: None,
+            tf_root: None,
+            imu_frame: None,
+            popped: 0,
             tf_unnamed: None,
             outages,
             dropped_in_outages: 0,
@@ -137,8 +146,20 @@ impl EpochStage {
         if self.mounting.is_some() || self.tf_mounting.is_some() {
             return Ok(());
         }
+        self.imu_frame.clone_from(&frames.imu_frame);
         match Mounting::from_frames(frames)? {
-            TfMounting::Found { mounting, .. } => {
+            TfMounting::Found { chain, .. } if self.popped > 0 => {
+                return Err(TfError::Late {
+                    chain: chain.join(" → "),
+                })
+            }
+            TfMounting::Found { mounting, chain } => {
+                if chain
+                    .first()
+                    .is_some_and(|f| f != dgkf_nav::mounting::BASE_FRAME)
+                {
+                    self.tf_root = Some(chain.join(" → "));
+                }
                 self.tf_mounting = Some(mounting);
                 self.tf_pending = Some(mounting);
                 self.tf_identity_why = None;
@@ -156,13 +177,25 @@ impl EpochStage {
         self.tf_unnamed.take()
     }
 
-    /// Why the IMU is taken as mounted along base_link although the log has `/tf_static`.
-    pub(crate) fn mounting_warning(&self) -> Option<String> {
-        self.tf_identity_why.as_ref().map(|why| {
+    /// What the run assumed about the IMU's mounting: along base_link although the log has
+    /// `/tf_static`, or relative to a root frame that is not base_link.
+    pub(crate) fn mounting_warnings(&self) -> Vec<String> {
+        let along = self.tf_identity_why.as_ref().map(|why| {
             format!(
                 "{why}: the IMU is taken as mounted along base_link (set [mounting] if it is not)"
             )
-        })
+        });
+        // A ROS IMU in a frame of its own, and no transform read at all.
+        let none = match (&self.imu_frame, self.mounting, self.tf_mounting, &self.tf_identity_why) {
+            (Some(f), None, None, None) if !f.is_empty() && f != dgkf_nav::mounting::BASE_FRAME => {
+                Some(format!("no /tf_static transform was read (the IMU's frame is {f}): the IMU is taken as mounted along base_link (set [mounting] if it is not)"))
+            }
+            _ => None,
+        };
+        let root = self.tf_root.as_ref().map(|chain| {
+            format!("/tf_static has no base_link above the IMU: its mounting is taken relative to the root of its tree ({chain}); set [mounting] if that is not the vehicle frame")
+        });
+        along.into_iter().chain(none).chain(root).collect()
     }
 
     /// Feeds one sample: truth is tracked, GNSS inside an outage window dropped, the rest
@@ -203,6 +236,7 @@ impl EpochStage {
     /// The next ready epoch, with its true heading.
     pub(crate) fn pop(&mut self) -> Option<Epoch> {
         let mut e = self.source.pop()?;
+        self.popped += 1;
         e.truth_heading_deg = self.truth.at(e.time_ns);
         e.reference_heading_deg = self.reference.at(e.time_ns);
         Some(e)

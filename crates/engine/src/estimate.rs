@@ -293,6 +293,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         gnss.dropped_in_imu_gap = counts.dropped_in_imu_gap;
         gnss.position_updates = counts.position_updates;
         gnss.outliers_rejected = counts.outliers_rejected;
+        gnss.position_outliers = counts.position_outliers;
         if let Some(e) = missing_roles(stream, self.settings, epochs.closed_loop(), self.path) {
             return Err(e);
         }
@@ -361,7 +362,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             worst,
             rank_max: self.observability.rank_max,
             evaluated: self.observability.evaluated,
-            warnings: epochs.mounting_warning().into_iter().collect(),
+            warnings: epochs.mounting_warnings(),
             smoother_temp_file_bytes: self
                 .tape_disk_bytes
                 .map(|b| b.load(std::sync::atomic::Ordering::Relaxed)),

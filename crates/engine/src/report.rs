@@ -73,6 +73,10 @@ pub struct GnssReport {
     /// GNSS records rejected as outliers by the software DG (IMU logs; `[imu]
     /// outlier_velocity_mps`).
     pub outliers_rejected: usize,
+    /// GNSS positions not used by the software DG: their miss from the mechanisation jumped
+    /// (a position glitch; the record's velocity is used); absent when none.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub position_outliers: usize,
     /// The `--gnss-outage` windows, `[start s, duration s]` from the first GNSS record.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub outages_s: Vec<[f64; 2]>,

@@ -41,6 +41,18 @@ pub enum TfError {
         /// `parent → child`, comma separated.
         list: String,
     },
+    /// The IMU's transform came after the heading was found with the IMU along base_link.
+    #[error("/tf_static's transform for the IMU ({chain}) came after the heading had been found with the IMU taken along base_link: the headings so far are the IMU's, not the vehicle's; record /tf_static at the start of the log, or set [mounting] roll_deg, pitch_deg, yaw_deg")]
+    Late {
+        /// The frames, vehicle frame first.
+        chain: String,
+    },
+    /// The transforms above the IMU's frame go round in a loop.
+    #[error("/tf_static's transforms above the IMU go round in a loop ({frames} → …): no vehicle frame is above it (tf2 refuses such a tree); correct the transforms, or set [mounting] roll_deg, pitch_deg, yaw_deg")]
+    Loop {
+        /// The frames passed, the IMU's first.
+        frames: String,
+    },
     /// The IMU's messages name no frame and several transforms could be its mounting.
     #[error("the IMU's messages have an empty header.frame_id and /tf_static has {count} transforms ({list}): which one is the IMU's cannot be told; set [mounting] roll_deg, pitch_deg, yaw_deg")]
     NoImuFrame {
@@ -158,7 +170,12 @@ impl Mounting {
         };
         // The tree: each child's latest transform.
         let mut by_child: BTreeMap<&str, Edge> = BTreeMap::new();
-        for t in &frames.transforms {
+        for t in frames
+            .transforms
+            .iter()
+            .filter(|t| frame_name(&t.frame_id) != frame_name(&t.child_frame_id))
+        {
+            // A transform from a frame to itself says nothing (tf2 refuses it).
             by_child.insert(
                 frame_name(&t.child_frame_id),
                 Edge {
@@ -211,10 +228,15 @@ impl Mounting {
         let target = if reached.contains(&BASE_FRAME) {
             BASE_FRAME
         } else {
-            // The root above the IMU (no cycles: each step is to a frame not yet passed).
+            // The root above the IMU; a loop has none (tf2 refuses one).
             let mut root = imu;
             let mut passed = vec![imu];
-            while let Some(e) = by_child.get(root).filter(|e| !passed.contains(&e.parent)) {
+            while let Some(e) = by_child.get(root) {
+                if passed.contains(&e.parent) {
+                    return Err(TfError::Loop {
+                        frames: passed.join(" → "),
+                    });
+                }
                 root = e.parent;
                 passed.push(root);
             }
@@ -451,6 +473,28 @@ mod tests {
                 Ok(TfMounting::Found { .. })
             ));
         }
+        // A loop above the IMU is an error; a transform from a frame to itself is ignored.
+        let f = frames(
+            "imu_link",
+            vec![
+                tf("chassis", "imu_link", yaw90),
+                tf("a", "chassis", yaw90),
+                tf("chassis", "a", yaw90),
+            ],
+        );
+        let e = Mounting::from_frames(&f).unwrap_err().to_string();
+        assert!(
+            e.contains("go round in a loop (imu_link → chassis → a → …)"),
+            "{e}"
+        );
+        let f = frames(
+            "imu_link",
+            vec![
+                tf("imu_link", "imu_link", yaw90),
+                tf("base_link", "imu_link", yaw90),
+            ],
+        );
+        assert_eq!(found(&f).1, ["base_link", "imu_link"]);
         // Within tf2's tolerance: normalised.
         let f = frames(
             "imu_link",

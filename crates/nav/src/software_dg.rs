@@ -234,6 +234,10 @@ pub struct SoftwareDg {
     counts: SourceCounts,
     /// Time of the last measured epoch, ns.
     last_measured_ns: Option<i64>,
+    /// The last GNSS position used as a measurement (its epoch's nav: time, position and
+    /// velocity), and the positions rejected since.
+    last_position: Option<(i64, dgkf_core::NavState)>,
+    positions_rejected_in_a_row: usize,
     /// Course rate between the two latest GNSS records, deg/s (None: not known yet).
     course_rate_degps: Option<f64>,
     /// The start of the current rest period, ns.
@@ -276,6 +280,25 @@ fn is_outlier(
         .is_some_and(|limit| measured && recent && m.velocity_miss_mps(g, settings) > limit)
 }
 
+/// A GNSS position may be this far (m) from where the last one used and the velocities
+/// between put it ...
+const POSITION_JUMP_M: f64 = 2.0;
+/// ... plus this much per second between them (m/s).
+const POSITION_DRIFT_MPS: f64 = 0.5;
+
+/// North and east from `a` to `b`, m (a local plane: fine over the few hundred metres between
+/// two GNSS records).
+fn enu_step_m(a: &dgkf_core::NavState, b: &dgkf_core::NavState) -> (f64, f64) {
+    let (r_n, r_e) = dgkf_core::earth::Wgs84::default().radii_m(a.latitude_deg.to_radians());
+    let dlon = heading_difference_deg(b.longitude_deg, a.longitude_deg);
+    (
+        (b.latitude_deg - a.latitude_deg).to_radians() * r_n,
+        dlon.to_radians() * r_e * a.latitude_deg.to_radians().cos(),
+    )
+}
+/// Positions rejected in a row before the next is used whatever its miss.
+const POSITION_REJECTIONS_MAX: usize = 8;
+
 impl SoftwareDg {
     /// A software DG with the error model `ins` (the yaw bank's filters use it); its mounting
     /// is `settings.mounting`, else `/tf_static`'s when it comes, else the identity. GNSS
@@ -296,6 +319,8 @@ impl SoftwareDg {
             ready: VecDeque::new(),
             counts: SourceCounts::default(),
             last_measured_ns: None,
+            last_position: None,
+            positions_rejected_in_a_row: 0,
             course_rate_degps: None,
             rest_since_ns: None,
             prior: None,
@@ -672,7 +697,30 @@ impl SoftwareDg {
         self.push_epoch(e);
     }
 
-    fn push_epoch(&mut self, e: Epoch) {
+    fn push_epoch(&mut self, mut e: Epoch) {
+        // A GNSS position that is not where the last one used and the GNSS velocities between
+        // put it is a glitch: its velocity stays.
+        if e.gnss.is_some_and(|g| g.position_residual.is_some()) {
+            let jumped = self.last_position.as_ref().is_some_and(|(t, last)| {
+                let dt_s = ns_to_s(e.time_ns - t).max(0.0);
+                let (dn, de) = enu_step_m(last, &e.nav);
+                let [ve0, vn0, _] = last.velocity_enu_mps;
+                let [ve1, vn1, _] = e.nav.velocity_enu_mps;
+                let (pn, pe) = (0.5 * (vn0 + vn1) * dt_s, 0.5 * (ve0 + ve1) * dt_s);
+                (dn - pn).hypot(de - pe) > POSITION_JUMP_M + POSITION_DRIFT_MPS * dt_s
+            });
+            // Many in a row: the mechanisation has moved off, and the positions bring it back.
+            if jumped && self.positions_rejected_in_a_row < POSITION_REJECTIONS_MAX {
+                self.positions_rejected_in_a_row += 1;
+                self.counts.position_outliers += 1;
+                if let Some(g) = e.gnss.as_mut() {
+                    g.position_residual = None;
+                }
+            } else {
+                self.positions_rejected_in_a_row = 0;
+                self.last_position = Some((e.time_ns, e.nav));
+            }
+        }
         self.counts.position_updates +=
             usize::from(e.gnss.is_some_and(|g| g.position_residual.is_some()));
         self.last_epoch_ns = Some(e.time_ns);

@@ -32,6 +32,9 @@ pub struct SourceCounts {
     pub position_updates: usize,
     /// GNSS records rejected as outliers against the mechanisation.
     pub outliers_rejected: usize,
+    /// GNSS positions not used: their miss from the mechanisation jumped from the epoch
+    /// before's (a position glitch; the velocity is still used).
+    pub position_outliers: usize,
     /// How the heading was found (software DG).
     pub alignment: Option<Alignment>,
     /// The yaw bank's smallest combined yaw sigma while the heading was not acquired, deg.

@@ -208,10 +208,15 @@ impl RoleFinder {
                 && (schema_name != schema::ROS_TWIST_STAMPED || is_gnss_topic(topic))
                 && (schema_name != schema::ROS_TF || topic.ends_with("tf_static"))
         };
-        let role = ROLES.into_iter().find(|&r| match self.topics.get(r) {
-            Some(t) => t == topic,
-            None => by_schema(r) && !self.claimed.contains_key(&r),
-        });
+        // A `[topics]` key naming the topic wins over another role's schema.
+        let role = ROLES
+            .into_iter()
+            .find(|&r| self.topics.get(r) == Some(topic))
+            .or_else(|| {
+                ROLES.into_iter().find(|&r| {
+                    self.topics.get(r).is_none() && by_schema(r) && !self.claimed.contains_key(&r)
+                })
+            });
         let Some(role) = role else {
             if let Some(r) = ROLES
                 .into_iter()

@@ -381,23 +381,29 @@ impl SampleStream {
         for (&other, &d_other) in &self.clock_offset_ns {
             let diff = d - d_other;
             if diff.abs() > CLOCK_MISMATCH_NS {
-                // Put the non-GNSS channel on the GNSS's clock.
-                let (fix, by_ns, to) = if other == Role::Gnss {
-                    (role, -diff, other)
+                // Move the channel whose stamps are further from the log times (the recorder's
+                // clock) onto the other's: its offset becomes what it is plus the difference.
+                let (fix, d_fix, to, d_to) = if d.abs() >= d_other.abs() {
+                    (role, d, other, d_other)
                 } else {
-                    (other, diff, role)
+                    (other, d_other, role, d)
+                };
+                let configured = match fix {
+                    Role::Imu => self.options.imu_time_offset_ns,
+                    Role::Gnss => self.options.gnss_time_offset_ns,
+                    _ => 0,
                 };
                 return Err(ReadError::ClockMismatch {
                     path: self.path(),
                     what: fix.what(),
                     other: to.what(),
-                    diff_s: (d_other - d).abs() as f64 * 1e-9,
+                    diff_s: diff.abs() as f64 * 1e-9,
                     key: match fix {
                         Role::Imu => "[imu] time_offset_s",
                         Role::Gnss => "[gnss] time_offset_s",
                         _ => "",
                     },
-                    offset_s: by_ns as f64 * 1e-9,
+                    offset_s: (configured + d_to - d_fix) as f64 * 1e-9,
                 });
             }
             let needed = diff.abs().saturating_add(1_000_000_000);
