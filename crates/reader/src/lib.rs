@@ -99,7 +99,11 @@ pub enum ReadError {
         offset_s: f64,
     },
     /// Records come too far out of log-time order to be put back in order.
-    #[error("{path}: topic {topic}: its records come more than the reorder window ({window_s:.0} s) after later records of other channels, 10 in a row: {}", if *merged { "the file's chunks are read in log-time order, but the messages inside them are not in order; sort the file (mcap sort)" } else { "the file is not in log-time order (records grouped by topic?) and has no summary with chunk indexes to read it in order; re-index it (mcap recover) or sort it (mcap sort)" })]
+    #[error("{path}: topic {topic}: its records come more than the reorder window ({window_s:.0} s) after later records of other channels, 10 in a row: {}", match order {
+        source::ReadOrder::Merged => "the file's chunks are read in log-time order, but the messages inside them are not in order; sort the file (mcap sort)",
+        source::ReadOrder::LooseMessages => "the file's chunks overlap in log time and it also has messages outside chunks, which dgkf does not merge; sort the file (mcap sort)",
+        source::ReadOrder::FileOrder => "the file is not in log-time order (records grouped by topic?) and has no summary with chunk indexes to read it in order; re-index it (mcap recover) or sort it (mcap sort)",
+    })]
     FileOrder {
         /// The file.
         path: PathBuf,
@@ -107,8 +111,8 @@ pub enum ReadError {
         topic: String,
         /// The window, s.
         window_s: f64,
-        /// It was read through its chunk indexes.
-        merged: bool,
+        /// How the file was read.
+        order: source::ReadOrder,
     },
     /// A chunk larger decompressed than dgkf holds in memory.
     #[error("{path}: a chunk decompresses to {mb} MB, more than dgkf's limit of {limit_mb} MB for one chunk (it is held in memory whole); rewrite the file with smaller chunks (mcap convert, or your recorder's chunk size)")]

@@ -106,6 +106,19 @@ pub struct McapSource {
     scratch: Vec<u8>,
     /// Chunks that overlap in log time: read through the summary's chunk indexes instead.
     merge: Option<Merge>,
+    /// Chunks overlap, but the file also has messages outside chunks: not merged.
+    merge_refused: bool,
+}
+
+/// How [`McapSource`] reads a file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReadOrder {
+    /// Front to back (its chunks do not overlap in log time, or it has no chunk index).
+    FileOrder,
+    /// Its overlapping chunks merged by log time through the chunk indexes.
+    Merged,
+    /// Front to back although its chunks overlap: it also has messages outside chunks.
+    LooseMessages,
 }
 
 /// Chunks whose log times overlap by more than this (a reorder window's worth) are read in
@@ -180,11 +193,37 @@ pub(crate) fn summary_records(path: &Path) -> Option<Vec<Record<'static>>> {
         .collect()
 }
 
+/// Has the data section message records outside chunks (record headers read, bodies
+/// skipped)? A file that cannot be walked so counts as having them.
+fn has_loose_messages(path: &Path) -> bool {
+    use std::io::{Read, Seek, SeekFrom};
+    let Ok(mut f) = File::open(path) else {
+        return true;
+    };
+    let mut at = mcap::MAGIC.len() as u64;
+    let mut header = [0u8; 9];
+    loop {
+        if f.seek(SeekFrom::Start(at)).is_err() || f.read_exact(&mut header).is_err() {
+            return true;
+        }
+        let len = u64::from_le_bytes(header[1..9].try_into().expect("8 bytes"));
+        match header[0] {
+            mcap::records::op::MESSAGE => return true,
+            mcap::records::op::DATA_END | mcap::records::op::FOOTER => return false,
+            _ => at = at.saturating_add(9).saturating_add(len),
+        }
+    }
+}
+
 impl Merge {
     /// The merge for `path` when its summary has chunk indexes that overlap by more than
     /// [`MERGE_OVERLAP_NS`] (in file order), with the summary's schemas and channels added
     /// to `channels` (a chunk may use those another chunk defines).
-    fn plan(path: &Path, channels: &mut ChannelAccumulator<'static>) -> Option<Merge> {
+    fn plan(
+        path: &Path,
+        channels: &mut ChannelAccumulator<'static>,
+        refused: &mut bool,
+    ) -> Option<Merge> {
         let records = summary_records(path)?;
         let mut chunks: Vec<mcap::records::ChunkIndex> = records
             .iter()
@@ -201,6 +240,10 @@ impl Merge {
             late
         });
         if !overlapping {
+            return None;
+        }
+        if has_loose_messages(path) {
+            *refused = true;
             return None;
         }
         for r in records {
@@ -304,16 +347,21 @@ impl McapSource {
             decompressor,
             scratch: Vec::new(),
             merge: None,
+            merge_refused: false,
         })
         .map(|mut s: McapSource| {
-            s.merge = Merge::plan(&s.path, &mut s.channels);
+            s.merge = Merge::plan(&s.path, &mut s.channels, &mut s.merge_refused);
             s
         })
     }
 
-    /// Is the file read in log-time order through its chunk indexes (its chunks overlap)?
-    pub fn merging(&self) -> bool {
-        self.merge.is_some()
+    /// How the file is read.
+    pub fn read_order(&self) -> ReadOrder {
+        match (self.merge.is_some(), self.merge_refused) {
+            (true, _) => ReadOrder::Merged,
+            (false, true) => ReadOrder::LooseMessages,
+            (false, false) => ReadOrder::FileOrder,
+        }
     }
 
     /// The next message in log-time order of a file whose chunks overlap ([`Merge`]).
@@ -342,9 +390,15 @@ impl McapSource {
     /// Reads, checks and decompresses one chunk (by its index) into the merge's heap.
     fn load_chunk(&mut self, chunk: &mcap::records::ChunkIndex) -> Result<()> {
         use std::io::{Read, Seek, SeekFrom};
-        let io = |path: &Path, source| ReadError::Io {
+        let at = chunk.chunk_start_offset;
+        let io = |path: &Path, e: std::io::Error| {
+            ReadError::Io {
             path: path.to_path_buf(),
-            source,
+            source: std::io::Error::new(
+                e.kind(),
+                format!("the chunk the summary's chunk index puts at offset {at} ({} bytes) cannot be read ({e}): the index is corrupt; re-index the file (mcap recover)", chunk.chunk_length),
+            ),
+        }
         };
         let merge = self.merge.as_mut().expect("merging");
         let mut record = vec![
@@ -365,6 +419,12 @@ impl McapSource {
                 .next()
                 .ok_or(McapError::UnexpectedEof)??;
             match mcap::parse_record(op, body)? {
+                Record::Chunk { header, .. }
+                    if (header.message_start_time, header.message_end_time)
+                        != (chunk.message_start_time, chunk.message_end_time) =>
+                {
+                    Err(McapError::BadIndex)
+                }
                 Record::Chunk { header, data } => Records {
                     channels: &mut self.channels,
                     decompressor: &mut self.decompressor,

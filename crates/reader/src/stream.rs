@@ -490,7 +490,7 @@ impl SampleStream {
                 path: self.path(),
                 topic: m.channel.topic.clone(),
                 window_s: self.options.reorder_window_ns as f64 * 1e-9,
-                merged: self.source.merging(),
+                order: self.source.read_order(),
             });
         }
         Ok(())
@@ -506,13 +506,12 @@ impl SampleStream {
         }
     }
 
-    /// Releases the held samples that another channel's records have now reached (or all, at
-    /// the end of the file).
-    fn release_reached(&mut self, all: bool) {
+    /// Releases the held samples that another channel's records have now reached.
+    fn release_reached(&mut self) {
         let reached: Vec<Role> = self
             .held
             .iter()
-            .filter(|(_, h)| all || h.sample.time_ns() <= self.newest_ns)
+            .filter(|(_, h)| h.sample.time_ns() <= self.newest_ns)
             .map(|(&r, _)| r)
             .collect();
         for r in reached {
@@ -520,6 +519,26 @@ impl SampleStream {
                 self.release(r, h);
             }
         }
+    }
+
+    /// At the end of the file, the samples still held: nothing after them confirmed their
+    /// time (their channel's last record jumped ahead of every channel), skipped alone.
+    fn skip_unconfirmed(&mut self) -> Result<()> {
+        for (_, h) in std::mem::take(&mut self.held) {
+            self.skip_at(
+                &h.topic,
+                h.log_time_ns,
+                Bad::new(
+                    "timestamp out of line",
+                    format!(
+                        "{} ns is {:.3} s ahead of its channel's record before it, and no record after it confirms that time (the file ends)",
+                        h.sample.time_ns(),
+                        h.jump_ns as f64 * 1e-9
+                    ),
+                ),
+            )?;
+        }
+        Ok(())
     }
 
     /// Queues `sample` (of `role`, from message `m`), or holds it: a DG, GNSS or IMU record
@@ -565,7 +584,7 @@ impl SampleStream {
         if let Some(a) = orientation {
             self.queue_imu_orientation(&m.channel.topic, a);
         }
-        self.release_reached(false);
+        self.release_reached();
     }
 
     /// Reads the next raw message, decoding it if it has a role. Returns the raw message so
@@ -588,7 +607,10 @@ impl SampleStream {
         }
         let m = match self.source.next_item() {
             None => {
-                self.release_reached(true);
+                if let Err(e) = self.skip_unconfirmed() {
+                    self.done = true;
+                    return Some(Err(e));
+                }
                 self.done = true;
                 return None;
             }
