@@ -1212,3 +1212,37 @@ fn cdr_bytes_under_a_json_encoding_are_named() {
         "{err}"
     );
 }
+
+/// An IMU whose stamps jitter by ±4 ms at 100 Hz (so some go back from the one before) is put
+/// in order, not skipped (before: 7 % of the samples were "timestamp backwards" at ±8 ms);
+/// the headings stay within 3σ + 0.5° of the clean run's.
+#[test]
+fn a_jittery_imu_is_put_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let clean = dir.path().join("clean.out.mcap");
+    process(&drive, &clean, &[]);
+    let log = dir.path().join("jitter.mcap");
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    rewrite(&drive, &log, true, |topic, _, t, data| {
+        let mut d = data.to_vec();
+        if topic == "/imu/data" {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let jitter_ns = (state % 8_000_001) as i64 - 4_000_000;
+            let stamp = dgkf_reader::cdr::imu(data).unwrap().stamp_ns + jitter_ns;
+            d[4..8].copy_from_slice(&((stamp / 1_000_000_000) as i32).to_le_bytes());
+            d[8..12].copy_from_slice(&((stamp % 1_000_000_000) as u32).to_le_bytes());
+        }
+        vec![(t, d)]
+    });
+    let out = dir.path().join("jitter.out.mcap");
+    let r = process(&log, &out, &[]);
+    assert_eq!(
+        r["channels"]["/imu/data"]["skipped"],
+        serde_json::json!({}),
+        "{r}"
+    );
+    assert_within_3_sigma_of(&clean, &out, 2000);
+}

@@ -573,7 +573,7 @@ impl SampleStream {
                 );
                 return;
             }
-            if jump <= bound {
+            if (1..=bound).contains(&jump) {
                 let i = self.interval_ns.entry(role).or_insert(jump);
                 *i += (jump - *i) / 16;
             }
@@ -866,7 +866,10 @@ impl SampleStream {
                     format!("{t} ns repeats the previous record"),
                 ));
             }
-            if t < last {
+            // A stamp's jitter (up to two of its channel's intervals back) is put in order by
+            // the reorder window; further back it is a record out of its channel's line.
+            let jitter_ns = self.interval_ns.get(&role).map_or(0, |i| 2 * i);
+            if t < last && (last - t > jitter_ns || self.emitted_ns.is_some_and(|e| t < e)) {
                 return Some(Bad::new(
                     "timestamp backwards",
                     format!("{t} ns after {last} ns"),
@@ -887,7 +890,8 @@ impl SampleStream {
     /// Queues a sample of `role`, for [`Self::pop_ready`].
     fn queue(&mut self, role: Role, sample: Sample) {
         let t = sample.time_ns();
-        self.last_per_role.insert(role, t);
+        let last = self.last_per_role.entry(role).or_insert(t);
+        *last = (*last).max(t);
         self.newest_ns = self.newest_ns.max(t);
         self.heap.push(Reverse(Queued {
             time_ns: t,
