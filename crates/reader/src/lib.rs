@@ -83,7 +83,7 @@ pub enum ReadError {
     },
     /// Two channels' stamps are on different clocks (their offsets from the log times differ
     /// by more than a minute).
-    #[error("{path}: the {what}'s header stamps and the {other}'s differ by {diff_s:.3} s against their log times: they are on different clocks (a boot clock?); {}", if key.is_empty() { "re-stamp one of them".to_string() } else { format!("set {key} = {offset_s:.3} to put the {what} on the {other}'s clock") })]
+    #[error("{path}: the {what}'s header stamps and the {other}'s differ by {diff_s:.3} s against their log times: they are on different clocks (a boot clock, GPS time against UTC?) or one is logged that late; {}", if key.is_empty() { "re-stamp one of them".to_string() } else { format!("set {key} = {offset_s:.3} to put the {what} on the {other}'s clock") })]
     ClockMismatch {
         /// The file.
         path: PathBuf,

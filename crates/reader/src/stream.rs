@@ -104,6 +104,12 @@ pub struct SampleStream {
     /// Per role (DG, GNSS, IMU), its first record's stamp minus its log time, ns (with the
     /// configured time offsets): channels on different clocks, or logged late, differ.
     clock_offset_ns: BTreeMap<Role, i64>,
+    /// The DG, GNSS and IMU roles the summary lists: nothing leaves the queue until each has
+    /// its first record (or [`CLOCK_MISMATCH_NS`] of samples are queued), so that a channel
+    /// logged late widens the reorder window before its first records would be out of order.
+    awaited: std::collections::BTreeSet<Role>,
+    /// The first sample queued, ns.
+    first_queued_ns: Option<i64>,
     /// Per role, the log time of its last record used, ns.
     last_log_ns: BTreeMap<Role, u64>,
     /// Per role, the records in a row that came after later samples had been processed.
@@ -147,9 +153,10 @@ const HOLD_INTERVALS: i64 = 4;
 const HOLD_MIN_NS: i64 = 50_000_000;
 
 /// Channels whose stamps differ from their log times by more than this against each other
-/// are on different clocks (a boot clock against UTC): an error naming the offset to set.
-/// Less is a channel logged late: the reorder window widens to take it.
-pub const CLOCK_MISMATCH_NS: i64 = 60_000_000_000;
+/// are on different clocks (a boot clock against UTC, GPS time's 18 s against UTC): an error
+/// naming the offset to set. Less is a channel logged late: the reorder window widens to
+/// take it.
+pub const CLOCK_MISMATCH_NS: i64 = 5_000_000_000;
 
 /// The skip reason of a record that came after later samples were processed.
 const OUT_OF_ORDER: &str = "out of order";
@@ -216,11 +223,17 @@ impl SampleStream {
 
     /// Streams `source` with `options`.
     pub fn new(source: McapSource, options: StreamOptions) -> Self {
-        let derive = match crate::info::summary_roles(source.path(), &options.topics) {
+        let summary_roles = crate::info::summary_roles(source.path(), &options.topics);
+        let derive = match &summary_roles {
             Some(roles) if roles.contains(&Role::Gnss) => Derive::No,
             Some(_) => Derive::Yes,
             None => Derive::UntilVelocityChannel,
         };
+        let awaited = summary_roles
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|r| matches!(r, Role::Dg | Role::Gnss | Role::Imu))
+            .collect();
         SampleStream {
             source,
             roles: BTreeMap::new(),
@@ -240,6 +253,8 @@ impl SampleStream {
             held: BTreeMap::new(),
             interval_ns: BTreeMap::new(),
             clock_offset_ns: BTreeMap::new(),
+            awaited,
+            first_queued_ns: None,
             last_log_ns: BTreeMap::new(),
             backwards: BTreeMap::new(),
             late: BTreeMap::new(),
@@ -890,6 +905,7 @@ impl SampleStream {
     /// Queues a sample of `role`, for [`Self::pop_ready`].
     fn queue(&mut self, role: Role, sample: Sample) {
         let t = sample.time_ns();
+        self.first_queued_ns.get_or_insert(t);
         let last = self.last_per_role.entry(role).or_insert(t);
         *last = (*last).max(t);
         self.newest_ns = self.newest_ns.max(t);
@@ -931,6 +947,18 @@ impl SampleStream {
             && t > self
                 .newest_ns
                 .saturating_sub(self.options.reorder_window_ns)
+        {
+            return None;
+        }
+        let waiting = self
+            .awaited
+            .iter()
+            .any(|r| !self.clock_offset_ns.contains_key(r));
+        if waiting
+            && !self.done
+            && self
+                .first_queued_ns
+                .is_some_and(|f| self.newest_ns.saturating_sub(f) < CLOCK_MISMATCH_NS)
         {
             return None;
         }
