@@ -307,15 +307,7 @@ fn unusable_files_fail_with_one_line_and_no_output() {
             d.join(name)
         };
         let out = d.join(format!("{name}.out.mcap").replace("../", ""));
-        let err = dgkf_fails(
-            &[
-                "process",
-                input.to_str().unwrap(),
-                "-o",
-                out.to_str().unwrap(),
-            ],
-            1,
-        );
+        let err = process_fails(&input, &out, 1);
         assert!(err.contains(expect), "{name}: {err}");
         assert!(!out.exists(), "{name}: output left behind");
     }
@@ -360,15 +352,7 @@ fn an_imu_stall_is_never_carried_as_a_small_sigma() {
     for len_s in [30.0, 120.0] {
         let log = drive_with_imu_stall(dir.path(), 200.0, len_s);
         let out = dir.path().join("stalled.out.mcap");
-        let err = dgkf_fails(
-            &[
-                "process",
-                log.to_str().unwrap(),
-                "-o",
-                out.to_str().unwrap(),
-            ],
-            1,
-        );
+        let err = process_fails(&log, &out, 1);
         assert!(
             err.contains("the IMU has no sample for") && err.contains("[imu] max_gap_s"),
             "{err}"
@@ -509,15 +493,7 @@ fn tf_static_is_matched_by_the_imus_frame() {
         ],
     );
     let out = dir.path().join("zero.out.mcap");
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("zero.mcap")
             && err.contains("/tf_static transform chassis → imu_link")
@@ -534,15 +510,7 @@ fn tf_static_is_matched_by_the_imus_frame() {
         &[("base_link", "gnss", xyzw(mount))],
     );
     let out = dir.path().join("unmatched.out.mcap");
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains(
             "no /tf_static transform names the IMU's frame imu_link (it has base_link → gnss)"
@@ -594,15 +562,7 @@ fn tf_static_is_matched_by_the_imus_frame() {
             _ => vec![(topic.to_string(), t, data.to_vec())],
         },
     );
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("/tf_static's transform for the IMU (base_link → imu_link) came after the heading had been found"),
         "{err}"
@@ -747,11 +707,14 @@ fn a_second_channel_for_a_role_is_refused_unless_topics_names_it() {
     assert_eq!(assert_within_3_sigma_of(&clean, &out, 1900), 0.0);
 }
 
-/// `data` (a ROS 2 CDR message starting with a header) with its stamp moved by `secs`.
-fn restamped(data: &[u8], secs: i32) -> Vec<u8> {
+/// `data` (a ROS 2 CDR message starting with a header) with its stamp moved by `by_ns`.
+fn restamped(data: &[u8], by_ns: i64) -> Vec<u8> {
     let mut d = data.to_vec();
     let sec = i32::from_le_bytes(d[4..8].try_into().unwrap());
-    d[4..8].copy_from_slice(&(sec + secs).to_le_bytes());
+    let nsec = u32::from_le_bytes(d[8..12].try_into().unwrap());
+    let stamp = i64::from(sec) * 1_000_000_000 + i64::from(nsec) + by_ns;
+    d[4..8].copy_from_slice(&(stamp.div_euclid(1_000_000_000) as i32).to_le_bytes());
+    d[8..12].copy_from_slice(&(stamp.rem_euclid(1_000_000_000) as u32).to_le_bytes());
     d
 }
 
@@ -775,7 +738,7 @@ fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
         vec![(
             t,
             if glitch {
-                restamped(data, 5)
+                restamped(data, 5_000_000_000)
             } else {
                 data.to_vec()
             },
@@ -799,22 +762,14 @@ fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
         vec![(
             t,
             if step {
-                restamped(data, -1)
+                restamped(data, -1_000_000_000)
             } else {
                 data.to_vec()
             },
         )]
     });
     let out = dir.path().join("step.out.mcap");
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("step.mcap: topic /imu/data: the header stamps step back 1.000 s after t = ")
             && err.contains("the sensor's clock was reset"),
@@ -949,15 +904,7 @@ fn gnss_records_no_receiver_would_mean_are_skipped_and_counted() {
         |_| false,
     );
     let out = dir.path().join("no-fix.out.mcap");
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("records skipped: /gnss/fix: 2197 no fix; /gnss/fix_velocity: 2197 no fix"),
         "{err}"
@@ -988,15 +935,7 @@ fn a_time_jump_and_unstamped_messages_are_named() {
         )]
     });
     let out = dir.path().join("years.out.mcap");
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("years.mcap: the time jumps from t = ")
             && err.contains("(1095.0 days): a clock that jumped, or logs joined into one"),
@@ -1016,15 +955,7 @@ fn a_time_jump_and_unstamped_messages_are_named() {
             vec![(t, d)]
         },
     );
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("no IMU sample was usable: all were skipped; records skipped: /imu/data: 54858 zero stamp"),
         "{err}"
@@ -1045,24 +976,14 @@ fn a_boot_clock_is_named_and_a_channel_logged_late_is_waited_for() {
     process(&drive, &clean, &[]);
     let log = dir.path().join("boot-clock.mcap");
     rewrite(&drive, &log, true, |topic, _, t, data| {
-        let mut d = data.to_vec();
         if topic == "/imu/data" {
-            let stamp = dgkf_reader::cdr::imu(data).unwrap().stamp_ns - 3_600_250_000_000;
-            d[4..8].copy_from_slice(&((stamp / 1_000_000_000) as i32).to_le_bytes());
-            d[8..12].copy_from_slice(&((stamp % 1_000_000_000) as u32).to_le_bytes());
+            vec![(t, restamped(data, -3_600_250_000_000))]
+        } else {
+            vec![(t, data.to_vec())]
         }
-        vec![(t, d)]
     });
     let out = dir.path().join("boot-clock.out.mcap");
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains(
             "boot-clock.mcap: the IMU's header stamps and the GNSS velocity's differ by 3600.2"
@@ -1158,15 +1079,7 @@ fn records_grouped_by_topic_are_read_in_log_time_order() {
     assert!(assert_within_3_sigma_of(&clean, &out, 2000) < 1e-6);
     let log = dir.path().join("grouped-unindexed.mcap");
     drive_grouped_by_topic(&log, false);
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("grouped-unindexed.mcap: topic /gnss/fix_velocity: its records come more than the reorder window (2 s) after later records of other channels, 10 in a row: the file is not in log-time order"),
         "{err}"
@@ -1198,15 +1111,7 @@ fn cdr_bytes_under_a_json_encoding_are_named() {
     w.finish().unwrap();
     drop(w);
     let out = dir.path().join("json-says.out.mcap");
-    let err = dgkf_fails(
-        &[
-            "process",
-            log.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        1,
-    );
+    let err = process_fails(&log, &out, 1);
     assert!(
         err.contains("no IMU sample was usable: all were skipped; records skipped: /imu/data: 54858 ROS 2 CDR bytes, not json"),
         "{err}"
@@ -1225,17 +1130,14 @@ fn a_jittery_imu_is_put_in_order() {
     let log = dir.path().join("jitter.mcap");
     let mut state = 0x2545_f491_4f6c_dd1du64;
     rewrite(&drive, &log, true, |topic, _, t, data| {
-        let mut d = data.to_vec();
-        if topic == "/imu/data" {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let jitter_ns = (state % 8_000_001) as i64 - 4_000_000;
-            let stamp = dgkf_reader::cdr::imu(data).unwrap().stamp_ns + jitter_ns;
-            d[4..8].copy_from_slice(&((stamp / 1_000_000_000) as i32).to_le_bytes());
-            d[8..12].copy_from_slice(&((stamp % 1_000_000_000) as u32).to_le_bytes());
+        if topic != "/imu/data" {
+            return vec![(t, data.to_vec())];
         }
-        vec![(t, d)]
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let jitter_ns = (state % 8_000_001) as i64 - 4_000_000;
+        vec![(t, restamped(data, jitter_ns))]
     });
     let out = dir.path().join("jitter.out.mcap");
     let r = process(&log, &out, &[]);

@@ -14,6 +14,20 @@ pub fn dgkf(args: &[&str]) -> Output {
         .expect("run dgkf")
 }
 
+/// `dgkf process INPUT -o OUT` must fail with exit `code` ([`dgkf_fails`]); returns the
+/// one-line error.
+pub fn process_fails(input: &Path, out: &Path, code: i32) -> String {
+    dgkf_fails(
+        &[
+            "process",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        code,
+    )
+}
+
 /// Runs dgkf and asserts success, returning stderr.
 pub fn dgkf_ok(args: &[&str]) -> String {
     let out = dgkf(args);

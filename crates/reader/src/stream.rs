@@ -442,17 +442,7 @@ impl SampleStream {
             self.held.insert(role, h);
             Ok(())
         } else if t < h_ns {
-            self.skip_at(
-                &h.topic,
-                h.log_time_ns,
-                Bad::new(
-                    "timestamp out of line",
-                    format!(
-                        "{h_ns} ns is {:.3} s ahead of its channel's records before and after it",
-                        h.jump_ns as f64 * 1e-9
-                    ),
-                ),
-            )
+            self.skip_out_of_line(&h, "its channel's records before and after it")
         } else {
             self.release(role, h);
             Ok(())
@@ -540,20 +530,28 @@ impl SampleStream {
     /// time (their channel's last record jumped ahead of every channel), skipped alone.
     fn skip_unconfirmed(&mut self) -> Result<()> {
         for (_, h) in std::mem::take(&mut self.held) {
-            self.skip_at(
-                &h.topic,
-                h.log_time_ns,
-                Bad::new(
-                    "timestamp out of line",
-                    format!(
-                        "{} ns is {:.3} s ahead of its channel's record before it, and no record after it confirms that time (the file ends)",
-                        h.sample.time_ns(),
-                        h.jump_ns as f64 * 1e-9
-                    ),
-                ),
+            self.skip_out_of_line(
+                &h,
+                "its channel's record before it, and no record after it confirms that time (the file ends)",
             )?;
         }
         Ok(())
+    }
+
+    /// Skips held record `h` as out of its channel's line: `ahead_of` says what it is ahead of.
+    fn skip_out_of_line(&mut self, h: &Held, ahead_of: &str) -> Result<()> {
+        self.skip_at(
+            &h.topic,
+            h.log_time_ns,
+            Bad::new(
+                "timestamp out of line",
+                format!(
+                    "{} ns is {:.3} s ahead of {ahead_of}",
+                    h.sample.time_ns(),
+                    h.jump_ns as f64 * 1e-9
+                ),
+            ),
+        )
     }
 
     /// Queues `sample` (of `role`, from message `m`), or holds it: a DG, GNSS or IMU record
