@@ -214,3 +214,130 @@ fn a_chunk_beyond_the_size_limit_is_named() {
     );
     assert!(!out.exists());
 }
+
+/// A chunk on a topic dgkf does not use (a camera) is copied through as it is, not
+/// decompressed: one whose frame decompresses to 5 GB, beyond the 4 GB limit for a chunk dgkf
+/// reads, is copied byte for byte and counted from its message index, the run staying small;
+/// without pass-through it is not read at all.
+#[test]
+fn a_large_chunk_on_an_unused_topic_is_passed_over() {
+    use mcap::records::op;
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("camera.mcap");
+    let buf = std::fs::read(root().join("data/sample.mcap")).unwrap();
+    let f = std::io::BufWriter::new(std::fs::File::create(&input).unwrap());
+    let mut w = dgkf_writer::ChunkedWriter::new(f, "ros2", "test").unwrap();
+    let mut declared = std::collections::BTreeSet::new();
+    let mut last_ns = 0;
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        let ch = &m.channel;
+        if declared.insert(ch.id) {
+            let sid = ch.schema.as_ref().map_or(0, |s| s.id);
+            if let Some(s) = &ch.schema {
+                w.add_schema(s.id, &s.name, &s.encoding, &s.data).unwrap();
+            }
+            w.add_channel(ch.id, sid, &ch.topic, &ch.message_encoding, &ch.metadata)
+                .unwrap();
+        }
+        w.message(ch.id, m.sequence, m.log_time, m.publish_time, &m.data)
+            .unwrap();
+        last_ns = m.log_time;
+    }
+    w.flush_chunk().unwrap();
+    w.add_schema(200, "sensor_msgs/msg/Image", "ros2msg", b"")
+        .unwrap();
+    w.add_channel(201, 200, "/camera/image", "cdr", &Default::default())
+        .unwrap();
+    // One message record of a 5 GB frame of zeros, zstd-compressed (zstd keeps runs as a
+    // few bytes per block, so the file stays small).
+    let frame_bytes: u64 = 5 << 30;
+    let mut head = vec![op::MESSAGE];
+    head.extend_from_slice(&(2 + 4 + 8 + 8 + frame_bytes).to_le_bytes());
+    head.extend_from_slice(&201u16.to_le_bytes());
+    head.extend_from_slice(&0u32.to_le_bytes());
+    head.extend_from_slice(&last_ns.to_le_bytes());
+    head.extend_from_slice(&last_ns.to_le_bytes());
+    let mut z = zstd::stream::Encoder::new(Vec::new(), 1).unwrap();
+    let mut crc = crc32fast::Hasher::new();
+    std::io::Write::write_all(&mut z, &head).unwrap();
+    crc.update(&head);
+    let zeros = vec![0u8; 1 << 20];
+    for _ in 0..frame_bytes >> 20 {
+        std::io::Write::write_all(&mut z, &zeros).unwrap();
+        crc.update(&zeros);
+    }
+    let compressed = z.finish().unwrap();
+    let uncompressed = head.len() as u64 + frame_bytes;
+    let mut body = Vec::new();
+    for v in [last_ns, last_ns, uncompressed] {
+        body.extend_from_slice(&v.to_le_bytes());
+    }
+    body.extend_from_slice(&crc.finalize().to_le_bytes());
+    body.extend_from_slice(&4u32.to_le_bytes());
+    body.extend_from_slice(b"zstd");
+    body.extend_from_slice(&(compressed.len() as u64).to_le_bytes());
+    body.extend_from_slice(&compressed);
+    let mut record = vec![op::CHUNK];
+    record.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    record.extend_from_slice(&body);
+    w.raw_chunk(Box::new(dgkf_reader::InputChunk {
+        record: record.clone(),
+        message_start_time: last_ns,
+        message_end_time: last_ns,
+        uncompressed_size: uncompressed,
+        compressed_size: compressed.len() as u64,
+        compression: "zstd".into(),
+        index: [(201, vec![(last_ns, 0)])].into(),
+        channels: Vec::new(),
+        schemas: Vec::new(),
+        max_id: 201,
+        passed_over: false,
+    }))
+    .unwrap();
+    w.finish().unwrap();
+
+    let out = dir.path().join("camera.out.mcap");
+    let r = process(&input, &out, &[]);
+    assert_eq!(r["epochs"], 1200, "{r}");
+    assert_eq!(r["channels"]["/camera/image"]["messages"], 1, "{r}");
+    let rss_kb = r["peak_rss_kb"].as_u64().expect("peak_rss_kb (Linux)");
+    eprintln!(
+        "a 5 GB camera chunk passed over: peak RSS {} MB",
+        rss_kb / 1024
+    );
+    assert!(rss_kb < 200_000, "peak RSS {rss_kb} kB");
+    // The chunk is in the output as it was, indexed and counted.
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let copied = summary
+        .chunk_indexes
+        .iter()
+        .find(|c| c.uncompressed_size == uncompressed)
+        .expect("the camera chunk in the output");
+    let at = copied.chunk_start_offset as usize;
+    assert!(bytes[at..at + copied.chunk_length as usize] == record[..]);
+    let camera = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/camera/image")
+        .unwrap();
+    assert_eq!(
+        summary.stats.as_ref().unwrap().channel_message_counts[&camera.id],
+        1
+    );
+    assert!(copied.message_index_offsets.contains_key(&camera.id));
+
+    let out2 = dir.path().join("camera.bare.mcap");
+    let r = process(&input, &out2, &["--no-passthrough"]);
+    assert_eq!(r["epochs"], 1200, "{r}");
+    assert_eq!(r["channels"]["/camera/image"]["messages"], 1, "{r}");
+    let info = dgkf(&["info", input.to_str().unwrap()]);
+    assert!(info.status.success());
+    let info = String::from_utf8(info.stdout).unwrap();
+    let camera = info
+        .lines()
+        .find(|l| l.starts_with("/camera/image"))
+        .unwrap();
+    assert!(camera.split_whitespace().nth(3) == Some("1"), "{camera}");
+}

@@ -411,18 +411,23 @@ fn drive_with_tf(dir: &Path, name: &str, transforms: &[Tf]) -> PathBuf {
             }
             let stamp = dgkf_reader::cdr::tf_message(data).unwrap();
             assert_eq!(stamp.len(), 1);
-            let mut w = dgkf_writer::CdrWriter::default();
-            w.u32(transforms.len() as u32);
-            for (parent, child, q) in transforms {
-                w.header(t as i64, parent).string(child);
-                for v in [0.0, 0.0, 0.0].iter().chain(q) {
-                    w.f64(*v);
-                }
-            }
-            vec![(t, w.finish())]
+            vec![(t, tf_message(t, transforms))]
         },
     );
     out
+}
+
+/// A `tf2_msgs/msg/TFMessage` (ROS 2 CDR) of `transforms`, stamped `t`.
+fn tf_message(t: u64, transforms: &[Tf]) -> Vec<u8> {
+    let mut w = dgkf_writer::CdrWriter::default();
+    w.u32(transforms.len() as u32);
+    for (parent, child, q) in transforms {
+        w.header(t as i64, parent).string(child);
+        for v in [0.0, 0.0, 0.0].iter().chain(q) {
+            w.f64(*v);
+        }
+    }
+    w.finish()
 }
 
 /// The drive's own mounting base_link → imu_link, as a unit quaternion.
@@ -593,6 +598,83 @@ fn tf_static_is_matched_by_the_imus_frame() {
         stderr.contains("dgkf: warning: no /tf_static transform was read (the IMU's frame is imu_link): the IMU is taken as mounted along base_link"),
         "{stderr}"
     );
+}
+
+/// `/tf_static` read as tf2 reads it: a later transform for the IMU replaces the earlier one
+/// until the heading is found (the drive with a wrong mounting first and its own 0.1 s later
+/// gives the clean headings; before: the first was kept, headings 30° off); after that, one
+/// that changes the mounting is an error naming both (before: ignored), one that repeats it is
+/// fine; two topics of static transforms are refused with the `[topics] tf_static` key (before:
+/// the first was used, the second ignored), and the key picks one.
+#[test]
+fn later_and_rival_static_transforms_are_read_as_tf2_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let clean = dir.path().join("clean.out.mcap");
+    process(&drive, &clean, &[]);
+    let own = xyzw(drive_mounting());
+    let yaw30 = xyzw(
+        nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 30f64.to_radians())
+            * drive_mounting(),
+    );
+    // `first` at the drive's /tf_static, `then` (if any) just before IMU record `at`.
+    let with_tf = |name: &str, first: [f64; 4], then: Option<(usize, [f64; 4])>| {
+        let log = dir.path().join(format!("{name}.mcap"));
+        rewrite_to_topics(&drive, &log, true, &[], |topic, i, t, data| {
+            let mut out = Vec::new();
+            match (topic, then) {
+                ("/tf_static", _) => out.push((
+                    topic.to_string(),
+                    t,
+                    tf_message(t, &[("base_link", "imu_link", first)]),
+                )),
+                ("/imu/data", Some((at, q))) if i == at => out.push((
+                    "/tf_static".to_string(),
+                    t,
+                    tf_message(t, &[("base_link", "imu_link", q)]),
+                )),
+                _ => {}
+            }
+            if topic != "/tf_static" {
+                out.push((topic.to_string(), t, data.to_vec()));
+            }
+            out
+        });
+        log
+    };
+    let out = dir.path().join("tf.out.mcap");
+    let log = with_tf("replaced", yaw30, Some((10, own)));
+    process(&log, &out, &[]);
+    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 1e-6);
+    let log = with_tf("repeated", own, Some((10_000, own)));
+    process(&log, &out, &[]);
+    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 1e-6);
+    let log = with_tf("changed", own, Some((10_000, yaw30)));
+    let failed = dir.path().join("changed.out.mcap");
+    let err = process_fails(&log, &failed, 1);
+    assert!(
+        err.contains("a later /tf_static gives the IMU's mounting (base_link → imu_link) a rotation 30.000° from the one in use since the heading was found"),
+        "{err}"
+    );
+    assert!(!failed.exists());
+    // The drive's transforms also on a robot's namespaced topic.
+    let log = dir.path().join("two-tf.mcap");
+    rewrite_to_topics(&drive, &log, true, &[], |topic, _, t, data| {
+        let mut out = vec![(topic.to_string(), t, data.to_vec())];
+        if topic == "/tf_static" {
+            out.push(("/robot/tf_static".to_string(), t, data.to_vec()));
+        }
+        out
+    });
+    let err = process_fails(&log, &failed, 1);
+    assert!(
+        err.contains("two channels could be the static transforms: /tf_static (tf2_msgs/msg/TFMessage) and /robot/tf_static (tf2_msgs/msg/TFMessage); set [topics] tf_static = \"/tf_static\" (or the other) to choose"),
+        "{err}"
+    );
+    let config = dir.path().join("tf.toml");
+    std::fs::write(&config, "[topics]\ntf_static = \"/robot/tf_static\"\n").unwrap();
+    process(&log, &out, &["--config", config.to_str().unwrap()]);
+    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 1e-6);
 }
 
 /// A second channel that could have a role is refused, naming both and the `[topics]` key
@@ -776,6 +858,69 @@ fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
         "{err}"
     );
     assert!(!out.exists());
+}
+
+/// Glitches in a row and on a channel's first record are skipped alone: the IMU's first
+/// record and four in a row at its 20 000th stamped 5 s ahead, two GNSS velocities in a row
+/// likewise (before: the first record's glitch, or a second glitch confirming the first, made
+/// the channel's later records "backwards" until a clock-step error); an IMU clock that
+/// steps forward 3 s while its log times do not jump is an error naming the step (before: it
+/// was taken as real time, the IMU 3 s ahead of the GNSS).
+#[test]
+fn glitches_in_a_row_are_skipped_alone_and_a_forward_clock_step_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let clean = dir.path().join("clean.out.mcap");
+    process(&drive, &clean, &[]);
+    let log = dir.path().join("glitches.mcap");
+    rewrite(&drive, &log, true, |topic, i, t, data| {
+        let glitch = match topic {
+            "/imu/data" => i == 0 || (20_000..20_004).contains(&i),
+            "/gnss/fix_velocity" => (1000..1002).contains(&i),
+            _ => false,
+        };
+        vec![(
+            t,
+            if glitch {
+                restamped(data, 5_000_000_000)
+            } else {
+                data.to_vec()
+            },
+        )]
+    });
+    let out = dir.path().join("glitches.out.mcap");
+    let r = process(&log, &out, &[]);
+    for (topic, n) in [("/imu/data", 5), ("/gnss/fix_velocity", 2)] {
+        assert_eq!(
+            r["channels"][topic]["skipped"],
+            serde_json::json!({"timestamp out of line": n}),
+            "{topic}: {}",
+            r["channels"][topic]
+        );
+    }
+    let worst = assert_within_3_sigma_of(&clean, &out, 1900);
+    eprintln!("glitches: worst heading difference from the clean run {worst:.4} deg");
+    assert!(worst < 0.5, "{worst}");
+    let log = dir.path().join("forward.mcap");
+    rewrite(&drive, &log, true, |topic, i, t, data| {
+        let step = topic == "/imu/data" && i >= 30_000;
+        vec![(
+            t,
+            if step {
+                restamped(data, 3_000_000_000)
+            } else {
+                data.to_vec()
+            },
+        )]
+    });
+    let out = dir.path().join("forward.out.mcap");
+    let err = process_fails(&log, &out, 1);
+    assert!(
+        err.contains("forward.mcap: topic /imu/data: the header stamps step forward 3.0")
+            && err.contains("while their log times do not jump with them")
+            && err.contains("the sensor's clock was reset"),
+        "{err}"
+    );
 }
 
 /// A NavSatFix as the drive's: `f` re-encoded with `status` at (`lat`, `lon`).

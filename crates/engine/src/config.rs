@@ -364,6 +364,9 @@ pub struct TopicsSection {
     /// GNSS fix topic (ROS `sensor_msgs/msg/NavSatFix`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gnss_fix: Option<String>,
+    /// Static transforms topic (`tf2_msgs/msg/TFMessage`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tf_static: Option<String>,
 }
 
 /// A validated configuration, in SI units.
@@ -883,6 +886,7 @@ impl Config {
                 imu: self.topics.imu.clone(),
                 truth: self.topics.truth.clone(),
                 gnss_fix: self.topics.gnss_fix.clone(),
+                tf_static: self.topics.tf_static.clone(),
             },
             imu_time_offset_ns: offset_ns(
                 "[imu] time_offset_s",

@@ -140,11 +140,32 @@ impl EpochStage {
     }
 
     /// The static transforms and IMU frame read so far: unless `[mounting]` is configured,
-    /// the IMU's mounting from them ([`Mounting::from_frames`]; the first found is kept and
-    /// handed to the source with the next IMU sample).
+    /// the IMU's mounting from them ([`Mounting::from_frames`]; handed to the source with the
+    /// next IMU sample). A later transform for the IMU replaces it (tf2's rule) until the
+    /// heading is found; after that, one that changes it is an error.
     pub(crate) fn set_frames(&mut self, frames: &Frames) -> Result<(), TfError> {
-        if self.mounting.is_some() || self.tf_mounting.is_some() {
+        if self.mounting.is_some() {
             return Ok(());
+        }
+        if let Some(used) = self.tf_mounting {
+            return match Mounting::from_frames(frames)? {
+                TfMounting::Found { mounting, chain } => {
+                    let angle_rad = used.base_from_imu.angle_to(&mounting.base_from_imu);
+                    if angle_rad <= 1e-9 {
+                        Ok(())
+                    } else if self.popped > 0 {
+                        Err(TfError::Changed {
+                            chain: chain.join(" → "),
+                            angle_deg: angle_rad.to_degrees(),
+                        })
+                    } else {
+                        self.tf_mounting = Some(mounting);
+                        self.tf_pending = Some(mounting);
+                        Ok(())
+                    }
+                }
+                _ => Ok(()),
+            };
         }
         self.imu_frame.clone_from(&frames.imu_frame);
         match Mounting::from_frames(frames)? {

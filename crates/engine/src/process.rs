@@ -264,15 +264,23 @@ fn open_stream(
     options: &ProcessOptions,
 ) -> Result<SampleStream, ProcessError> {
     let mut mcap_source = McapSource::open(input)?;
-    // Input chunks are copied into the output as they are (still compressed).
+    // Input chunks are copied into the output as they are (still compressed); one that
+    // holds no channel dgkf could use is not even decompressed (nor read, without
+    // pass-through).
     mcap_source.capture_chunks(!options.no_passthrough);
-    Ok(SampleStream::new(
-        mcap_source,
-        StreamOptions {
-            strict: options.strict,
-            ..settings.stream_options()
-        },
-    ))
+    let stream_options = StreamOptions {
+        strict: options.strict,
+        ..settings.stream_options()
+    };
+    let topics = stream_options.topics.clone();
+    mcap_source.pass_over_chunks(Box::new(move |c| {
+        crate::read::copied_verbatim(c)
+            && !c.channels.iter().any(|ch| {
+                let schema = ch.schema.as_ref().map_or("", |s| s.name.as_str());
+                topics.could_have_role(&ch.topic, schema)
+            })
+    }));
+    Ok(SampleStream::new(mcap_source, stream_options))
 }
 
 /// What the estimate stage returns (with the stream, for its statistics), and the writer.

@@ -82,6 +82,13 @@ fn earlier_output(topic: &str) -> bool {
     topic.starts_with("/dgkf/")
 }
 
+/// Is `c` copied into the output as it is (else message by message)? Not when it holds an
+/// earlier run's output (this run writes those channels anew), nor when its ids are not
+/// ones the writer can keep.
+pub(crate) fn copied_verbatim(c: &dgkf_reader::InputChunk) -> bool {
+    dgkf_writer::verbatim_ok(c.max_id) && !c.channels.iter().any(|ch| earlier_output(&ch.topic))
+}
+
 /// The reader thread: streams the log and sends what it yields in batches (stopping at the
 /// first error, or when the filter has gone), then hands the stream back for its statistics.
 /// Chunks come only when passing through (the source captures them then).
@@ -121,9 +128,8 @@ pub(crate) fn read_loop(
             Ok(dgkf_reader::Item::Chunk(c)) => {
                 // A chunk holding an earlier run's output is copied message by message, without
                 // it: this run writes those channels anew.
-                chunk_copied = dgkf_writer::verbatim_ok(c.max_id)
-                    && !c.channels.iter().any(|ch| earlier_output(&ch.topic));
-                if chunk_copied {
+                chunk_copied = copied_verbatim(&c);
+                if passthrough && chunk_copied {
                     now.push(Ok(ReadItem::Item(dgkf_reader::Item::Chunk(c))));
                 }
             }

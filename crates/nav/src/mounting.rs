@@ -47,6 +47,14 @@ pub enum TfError {
         /// The frames, vehicle frame first.
         chain: String,
     },
+    /// A later transform gives the IMU another mounting after the heading was found.
+    #[error("a later /tf_static gives the IMU's mounting ({chain}) a rotation {angle_deg:.3}° from the one in use since the heading was found: the mounting changed during the log; split the log there, or set [mounting] roll_deg, pitch_deg, yaw_deg")]
+    Changed {
+        /// The frames, vehicle frame first.
+        chain: String,
+        /// The rotation between the two mountings, degrees.
+        angle_deg: f64,
+    },
     /// The transforms above the IMU's frame go round in a loop.
     #[error("/tf_static's transforms above the IMU go round in a loop ({frames} → …): no vehicle frame is above it (tf2 refuses such a tree); correct the transforms, or set [mounting] roll_deg, pitch_deg, yaw_deg")]
     Loop {

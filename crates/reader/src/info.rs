@@ -38,13 +38,20 @@ impl ChannelInfo {
     }
 }
 
-/// Reads the whole file (streaming) and summarises its channels.
+/// Reads the whole file (streaming) and summarises its channels. A chunk holding only
+/// channels no role could take is not read: its channels are counted from its index.
 pub fn summarize(path: &Path, topics: &Topics) -> Result<Vec<ChannelInfo>> {
     let mut by_id: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
     let mut finder = RoleFinder::new(topics.clone());
-    for m in McapSource::open(path)? {
-        let m = m?;
-        let ch = &m.channel;
+    let mut source = McapSource::open(path)?;
+    let unused = topics.clone();
+    source.pass_over_chunks(Box::new(move |c| {
+        !c.channels.iter().any(|ch| {
+            let schema = ch.schema.as_ref().map_or("", |s| s.name.as_str());
+            unused.could_have_role(&ch.topic, schema)
+        })
+    }));
+    let mut count = |ch: &mcap::Channel<'static>, times: &mut dyn Iterator<Item = u64>| {
         let entry = by_id.entry(ch.id).or_insert_with(|| {
             let schema = ch
                 .schema
@@ -62,9 +69,22 @@ pub fn summarize(path: &Path, topics: &Topics) -> Result<Vec<ChannelInfo>> {
                 role,
             }
         });
-        entry.messages += 1;
-        entry.first_ns = entry.first_ns.min(m.log_time_ns);
-        entry.last_ns = entry.last_ns.max(m.log_time_ns);
+        for t in times {
+            entry.messages += 1;
+            entry.first_ns = entry.first_ns.min(t);
+            entry.last_ns = entry.last_ns.max(t);
+        }
+    };
+    while let Some(item) = source.next_item() {
+        match item? {
+            crate::SourceItem::Message(m) => count(&m.channel, &mut std::iter::once(m.log_time_ns)),
+            crate::SourceItem::Chunk(c) => {
+                for ch in &c.channels {
+                    let index = c.index.get(&ch.id).map_or(&[][..], Vec::as_slice);
+                    count(ch, &mut index.iter().map(|&(t, _)| t));
+                }
+            }
+        }
     }
     Ok(by_id.into_values().collect())
 }
@@ -73,17 +93,26 @@ pub fn summarize(path: &Path, topics: &Topics) -> Result<Vec<ChannelInfo>> {
 /// rules as the stream: configured topics, else schema names). `None` when the file has no
 /// readable summary (a truncated recording, say): then only reading it tells.
 pub fn summary_roles(path: &Path, topics: &Topics) -> Option<std::collections::BTreeSet<Role>> {
-    let records = crate::source::summary_records(path)?;
+    roles_in_summary(&crate::source::summary_records(path)?, topics)
+}
+
+/// [`summary_roles`] from the summary's records ([`McapSource::summary`]).
+pub fn roles_in_summary(
+    records: &[mcap::records::Record<'static>],
+    topics: &Topics,
+) -> Option<std::collections::BTreeSet<Role>> {
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
     let mut channels: Vec<(u16, String, u16)> = Vec::new();
     let mut counts: Option<BTreeMap<u16, u64>> = None;
     for record in records {
         match record {
             mcap::records::Record::Schema { header, .. } => {
-                schemas.insert(header.id, header.name);
+                schemas.insert(header.id, header.name.clone());
             }
-            mcap::records::Record::Channel(c) => channels.push((c.id, c.topic, c.schema_id)),
-            mcap::records::Record::Statistics(s) => counts = Some(s.channel_message_counts),
+            mcap::records::Record::Channel(c) => {
+                channels.push((c.id, c.topic.clone(), c.schema_id))
+            }
+            mcap::records::Record::Statistics(s) => counts = Some(s.channel_message_counts.clone()),
             _ => {}
         }
     }

@@ -67,14 +67,15 @@ pub enum ReadError {
         /// What is wrong.
         problem: Box<RoleProblem>,
     },
-    /// A channel's stamps stepped back while its log times went on: its clock was reset.
-    #[error("{path}: topic {topic}: the header stamps step back {step_s:.3} s after t = {stamp_s:.3} s ({records} records in a row stamped before the last one used, while their log times go on): the sensor's clock was reset; split the log there, or re-stamp the records after it")]
+    /// A channel's stamps stepped back while its log times went on, or jumped ahead while
+    /// its log times did not: its clock was reset.
+    #[error("{path}: topic {topic}: the header stamps step {} {:.3} s after t = {stamp_s:.3} s ({records} records in a row stamped {}, while their log times {}): the sensor's clock was reset; split the log there, or re-stamp the records after it", if *step_s < 0.0 { "back" } else { "forward" }, step_s.abs(), if *step_s < 0.0 { "before the last one used" } else { "that far ahead of the last one used" }, if *step_s < 0.0 { "go on" } else { "do not jump with them" })]
     ClockStep {
         /// The file.
         path: PathBuf,
         /// The channel's topic.
         topic: String,
-        /// How far back, s.
+        /// How far, s (negative: back).
         step_s: f64,
         /// The last stamp used before the step, s.
         stamp_s: f64,

@@ -113,7 +113,8 @@ impl Role {
             Role::Imu => Some("imu"),
             Role::Truth => Some("truth"),
             Role::GnssFix => Some("gnss_fix"),
-            Role::Tf | Role::Attitude => None,
+            Role::Tf => Some("tf_static"),
+            Role::Attitude => None,
         }
     }
     /// The role in words.
@@ -165,6 +166,8 @@ pub struct Topics {
     pub truth: Option<String>,
     /// Topic of the GNSS fixes (ROS NavSatFix).
     pub gnss_fix: Option<String>,
+    /// Topic of the static transforms (tf2_msgs TFMessage).
+    pub tf_static: Option<String>,
 }
 
 /// Gives channels their roles: by configured topic, else by schema name. A second channel
@@ -209,12 +212,18 @@ impl RoleFinder {
                 && (schema_name != schema::ROS_TF || topic.ends_with("tf_static"))
         };
         // A `[topics]` key naming the topic wins over another role's schema.
+        // Several channels on the static transforms' topic (several publishers, or
+        // types) are one stream, as tf2 reads them.
+        let same_topic =
+            |r: Role| r == Role::Tf && self.claimed.get(&r).is_some_and(|(t, _)| t == topic);
         let role = ROLES
             .into_iter()
             .find(|&r| self.topics.get(r) == Some(topic))
             .or_else(|| {
                 ROLES.into_iter().find(|&r| {
-                    self.topics.get(r).is_none() && by_schema(r) && !self.claimed.contains_key(&r)
+                    self.topics.get(r).is_none()
+                        && by_schema(r)
+                        && (!self.claimed.contains_key(&r) || same_topic(r))
                 })
             });
         let Some(role) = role else {
@@ -250,6 +259,14 @@ impl RoleFinder {
 }
 
 impl Topics {
+    /// Could a channel of `topic` and `schema` (its name as written) take a role, whatever
+    /// other channels have claimed?
+    pub fn could_have_role(&self, topic: &str, schema: &str) -> bool {
+        RoleFinder::new(self.clone())
+            .assign(topic, &ros2_schema_name(schema))
+            .is_some()
+    }
+
     /// The topic configured for `role`, if any.
     pub fn get(&self, role: Role) -> Option<&str> {
         match role {
@@ -258,7 +275,8 @@ impl Topics {
             Role::Imu => self.imu.as_deref(),
             Role::Truth => self.truth.as_deref(),
             Role::GnssFix => self.gnss_fix.as_deref(),
-            Role::Tf | Role::Attitude => None,
+            Role::Tf => self.tf_static.as_deref(),
+            Role::Attitude => None,
         }
     }
 }

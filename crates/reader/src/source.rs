@@ -61,7 +61,15 @@ pub struct InputChunk {
     pub schemas: Vec<Arc<mcap::Schema<'static>>>,
     /// The largest channel or schema id the chunk defines or uses.
     pub max_id: u16,
+    /// Its messages were not read (nor the chunk decompressed): every channel it has
+    /// messages on is one the reader was told it may pass over
+    /// ([`McapSource::pass_over_chunks`]). Its index, channels and schemas come from the
+    /// message index records after it and the summary, and its message count is the index's.
+    pub passed_over: bool,
 }
+
+/// Decides whether a chunk may be passed over unread (see [`McapSource::pass_over_chunks`]).
+pub type PassOver = Box<dyn Fn(&InputChunk) -> bool + Send>;
 
 /// What [`McapSource::next_item`] yields.
 #[derive(Clone, Debug)]
@@ -92,18 +100,18 @@ pub struct McapSource {
     path: PathBuf,
     file: BufReader<Counted>,
     reader: LinearReader,
-    channels: ChannelAccumulator<'static>,
-    /// Messages of the chunk being read, in file order.
-    pending: VecDeque<RawMessage>,
-    /// The chunk just read, for the caller to take before its messages.
-    chunk: Option<Box<InputChunk>>,
+    /// What is read, and what reading it needs (disjoint from the reader, which holds the
+    /// record being read).
+    rec: Records,
+    /// The summary section's records, read once at open (None: none readable).
+    summary: Option<Arc<[Record<'static>]>>,
+    /// File offset of the next record the reader yields.
+    offset: u64,
     capture_chunks: bool,
     past_data_end: bool,
     failed: bool,
     read: Arc<AtomicU64>,
     len: u64,
-    decompressor: zstd::bulk::Decompressor<'static>,
-    scratch: Vec<u8>,
     /// Chunks that overlap in log time: read through the summary's chunk indexes instead.
     merge: Option<Merge>,
     /// Chunks overlap, but the file also has messages outside chunks: not merged.
@@ -221,10 +229,10 @@ impl Merge {
     /// to `channels` (a chunk may use those another chunk defines).
     fn plan(
         path: &Path,
+        records: &[Record<'static>],
         channels: &mut ChannelAccumulator<'static>,
         refused: &mut bool,
     ) -> Option<Merge> {
-        let records = summary_records(path)?;
         let mut chunks: Vec<mcap::records::ChunkIndex> = records
             .iter()
             .filter_map(|r| match r {
@@ -249,8 +257,10 @@ impl Merge {
         for r in records {
             // Conflicting definitions are the chunks' to report, when they are read.
             let _ = match r {
-                Record::Schema { header, data } => channels.add_schema(header, data),
-                Record::Channel(c) => channels.add_channel(c),
+                Record::Schema { header, data } => {
+                    channels.add_schema(header.clone(), data.clone())
+                }
+                Record::Channel(c) => channels.add_channel(c.clone()),
                 _ => Ok(()),
             };
         }
@@ -336,23 +346,76 @@ impl McapSource {
                 },
             ),
             reader: LinearReader::new_with_options(options),
-            channels: ChannelAccumulator::default(),
-            pending: VecDeque::new(),
-            chunk: None,
+            rec: Records {
+                channels: ChannelAccumulator::default(),
+                decompressor,
+                scratch: Vec::new(),
+                pending: VecDeque::new(),
+                chunks: VecDeque::new(),
+                chunk_indexes: BTreeMap::new(),
+                summary_channels: ChannelAccumulator::default(),
+                summary_max_id: 0,
+                pass_over: None,
+                passing: None,
+            },
+            summary: None,
+            offset: mcap::MAGIC.len() as u64,
             capture_chunks: false,
             past_data_end: false,
             failed: false,
             read,
             len: meta.len(),
-            decompressor,
-            scratch: Vec::new(),
             merge: None,
             merge_refused: false,
         })
         .map(|mut s: McapSource| {
-            s.merge = Merge::plan(&s.path, &mut s.channels, &mut s.merge_refused);
+            s.summary = summary_records(&s.path).map(Arc::from);
+            if let Some(records) = s.summary.clone() {
+                s.merge = Merge::plan(&s.path, &records, &mut s.rec.channels, &mut s.merge_refused);
+                let rec = &mut s.rec;
+                for r in records.iter() {
+                    // A summary that defines an id twice is not used to pass chunks over.
+                    let added = match r {
+                        Record::Schema { header, data } => {
+                            rec.summary_max_id = rec.summary_max_id.max(header.id);
+                            rec.summary_channels
+                                .add_schema(header.clone(), data.clone())
+                                .map(|_| ())
+                        }
+                        Record::Channel(c) => {
+                            rec.summary_max_id = rec.summary_max_id.max(c.id).max(c.schema_id);
+                            rec.summary_channels.add_channel(c.clone()).map(|_| ())
+                        }
+                        Record::ChunkIndex(c) => {
+                            rec.chunk_indexes.insert(c.chunk_start_offset, c.clone());
+                            Ok(())
+                        }
+                        _ => Ok(()),
+                    };
+                    if added.is_err() {
+                        rec.chunk_indexes.clear();
+                        break;
+                    }
+                }
+            }
             s
         })
+    }
+
+    /// The summary section's records, when the file has a readable one.
+    pub fn summary(&self) -> Option<&[Record<'static>]> {
+        self.summary.as_deref()
+    }
+
+    /// Lets chunks be passed over without being decompressed or read (when chunks are
+    /// captured, and the file is read front to back): a chunk the summary indexes, whose
+    /// channels the summary defines, is handed to `may` as an [`InputChunk`] with an empty
+    /// `record` and `index`; if `may` says yes, it is yielded [`InputChunk::passed_over`],
+    /// its index taken from the message index records after it, and none of its messages is
+    /// read. (Its CRC is then not checked: it is copied as it is.) If those records do not
+    /// index every channel the summary says it has, it is read after all.
+    pub fn pass_over_chunks(&mut self, may: PassOver) {
+        self.rec.pass_over = Some(may);
     }
 
     /// How the file is read.
@@ -413,7 +476,6 @@ impl McapSource {
             .and_then(|_| merge.file.read_exact(&mut record))
             .map_err(|e| io(&self.path, e))?;
         self.read.fetch_add(record.len() as u64, Ordering::Relaxed);
-        let mut pending = VecDeque::new();
         let parsed = (|| {
             let (_, op, body) = framed_records(&record)
                 .next()
@@ -425,14 +487,9 @@ impl McapSource {
                 {
                     Err(McapError::BadIndex)
                 }
-                Record::Chunk { header, data } => Records {
-                    channels: &mut self.channels,
-                    decompressor: &mut self.decompressor,
-                    scratch: &mut self.scratch,
-                    pending: &mut pending,
+                Record::Chunk { header, data } => {
+                    self.rec.chunk(body, header, &data, false).map(|_| ())
                 }
-                .chunk(body, header, &data, false)
-                .map(|_| ()),
                 _ => Err(McapError::BadIndex),
             }
         })();
@@ -443,7 +500,7 @@ impl McapSource {
             };
         }
         let merge = self.merge.as_mut().expect("merging");
-        for m in pending {
+        for m in self.rec.pending.drain(..) {
             merge.arrival += 1;
             merge.heap.push(std::cmp::Reverse(ByLogTime(
                 m.log_time_ns,
@@ -472,8 +529,9 @@ impl McapSource {
 
     fn fail(&mut self, cause: McapError) -> Option<Result<SourceItem>> {
         self.failed = true;
-        self.pending.clear();
-        self.chunk = None;
+        self.rec.pending.clear();
+        self.rec.chunks.clear();
+        self.rec.passing = None;
         if let McapError::ChunkTooLarge(bytes) = cause {
             return Some(Err(ReadError::ChunkTooLarge {
                 path: self.path.clone(),
@@ -497,34 +555,74 @@ impl McapSource {
             return self.next_merged();
         }
         loop {
-            if let Some(c) = self.chunk.take() {
+            if let Some(c) = self.rec.chunks.pop_front() {
                 return Some(Ok(SourceItem::Chunk(c)));
             }
-            if let Some(m) = self.pending.pop_front() {
+            if let Some(m) = self.rec.pending.pop_front() {
                 return Some(Ok(SourceItem::Message(m)));
             }
-            let event = match self.reader.next_event()? {
+            let Some(event) = self.reader.next_event() else {
+                // The file ends after a chunk being passed over (its summary cut off).
+                if self.rec.passing.is_some() {
+                    if let Err(e) = self.rec.settle_passing() {
+                        return self.fail(e);
+                    }
+                    continue;
+                }
+                return None;
+            };
+            let event = match event {
                 Ok(event) => event,
                 Err(e) => return self.fail(e),
             };
-            let done = match event {
-                LinearReadEvent::ReadRequest(need) => self.fill(need).map(|()| None),
+            let (opcode, body) = match event {
+                LinearReadEvent::ReadRequest(need) => match self.fill(need) {
+                    Ok(()) => continue,
+                    Err(e) => return self.fail(e),
+                },
+                LinearReadEvent::Record { opcode, data } => (opcode, data),
+            };
+            let at = self.offset;
+            self.offset = at.saturating_add(9).saturating_add(body.len() as u64);
+            if let Some(passing) = self.rec.passing.as_mut() {
+                if opcode == op::MESSAGE_INDEX {
+                    match mcap::parse_record(opcode, body) {
+                        Ok(Record::MessageIndex(mi)) => {
+                            passing.index.insert(
+                                mi.channel_id,
+                                mi.records.iter().map(|e| (e.log_time, e.offset)).collect(),
+                            );
+                            continue;
+                        }
+                        Ok(_) => {}
+                        Err(e) => return self.fail(e),
+                    }
+                }
+                // The chunk's message indexes have all come: it goes out before this record.
+                if let Err(e) = self.rec.settle_passing() {
+                    return self.fail(e);
+                }
+            }
+            let done = match opcode {
                 // The summary repeats schemas and channels: not re-checked.
-                LinearReadEvent::Record { opcode, .. } if opcode == op::DATA_END => {
+                op::DATA_END => {
                     self.past_data_end = true;
                     Ok(None)
                 }
-                LinearReadEvent::Record { .. } if self.past_data_end => Ok(None),
-                LinearReadEvent::Record { opcode, data: body } => Records {
-                    channels: &mut self.channels,
-                    decompressor: &mut self.decompressor,
-                    scratch: &mut self.scratch,
-                    pending: &mut self.pending,
-                }
-                .record(opcode, body, self.capture_chunks),
+                _ if self.past_data_end => Ok(None),
+                op::CHUNK => match self.rec.to_pass_over(at, body, self.capture_chunks) {
+                    Ok(Some(chunk)) => {
+                        self.rec.passing = Some(chunk);
+                        Ok(None)
+                    }
+                    Ok(None) => self.rec.record(opcode, body, self.capture_chunks),
+                    Err(e) => Err(e),
+                },
+                _ => self.rec.record(opcode, body, self.capture_chunks),
             };
             match done {
-                Ok(Some(item)) => return Some(Ok(item)),
+                Ok(Some(SourceItem::Chunk(c))) => self.rec.chunks.push_back(c),
+                Ok(Some(SourceItem::Message(m))) => self.rec.pending.push_back(m),
                 Ok(None) => {}
                 Err(e) => return self.fail(e),
             }
@@ -546,15 +644,28 @@ impl McapSource {
     }
 }
 
-/// What reading a record needs from the source (all but the reader, which holds the record).
-struct Records<'s> {
-    channels: &'s mut ChannelAccumulator<'static>,
-    decompressor: &'s mut zstd::bulk::Decompressor<'static>,
-    scratch: &'s mut Vec<u8>,
-    pending: &'s mut VecDeque<RawMessage>,
+/// What reading a record needs and yields (all of the source but the reader, which holds
+/// the record being read).
+struct Records {
+    channels: ChannelAccumulator<'static>,
+    decompressor: zstd::bulk::Decompressor<'static>,
+    scratch: Vec<u8>,
+    /// Messages of the chunk being read, in file order.
+    pending: VecDeque<RawMessage>,
+    /// The chunks just read, for the caller to take before the messages pending.
+    chunks: VecDeque<Box<InputChunk>>,
+    /// The summary's chunk indexes by chunk offset.
+    chunk_indexes: BTreeMap<u64, mcap::records::ChunkIndex>,
+    /// The summary's schemas and channels.
+    summary_channels: ChannelAccumulator<'static>,
+    /// The largest channel or schema id the summary defines.
+    summary_max_id: u16,
+    pass_over: Option<PassOver>,
+    /// A chunk being passed over, collecting the message index records that follow it.
+    passing: Option<Box<InputChunk>>,
 }
 
-impl Records<'_> {
+impl Records {
     /// One record of the data section (`body` its body): schemas and channels are added, a
     /// message is returned, a chunk is checked and its messages queued (the chunk itself is
     /// returned when `capture`); other records are passed over.
@@ -601,12 +712,116 @@ impl Records<'_> {
         data: &[u8],
         capture: bool,
     ) -> std::result::Result<Option<Box<InputChunk>>, McapError> {
-        let records = decompressed(self.decompressor, self.scratch, &header, data)?;
-        let contents = ChunkContents::read(records, capture, self.channels, self.pending)?;
+        let records = decompressed(&mut self.decompressor, &mut self.scratch, &header, data)?;
+        let contents =
+            ChunkContents::read(records, capture, &mut self.channels, &mut self.pending)?;
         if !capture {
             return Ok(None);
         }
-        Ok(Some(contents.into_chunk(body, header, self.channels)))
+        Ok(Some(contents.into_chunk(body, header, &self.channels)))
+    }
+
+    /// The chunk at file offset `at` (`body` its record body) as one to pass over, when the
+    /// summary indexes it with what it holds, every channel it has messages on is in the
+    /// summary, and [`McapSource::pass_over_chunks`]'s test says yes; its index is still to
+    /// come.
+    fn to_pass_over(
+        &self,
+        at: u64,
+        body: &[u8],
+        capture: bool,
+    ) -> std::result::Result<Option<Box<InputChunk>>, McapError> {
+        let (Some(may), Some(ci)) = (&self.pass_over, self.chunk_indexes.get(&at)) else {
+            return Ok(None);
+        };
+        let Record::Chunk { header, .. } = mcap::parse_record(op::CHUNK, body)? else {
+            return Ok(None);
+        };
+        let indexed = (
+            ci.chunk_length,
+            ci.message_start_time,
+            ci.message_end_time,
+            ci.compressed_size,
+            ci.uncompressed_size,
+            ci.compression.as_str(),
+        ) == (
+            9 + body.len() as u64,
+            header.message_start_time,
+            header.message_end_time,
+            header.compressed_size,
+            header.uncompressed_size,
+            header.compression.as_str(),
+        );
+        let channels: Option<Vec<_>> = ci
+            .message_index_offsets
+            .keys()
+            .map(|&id| self.summary_channels.get(id))
+            .collect();
+        let Some(channels) = channels.filter(|c| indexed && !c.is_empty()) else {
+            return Ok(None);
+        };
+        let mut schemas: Vec<Arc<mcap::Schema<'static>>> = Vec::new();
+        for s in channels.iter().filter_map(|c| c.schema.clone()) {
+            if !schemas.iter().any(|k| k.id == s.id) {
+                schemas.push(s);
+            }
+        }
+        let mut chunk = Box::new(InputChunk {
+            record: Vec::new(),
+            message_start_time: header.message_start_time,
+            message_end_time: header.message_end_time,
+            uncompressed_size: header.uncompressed_size,
+            compressed_size: header.compressed_size,
+            compression: header.compression,
+            index: BTreeMap::new(),
+            channels,
+            schemas,
+            // The summary's: a definition inside the chunk (not read) is within it.
+            max_id: self.summary_max_id,
+            passed_over: true,
+        });
+        if !may(&chunk) {
+            return Ok(None);
+        }
+        if !capture {
+            // Yielded only to be counted.
+            return Ok(Some(chunk));
+        }
+        chunk.record = Vec::with_capacity(9 + body.len());
+        chunk.record.push(op::CHUNK);
+        chunk
+            .record
+            .extend_from_slice(&(body.len() as u64).to_le_bytes());
+        chunk.record.extend_from_slice(body);
+        Ok(Some(chunk))
+    }
+
+    /// The chunk being passed over, its message index records read: queued as it is when
+    /// they index the channels the summary says it has messages on, else read after all.
+    fn settle_passing(&mut self) -> std::result::Result<(), McapError> {
+        let Some(chunk) = self.passing.take() else {
+            return Ok(());
+        };
+        let indexed = chunk.index.len() == chunk.channels.len()
+            && chunk
+                .channels
+                .iter()
+                .all(|c| chunk.index.get(&c.id).is_some_and(|e| !e.is_empty()));
+        if indexed {
+            self.chunks.push_back(chunk);
+            return Ok(());
+        }
+        let Some(body) = chunk.record.get(9..).filter(|b| !b.is_empty()) else {
+            // Not captured, so not kept: a chunk the summary misindexes is not read.
+            return Err(McapError::BadIndex);
+        };
+        let Record::Chunk { header, data } = mcap::parse_record(op::CHUNK, body)? else {
+            return Err(McapError::BadIndex);
+        };
+        if let Some(c) = self.chunk(body, header, &data, true)? {
+            self.chunks.push_back(c);
+        }
+        Ok(())
     }
 }
 
@@ -774,6 +989,7 @@ impl ChunkContents {
                 .collect(),
             schemas,
             max_id,
+            passed_over: false,
         })
     }
 }
@@ -845,5 +1061,81 @@ mod tests {
         let items: Vec<_> = framed_records(cut).collect();
         assert!(items[0].is_ok() && items[1].is_err() && items.len() == 2);
         assert_eq!(framed_records(&u64::MAX.to_le_bytes()).count(), 1);
+    }
+
+    /// A file of two chunks: one on `/imu`, one on `/camera` (three messages each).
+    fn two_chunks() -> Vec<u8> {
+        let mut buf = Vec::new();
+        let mut w = mcap::WriteOptions::new()
+            .chunk_size(None)
+            .create(std::io::Cursor::new(&mut buf))
+            .unwrap();
+        let raw = w.add_schema("raw", "", b"").unwrap();
+        for (topic, t0) in [("/imu", 0u64), ("/camera", 10)] {
+            let ch = w.add_channel(raw, topic, "raw", &BTreeMap::new()).unwrap();
+            for i in 0..3u64 {
+                let header = mcap::records::MessageHeader {
+                    channel_id: ch,
+                    sequence: i as u32,
+                    log_time: t0 + i,
+                    publish_time: t0 + i,
+                };
+                w.write_to_known_channel(&header, &[i as u8; 100]).unwrap();
+            }
+            w.flush().unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        buf
+    }
+
+    /// Reads `bytes` with chunks captured and `/camera`'s chunk allowed to be passed over:
+    /// per item, a chunk's (topic, passed over, index length) or a message's topic.
+    fn items(bytes: &[u8]) -> Vec<String> {
+        let path = std::env::temp_dir().join(format!(
+            "dgkf-pass-over-{}-{}.mcap",
+            std::process::id(),
+            crc32fast::hash(bytes)
+        ));
+        std::fs::write(&path, bytes).unwrap();
+        let mut source = McapSource::open(&path).unwrap();
+        source.capture_chunks(true);
+        source.pass_over_chunks(Box::new(|c| {
+            c.channels.iter().all(|ch| ch.topic == "/camera")
+        }));
+        let mut out = Vec::new();
+        while let Some(item) = source.next_item() {
+            out.push(match item.unwrap() {
+                SourceItem::Chunk(c) => format!(
+                    "chunk {} {} {}",
+                    c.channels[0].topic,
+                    c.passed_over,
+                    c.index.values().map(Vec::len).sum::<usize>()
+                ),
+                SourceItem::Message(m) => m.channel.topic.clone(),
+            });
+        }
+        std::fs::remove_file(&path).unwrap();
+        out
+    }
+
+    #[test]
+    fn a_chunk_of_unused_channels_is_passed_over_unless_its_index_is_missing() {
+        let bytes = two_chunks();
+        let imu = ["chunk /imu false 3", "/imu", "/imu", "/imu"];
+        assert_eq!(
+            items(&bytes),
+            [&imu[..], &["chunk /camera true 3"]].concat()
+        );
+        // The camera chunk's message index record made one the reader does not know (same
+        // length): the chunk is read after all, its messages yielded.
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let camera = summary.chunk_indexes[1].clone();
+        let mut patched = bytes.clone();
+        let at = camera.chunk_start_offset + camera.chunk_length;
+        assert_eq!(patched[at as usize], op::MESSAGE_INDEX);
+        patched[at as usize] = 0x80;
+        let camera_read = ["chunk /camera false 3", "/camera", "/camera", "/camera"];
+        assert_eq!(items(&patched), [&imu[..], &camera_read[..]].concat());
     }
 }

@@ -95,9 +95,10 @@ pub struct SampleStream {
     /// A queued GNSS velocity has no fix at its stamp yet.
     awaiting_fix: bool,
     frames: Frames,
-    /// Per role, a sample that jumped ahead of its channel and of every other one, held until
-    /// it is known whether its time was real ([`SampleStream::hold_or_queue`]).
-    held: BTreeMap<Role, Held>,
+    /// Per role, the samples that jumped ahead of their channel and of every other one (or the
+    /// channel's first), held until it is known whether their time was real
+    /// ([`SampleStream::hold_or_queue`]).
+    held: BTreeMap<Role, Vec<Held>>,
     /// Per role, the typical interval between its records, ns (a running mean of those not
     /// much longer than it).
     interval_ns: BTreeMap<Role, i64>,
@@ -142,9 +143,16 @@ struct Held {
     orientation: Option<AttitudeSample>,
     topic: String,
     log_time_ns: u64,
-    /// How far it is ahead of its channel's previous record, ns.
+    /// How far it is ahead of its channel's previous record, ns (0: the channel's first).
     jump_ns: i64,
+    /// Its place in the queue's order among samples of the same time (as if it had not been
+    /// held), and the next for its orientation.
+    arrival: u64,
 }
+
+/// Up to this many records in a row ahead of their channel's line are held: more, and the
+/// jump is real (a gap in the recording) or a clock step.
+const HOLD_RECORDS: usize = CLOCK_STEP_RECORDS;
 
 /// A record is held when it is ahead of its channel's previous record and of every channel's
 /// newest by more than this many typical intervals of its channel ...
@@ -223,7 +231,9 @@ impl SampleStream {
 
     /// Streams `source` with `options`.
     pub fn new(source: McapSource, options: StreamOptions) -> Self {
-        let summary_roles = crate::info::summary_roles(source.path(), &options.topics);
+        let summary_roles = source
+            .summary()
+            .and_then(|records| crate::info::roles_in_summary(records, &options.topics));
         let derive = match &summary_roles {
             Some(roles) if roles.contains(&Role::Gnss) => Derive::No,
             Some(_) => Derive::Yes,
@@ -386,13 +396,13 @@ impl SampleStream {
     /// [`CLOCK_MISMATCH_NS`] is an error naming the offset that puts the channel on the
     /// GNSS's clock (or the other channel's); less widens the reorder window to hold the
     /// channels logged earlier until the late one's records come.
-    fn check_clock(&mut self, role: Role, t: i64, m: &RawMessage) -> Result<()> {
+    fn check_clock(&mut self, role: Role, t: i64, log_time_ns: u64) -> Result<()> {
         if !matches!(role, Role::Dg | Role::Gnss | Role::Imu)
             || self.clock_offset_ns.contains_key(&role)
         {
             return Ok(());
         }
-        let d = t.saturating_sub(m.log_time_ns as i64);
+        let d = t.saturating_sub(log_time_ns as i64);
         for (&other, &d_other) in &self.clock_offset_ns {
             let diff = d - d_other;
             if diff.abs() > CLOCK_MISMATCH_NS {
@@ -428,25 +438,75 @@ impl SampleStream {
         Ok(())
     }
 
-    /// The held sample of `role` (if any) against this record's time `t`: when `t` is back
-    /// on the channel's timeline (after its previous record, before the held one), the held
-    /// record was out of line and is skipped alone; when `t` is at or past it, its time was
-    /// real and it is queued; a `t` before the channel's previous record leaves it held.
-    fn settle_held(&mut self, role: Role, t: i64) -> Result<()> {
-        let Some(h) = self.held.remove(&role) else {
-            return Ok(());
+    /// The held samples of `role` (if any) against this record (stamped `t`, logged at
+    /// `log_ns`):
+    /// - back on the channel's line (after its previous record, well before the held ones):
+    ///   they were out of line, skipped alone;
+    /// - at or past them, with log times that jumped as far: their time was real (a gap in
+    ///   the recording), queued;
+    /// - at or past them, with log times that did not jump: true is returned, the record
+    ///   joins them; [`HOLD_RECORDS`] so in a row are a clock step (an error);
+    /// - before the channel's previous record: left held.
+    ///
+    /// A channel's first record is held until its second: one well after it was ahead of
+    /// the records after it (skipped), else it is queued.
+    fn settle_held(&mut self, role: Role, t: i64, log_ns: u64, m: &RawMessage) -> Result<bool> {
+        let Some(run) = self.held.remove(&role) else {
+            return Ok(false);
         };
-        let h_ns = h.sample.time_ns();
+        let first = &run[0];
+        let h_ns = first.sample.time_ns();
+        let bound = self.hold_bound_ns(role);
+        if first.jump_ns == 0 {
+            // The channel's first record.
+            // No interval is known yet: a second record more than HOLD_MIN_NS before it.
+            if t.saturating_add(bound.min(HOLD_MIN_NS)) < h_ns && log_ns >= first.log_time_ns {
+                let first = run.into_iter().next().expect("one");
+                self.skip_out_of_line(&first, "the records after it")?;
+                return Ok(false);
+            }
+            for h in run {
+                self.release(role, h)?;
+            }
+            return Ok(false);
+        }
         let last = self.last_per_role.get(&role).copied().unwrap_or(i64::MIN);
         if t <= last {
-            self.held.insert(role, h);
-            Ok(())
-        } else if t < h_ns {
-            self.skip_out_of_line(&h, "its channel's records before and after it")
-        } else {
-            self.release(role, h);
-            Ok(())
+            self.held.insert(role, run);
+            return Ok(false);
         }
+        if t < h_ns {
+            for h in &run {
+                self.skip_out_of_line(h, "its channel's records before and after it")?;
+            }
+            return Ok(false);
+        }
+        let last_log = self.last_log_ns.get(&role).copied().unwrap_or(0);
+        let log_jump = first.log_time_ns.saturating_sub(last_log) as i64;
+        if first.jump_ns - log_jump <= bound {
+            for h in run {
+                self.release(role, h)?;
+            }
+            return Ok(false);
+        }
+        if run.len() + 1 >= HOLD_RECORDS {
+            return Err(ReadError::ClockStep {
+                path: self.path(),
+                topic: m.channel.topic.clone(),
+                step_s: (first.jump_ns - log_jump) as f64 * 1e-9,
+                stamp_s: last as f64 * 1e-9,
+                records: run.len() + 1,
+            });
+        }
+        self.held.insert(role, run);
+        Ok(true)
+    }
+
+    /// How far ahead of its channel's line a record of `role` is held, ns.
+    fn hold_bound_ns(&self, role: Role) -> i64 {
+        self.interval_ns
+            .get(&role)
+            .map_or(i64::MAX, |i| (HOLD_INTERVALS * i).max(HOLD_MIN_NS))
     }
 
     /// A record of `role` stamped `t`, before the channel's last one used: after
@@ -473,7 +533,7 @@ impl SampleStream {
             return Err(ReadError::ClockStep {
                 path: self.path(),
                 topic: m.channel.topic.clone(),
-                step_s: step_ns as f64 * 1e-9,
+                step_s: -(step_ns as f64) * 1e-9,
                 stamp_s: last as f64 * 1e-9,
                 records: run,
             });
@@ -502,38 +562,48 @@ impl SampleStream {
     }
 
     /// Queues a held sample whose time turned out real.
-    fn release(&mut self, role: Role, h: Held) {
+    fn release(&mut self, role: Role, h: Held) -> Result<()> {
+        self.check_clock(role, h.sample.time_ns(), h.log_time_ns)?;
         self.last_log_ns.insert(role, h.log_time_ns);
         self.count_used(&h.topic);
-        self.queue(role, h.sample);
+        self.queue_as(role, h.sample, h.arrival);
         if let Some(a) = h.orientation {
-            self.queue_imu_orientation(&h.topic, a);
+            self.queue_imu_orientation(&h.topic, a, Some(h.arrival + 1));
         }
+        Ok(())
     }
 
     /// Releases the held samples that another channel's records have now reached.
-    fn release_reached(&mut self) {
+    fn release_reached(&mut self) -> Result<()> {
         let reached: Vec<Role> = self
             .held
             .iter()
-            .filter(|(_, h)| h.sample.time_ns() <= self.newest_ns)
+            .filter(|(_, run)| run[0].sample.time_ns() <= self.newest_ns)
             .map(|(&r, _)| r)
             .collect();
         for r in reached {
-            if let Some(h) = self.held.remove(&r) {
-                self.release(r, h);
+            for h in self.held.remove(&r).unwrap_or_default() {
+                self.release(r, h)?;
             }
         }
+        Ok(())
     }
 
-    /// At the end of the file, the samples still held: nothing after them confirmed their
-    /// time (their channel's last record jumped ahead of every channel), skipped alone.
-    fn skip_unconfirmed(&mut self) -> Result<()> {
-        for (_, h) in std::mem::take(&mut self.held) {
-            self.skip_out_of_line(
-                &h,
-                "its channel's record before it, and no record after it confirms that time (the file ends)",
-            )?;
+    /// At the end of the file, the samples still held: a channel's only record is queued;
+    /// others nothing after them confirmed (their channel jumped ahead of every channel)
+    /// are skipped alone.
+    fn settle_at_end(&mut self) -> Result<()> {
+        for (role, run) in std::mem::take(&mut self.held) {
+            for h in run {
+                if h.jump_ns == 0 {
+                    self.release(role, h)?;
+                } else {
+                    self.skip_out_of_line(
+                        &h,
+                        "its channel's record before it, and no record after it confirms that time (the file ends)",
+                    )?;
+                }
+            }
         }
         Ok(())
     }
@@ -566,38 +636,55 @@ impl SampleStream {
         sample: Sample,
         orientation: Option<AttitudeSample>,
         m: &RawMessage,
-    ) {
+        join: bool,
+    ) -> Result<()> {
         let t = sample.time_ns();
+        let timed = matches!(role, Role::Dg | Role::Gnss | Role::Imu);
         let previous = self.last_per_role.get(&role).copied();
-        if let (true, Some(last)) = (matches!(role, Role::Dg | Role::Gnss | Role::Imu), previous) {
-            let jump = t - last;
-            let interval = self.interval_ns.get(&role).copied();
-            let bound = interval.map_or(i64::MAX, |i| (HOLD_INTERVALS * i).max(HOLD_MIN_NS));
-            if jump > bound && t.saturating_sub(self.newest_ns) > bound {
-                self.held.insert(
-                    role,
-                    Held {
-                        sample,
-                        orientation,
-                        topic: m.channel.topic.clone(),
-                        log_time_ns: m.log_time_ns,
-                        jump_ns: jump,
-                    },
-                );
-                return;
+        let bound = self.hold_bound_ns(role);
+        let arrival = self.arrival;
+        let held = |jump_ns| Held {
+            sample,
+            orientation,
+            topic: m.channel.topic.clone(),
+            log_time_ns: m.log_time_ns,
+            jump_ns,
+            arrival,
+        };
+        match (timed, previous) {
+            (true, _) if join => {
+                let h = held(t - previous.unwrap_or(t));
+                self.held.entry(role).or_default().push(h);
+                self.arrival += 2;
+                return Ok(());
             }
-            if (1..=bound).contains(&jump) {
-                let i = self.interval_ns.entry(role).or_insert(jump);
-                *i += (jump - *i) / 16;
+            (true, None) => {
+                self.held.insert(role, vec![held(0)]);
+                self.arrival += 2;
+                return Ok(());
             }
+            (true, Some(last)) => {
+                let jump = t - last;
+                if jump > bound && t.saturating_sub(self.newest_ns) > bound {
+                    self.held.insert(role, vec![held(jump)]);
+                    self.arrival += 2;
+                    return Ok(());
+                }
+                if (1..=bound).contains(&jump) {
+                    let i = self.interval_ns.entry(role).or_insert(jump);
+                    *i += (jump - *i) / 16;
+                }
+            }
+            (false, _) => {}
         }
+        self.check_clock(role, t, m.log_time_ns)?;
         self.last_log_ns.insert(role, m.log_time_ns);
         self.count_used(&m.channel.topic);
         self.queue(role, sample);
         if let Some(a) = orientation {
-            self.queue_imu_orientation(&m.channel.topic, a);
+            self.queue_imu_orientation(&m.channel.topic, a, None);
         }
-        self.release_reached();
+        self.release_reached()
     }
 
     /// Reads the next raw message, decoding it if it has a role. Returns the raw message so
@@ -620,7 +707,7 @@ impl SampleStream {
         }
         let m = match self.source.next_item() {
             None => {
-                if let Err(e) = self.skip_unconfirmed() {
+                if let Err(e) = self.settle_at_end() {
                     self.done = true;
                     return Some(Err(e));
                 }
@@ -632,7 +719,20 @@ impl SampleStream {
                 return Some(Err(e));
             }
             Some(Ok(SourceItem::Message(m))) => m,
-            Some(Ok(chunk)) => return Some(Ok(chunk)),
+            Some(Ok(SourceItem::Chunk(c))) => {
+                if c.passed_over {
+                    // Its messages are not read: counted from its index.
+                    for ch in &c.channels {
+                        if let Err(e) = self.role_of(ch) {
+                            self.done = true;
+                            return Some(Err(e));
+                        }
+                        let n = c.index.get(&ch.id).map_or(0, Vec::len);
+                        self.stats.entry(ch.topic.clone()).or_default().messages += n as u64;
+                    }
+                }
+                return Some(Ok(SourceItem::Chunk(c)));
+            }
         };
         match self.stats.get_mut(&m.channel.topic) {
             Some(st) => st.messages += 1,
@@ -740,8 +840,7 @@ impl SampleStream {
             }
         };
         let sample = self.with_time_offset(sample);
-        self.check_clock(role, sample.time_ns(), m)?;
-        self.settle_held(role, sample.time_ns())?;
+        let join = self.settle_held(role, sample.time_ns(), m.log_time_ns, m)?;
         if let Some(bad) = self.order_problem(role, sample.time_ns()) {
             self.clock_step(role, sample.time_ns(), m)?;
             self.file_order(role, &bad, m)?;
@@ -749,15 +848,14 @@ impl SampleStream {
         }
         self.backwards.remove(&role);
         self.late.remove(&role);
-        self.hold_or_queue(role, sample, orientation, m);
-        Ok(())
+        self.hold_or_queue(role, sample, orientation, m, join)
     }
 
     /// Queues the orientation an IMU message of `topic` carries as an attitude sample, unless
     /// a channel has the attitude role (px4 VehicleAttitude) or its time is out of order (it
     /// is the IMU sample's, so only another attitude source can make it so): dropped then,
     /// the IMU sample still used.
-    fn queue_imu_orientation(&mut self, topic: &str, a: AttitudeSample) {
+    fn queue_imu_orientation(&mut self, topic: &str, a: AttitudeSample, arrival: Option<u64>) {
         if self.finder.claimed().contains_key(&Role::Attitude)
             || self.order_problem(Role::Attitude, a.time_ns).is_some()
         {
@@ -767,7 +865,10 @@ impl SampleStream {
             .entry(topic.to_string())
             .or_default()
             .imu_orientations += 1;
-        self.queue(Role::Attitude, Sample::Attitude(a));
+        match arrival {
+            Some(n) => self.queue_as(Role::Attitude, Sample::Attitude(a), n),
+            None => self.queue(Role::Attitude, Sample::Attitude(a)),
+        }
     }
 
     /// The GNSS velocity derived from the fixes up to `f`, when this log's are derived.
@@ -902,6 +1003,13 @@ impl SampleStream {
 
     /// Queues a sample of `role`, for [`Self::pop_ready`].
     fn queue(&mut self, role: Role, sample: Sample) {
+        let arrival = self.arrival;
+        self.arrival += 1;
+        self.queue_as(role, sample, arrival);
+    }
+
+    /// Queues a sample of `role` as the `arrival`-th (the order among samples of one time).
+    fn queue_as(&mut self, role: Role, sample: Sample, arrival: u64) {
         let t = sample.time_ns();
         self.first_queued_ns.get_or_insert(t);
         let last = self.last_per_role.entry(role).or_insert(t);
@@ -909,10 +1017,9 @@ impl SampleStream {
         self.newest_ns = self.newest_ns.max(t);
         self.heap.push(Reverse(Queued {
             time_ns: t,
-            arrival: self.arrival,
+            arrival,
             sample,
         }));
-        self.arrival += 1;
     }
 
     /// Counts a message of `topic` as used.

@@ -744,6 +744,7 @@ mod tests {
                 channels: Vec::new(),
                 schemas: Vec::new(),
                 max_id: 9,
+                passed_over: false,
             }))
             .unwrap();
             w.message(100, k as u32, c.message_start_time, 0, b"own")
