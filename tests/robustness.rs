@@ -1229,6 +1229,83 @@ fn records_grouped_by_topic_are_read_in_log_time_order() {
         err.contains("grouped-unindexed.mcap: topic /gnss/fix_velocity: its records come more than the reorder window (2 s) after later records of other channels, 10 in a row: the file is not in log-time order"),
         "{err}"
     );
+    // Indexed, but with one message outside the chunks (at the data section's end): not
+    // merged (the merge reads chunks only, and would drop it), and the error says why.
+    let log = dir.path().join("grouped-loose.mcap");
+    drive_grouped_by_topic(&log, true);
+    with_loose_message(&log);
+    let err = process_fails(&log, &out, 1);
+    assert!(
+        err.contains("grouped-loose.mcap: topic /gnss/fix_velocity: its records come more than the reorder window (2 s) after later records of other channels, 10 in a row: the file's chunks overlap in log time and it also has messages outside chunks, which dgkf does not merge; sort the file (mcap sort)"),
+        "{err}"
+    );
+}
+
+/// Appends a copy of the file's first IMU message as a message record outside chunks, at the
+/// end of the data section: the chunks keep their offsets; the summary's offsets and the
+/// footer move on by its length, and the two CRCs that cover what moved are cleared (0: not
+/// computed).
+fn with_loose_message(path: &Path) {
+    use mcap::records::op;
+    let buf = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+    let imu = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/imu/data")
+        .unwrap();
+    let first = mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(Result::unwrap)
+        .find(|m| m.channel.id == imu.id)
+        .unwrap();
+    let mut record = vec![op::MESSAGE];
+    record.extend_from_slice(&((2 + 4 + 8 + 8 + first.data.len()) as u64).to_le_bytes());
+    record.extend_from_slice(&imu.id.to_le_bytes());
+    record.extend_from_slice(&0u32.to_le_bytes());
+    record.extend_from_slice(&first.log_time.to_le_bytes());
+    record.extend_from_slice(&first.log_time.to_le_bytes());
+    record.extend_from_slice(&first.data);
+    let shift = record.len() as u64;
+    // Footer: opcode, length, summary start, summary offset start, CRC; then the magic.
+    let footer = buf.len() - 8 - (1 + 8 + 8 + 8 + 4);
+    let u64_at = |at: usize| u64::from_le_bytes(buf[at..at + 8].try_into().unwrap());
+    let summary_start = u64_at(footer + 9) as usize;
+    // Data end: opcode, length, CRC (the record just before the summary).
+    let data_end = summary_start - (1 + 8 + 4);
+    assert_eq!(buf[data_end], op::DATA_END);
+    let mut out = buf[..data_end].to_vec();
+    out.extend_from_slice(&record);
+    out.extend_from_slice(&buf[data_end..data_end + 9]);
+    out.extend_from_slice(&0u32.to_le_bytes());
+    let mut rest = buf[summary_start..].to_vec();
+    let mut at = 0;
+    while at < footer - summary_start {
+        let len = u64::from_le_bytes(rest[at + 1..at + 9].try_into().unwrap()) as usize;
+        if rest[at] == op::SUMMARY_OFFSET {
+            let start = u64::from_le_bytes(rest[at + 10..at + 18].try_into().unwrap());
+            rest[at + 10..at + 18].copy_from_slice(&(start + shift).to_le_bytes());
+        }
+        at += 9 + len;
+    }
+    let f = footer - summary_start;
+    for field in [f + 9, f + 17] {
+        let v = u64::from_le_bytes(rest[field..field + 8].try_into().unwrap());
+        if v != 0 {
+            rest[field..field + 8].copy_from_slice(&(v + shift).to_le_bytes());
+        }
+    }
+    rest[f + 25..f + 29].copy_from_slice(&0u32.to_le_bytes());
+    out.extend_from_slice(&rest);
+    std::fs::write(path, out).unwrap();
+    // Still a valid MCAP, with every chunk where its index says.
+    let patched = std::fs::read(path).unwrap();
+    assert_eq!(
+        mcap::MessageStream::new(&patched).unwrap().count(),
+        mcap::MessageStream::new(&buf).unwrap().count() + 1
+    );
+    let again = mcap::Summary::read(&patched).unwrap().unwrap();
+    assert_eq!(again.chunk_indexes, summary.chunk_indexes);
 }
 
 /// A channel whose message encoding says `json` but whose bytes are ROS 2 CDR is named as such
@@ -1292,4 +1369,35 @@ fn a_jittery_imu_is_put_in_order() {
         "{r}"
     );
     assert_within_3_sigma_of(&clean, &out, 2000);
+}
+
+/// A receiver whose positions all move 500 m from its 1000th fix on (a datum or correction
+/// service change) re-anchors the software DG's position after 8 rejected fixes (before: the
+/// 500 m residual was fused, NIS 80 000 on average and the latency probe's minimum lost);
+/// the headings are the clean run's.
+#[test]
+fn a_permanent_position_shift_re_anchors() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = dir.path().join("clean.out.mcap");
+    let rc = process(&shared().join("data/drive_0708.mcap"), &clean, &[]);
+    let log = drive_with_fixes(
+        dir.path(),
+        "shift",
+        |i, f| {
+            let north_deg = if i >= 1000 { 500.0 / 111_000.0 } else { 0.0 };
+            (f.status, f.latitude_deg + north_deg, f.longitude_deg)
+        },
+        |_| false,
+    );
+    let out = dir.path().join("shift.out.mcap");
+    let r = process(&log, &out, &[]);
+    assert_eq!(r["gnss"]["position_outliers"], 8, "{}", r["gnss"]);
+    assert_eq!(
+        r["gnss"]["latency"]["latency_s"], rc["gnss"]["latency"]["latency_s"],
+        "{}",
+        r["gnss"]
+    );
+    let nis = |r: &serde_json::Value| r["gnss"]["nis_mean"].as_f64().unwrap();
+    assert!(nis(&r) < 1.1 * nis(&rc), "{} vs {}", nis(&r), nis(&rc));
+    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 0.01);
 }

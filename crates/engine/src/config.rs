@@ -673,8 +673,12 @@ impl Config {
                     ("pitch_deg", m.pitch_deg),
                     ("yaw_deg", m.yaw_deg),
                 ] {
-                    if !v.is_finite() {
-                        return Err(format!("[mounting] {key} must be finite, got {v}"));
+                    // An angle beyond a turn is a unit slip (radians ×, arcmin?), not a mounting.
+                    if !v.is_finite() || v.abs() > 360.0 {
+                        return Err(format!(
+                            "[mounting] {key} must be an angle within ±360 degrees, got {}",
+                            as_written(v)
+                        ));
                     }
                 }
                 Some(dgkf_nav::Mounting::from_roll_pitch_yaw_deg(
@@ -1079,6 +1083,10 @@ mod tests {
             (
                 "[initial]\nbeta_sigma_arcmin = 0.0\n",
                 "[initial] beta_sigma_arcmin must be positive, got 0",
+            ),
+            (
+                "[mounting]\nroll_deg = 0\npitch_deg = 0\nyaw_deg = 5400\n",
+                "[mounting] yaw_deg must be an angle within ±360 degrees, got 5400",
             ),
         ] {
             let e = Config::parse(text, "c.toml")

@@ -32,6 +32,8 @@ pub struct FileTape {
     on_disk: u64,
     /// The largest size the file has had, bytes (shared with whoever reports it).
     peak_disk_bytes: Arc<AtomicU64>,
+    /// The folder its file is made in (named when the file cannot grow).
+    dir: std::path::PathBuf,
 }
 
 impl FileTape {
@@ -61,6 +63,7 @@ impl FileTape {
             bytes: Vec::new(),
             on_disk: 0,
             peak_disk_bytes: Arc::default(),
+            dir: std::env::temp_dir(),
         })
     }
 
@@ -127,7 +130,18 @@ impl Tape for FileTape {
         }
         self.buf.extend_from_slice(record);
         if self.buf.len() >= BLOCK_RECORDS * self.record_len {
-            self.spill()?;
+            self.spill().map_err(|e| {
+                // A full disk (ENOSPC) or a quota: name the folder and what the tape needs.
+                std::io::Error::new(
+                    e.kind(),
+                    format!(
+                        "the smoother's temporary file in {} (the system temporary folder; TMPDIR sets it) cannot grow past {} bytes ({e}); set TMPDIR to a folder with room for {} bytes per epoch",
+                        self.dir.display(),
+                        self.offset(self.on_disk),
+                        self.record_len * 8
+                    ),
+                )
+            })?;
         }
         Ok(())
     }
@@ -183,6 +197,30 @@ mod tests {
         lifo(1 << 30);
         lifo(24 * 1500);
         lifo(0);
+    }
+
+    /// A temporary folder that fills up (here the file is /dev/full) is named with what the
+    /// tape needs, not as a bare "No space left on device".
+    #[test]
+    fn a_full_temporary_folder_is_named() {
+        let mut t = FileTape::with_budget(10, 0).unwrap();
+        t.file = Some(
+            std::fs::OpenOptions::new()
+                .write(true)
+                .read(true)
+                .open("/dev/full")
+                .unwrap(),
+        );
+        let e = (0..BLOCK_RECORDS * 2)
+            .find_map(|i| t.push(&[i as f64; 10]).err())
+            .expect("a write to /dev/full fails");
+        let e = e.to_string();
+        assert!(
+            e.contains("the smoother's temporary file in ")
+                && e.contains("(the system temporary folder; TMPDIR sets it) cannot grow past 0 bytes")
+                && e.contains("set TMPDIR to a folder with room for 80 bytes per epoch"),
+            "{e}"
+        );
     }
 
     #[test]

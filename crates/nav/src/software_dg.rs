@@ -296,7 +296,8 @@ fn enu_step_m(a: &dgkf_core::NavState, b: &dgkf_core::NavState) -> (f64, f64) {
         dlon.to_radians() * r_e * a.latitude_deg.to_radians().cos(),
     )
 }
-/// Positions rejected in a row before the next is used whatever its miss.
+/// Positions rejected in a row before the next re-anchors the mechanisation's position (the
+/// receiver's positions moved as a whole).
 const POSITION_REJECTIONS_MAX: usize = 8;
 
 impl SoftwareDg {
@@ -709,13 +710,22 @@ impl SoftwareDg {
                 let (pn, pe) = (0.5 * (vn0 + vn1) * dt_s, 0.5 * (ve0 + ve1) * dt_s);
                 (dn - pn).hypot(de - pe) > POSITION_JUMP_M + POSITION_DRIFT_MPS * dt_s
             });
-            // Many in a row: the mechanisation has moved off, and the positions bring it back.
             if jumped && self.positions_rejected_in_a_row < POSITION_REJECTIONS_MAX {
                 self.positions_rejected_in_a_row += 1;
                 self.counts.position_outliers += 1;
                 if let Some(g) = e.gnss.as_mut() {
                     g.position_residual = None;
                 }
+            } else if jumped {
+                // Many in a row: the receiver's positions moved as a whole (a datum or
+                // correction-service change). The mechanisation moves with them, not through
+                // the filter: a residual that size, fused, would pull the attitude.
+                let residual = e.gnss.as_mut().and_then(|g| g.position_residual.take());
+                if let (Some(r), Phase::Aligned(m)) = (residual, &mut self.phase) {
+                    m.shift_position_m(r.north_m, r.east_m);
+                }
+                self.positions_rejected_in_a_row = 0;
+                self.last_position = Some((e.time_ns, e.nav));
             } else {
                 self.positions_rejected_in_a_row = 0;
                 self.last_position = Some((e.time_ns, e.nav));

@@ -238,6 +238,15 @@ impl Mech {
         e
     }
 
+    /// Moves the mechanised position by (`north_m`, `east_m`) back (a position residual
+    /// taken out whole).
+    pub fn shift_position_m(&mut self, north_m: f64, east_m: f64) {
+        let sd = &mut self.sd;
+        let (r_n, r_e) = sd.earth.radii_m(sd.latitude_rad);
+        sd.latitude_rad -= north_m / (r_n + sd.height_m);
+        sd.longitude_rad -= east_m / ((r_e + sd.height_m) * sd.latitude_rad.cos());
+    }
+
     /// Applies the filter's estimate of this mechanisation's errors (`ins` states) and the
     /// filter restarts from zero.
     pub fn feedback(&mut self, x: &[f64]) {
