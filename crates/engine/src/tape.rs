@@ -217,7 +217,9 @@ mod tests {
         let e = e.to_string();
         assert!(
             e.contains("the smoother's temporary file in ")
-                && e.contains("(the system temporary folder; TMPDIR sets it) cannot grow past 0 bytes")
+                && e.contains(
+                    "(the system temporary folder; TMPDIR sets it) cannot grow past 0 bytes"
+                )
                 && e.contains("set TMPDIR to a folder with room for 80 bytes per epoch"),
             "{e}"
         );
