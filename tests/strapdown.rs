@@ -139,6 +139,32 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     assert!(fwd_out <= 0.307, "forward in outages {fwd_out}");
 }
 
+/// Three windows of the outage sweep (`scripts/outage_sweep.py`, docs/strapdown.md): the
+/// forward and the smoothed heading's worst windows with more than one straight fast epoch
+/// (178 s, 318 s) and a typical one (448 s), each a 20 s outage of its own; each inside the
+/// issue's worst-window targets (forward < 0.8°, smoothed < 0.5°).
+#[test]
+fn outage_sweep_windows_meet_the_worst_window_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = shared().join("data/drive_0708.mcap");
+    for start in [178.0, 318.0, 448.0] {
+        let out = dir.path().join(format!("sweep-{start}.mcap"));
+        let window = format!("{start}:20");
+        process(
+            &input,
+            &out,
+            &["--smooth", "--no-passthrough", "--gnss-outage", &window],
+        );
+        let w = [(start, 20.0)];
+        let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &w);
+        let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading", &w);
+        eprintln!("outage at {start} s ({n} epochs): forward {fwd:.3}°, smoothed {smo:.3}° RMS");
+        assert!(n >= 10, "{n} epochs at {start} s");
+        assert!(fwd < 0.8, "forward {fwd} at {start} s");
+        assert!(smo < 0.5, "smoothed {smo} at {start} s");
+    }
+}
+
 #[test]
 fn real_drive_velocity_only_still_works() {
     // The seed's scheme: GNSS velocity only (`[gnss] use_positions = false`).

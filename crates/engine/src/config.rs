@@ -284,6 +284,9 @@ pub struct GnssSection {
     pub use_positions: bool,
     /// IMU logs: positions whose horizontal sigma exceeds this are not used, m.
     pub position_sigma_max_m: f64,
+    /// IMU logs: a position's sigma is taken as at least this, m (unset: as stated).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position_sigma_floor_m: Option<f64>,
     /// Added to every GNSS timestamp (velocity and position), s.
     pub time_offset_s: f64,
     /// IMU logs: the GNSS antenna's position relative to the IMU in base_link (FLU), m.
@@ -305,6 +308,7 @@ impl Default for GnssSection {
             accel_filter_tau_s: 1.0,
             use_positions: d.use_positions,
             position_sigma_max_m: d.position_sigma_max_m,
+            position_sigma_floor_m: None,
             time_offset_s: 0.0,
             antenna_lever_arm_m: [0.0; 3],
             latency_s: None,
@@ -794,6 +798,11 @@ impl Config {
                 "[gnss] position_sigma_max_m",
                 self.gnss.position_sigma_max_m,
                 true,
+            )?,
+            position_sigma_floor_m: check(
+                "[gnss] position_sigma_floor_m",
+                self.gnss.position_sigma_floor_m.unwrap_or(0.0),
+                false,
             )?,
         })
     }

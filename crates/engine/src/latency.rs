@@ -43,6 +43,9 @@ pub struct LatencyEstimate {
     pub nis_by_latency: Vec<[f64; 2]>,
 }
 
+/// One probe's (time ns, NIS) per update, or why it failed.
+type ProbeResult = Result<Vec<(i64, f64)>, ProcessError>;
+
 /// The latency for a software-DG run: `[gnss] latency_s` when set, else estimated.
 pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstimate, ProcessError> {
     if let Some(latency_s) = settings.gnss_latency_s {
@@ -52,17 +55,42 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
             nis_by_latency: Vec::new(),
         });
     }
-    let probes: Vec<Result<Vec<(i64, f64)>, ProcessError>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = LAGS_S
-            .iter()
-            .map(|&lag| scope.spawn(move || probe(input, settings, lag)))
+    // One probe per core at a time: each holds a reader's chunks in memory (11 at once
+    // peaked at 218 MB on a 73 min log with 4 MB chunks; the probes are CPU-bound, so more
+    // threads than cores gain nothing).
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, LAGS_S.len());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut probes: Vec<Option<ProbeResult>> = (0..LAGS_S.len()).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                let next = &next;
+                scope.spawn(move || {
+                    let mut done = Vec::new();
+                    loop {
+                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(&lag) = LAGS_S.get(k) else {
+                            return done;
+                        };
+                        done.push((k, probe(input, settings, lag)));
+                    }
+                })
+            })
             .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or(Ok(Vec::new())))
-            .collect()
+        for h in handles {
+            // A probe that panicked is a bug: not hidden as a probe with no NIS.
+            match h.join() {
+                Ok(done) => done.into_iter().for_each(|(k, p)| probes[k] = Some(p)),
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
     });
-    let probes = probes.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let probes = probes
+        .into_iter()
+        .map(|p| p.expect("every lag probed"))
+        .collect::<Result<Vec<_>, _>>()?;
     // The probes acquire their heading at slightly different times: each is weighed over the
     // span they all cover, from SETTLE_S after the last one's start.
     let start = probes.iter().filter_map(|p| p.first().map(|x| x.0)).max();

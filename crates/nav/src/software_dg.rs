@@ -149,6 +149,8 @@ pub struct SoftwareDgSettings {
     pub use_positions: bool,
     /// Positions whose horizontal sigma exceeds this are not used, m.
     pub position_sigma_max_m: f64,
+    /// A position's sigma is taken as at least this, m (0: as the receiver states it).
+    pub position_sigma_floor_m: f64,
     /// GNSS velocity outlier threshold, m/s (None: no check).
     pub outlier_velocity_mps: Option<f64>,
     /// The GNSS antenna relative to the IMU in base_link (FLU), m.
@@ -171,6 +173,7 @@ impl Default for SoftwareDgSettings {
             mounting: None,
             use_positions: true,
             position_sigma_max_m: 0.5,
+            position_sigma_floor_m: 0.0,
             outlier_velocity_mps: Some(2.0),
             lever_arm_m: [0.0; 3],
             max_imu_gap_s: 1.0,

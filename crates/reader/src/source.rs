@@ -357,6 +357,7 @@ impl McapSource {
                 summary_max_id: 0,
                 pass_over: None,
                 passing: None,
+                summary: None,
             },
             summary: None,
             offset: mcap::MAGIC.len() as u64,
@@ -373,6 +374,7 @@ impl McapSource {
             if let Some(records) = s.summary.clone() {
                 s.merge = Merge::plan(&s.path, &records, &mut s.rec.channels, &mut s.merge_refused);
                 let rec = &mut s.rec;
+                rec.summary = Some(Arc::clone(&records));
                 for r in records.iter() {
                     // A summary that defines an id twice is not used to pass chunks over.
                     let added = match r {
@@ -610,7 +612,7 @@ impl McapSource {
                     Ok(None)
                 }
                 _ if self.past_data_end => Ok(None),
-                op::CHUNK => match self.rec.to_pass_over(at, body, self.capture_chunks) {
+                op::CHUNK => match self.rec.chunk_to_pass_over(at, body, self.capture_chunks) {
                     Ok(Some(chunk)) => {
                         self.rec.passing = Some(chunk);
                         Ok(None)
@@ -663,6 +665,9 @@ struct Records {
     pass_over: Option<PassOver>,
     /// A chunk being passed over, collecting the message index records that follow it.
     passing: Option<Box<InputChunk>>,
+    /// The summary's records, its schemas and channels to be taken on (once) when a chunk
+    /// is passed over: it may define channels that later chunks use.
+    summary: Option<Arc<[Record<'static>]>>,
 }
 
 impl Records {
@@ -725,8 +730,8 @@ impl Records {
     /// summary indexes it with what it holds, every channel it has messages on is in the
     /// summary, and [`McapSource::pass_over_chunks`]'s test says yes; its index is still to
     /// come.
-    fn to_pass_over(
-        &self,
+    fn chunk_to_pass_over(
+        &mut self,
         at: u64,
         body: &[u8],
         capture: bool,
@@ -782,6 +787,18 @@ impl Records {
         });
         if !may(&chunk) {
             return Ok(None);
+        }
+        if let Some(records) = self.summary.take() {
+            for r in records.iter() {
+                // Conflicting definitions are the chunks' to report, when they are read.
+                let _ = match r {
+                    Record::Schema { header, data } => {
+                        self.channels.add_schema(header.clone(), data.clone())
+                    }
+                    Record::Channel(c) => self.channels.add_channel(c.clone()),
+                    _ => Ok(()),
+                };
+            }
         }
         if !capture {
             // Yielded only to be counted.
@@ -1063,7 +1080,8 @@ mod tests {
         assert_eq!(framed_records(&u64::MAX.to_le_bytes()).count(), 1);
     }
 
-    /// A file of two chunks: one on `/imu`, one on `/camera` (three messages each).
+    /// A file of three chunks: one on `/imu`, one on `/camera` (three messages each), which
+    /// also defines `/late`, and one with a message on `/late`.
     fn two_chunks() -> Vec<u8> {
         let mut buf = Vec::new();
         let mut w = mcap::WriteOptions::new()
@@ -1071,8 +1089,14 @@ mod tests {
             .create(std::io::Cursor::new(&mut buf))
             .unwrap();
         let raw = w.add_schema("raw", "", b"").unwrap();
+        let mut late = 0;
         for (topic, t0) in [("/imu", 0u64), ("/camera", 10)] {
             let ch = w.add_channel(raw, topic, "raw", &BTreeMap::new()).unwrap();
+            if topic == "/camera" {
+                late = w
+                    .add_channel(raw, "/late", "raw", &BTreeMap::new())
+                    .unwrap();
+            }
             for i in 0..3u64 {
                 let header = mcap::records::MessageHeader {
                     channel_id: ch,
@@ -1084,6 +1108,13 @@ mod tests {
             }
             w.flush().unwrap();
         }
+        let header = mcap::records::MessageHeader {
+            channel_id: late,
+            sequence: 0,
+            log_time: 20,
+            publish_time: 20,
+        };
+        w.write_to_known_channel(&header, b"late").unwrap();
         w.finish().unwrap();
         drop(w);
         buf
@@ -1123,9 +1154,11 @@ mod tests {
     fn a_chunk_of_unused_channels_is_passed_over_unless_its_index_is_missing() {
         let bytes = two_chunks();
         let imu = ["chunk /imu false 3", "/imu", "/imu", "/imu"];
+        // `/late`, defined in the chunk passed over, is known from the summary.
+        let late = ["chunk /late false 1", "/late"];
         assert_eq!(
             items(&bytes),
-            [&imu[..], &["chunk /camera true 3"]].concat()
+            [&imu[..], &["chunk /camera true 3"], &late[..]].concat()
         );
         // The camera chunk's message index record made one the reader does not know (same
         // length): the chunk is read after all, its messages yielded.
@@ -1136,6 +1169,9 @@ mod tests {
         assert_eq!(patched[at as usize], op::MESSAGE_INDEX);
         patched[at as usize] = 0x80;
         let camera_read = ["chunk /camera false 3", "/camera", "/camera", "/camera"];
-        assert_eq!(items(&patched), [&imu[..], &camera_read[..]].concat());
+        assert_eq!(
+            items(&patched),
+            [&imu[..], &camera_read[..], &late[..]].concat()
+        );
     }
 }

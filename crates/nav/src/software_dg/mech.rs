@@ -198,7 +198,7 @@ impl Mech {
                         * sd.latitude_rad.cos()
                         + sd.velocity_enu_mps.x * lag_s
                         + arm_enu.x,
-                    sigma_m,
+                    sigma_m: sigma_m.max(settings.position_sigma_floor_m),
                 }
             });
         let e = Epoch {
