@@ -87,6 +87,9 @@ impl TruthTrack {
     }
 }
 
+/// Two /tf_static mountings closer than this are the same (1e-6 rad, 0.2″).
+const TF_SAME_RAD: f64 = 1e-6;
+
 /// The stage.
 pub(crate) struct EpochStage {
     source: Box<dyn EpochSource>,
@@ -148,10 +151,13 @@ impl EpochStage {
             return Ok(());
         }
         if let Some(used) = self.tf_mounting {
-            return match Mounting::from_frames(frames)? {
-                TfMounting::Found { mounting, chain } => {
+            // Only a transform for the IMU that changes its mounting matters now (a later
+            // message for other frames, even a broken one, does not stop the run).
+            return match Mounting::from_frames(frames) {
+                Ok(TfMounting::Found { mounting, chain }) => {
                     let angle_rad = used.base_from_imu.angle_to(&mounting.base_from_imu);
-                    if angle_rad <= 1e-9 {
+                    // The same rotation from two publishers may differ in its last digits.
+                    if angle_rad <= TF_SAME_RAD {
                         Ok(())
                     } else if self.popped > 0 {
                         Err(TfError::Changed {
@@ -159,6 +165,10 @@ impl EpochStage {
                             angle_deg: angle_rad.to_degrees(),
                         })
                     } else {
+                        self.tf_root = chain
+                            .first()
+                            .filter(|f| f.as_str() != dgkf_nav::mounting::BASE_FRAME)
+                            .map(|_| chain.join(" → "));
                         self.tf_mounting = Some(mounting);
                         self.tf_pending = Some(mounting);
                         Ok(())

@@ -226,6 +226,8 @@ pub struct SoftwareDg {
     default_velocity_sigma_mps: f64,
     mounting: Mounting,
     mounting_fixed: bool,
+    /// The mounting in use came from /tf_static (so a later one may replace it).
+    mounting_from_tf: bool,
     rest: RestDetector,
     level: Level,
     phase: Phase,
@@ -313,6 +315,7 @@ impl SoftwareDg {
             ins,
             default_velocity_sigma_mps,
             mounting_fixed: settings.mounting.is_some(),
+            mounting_from_tf: false,
             mounting: settings.mounting.unwrap_or_else(Mounting::identity),
             rest: RestDetector::new(settings.rest),
             level: Level::default(),
@@ -342,9 +345,13 @@ impl SoftwareDg {
     /// The mounting from `/tf_static` ([`Mounting::from_frames`]), unless fixed by config
     /// or by an earlier one.
     pub fn set_mounting_from_tf(&mut self, mounting: Mounting) {
-        if !self.mounting_fixed {
+        // `[mounting]` wins; a later /tf_static replaces an earlier one until the heading is
+        // found (tf2's rule; after that the epoch stage refuses a change).
+        let replaceable = self.mounting_from_tf && !matches!(self.phase, Phase::Aligned(_));
+        if !self.mounting_fixed || replaceable {
             self.mounting = mounting;
             self.mounting_fixed = true;
+            self.mounting_from_tf = true;
             // A mounting that arrives late (a /tf_static recorded after the first IMU
             // samples) restarts the levelling, unless the heading is already known.
             if !matches!(self.phase, Phase::Aligned(_)) {

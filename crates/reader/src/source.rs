@@ -351,7 +351,7 @@ impl McapSource {
                 decompressor,
                 scratch: Vec::new(),
                 pending: VecDeque::new(),
-                chunks: VecDeque::new(),
+                out: VecDeque::new(),
                 chunk_indexes: BTreeMap::new(),
                 summary_channels: ChannelAccumulator::default(),
                 summary_max_id: 0,
@@ -532,7 +532,7 @@ impl McapSource {
     fn fail(&mut self, cause: McapError) -> Option<Result<SourceItem>> {
         self.failed = true;
         self.rec.pending.clear();
-        self.rec.chunks.clear();
+        self.rec.out.clear();
         self.rec.passing = None;
         if let McapError::ChunkTooLarge(bytes) = cause {
             return Some(Err(ReadError::ChunkTooLarge {
@@ -557,16 +557,13 @@ impl McapSource {
             return self.next_merged();
         }
         loop {
-            if let Some(c) = self.rec.chunks.pop_front() {
-                return Some(Ok(SourceItem::Chunk(c)));
-            }
-            if let Some(m) = self.rec.pending.pop_front() {
-                return Some(Ok(SourceItem::Message(m)));
+            if let Some(item) = self.rec.out.pop_front() {
+                return Some(Ok(item));
             }
             let Some(event) = self.reader.next_event() else {
                 // The file ends after a chunk being passed over (its summary cut off).
                 if self.rec.passing.is_some() {
-                    if let Err(e) = self.rec.settle_passing() {
+                    if let Err(e) = self.rec.settle_passing(self.capture_chunks) {
                         return self.fail(e);
                     }
                     continue;
@@ -601,7 +598,7 @@ impl McapSource {
                     }
                 }
                 // The chunk's message indexes have all come: it goes out before this record.
-                if let Err(e) = self.rec.settle_passing() {
+                if let Err(e) = self.rec.settle_passing(self.capture_chunks) {
                     return self.fail(e);
                 }
             }
@@ -612,7 +609,7 @@ impl McapSource {
                     Ok(None)
                 }
                 _ if self.past_data_end => Ok(None),
-                op::CHUNK => match self.rec.chunk_to_pass_over(at, body, self.capture_chunks) {
+                op::CHUNK => match self.rec.chunk_to_pass_over(at, body) {
                     Ok(Some(chunk)) => {
                         self.rec.passing = Some(chunk);
                         Ok(None)
@@ -623,9 +620,7 @@ impl McapSource {
                 _ => self.rec.record(opcode, body, self.capture_chunks),
             };
             match done {
-                Ok(Some(SourceItem::Chunk(c))) => self.rec.chunks.push_back(c),
-                Ok(Some(SourceItem::Message(m))) => self.rec.pending.push_back(m),
-                Ok(None) => {}
+                Ok(item) => self.rec.queue(item),
                 Err(e) => return self.fail(e),
             }
         }
@@ -652,10 +647,10 @@ struct Records {
     channels: ChannelAccumulator<'static>,
     decompressor: zstd::bulk::Decompressor<'static>,
     scratch: Vec<u8>,
-    /// Messages of the chunk being read, in file order.
+    /// Messages of the chunk being read, in file order (until queued in `out`).
     pending: VecDeque<RawMessage>,
-    /// The chunks just read, for the caller to take before the messages pending.
-    chunks: VecDeque<Box<InputChunk>>,
+    /// What the source yields next, in order: each chunk (when captured) before its messages.
+    out: VecDeque<SourceItem>,
     /// The summary's chunk indexes by chunk offset.
     chunk_indexes: BTreeMap<u64, mcap::records::ChunkIndex>,
     /// The summary's schemas and channels.
@@ -734,7 +729,6 @@ impl Records {
         &mut self,
         at: u64,
         body: &[u8],
-        capture: bool,
     ) -> std::result::Result<Option<Box<InputChunk>>, McapError> {
         let (Some(may), Some(ci)) = (&self.pass_over, self.chunk_indexes.get(&at)) else {
             return Ok(None);
@@ -800,10 +794,7 @@ impl Records {
                 };
             }
         }
-        if !capture {
-            // Yielded only to be counted.
-            return Ok(Some(chunk));
-        }
+        // Kept also when not captured: if its message indexes turn out incomplete it is read.
         chunk.record = Vec::with_capacity(9 + body.len());
         chunk.record.push(op::CHUNK);
         chunk
@@ -814,31 +805,49 @@ impl Records {
     }
 
     /// The chunk being passed over, its message index records read: queued as it is when
-    /// they index the channels the summary says it has messages on, else read after all.
-    fn settle_passing(&mut self) -> std::result::Result<(), McapError> {
-        let Some(chunk) = self.passing.take() else {
+    /// they index every channel the summary says it has (an empty index: no message there,
+    /// as older writers wrote), else read after all (`capture`: yielded before its messages).
+    fn settle_passing(&mut self, capture: bool) -> std::result::Result<(), McapError> {
+        let Some(mut chunk) = self.passing.take() else {
             return Ok(());
         };
         let indexed = chunk.index.len() == chunk.channels.len()
             && chunk
                 .channels
                 .iter()
-                .all(|c| chunk.index.get(&c.id).is_some_and(|e| !e.is_empty()));
+                .all(|c| chunk.index.contains_key(&c.id));
         if indexed {
-            self.chunks.push_back(chunk);
+            if !capture {
+                // Yielded only to be counted.
+                chunk.record = Vec::new();
+            }
+            self.out.push_back(SourceItem::Chunk(chunk));
             return Ok(());
         }
-        let Some(body) = chunk.record.get(9..).filter(|b| !b.is_empty()) else {
-            // Not captured, so not kept: a chunk the summary misindexes is not read.
-            return Err(McapError::BadIndex);
-        };
+        let body = &chunk.record[9..];
         let Record::Chunk { header, data } = mcap::parse_record(op::CHUNK, body)? else {
             return Err(McapError::BadIndex);
         };
-        if let Some(c) = self.chunk(body, header, &data, true)? {
-            self.chunks.push_back(c);
-        }
+        let read = self.chunk(body, header, &data, capture)?;
+        self.queue(read.map(SourceItem::Chunk));
         Ok(())
+    }
+
+    /// Queues what a record gave (a chunk, or a message outside chunks) with the messages of
+    /// the chunk just read, in file order: the chunk first.
+    fn queue(&mut self, item: Option<SourceItem>) {
+        match item {
+            Some(SourceItem::Message(m)) => {
+                self.out
+                    .extend(self.pending.drain(..).map(SourceItem::Message));
+                self.out.push_back(SourceItem::Message(m));
+            }
+            chunk => {
+                self.out.extend(chunk);
+                self.out
+                    .extend(self.pending.drain(..).map(SourceItem::Message));
+            }
+        }
     }
 }
 
@@ -1123,6 +1132,11 @@ mod tests {
     /// Reads `bytes` with chunks captured and `/camera`'s chunk allowed to be passed over:
     /// per item, a chunk's (topic, passed over, index length) or a message's topic.
     fn items(bytes: &[u8]) -> Vec<String> {
+        items_captured(bytes, true)
+    }
+
+    /// [`items`], with chunks captured or not (then only passed-over chunks are yielded).
+    fn items_captured(bytes: &[u8], capture: bool) -> Vec<String> {
         let path = std::env::temp_dir().join(format!(
             "dgkf-pass-over-{}-{}.mcap",
             std::process::id(),
@@ -1130,7 +1144,7 @@ mod tests {
         ));
         std::fs::write(&path, bytes).unwrap();
         let mut source = McapSource::open(&path).unwrap();
-        source.capture_chunks(true);
+        source.capture_chunks(capture);
         source.pass_over_chunks(Box::new(|c| {
             c.channels.iter().all(|ch| ch.topic == "/camera")
         }));
@@ -1172,6 +1186,22 @@ mod tests {
         assert_eq!(
             items(&patched),
             [&imu[..], &camera_read[..], &late[..]].concat()
+        );
+        // Not captured: the chunk passed over is yielded only to be counted, and one whose
+        // index is missing is read all the same.
+        let bare = |v: &[&str]| -> Vec<String> {
+            v.iter()
+                .filter(|i| !i.starts_with("chunk") || i.ends_with("true 3"))
+                .map(|i| i.to_string())
+                .collect()
+        };
+        assert_eq!(
+            items_captured(&bytes, false),
+            bare(&[&imu[..], &["chunk /camera true 3"], &late[..]].concat())
+        );
+        assert_eq!(
+            items_captured(&patched, false),
+            bare(&[&imu[..], &camera_read[..], &late[..]].concat())
         );
     }
 }

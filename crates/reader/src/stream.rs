@@ -458,12 +458,27 @@ impl SampleStream {
         let h_ns = first.sample.time_ns();
         let bound = self.hold_bound_ns(role);
         if first.jump_ns == 0 {
-            // The channel's first record.
-            // No interval is known yet: a second record more than HOLD_MIN_NS before it.
-            if t.saturating_add(bound.min(HOLD_MIN_NS)) < h_ns && log_ns >= first.log_time_ns {
-                let first = run.into_iter().next().expect("one");
-                self.skip_out_of_line(&first, "the records after it")?;
+            // The channel's first record (no interval known yet): a second one more than
+            // HOLD_MIN_NS before it disputes it, and the third decides which of the two is
+            // out of line (the one it is further from).
+            if run.len() == 2 {
+                let (a, b) = (h_ns, run[1].sample.time_ns());
+                let keep_second = t.abs_diff(b) < t.abs_diff(a);
+                let mut run = run.into_iter();
+                let (first, second) = (run.next().expect("two"), run.next().expect("two"));
+                let (mut out, kept) = if keep_second {
+                    (first, second)
+                } else {
+                    (second, first)
+                };
+                out.jump_ns = (out.sample.time_ns() - kept.sample.time_ns()).abs();
+                self.skip_out_of_line(&out, "the other records at its channel's start")?;
+                self.release(role, kept)?;
                 return Ok(false);
+            }
+            if t.saturating_add(HOLD_MIN_NS) < h_ns && log_ns >= first.log_time_ns {
+                self.held.insert(role, run);
+                return Ok(true);
             }
             for h in run {
                 self.release(role, h)?;
@@ -482,8 +497,9 @@ impl SampleStream {
             return Ok(false);
         }
         let last_log = self.last_log_ns.get(&role).copied().unwrap_or(0);
-        let log_jump = first.log_time_ns.saturating_sub(last_log) as i64;
-        if first.jump_ns - log_jump <= bound {
+        let log_jump =
+            i64::try_from(first.log_time_ns.saturating_sub(last_log)).unwrap_or(i64::MAX);
+        if first.jump_ns.saturating_sub(log_jump) <= bound {
             for h in run {
                 self.release(role, h)?;
             }
@@ -493,7 +509,7 @@ impl SampleStream {
             return Err(ReadError::ClockStep {
                 path: self.path(),
                 topic: m.channel.topic.clone(),
-                step_s: (first.jump_ns - log_jump) as f64 * 1e-9,
+                step_s: first.jump_ns.saturating_sub(log_jump) as f64 * 1e-9,
                 stamp_s: last as f64 * 1e-9,
                 records: run.len() + 1,
             });
