@@ -50,6 +50,10 @@ pub struct RestDetector {
     sum: [Vector3<f64>; 2],
     sum_sq: [Vector3<f64>; 2],
     reference: [Vector3<f64>; 2],
+    /// The sum of the rates (relative to the reference) of the window's first `first_len`
+    /// samples: its first half, kept as the window slides (O(1) per sample).
+    first_sum: Vector3<f64>,
+    first_len: usize,
     /// The window spans `window_s` (it has dropped a sample).
     full: bool,
     /// The mean rate of the first quiet window of the current rest (None: not at rest).
@@ -65,8 +69,23 @@ impl RestDetector {
             sum: [Vector3::zeros(); 2],
             sum_sq: [Vector3::zeros(); 2],
             reference: [Vector3::zeros(); 2],
+            first_sum: Vector3::zeros(),
+            first_len: 0,
             full: false,
             rest_rate: None,
+        }
+    }
+
+    /// Moves the first half's boundary to half the window's samples.
+    fn split_halves(&mut self) {
+        let half = self.window.len() / 2;
+        while self.first_len < half {
+            self.first_sum += self.window[self.first_len].1 - self.reference[0];
+            self.first_len += 1;
+        }
+        while self.first_len > half {
+            self.first_len -= 1;
+            self.first_sum -= self.window[self.first_len].1 - self.reference[0];
         }
     }
 
@@ -91,6 +110,8 @@ impl RestDetector {
             self.sum = [Vector3::zeros(); 2];
             self.sum_sq = [Vector3::zeros(); 2];
             self.reference = [w, f];
+            self.first_sum = Vector3::zeros();
+            self.first_len = 0;
             self.full = false;
         }
         self.window.push_back((time_ns, w, f));
@@ -102,7 +123,12 @@ impl RestDetector {
             self.full = true;
             self.window.pop_front();
             self.add(&w0, &f0, -1.0);
+            if self.first_len > 0 {
+                self.first_len -= 1;
+                self.first_sum -= w0 - self.reference[0];
+            }
         }
+        self.split_halves();
         let calm = self.full
             && self.scatter().is_some_and(|(g, a)| {
                 g <= self.settings.gyro_std_max_radps && a <= self.settings.accel_std_max_mps2
@@ -130,16 +156,13 @@ impl RestDetector {
 
     /// Do the mean rates of the window's two halves differ by less than `max_radps`?
     fn halves_agree(&self, max_radps: f64) -> bool {
-        let half = self.window.len() / 2;
-        if half == 0 {
+        let (h, n) = (self.first_len, self.window.len());
+        if h == 0 || h >= n {
             return false;
         }
-        let mean = |it: &mut dyn Iterator<Item = &(i64, Vector3<f64>, Vector3<f64>)>| {
-            let (sum, n) = it.fold((Vector3::zeros(), 0usize), |(s, n), x| (s + x.1, n + 1));
-            sum / n as f64
-        };
-        let first = mean(&mut self.window.iter().take(half));
-        let second = mean(&mut self.window.iter().skip(half));
+        // Both means relative to the reference sample: their difference is the halves'.
+        let first = self.first_sum / h as f64;
+        let second = (self.sum[0] - self.first_sum) / (n - h) as f64;
         (first - second).norm() <= max_radps
     }
 
@@ -227,6 +250,39 @@ mod tests {
         // A rotor spinning up: small scatter, but the mean rate moves away from the rest's.
         let spin_up = |t: f64| [0.0, 0.0, DEG + 2.0 * DEG * (t - 7.5), 0.0, 0.0, 9.8];
         assert!(!feed(&mut d, 7.5, 1.0, spin_up));
+    }
+
+    /// The first half's running sum is the direct sum over the window's first half, as the
+    /// window fills, slides, restarts after a gap and a step back.
+    #[test]
+    fn the_halves_sum_runs_with_the_window() {
+        let mut d = RestDetector::new(RestSettings {
+            window_s: 0.37,
+            ..RestSettings::default()
+        });
+        let mut t_ns = 0i64;
+        for k in 0..3000 {
+            t_ns += match k {
+                1200 => 2_000_000_000,
+                2000 => -50_000_000,
+                _ => 7_000_000 + (k % 5) * 1_000_000,
+            };
+            let x = k as f64 * 0.01;
+            d.push(
+                t_ns,
+                Vector3::new(x.sin(), (3.0 * x).cos(), 0.1 * x),
+                Vector3::new(0.0, 0.0, 9.8),
+            );
+            let half = d.window.len() / 2;
+            assert_eq!(d.first_len, half);
+            let direct: Vector3<f64> = d
+                .window
+                .iter()
+                .take(half)
+                .map(|s| s.1 - d.reference[0])
+                .sum();
+            assert!((direct - d.first_sum).norm() < 1e-9, "at sample {k}");
+        }
     }
 
     #[test]
