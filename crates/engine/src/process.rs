@@ -265,8 +265,8 @@ fn open_stream(
 ) -> Result<SampleStream, ProcessError> {
     let mut mcap_source = McapSource::open(input)?;
     // Input chunks are copied into the output as they are (still compressed); one that
-    // holds no channel dgkf could use is not even decompressed (nor read, without
-    // pass-through).
+    // holds no channel dgkf could use is not even decompressed (without pass-through, it is
+    // only counted).
     mcap_source.capture_chunks(!options.no_passthrough);
     let stream_options = StreamOptions {
         strict: options.strict,
