@@ -795,6 +795,20 @@ fn a_second_channel_for_a_role_is_refused_unless_topics_names_it() {
     assert_eq!(assert_within_3_sigma_of(&clean, &out, 1900), 0.0);
 }
 
+/// The real drive with the stamp of each record moved by `by_ns(topic, index)` ns (0: the
+/// record as it is).
+fn drive_restamped(output: &Path, mut by_ns: impl FnMut(&str, usize) -> i64) {
+    rewrite(
+        &shared().join("data/drive_0708.mcap"),
+        output,
+        true,
+        |topic, i, t, data| match by_ns(topic, i) {
+            0 => vec![(t, data.to_vec())],
+            by => vec![(t, restamped(data, by))],
+        },
+    );
+}
+
 /// `data` (a ROS 2 CDR message starting with a header) with its stamp moved by `by_ns`.
 fn restamped(data: &[u8], by_ns: i64) -> Vec<u8> {
     let mut d = data.to_vec();
@@ -818,19 +832,9 @@ fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
     let clean = dir.path().join("clean.out.mcap");
     process(&drive, &clean, &[]);
     let log = dir.path().join("glitch.mcap");
-    rewrite(&drive, &log, true, |topic, i, t, data| {
-        let glitch = matches!(
-            (topic, i),
-            ("/imu/data", 20_000) | ("/gnss/fix_velocity", 1000)
-        );
-        vec![(
-            t,
-            if glitch {
-                restamped(data, 5_000_000_000)
-            } else {
-                data.to_vec()
-            },
-        )]
+    drive_restamped(&log, |topic, i| match (topic, i) {
+        ("/imu/data", 20_000) | ("/gnss/fix_velocity", 1000) => 5_000_000_000,
+        _ => 0,
     });
     let out = dir.path().join("glitch.out.mcap");
     let r = process(&log, &out, &[]);
@@ -845,16 +849,12 @@ fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
     assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 0.05);
     // The IMU's clock steps back 1 s at its 30 000th sample and keeps that offset.
     let log = dir.path().join("step.mcap");
-    rewrite(&drive, &log, true, |topic, i, t, data| {
-        let step = topic == "/imu/data" && i >= 30_000;
-        vec![(
-            t,
-            if step {
-                restamped(data, -1_000_000_000)
-            } else {
-                data.to_vec()
-            },
-        )]
+    drive_restamped(&log, |topic, i| {
+        if topic == "/imu/data" && i >= 30_000 {
+            -1_000_000_000
+        } else {
+            0
+        }
     });
     let out = dir.path().join("step.out.mcap");
     let err = process_fails(&log, &out, 1);
@@ -879,7 +879,7 @@ fn glitches_in_a_row_are_skipped_alone_and_a_forward_clock_step_is_named() {
     let clean = dir.path().join("clean.out.mcap");
     process(&drive, &clean, &[]);
     let log = dir.path().join("glitches.mcap");
-    rewrite(&drive, &log, true, |topic, i, t, data| {
+    drive_restamped(&log, |topic, i| {
         let glitch = match topic {
             "/imu/data" => i == 0 || (20_000..20_004).contains(&i),
             "/gnss/fix_velocity" => (1000..1002).contains(&i),
@@ -887,16 +887,11 @@ fn glitches_in_a_row_are_skipped_alone_and_a_forward_clock_step_is_named() {
         };
         // The GNSS's second record 5 s back: it disputes the first, the third decides.
         let back = topic == "/gnss/fix_velocity" && i == 1;
-        vec![(
-            t,
-            if glitch {
-                restamped(data, 5_000_000_000)
-            } else if back {
-                restamped(data, -5_000_000_000)
-            } else {
-                data.to_vec()
-            },
-        )]
+        match (glitch, back) {
+            (true, _) => 5_000_000_000,
+            (_, true) => -5_000_000_000,
+            _ => 0,
+        }
     });
     let out = dir.path().join("glitches.out.mcap");
     let r = process(&log, &out, &[]);
@@ -912,16 +907,12 @@ fn glitches_in_a_row_are_skipped_alone_and_a_forward_clock_step_is_named() {
     eprintln!("glitches: worst heading difference from the clean run {worst:.4} deg");
     assert!(worst < 0.5, "{worst}");
     let log = dir.path().join("forward.mcap");
-    rewrite(&drive, &log, true, |topic, i, t, data| {
-        let step = topic == "/imu/data" && i >= 30_000;
-        vec![(
-            t,
-            if step {
-                restamped(data, 3_000_000_000)
-            } else {
-                data.to_vec()
-            },
-        )]
+    drive_restamped(&log, |topic, i| {
+        if topic == "/imu/data" && i >= 30_000 {
+            3_000_000_000
+        } else {
+            0
+        }
     });
     let out = dir.path().join("forward.out.mcap");
     let err = process_fails(&log, &out, 1);
@@ -1130,11 +1121,11 @@ fn a_boot_clock_is_named_and_a_channel_logged_late_is_waited_for() {
     let clean = dir.path().join("clean.out.mcap");
     process(&drive, &clean, &[]);
     let log = dir.path().join("boot-clock.mcap");
-    rewrite(&drive, &log, true, |topic, _, t, data| {
+    drive_restamped(&log, |topic, _| {
         if topic == "/imu/data" {
-            vec![(t, restamped(data, -3_600_250_000_000))]
+            -3_600_250_000_000
         } else {
-            vec![(t, data.to_vec())]
+            0
         }
     });
     let out = dir.path().join("boot-clock.out.mcap");
@@ -1361,15 +1352,14 @@ fn a_jittery_imu_is_put_in_order() {
     process(&drive, &clean, &[]);
     let log = dir.path().join("jitter.mcap");
     let mut state = 0x2545_f491_4f6c_dd1du64;
-    rewrite(&drive, &log, true, |topic, _, t, data| {
+    drive_restamped(&log, |topic, _| {
         if topic != "/imu/data" {
-            return vec![(t, data.to_vec())];
+            return 0;
         }
         state ^= state << 13;
         state ^= state >> 7;
         state ^= state << 17;
-        let jitter_ns = (state % 8_000_001) as i64 - 4_000_000;
-        vec![(t, restamped(data, jitter_ns))]
+        (state % 8_000_001) as i64 - 4_000_000
     });
     let out = dir.path().join("jitter.out.mcap");
     let r = process(&log, &out, &[]);
