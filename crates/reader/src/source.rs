@@ -201,6 +201,19 @@ pub(crate) fn summary_records(path: &Path) -> Option<Vec<Record<'static>>> {
         .collect()
 }
 
+/// Adds the schemas and channels `records` (a summary's) define to `channels`, for chunks
+/// that use definitions made elsewhere; conflicting ones are the chunks' to report, when they
+/// are read.
+fn add_definitions(channels: &mut ChannelAccumulator<'static>, records: &[Record<'static>]) {
+    for r in records {
+        let _ = match r {
+            Record::Schema { header, data } => channels.add_schema(header.clone(), data.clone()),
+            Record::Channel(c) => channels.add_channel(c.clone()),
+            _ => Ok(()),
+        };
+    }
+}
+
 /// Has the data section message records outside chunks (record headers read, bodies
 /// skipped)? A file that cannot be walked so counts as having them.
 fn has_loose_messages(path: &Path) -> bool {
@@ -254,16 +267,7 @@ impl Merge {
             *refused = true;
             return None;
         }
-        for r in records {
-            // Conflicting definitions are the chunks' to report, when they are read.
-            let _ = match r {
-                Record::Schema { header, data } => {
-                    channels.add_schema(header.clone(), data.clone())
-                }
-                Record::Channel(c) => channels.add_channel(c.clone()),
-                _ => Ok(()),
-            };
-        }
+        add_definitions(channels, records);
         chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
         Some(Merge {
             file: File::open(path).ok()?,
@@ -783,16 +787,7 @@ impl Records {
             return Ok(None);
         }
         if let Some(records) = self.summary.take() {
-            for r in records.iter() {
-                // Conflicting definitions are the chunks' to report, when they are read.
-                let _ = match r {
-                    Record::Schema { header, data } => {
-                        self.channels.add_schema(header.clone(), data.clone())
-                    }
-                    Record::Channel(c) => self.channels.add_channel(c.clone()),
-                    _ => Ok(()),
-                };
-            }
+            add_definitions(&mut self.channels, &records);
         }
         // Kept also when not captured: if its message indexes turn out incomplete it is read.
         chunk.record = Vec::with_capacity(9 + body.len());
