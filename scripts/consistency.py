@@ -2,7 +2,10 @@
 """How honest the stated sigma is on the real drive (issue 17), one configuration per row:
 the normalised innovation squared against its dimension, the share of straight fast epochs
 whose heading − GNSS course lies inside ±2σ, and the heading − course RMS (forward and
-smoothed).
+smoothed). The course is itself a measurement: "±2σ" is the heading's sigma alone, and
+"±2σ with the course's" adds the course's own noise, the velocity noise the records show
+(the report's `gnss.velocity_noise.measured_mps`, from their second differences) over the
+speed.
 
     cargo build --release && target/refenv/bin/python scripts/consistency.py
 
@@ -22,6 +25,8 @@ import outage_sweep  # noqa: E402  (the drive, the binary, the course epochs)
 
 CASES = [
     ("defaults (no configuration)", ""),
+    ("no velocity lag: `[gnss] velocity_lag_s = 0` (before issue 17)", "[gnss]\nvelocity_lag_s = 0.0\n"),
+    ("`[gnss] velocity_sigma_scale = 0.5`", "[gnss]\nvelocity_sigma_scale = 0.5\n"),
     ("velocity only: `[gnss] use_positions = false`", "[gnss]\nuse_positions = false\n"),
     ("`[gnss] position_sigma_floor_m = 0.02`", "[gnss]\nposition_sigma_floor_m = 0.02\n"),
     ("`[gnss] position_sigma_floor_m = 0.03`", "[gnss]\nposition_sigma_floor_m = 0.03\n"),
@@ -50,12 +55,13 @@ def course():
     r = np.abs(((np.diff(c) + 180) % 360 - 180) / np.maximum(np.diff(t) * 1e-9, 1e-3))
     rate = np.full_like(c, 1e9)
     rate[1:-1] = np.maximum(r[:-1], r[1:])
-    return t, c, (np.hypot(ve, vn) > 5) & (rate < 2)
+    speed = np.hypot(ve, vn)
+    return t, c, (speed > 5) & (rate < 2), speed
 
 
 def row(case, reference):
     label, config = case
-    t, c, sel = reference
+    t, c, sel, speed = reference
     with tempfile.TemporaryDirectory() as d:
         tmp = pathlib.Path(d)
         (tmp / "c.toml").write_text(config)
@@ -75,6 +81,8 @@ def row(case, reference):
                 else:
                     series[ch.topic].append((ts, j["heading_deg"], j["heading_sigma_deg"]))
     ratio = float(np.mean(nis) / np.mean(dim))
+    course_noise_deg = np.degrees(report["gnss"]["velocity_noise"]["measured_mps"]
+                                  / np.maximum(speed, 1e-3))
     # Updates with the course (the largest dimension: fast straight epochs) and without.
     nis, dim = np.array(nis), np.array(dim)
     medians = (float(np.median(nis[dim < dim.max()])), float(np.median(nis[dim == dim.max()])))
@@ -85,7 +93,9 @@ def row(case, reference):
         h = np.interp(t[inside], s[:, 0], np.degrees(np.unwrap(np.radians(s[:, 1])))) % 360
         sig = np.interp(t[inside], s[:, 0], s[:, 2])
         e = (h - c[inside] + 180) % 360 - 180
-        figures[topic] = (float(np.sqrt(np.mean(e**2))), float(np.mean(np.abs(e) <= 2 * sig)))
+        both = np.hypot(sig, course_noise_deg[inside])
+        figures[topic] = (float(np.sqrt(np.mean(e**2))), float(np.mean(np.abs(e) <= 2 * sig)),
+                          float(np.mean(np.abs(e) <= 2 * both)))
     return label, report["gnss"]["nis_mean"], float(np.mean(dim)), ratio, medians, figures
 
 
@@ -94,12 +104,13 @@ def main():
     with concurrent.futures.ThreadPoolExecutor(os.cpu_count() or 2) as pool:
         rows = list(pool.map(lambda c: row(c, reference), CASES))
     print("| configuration | NIS mean | mean dimension | NIS / dimension | median NIS without / "
-          "with the course | forward RMS | forward inside ±2σ | smoothed RMS | smoothed inside ±2σ |")
+          "with the course | forward RMS | forward inside ±2σ / with the course's | "
+          "smoothed RMS | smoothed inside ±2σ / with the course's |")
     print("|---|---|---|---|---|---|---|---|---|")
     for label, nis, dim, ratio, med, f in rows:
         fw, sm = f["/dgkf/forward/heading"], f["/dgkf/smoothed/heading"]
         print(f"| {label} | {nis:.2f} | {dim:.2f} | {ratio:.2f} | {med[0]:.2f} / {med[1]:.2f} "
-              f"| {fw[0]:.3f}° | {fw[1]:.0%} | {sm[0]:.3f}° | {sm[1]:.0%} |")
+              f"| {fw[0]:.3f}° | {fw[1]:.0%} / {fw[2]:.0%} | {sm[0]:.3f}° | {sm[1]:.0%} / {sm[2]:.0%} |")
 
 
 if __name__ == "__main__":

@@ -1392,11 +1392,8 @@ fn a_permanent_position_shift_re_anchors() {
     let out = dir.path().join("shift.out.mcap");
     let r = process(&log, &out, &[]);
     assert_eq!(r["gnss"]["position_outliers"], 8, "{}", r["gnss"]);
-    assert_eq!(
-        r["gnss"]["latency"]["latency_s"], rc["gnss"]["latency"]["latency_s"],
-        "{}",
-        r["gnss"]
-    );
+    let latency = |r: &serde_json::Value| r["gnss"]["latency"]["latency_s"].as_f64().unwrap();
+    assert!((latency(&r) - latency(&rc)).abs() < 1e-3, "{}", r["gnss"]);
     let nis = |r: &serde_json::Value| r["gnss"]["nis_mean"].as_f64().unwrap();
     assert!(nis(&r) < 1.1 * nis(&rc), "{} vs {}", nis(&r), nis(&rc));
     assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 0.01);

@@ -117,6 +117,29 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     assert!(fwd <= 0.65, "forward {fwd}");
     assert!(smo <= 0.25, "smoothed {smo}");
     assert!(smo <= fwd);
+    // Its positions are on time and its velocity lags them (issue 17): found from the log, it
+    // brings the mean NIS from 13.1 (no lag) to 2.0; both are in the report.
+    let latency = &gnss["latency"];
+    assert_eq!(latency["latency_s"], 0.0, "{latency}");
+    assert_eq!(latency["velocity_lag_source"], "estimated", "{latency}");
+    let lag = latency["velocity_lag_s"].as_f64().unwrap();
+    assert!((0.08..0.16).contains(&lag), "{latency}");
+    let nis = gnss["nis_mean"].as_f64().unwrap();
+    assert!(nis < 3.0, "{gnss}");
+    let noise = &gnss["velocity_noise"];
+    assert_eq!(noise["source"], "stated", "{noise}");
+    let measured = noise["measured_mps"].as_f64().unwrap();
+    assert!((0.015..0.025).contains(&measured), "{noise}");
+    let config = dir.path().join("no_lag.toml");
+    std::fs::write(&config, "[gnss]\nvelocity_lag_s = 0.0\n").unwrap();
+    let no_lag = process(
+        &input,
+        &dir.path().join("no_lag.mcap"),
+        &["--config", config.to_str().unwrap()],
+    );
+    assert_eq!(no_lag["gnss"]["latency"]["velocity_lag_source"], "config");
+    let nis_no_lag = no_lag["gnss"]["nis_mean"].as_f64().unwrap();
+    assert!(nis_no_lag > 4.0 * nis, "{nis_no_lag} vs {nis}");
 
     // Three 20 s GNSS outages cut in: < 0.6° inside them (the public filter: 0.46°).
     let cut = dir.path().join("drive_outages.mcap");

@@ -296,6 +296,14 @@ pub struct GnssSection {
     /// estimated from the log (docs/vehicles.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latency_s: Option<f64>,
+    /// IMU logs: the GNSS velocity's lag behind its record's position (it is the velocity
+    /// this long before the stamp, after `latency_s`), s; unset = estimated from the log.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_lag_s: Option<f64>,
+    /// IMU logs: every GNSS velocity sigma (the record's, else `velocity_sigma_mps`) is taken
+    /// times this; unset = 1. The report's `gnss.velocity_noise` has the log's own scatter.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_sigma_scale: Option<f64>,
 }
 
 impl Default for GnssSection {
@@ -312,6 +320,8 @@ impl Default for GnssSection {
             time_offset_s: 0.0,
             antenna_lever_arm_m: [0.0; 3],
             latency_s: None,
+            velocity_lag_s: None,
+            velocity_sigma_scale: None,
         }
     }
 }
@@ -400,6 +410,10 @@ pub struct Settings {
     pub gnss_time_offset_ns: i64,
     /// IMU logs: the GNSS latency, s (None: estimated from the log).
     pub gnss_latency_s: Option<f64>,
+    /// IMU logs: the GNSS velocity's lag behind its record, s (None: estimated from the log).
+    pub gnss_velocity_lag_s: Option<f64>,
+    /// IMU logs: the GNSS velocity sigma's scale (None: 1).
+    pub gnss_velocity_sigma_scale: Option<f64>,
     /// The configuration these settings came from (written into the output's metadata).
     pub source: Config,
 }
@@ -783,6 +797,11 @@ impl Config {
         }
         Ok(dgkf_nav::SoftwareDgSettings {
             max_imu_gap_s,
+            // `[gnss] velocity_lag_s` or the log's estimate, set before the run
+            // (crate::latency).
+            velocity_lag_s: 0.0,
+            // `[gnss] velocity_sigma_scale`, set before the run (crate::noise).
+            velocity_sigma_scale: 1.0,
             alignment,
             course_aid,
             bank,
@@ -912,6 +931,22 @@ impl Config {
                 Some(v) if !(0.0..=2.0).contains(&v) => {
                     return Err(invalid(format!(
                         "[gnss] latency_s must be within 0..2 s, got {v}"
+                    )))
+                }
+                v => v,
+            },
+            gnss_velocity_lag_s: match self.gnss.velocity_lag_s {
+                Some(v) if !(0.0..=1.0).contains(&v) => {
+                    return Err(invalid(format!(
+                        "[gnss] velocity_lag_s must be within 0..1 s, got {v}"
+                    )))
+                }
+                v => v,
+            },
+            gnss_velocity_sigma_scale: match self.gnss.velocity_sigma_scale {
+                Some(v) if !(v > 0.0 && v <= 10.0) => {
+                    return Err(invalid(format!(
+                        "[gnss] velocity_sigma_scale must be above 0 and at most 10, got {v}"
                     )))
                 }
                 v => v,

@@ -93,10 +93,12 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         outages: &Outages,
         path: &'a Path,
     ) -> Result<Self, ProcessError> {
-        // The software DG is not gated here: on real logs its innovations carry more than the
-        // receiver's sigma (an unrecorded lever arm, IMU/GNSS timing), so a chi-square gate
-        // rejects good updates by the hundred; it rejects gross GNSS errors itself, against the
-        // mechanisation (`[imu] outlier_velocity_mps`, docs/strapdown.md).
+        // The software DG is not gated here. With its GNSS velocity taken as valid its
+        // latency before the stamp, the real drive's NIS is 0.45 of its dimension, but the
+        // parking lot's tight turns still give a few updates beyond a 5σ gate (NIS 40–75, at
+        // 316 s and 507–514 s), and a rejected update in the closed loop is not fed back, so
+        // the next misses further (docs/strapdown.md). Gross GNSS errors are rejected against
+        // the mechanisation instead (`[imu] outlier_velocity_mps`).
         let gate_nis = if closed_loop {
             None
         } else {

@@ -9,6 +9,15 @@
 //! [`LAGS_S`], give a mean NIS each; the estimate is the minimum of the parabola through the
 //! best lag and its neighbours (the grid's edge when the minimum is there). `[gnss] latency_s`
 //! fixes it instead.
+//!
+//! A receiver's velocity may also lag its own position (issue 17): the real drive's is the
+//! velocity 0.12 s before the record whose position is at its stamp (an interval-mean
+//! velocity), which the whole-record latency cannot explain — the positions would be off by
+//! as much. With positions in the log, a second set of probes at the chosen latency moves only
+//! the velocities back (the mechanisation's velocity that long before the stamp is compared,
+//! `SoftwareDgSettings::velocity_lag_s`); its minimum is taken when it lowers the mean NIS by
+//! at least [`VELOCITY_LAG_GAIN`] against no lag. `[gnss] velocity_lag_s` fixes it instead.
+//! Without positions the two are the same thing and only the latency is probed.
 
 use std::path::Path;
 
@@ -29,6 +38,8 @@ pub const LAGS_S: [f64; 11] = [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 
 pub const PROBE_SPAN_S: f64 = 600.0;
 /// The probes' NIS counts from this long after the last of them acquired its heading, s.
 const SETTLE_S: f64 = 10.0;
+/// A velocity lag is taken when its mean NIS is at most this share of no lag's.
+pub const VELOCITY_LAG_GAIN: f64 = 0.8;
 
 /// The estimate and what it rests on.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -41,20 +52,94 @@ pub struct LatencyEstimate {
     /// Mean NIS of each probe: `[latency s, NIS]` (empty when fixed by config).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub nis_by_latency: Vec<[f64; 2]>,
+    /// The GNSS velocity's lag behind its record's position, s (after the latency).
+    pub velocity_lag_s: f64,
+    /// `estimated`, `config` (`[gnss] velocity_lag_s`), `no-gain` (the best lag did not lower
+    /// the NIS enough: 0), `no-positions` (the same as the latency: 0) or `default` (no probe
+    /// could be compared: 0).
+    pub velocity_lag_source: &'static str,
+    /// Mean NIS of each velocity-lag probe: `[lag s, NIS]`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub nis_by_velocity_lag: Vec<[f64; 2]>,
 }
 
 /// One probe's (time ns, NIS) per update, or why it failed.
 type ProbeResult = Result<Vec<(i64, f64)>, ProcessError>;
 
-/// The latency for a software-DG run: `[gnss] latency_s` when set, else estimated.
+/// The latency and the velocity lag for a software-DG run: `[gnss] latency_s` and
+/// `velocity_lag_s` when set, else estimated.
 pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstimate, ProcessError> {
-    if let Some(latency_s) = settings.gnss_latency_s {
-        return Ok(LatencyEstimate {
-            latency_s,
-            source: "config",
-            nis_by_latency: Vec::new(),
-        });
+    let (latency_s, source, nis_by_latency) = match settings.gnss_latency_s {
+        Some(latency_s) => (latency_s, "config", Vec::new()),
+        None => {
+            let nis = sweep(input, settings, |lag| (lag, 0.0))?;
+            // No probe measured over a common span (a log too short, or one that never
+            // aligns): nothing was estimated, and the latency stays 0.
+            match minimum(&nis) {
+                Some(v) => (v, "estimated", nis),
+                None => (0.0, "default", nis),
+            }
+        }
+    };
+    let (velocity_lag_s, velocity_lag_source, nis_by_velocity_lag) =
+        match settings.gnss_velocity_lag_s {
+            Some(v) => (v, "config", Vec::new()),
+            None if !settings.software.use_positions || !has_positions(input, settings)? => {
+                (0.0, "no-positions", Vec::new())
+            }
+            None => {
+                let nis = sweep(input, settings, |lag| (latency_s, lag))?;
+                match (minimum(&nis), nis.first()) {
+                    (Some(v), Some(&[0.0, nis0])) => {
+                        let best = nis.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+                        if best <= VELOCITY_LAG_GAIN * nis0 {
+                            (v, "estimated", nis)
+                        } else {
+                            (0.0, "no-gain", nis)
+                        }
+                    }
+                    _ => (0.0, "default", nis),
+                }
+            }
+        };
+    Ok(LatencyEstimate {
+        latency_s,
+        source,
+        nis_by_latency,
+        velocity_lag_s,
+        velocity_lag_source,
+        nis_by_velocity_lag,
+    })
+}
+
+/// Whether the log's GNSS records carry positions the software DG would use (the first
+/// [`PROBE_SPAN_S`] of GNSS records).
+fn has_positions(input: &Path, settings: &Settings) -> Result<bool, ProcessError> {
+    let mut stream = SampleStream::new(McapSource::open(input)?, settings.stream_options());
+    let mut first_ns = None;
+    while let Some(sample) = stream.next_sample() {
+        if let Ok(dgkf_reader::Sample::Gnss(g)) = sample {
+            if g.position_sigma_m
+                .is_some_and(|s| s <= settings.software.position_sigma_max_m)
+            {
+                return Ok(true);
+            }
+            let first = *first_ns.get_or_insert(g.time_ns);
+            if ns_to_s(g.time_ns - first) > PROBE_SPAN_S {
+                break;
+            }
+        }
     }
+    Ok(false)
+}
+
+/// One probe per lag of [`LAGS_S`], `at(lag)` giving its (latency, velocity lag): the mean
+/// NIS of each over the span they all cover, `[lag, NIS]`.
+fn sweep(
+    input: &Path,
+    settings: &Settings,
+    at: impl Fn(f64) -> (f64, f64) + Sync,
+) -> Result<Vec<[f64; 2]>, ProcessError> {
     // One probe per core at a time: each holds a reader's chunks in memory (11 at once
     // peaked at 218 MB on a 73 min log with 4 MB chunks; the probes are CPU-bound, so more
     // threads than cores gain nothing).
@@ -66,7 +151,7 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..workers)
             .map(|_| {
-                let next = &next;
+                let (next, at) = (&next, &at);
                 scope.spawn(move || {
                     let mut done = Vec::new();
                     loop {
@@ -74,7 +159,8 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
                         let Some(&lag) = LAGS_S.get(k) else {
                             return done;
                         };
-                        done.push((k, probe(input, settings, lag)));
+                        let (latency_s, velocity_lag_s) = at(lag);
+                        done.push((k, probe(input, settings, latency_s, velocity_lag_s)));
                     }
                 })
             })
@@ -109,17 +195,7 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
             }
         }
     }
-    // No probe measured over a common span (a log too short, or one that never aligns):
-    // nothing was estimated, and the latency stays 0.
-    Ok(LatencyEstimate {
-        latency_s: minimum(&nis).unwrap_or(0.0),
-        source: if nis.is_empty() {
-            "default"
-        } else {
-            "estimated"
-        },
-        nis_by_latency: nis,
-    })
+    Ok(nis)
 }
 
 /// The minimum of the parabola through the best point and its neighbours (the best point
@@ -141,10 +217,15 @@ fn minimum(points: &[[f64; 2]]) -> Option<f64> {
     }
 }
 
-/// A forward-only run of the software DG with the GNSS records moved back by `lag_s`: the NIS
-/// of its updates with their (unmoved) times (empty: none, or the filter failed — the real run
-/// will say why).
-fn probe(input: &Path, settings: &Settings, lag_s: f64) -> Result<Vec<(i64, f64)>, ProcessError> {
+/// A forward-only run of the software DG with the GNSS records moved back by `lag_s` and their
+/// velocities `velocity_lag_s` behind them: the NIS of its updates with their (unmoved) times
+/// (empty: none, or the filter failed — the real run will say why).
+fn probe(
+    input: &Path,
+    settings: &Settings,
+    lag_s: f64,
+    velocity_lag_s: f64,
+) -> Result<Vec<(i64, f64)>, ProcessError> {
     let mut stream = SampleStream::new(
         McapSource::open(input)?,
         StreamOptions {
@@ -155,7 +236,11 @@ fn probe(input: &Path, settings: &Settings, lag_s: f64) -> Result<Vec<(i64, f64)
     let ins = Ins {
         params: settings.ins,
     };
-    let mut source = SoftwareDg::new(settings.software, ins, settings.default_velocity_sigma_mps);
+    let software = dgkf_nav::SoftwareDgSettings {
+        velocity_lag_s,
+        ..settings.software
+    };
+    let mut source = SoftwareDg::new(software, ins, settings.default_velocity_sigma_mps);
     let mut kf = ForwardFilter::<Ins, N, M>::new(&ins, None);
     let (mut frames, mut first_ns) = (0, None);
     let mut nis = Vec::new();

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use dgkf_core::units::{DEG, RT_H};
-use dgkf_nav::scatter::Scatter;
+use dgkf_nav::scatter::{Scatter, VelocityScatter};
 use dgkf_nav::{Mounting, TfMounting};
 use dgkf_reader::{McapSource, Sample, SampleStream};
 use nalgebra::Vector3;
@@ -34,21 +34,69 @@ pub struct ImuNoise {
     pub gyro_measured_deg_rt_h: Option<[f64; 3]>,
 }
 
-/// Measures the log's scatter (the first IMU samples of `settings`' topics) unless both
-/// noises are configured, and puts the values used into `settings.ins`.
-pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise, ProcessError> {
+/// The GNSS velocity sigma's scale used and where it came from (report
+/// `gnss.velocity_noise`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct VelocityNoise {
+    /// Every GNSS velocity sigma is taken times this.
+    pub sigma_scale: f64,
+    /// `config` (`[gnss] velocity_sigma_scale`) or `stated` (1: the receiver's sigma as it
+    /// states it). Not taken from the measurement below: second differences understate a
+    /// smoothed receiver's error, and on the real drive, whose records scatter by half their
+    /// stated sigma, a scale of 0.5 makes the NIS its dimension but the heading's sigma
+    /// optimistic in the parking lot's tight turns (docs/strapdown.md).
+    pub source: &'static str,
+    /// The records' white noise from their second differences, m/s (over the log's first
+    /// 600 s; None: too few records at a steady interval).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measured_mps: Option<f64>,
+    /// The median stated sigma of the same records, m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stated_mps: Option<f64>,
+    /// The correlation of consecutive second differences (white noise: −2/3).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lag1_correlation: Option<f64>,
+}
+
+/// The GNSS velocity sigma's scale (`[gnss] velocity_sigma_scale`, else 1) and the log's
+/// measured velocity noise beside it.
+fn velocity_noise(fixed: Option<f64>, meter: &VelocityScatter) -> VelocityNoise {
+    let m = meter.noise();
+    VelocityNoise {
+        sigma_scale: fixed.unwrap_or(1.0),
+        source: if fixed.is_some() { "config" } else { "stated" },
+        measured_mps: m.map(|m| m.measured_mps),
+        stated_mps: m.map(|m| m.stated_mps),
+        lag1_correlation: m.map(|m| m.lag1_correlation),
+    }
+}
+
+/// Measures the log's scatter (the first IMU samples of `settings`' topics, and the first GNSS
+/// velocities) unless configured, and puts the values used into `settings.ins` and
+/// `settings.software`.
+pub(crate) fn measure(
+    input: &Path,
+    settings: &mut Settings,
+) -> Result<(ImuNoise, VelocityNoise), ProcessError> {
     let (accel_fixed, gyro_fixed) = (
         settings.source.imu.accel_noise_mps_rt_h.is_some(),
         settings.source.imu.gyro_noise_deg_rt_h.is_some(),
     );
-    let (mut accel, mut gyro) = (Scatter::new(), Scatter::new());
-    if !(accel_fixed && gyro_fixed) {
+    let velocity_fixed = settings.gnss_velocity_sigma_scale;
+    let (mut accel, mut gyro, mut velocity) =
+        (Scatter::new(), Scatter::new(), VelocityScatter::new());
+    if !(accel_fixed && gyro_fixed && velocity_fixed.is_some()) {
         let mut stream = SampleStream::new(McapSource::open(input)?, settings.stream_options());
         // The gyros are measured per base_link axis: the mounting as the software DG takes it
         // (config, else /tf_static's for the IMU's frame, else the identity).
         let mut mounting = settings.software.mounting;
         // Bad records are the real run's business.
+        let default_sigma_mps = settings.default_velocity_sigma_mps;
         while let Some(sample) = stream.next_sample() {
+            if let Ok(Sample::Gnss(g)) = &sample {
+                let sigma = g.velocity_sigma_mps.unwrap_or(default_sigma_mps);
+                velocity.push(g.time_ns, g.velocity_east_mps, g.velocity_north_mps, sigma);
+            }
             if let Ok(Sample::Imu(s)) = sample {
                 if mounting.is_none() {
                     // A bad transform is the real run's error.
@@ -62,7 +110,7 @@ pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise,
                 let w = to_base.to_base(&Vector3::from(s.angular_velocity_radps));
                 accel.push(s.time_ns, Vector3::from(s.linear_acceleration_mps2));
                 gyro.push(s.time_ns, w);
-                if accel.done() && gyro.done() {
+                if accel.done() && gyro.done() && velocity.done() {
                     break;
                 }
             }
@@ -82,14 +130,17 @@ pub(crate) fn measure(input: &Path, settings: &mut Settings) -> Result<ImuNoise,
     });
     ins.gyro_noise_rad_per_rt_s = chosen.map(|c| c.0);
     let deg_rt_h = |v: f64| v / DEG * RT_H;
-    Ok(ImuNoise {
+    let velocity = velocity_noise(velocity_fixed, &velocity);
+    settings.software.velocity_sigma_scale = velocity.sigma_scale;
+    let imu = ImuNoise {
         accel_noise_mps_rt_h: accel_used * RT_H,
         accel_source,
         accel_measured_mps_rt_h: accel_measured.map(|m| m * RT_H),
         gyro_noise_deg_rt_h: chosen.map(|c| deg_rt_h(c.0)),
         gyro_source: chosen.map(|c| c.1),
         gyro_measured_deg_rt_h: measured.map(|m| m.map(deg_rt_h)),
-    })
+    };
+    Ok((imu, velocity))
 }
 
 /// (value used, source, measured) from a configured flag, the measurement and the floor.

@@ -115,15 +115,16 @@ pub fn process(
         || heading_source(input, &settings.topics)? == Some(Role::Imu);
     // The software DG's IMU noise and GNSS latency, from the log unless configured.
     let measured;
-    let (settings, noise, latency) = if strapdown {
+    let (settings, noise, velocity_noise, latency) = if strapdown {
         let mut s = settings.clone();
-        let noise = crate::noise::measure(input, &mut s)?;
+        let (noise, velocity_noise) = crate::noise::measure(input, &mut s)?;
         let latency = crate::latency::latency(input, &s)?;
         s.gnss_time_offset_ns -= dgkf_core::units::s_to_ns(latency.latency_s);
+        s.software.velocity_lag_s = latency.velocity_lag_s;
         measured = s;
-        (&measured, Some(noise), Some(latency))
+        (&measured, Some(noise), Some(velocity_noise), Some(latency))
     } else {
-        (settings, None, None)
+        (settings, None, None, None)
     };
     let (kind, source): (_, Box<dyn EpochSource>) = if strapdown {
         (
@@ -162,6 +163,7 @@ pub fn process(
         report.rest_periods_s.get_or_insert_with(Vec::new);
     }
     report.gnss.latency = latency;
+    report.gnss.velocity_noise = velocity_noise;
     report.imu_noise = noise;
     commit_together(output, mcap, &report, report_file)?;
     Ok(report)

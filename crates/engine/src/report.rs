@@ -83,6 +83,9 @@ pub struct GnssReport {
     /// IMU logs: the GNSS velocity latency applied, s, and how it was found.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latency: Option<crate::latency::LatencyEstimate>,
+    /// IMU logs: the scale on the GNSS velocity sigma, and how it was found.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_noise: Option<crate::noise::VelocityNoise>,
 }
 
 /// Per-channel counts in the report.

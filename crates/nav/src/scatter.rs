@@ -104,6 +104,116 @@ impl Scatter {
     }
 }
 
+/// Median of χ² with one degree of freedom: the median of a squared N(0, σ²) is 0.4549 σ².
+const CHI2_1_MEDIAN: f64 = 0.454_936_423_119_572_8;
+/// The fewest second differences that give a GNSS velocity noise.
+const MIN_SECOND_DIFFERENCES: usize = 20;
+
+/// The GNSS velocity's white noise, measured from the records themselves (issue 17): a
+/// receiver's stated velocity sigma is often cautious (the real drive's receiver states
+/// 0.041 m/s where its records scatter by 0.021 m/s), and an overstated sigma makes both the
+/// innovations and the GNSS course look worse than they are. Three consecutive records at a
+/// steady interval give a second difference `v₊ − 2v + v₋` per axis, whose variance is `6 σ²`
+/// for white noise; the vehicle's jerk adds `j Δt²`, which the median over the log's first
+/// [`SPAN_S`] mostly leaves out (a motion that jerks all the time can only raise it: the
+/// measurement is an upper bound).
+///
+/// A receiver that smooths its velocity has time-correlated noise, whose second differences
+/// are far smaller than its error (a first-order smoothing of 1 s at 4 Hz: 0.44 of it), which
+/// is why the measurement is reported, not applied. White noise's consecutive second
+/// differences correlate by −2/3 ([`VelocityNoiseMeasure::lag1_correlation`]), first-order
+/// smoothed noise's by about −1/2, motion raises it (the real drive's: −0.41, the flight's,
+/// a velocity made from the autopilot's speed and course: −0.15).
+#[derive(Clone, Debug, Default)]
+pub struct VelocityScatter {
+    start_ns: Option<i64>,
+    /// The last two records: (time ns, east m/s, north m/s, stated sigma m/s).
+    last: [Option<(i64, f64, f64, f64)>; 2],
+    /// The previous second difference (east, north), m/s, while the records stay steady.
+    previous: Option<[f64; 2]>,
+    /// Squared second differences / 6, m²/s² (east and north).
+    squares: Vec<f64>,
+    /// Stated variances, m²/s².
+    stated: Vec<f64>,
+    /// Σ d_k d_(k+1) and Σ d_k² over consecutive second differences, m²/s².
+    lag1_sum: f64,
+    lag0_sum: f64,
+}
+
+/// What [`VelocityScatter`] measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VelocityNoiseMeasure {
+    /// The records' white noise from their second differences, m/s.
+    pub measured_mps: f64,
+    /// The median stated sigma of the same records, m/s.
+    pub stated_mps: f64,
+    /// The correlation of consecutive second differences: −2/3 for white noise, towards 0
+    /// and above for smoothed (time-correlated) noise or motion.
+    pub lag1_correlation: f64,
+}
+
+impl VelocityScatter {
+    /// An empty meter.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Whether the span is covered.
+    pub fn done(&self) -> bool {
+        self.last[1]
+            .zip(self.start_ns)
+            .is_some_and(|((t, ..), s)| (t - s) as f64 * 1e-9 > SPAN_S)
+    }
+
+    /// Adds a record: time ns, east and north velocity m/s, its stated sigma m/s.
+    pub fn push(&mut self, time_ns: i64, east_mps: f64, north_mps: f64, sigma_mps: f64) {
+        if self.done()
+            || ![east_mps, north_mps, sigma_mps]
+                .iter()
+                .all(|v| v.is_finite())
+        {
+            return;
+        }
+        if self.last[1].is_some_and(|b| time_ns <= b.0) {
+            // A record out of order or repeated: not one of a triple.
+            return;
+        }
+        self.start_ns.get_or_insert(time_ns);
+        let now = (time_ns, east_mps, north_mps, sigma_mps);
+        if let [Some(a), Some(b)] = self.last {
+            let (dt1, dt2) = ((b.0 - a.0) as f64 * 1e-9, (time_ns - b.0) as f64 * 1e-9);
+            // A steady interval: a gap or a changed rate is not a second difference.
+            if dt1 > 0.0 && dt2 > 0.0 && dt1.max(dt2) < 2.0 && (dt1 - dt2).abs() <= 0.1 * dt1 {
+                let d = [east_mps - 2.0 * b.1 + a.1, north_mps - 2.0 * b.2 + a.2];
+                for (k, dk) in d.iter().enumerate() {
+                    self.squares.push(dk * dk / 6.0);
+                    self.lag0_sum += dk * dk;
+                    if let Some(p) = self.previous {
+                        self.lag1_sum += dk * p[k];
+                    }
+                }
+                self.previous = Some(d);
+                self.stated.push(b.3 * b.3);
+            } else {
+                self.previous = None;
+            }
+        }
+        self.last = [self.last[1], Some(now)];
+    }
+
+    /// The measurement; None with too few records at a steady interval.
+    pub fn noise(&self) -> Option<VelocityNoiseMeasure> {
+        if self.stated.len() < MIN_SECOND_DIFFERENCES || self.lag0_sum <= 0.0 {
+            return None;
+        }
+        Some(VelocityNoiseMeasure {
+            measured_mps: (median(self.squares.clone())? / CHI2_1_MEDIAN).sqrt(),
+            stated_mps: median(self.stated.clone())?.sqrt(),
+            lag1_correlation: self.lag1_sum / self.lag0_sum,
+        })
+    }
+}
+
 /// The median (the upper one of an even count) of `v`; None when empty.
 fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
@@ -142,5 +252,64 @@ mod tests {
             assert!((axis / expected - 1.0).abs() < 0.05, "{axis} vs {expected}");
         }
         assert!(m.done());
+    }
+
+    #[test]
+    fn gnss_velocity_noise_is_its_white_noise_under_smooth_motion() {
+        // 4 Hz records: σ = 0.02 m/s white noise on a vehicle accelerating and turning
+        // smoothly (1 m/s² at 0.02 Hz), stated as 0.05 m/s.
+        let mut m = VelocityScatter::new();
+        let mut state = 7u64;
+        let mut gauss = || {
+            // Sum of 12 uniforms − 6: unit variance, near enough to normal for a median.
+            (0..12)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    (state >> 11) as f64 / (1u64 << 53) as f64
+                })
+                .sum::<f64>()
+                - 6.0
+        };
+        for k in 0..2500 {
+            let t = k as f64 * 0.25;
+            let w = 0.02 * std::f64::consts::TAU;
+            let (e, n) = (10.0 + (t * w).sin() / w, 5.0 - (t * w).cos() / w);
+            m.push(
+                (t * 1e9) as i64,
+                e + 0.02 * gauss(),
+                n + 0.02 * gauss(),
+                0.05,
+            );
+            if k == 10 {
+                // A repeated record is left out instead of making a bad difference.
+                m.push((t * 1e9) as i64, 99.0, 99.0, 0.05);
+            }
+        }
+        let n = m.noise().unwrap();
+        assert!((n.measured_mps / 0.02 - 1.0).abs() < 0.06, "{n:?}");
+        assert_eq!(n.stated_mps, 0.05);
+        assert!((n.lag1_correlation + 2.0 / 3.0).abs() < 0.05, "{n:?}");
+        assert!(m.done());
+        // The same noise smoothed (a first-order low-pass, 1 s at 4 Hz): small second
+        // differences, but no longer white.
+        let mut smoothed = VelocityScatter::new();
+        let (mut e, mut n) = (0.0, 0.0);
+        for k in 0..2500 {
+            e += 0.25 * (0.1 * gauss() - e);
+            n += 0.25 * (0.1 * gauss() - n);
+            smoothed.push(k * 250_000_000, e, n, 0.3);
+        }
+        // x ← 0.75 x + 0.025 w: σ = 0.025 / √(1 − 0.75²) = 0.0378 m/s.
+        let s = smoothed.noise().unwrap();
+        assert!(s.measured_mps < 0.5 * 0.0378, "{s:?}");
+        assert!((s.lag1_correlation + 0.5).abs() < 0.05, "{s:?}");
+        // Too few records: nothing measured.
+        let mut few = VelocityScatter::new();
+        for k in 0..10 {
+            few.push(k * 250_000_000, 1.0, 1.0, 0.05);
+        }
+        assert_eq!(few.noise(), None);
     }
 }

@@ -158,6 +158,14 @@ pub struct SoftwareDgSettings {
     /// The longest IMU gap the mechanisation may bridge, s (`[imu] max_gap_s`): a longer one
     /// before the heading is found restarts the levelling, one after it ends the run.
     pub max_imu_gap_s: f64,
+    /// The GNSS velocity's lag behind its own record: it is the velocity this long before
+    /// the record's (latency-corrected) stamp, where the position is, s (`[gnss]
+    /// velocity_lag_s`, else estimated from the log).
+    pub velocity_lag_s: f64,
+    /// Every GNSS velocity sigma (the record's, else the default) is taken times this
+    /// (`[gnss] velocity_sigma_scale`; a receiver's sigma is often cautious,
+    /// [`crate::scatter::VelocityScatter`]).
+    pub velocity_sigma_scale: f64,
 }
 
 impl Default for SoftwareDgSettings {
@@ -177,6 +185,8 @@ impl Default for SoftwareDgSettings {
             outlier_velocity_mps: Some(2.0),
             lever_arm_m: [0.0; 3],
             max_imu_gap_s: 1.0,
+            velocity_lag_s: 0.0,
+            velocity_sigma_scale: 1.0,
         }
     }
 }
@@ -437,10 +447,12 @@ impl SoftwareDg {
                     (w_p, f_p)
                 };
                 match &mut self.phase {
-                    Phase::Acquiring(bank) => {
-                        bank.mechs().for_each(|m| m.step(&w_m, &f_m, dt, quiet))
+                    Phase::Acquiring(bank) => bank
+                        .mechs()
+                        .for_each(|m| m.step(s.time_ns, &w_m, &f_m, dt, quiet)),
+                    Phase::Course(m) | Phase::Aligned(m) => {
+                        m.step(s.time_ns, &w_m, &f_m, dt, quiet)
                     }
-                    Phase::Course(m) | Phase::Aligned(m) => m.step(&w_m, &f_m, dt, quiet),
                     Phase::Levelling => {}
                 }
             }
@@ -505,7 +517,7 @@ impl SoftwareDg {
         } else {
             w0 - Vector3::new(0.0, 0.0, sd.earth.rate_radps * lat.sin())
         };
-        let mut mech = Mech::new(sd, bias);
+        let mut mech = Mech::new(sd, bias, self.settings.velocity_lag_s);
         // The velocity and position start at the latest GNSS record's (in motion the vehicle
         // may be doing 20 m/s: a mechanisation started at rest would make the first
         // innovations that large, and the filters would bend tilts and biases to explain
@@ -542,6 +554,15 @@ impl SoftwareDg {
     }
 
     fn gnss(&mut self, g: &GnssSample) {
+        let scaled = GnssSample {
+            velocity_sigma_mps: Some(
+                g.velocity_sigma_mps
+                    .unwrap_or(self.default_velocity_sigma_mps)
+                    * self.settings.velocity_sigma_scale,
+            ),
+            ..*g
+        };
+        let g = &scaled;
         // GNSS going on while the IMU is silent: the mechanisation stands still, so the record
         // is not used (an IMU that resumes after this ends the run; one that never does only
         // leaves the log's last GNSS records unused).

@@ -2,7 +2,9 @@
 //! back by the filter, the interval's accumulators, and the epoch it makes at a GNSS (or coast)
 //! time. The yaw bank runs several of these, one per heading hypothesis.
 
-use dgkf_core::units::{heading_difference_deg, ns_to_s};
+use std::collections::VecDeque;
+
+use dgkf_core::units::{heading_difference_deg, ns_to_s, s_to_ns};
 use dgkf_core::{
     DgReading, EastChannel, Epoch, GnssMeasurement, HeadingAid, NavState, Platform,
     PositionResidual, ZeroRate,
@@ -65,11 +67,17 @@ pub(super) struct Mech {
     rate_nb_b: Vector3<f64>,
     /// The attitude at the end of levelling (until the first epoch takes it).
     pub levelled: Option<UnitQuaternion<f64>>,
+    /// The GNSS velocity's lag behind its record, s (`SoftwareDgSettings::velocity_lag_s`).
+    velocity_lag_s: f64,
+    /// The mechanised velocity's change over each of the last IMU intervals, oldest first:
+    /// (interval end ns, interval s, change ENU m/s), as far back as the lag reaches.
+    increments: VecDeque<(i64, f64, Vector3<f64>)>,
 }
 
 impl Mech {
-    /// A mechanisation levelled at `sd` with the gyro biases `gyro_bias_radps`.
-    pub fn new(sd: Strapdown, gyro_bias_radps: Vector3<f64>) -> Self {
+    /// A mechanisation levelled at `sd` with the gyro biases `gyro_bias_radps`, for a GNSS
+    /// velocity `velocity_lag_s` behind its record.
+    pub fn new(sd: Strapdown, gyro_bias_radps: Vector3<f64>, velocity_lag_s: f64) -> Self {
         Mech {
             levelled: Some(sd.q_nb),
             sd,
@@ -77,6 +85,8 @@ impl Mech {
             accel_bias_mps2: Vector3::zeros(),
             interval: Interval::default(),
             rate_nb_b: Vector3::zeros(),
+            velocity_lag_s,
+            increments: VecDeque::new(),
         }
     }
 
@@ -88,13 +98,32 @@ impl Mech {
             .map(|q| UnitQuaternion::from_scaled_axis(*psi_enu) * q);
     }
 
-    /// Mechanises one IMU interval of `dt_s` with the body rate `w` and specific force `f`
-    /// (base_link, before the bias corrections); `quiet`: the IMU was at rest.
-    pub fn step(&mut self, w: &Vector3<f64>, f: &Vector3<f64>, dt_s: f64, quiet: bool) {
+    /// Mechanises one IMU interval of `dt_s` ending at `time_ns` with the body rate `w` and
+    /// specific force `f` (base_link, before the bias corrections); `quiet`: the IMU was at
+    /// rest.
+    pub fn step(
+        &mut self,
+        time_ns: i64,
+        w: &Vector3<f64>,
+        f: &Vector3<f64>,
+        dt_s: f64,
+        quiet: bool,
+    ) {
         let w = w - self.gyro_bias_radps;
         let f = f - self.accel_bias_mps2;
         let sd = &mut self.sd;
+        let before = sd.velocity_enu_mps;
         sd.step(&w, &f, dt_s);
+        if self.velocity_lag_s > 0.0 {
+            self.increments
+                .push_back((time_ns, dt_s, sd.velocity_enu_mps - before));
+            // An epoch is never before the latest IMU sample: older intervals than the lag
+            // are not needed again.
+            let oldest_ns = time_ns - s_to_ns(self.velocity_lag_s);
+            while self.increments.front().is_some_and(|i| i.0 <= oldest_ns) {
+                self.increments.pop_front();
+            }
+        }
         let earth_b = sd.q_nb.inverse() * sd.earth.rate_enu_radps(sd.latitude_rad);
         self.interval.specific_force_enu += sd.specific_force_enu_mps2;
         self.interval.z_rate_residual += w.z - earth_b.z;
@@ -108,12 +137,50 @@ impl Mech {
         self.interval = Interval::default();
     }
 
+    /// How much the mechanised velocity changed over the GNSS velocity's lag before
+    /// `time_ns` (ENU, m/s): a GNSS velocity is what the mechanisation was that long before
+    /// its record's stamp, so this carries it forward to the stamp. `lag_s` of that is after
+    /// the latest IMU sample, at its specific force.
+    fn change_over_velocity_lag_enu(&self, time_ns: i64, lag_s: f64) -> Vector3<f64> {
+        let tau_s = self.velocity_lag_s;
+        if tau_s <= 0.0 {
+            return Vector3::zeros();
+        }
+        let from_ns = time_ns - s_to_ns(tau_s);
+        let mut change = self.sd.specific_force_enu_mps2 * lag_s.min(tau_s);
+        for &(end_ns, dt_s, dv) in self.increments.iter().rev() {
+            let start_ns = end_ns - s_to_ns(dt_s);
+            if end_ns <= from_ns {
+                break;
+            }
+            // The share of this interval after `from_ns`.
+            let share = if start_ns >= from_ns || dt_s <= 0.0 {
+                1.0
+            } else {
+                ns_to_s(end_ns - from_ns) / dt_s
+            };
+            change += dv * share;
+        }
+        change.z = 0.0;
+        change
+    }
+
+    /// `g`'s velocity at its stamp (east, north, m/s): carried forward by the mechanisation's
+    /// change over the velocity lag.
+    fn gnss_velocity_at_stamp(&self, g: &GnssSample, lag_s: f64) -> (f64, f64) {
+        let change = self.change_over_velocity_lag_enu(g.time_ns, lag_s);
+        (
+            g.velocity_east_mps + change.x,
+            g.velocity_north_mps + change.y,
+        )
+    }
+
     /// The horizontal distance between the mechanised antenna velocity and `g`'s, m/s.
     pub fn velocity_miss_mps(&self, g: &GnssSample, settings: &SoftwareDgSettings) -> f64 {
         let sd = &self.sd;
         let (_, v_arm) = lever_arm_enu(settings.lever_arm_m, &self.rate_nb_b, sd);
-        (sd.velocity_enu_mps.x + v_arm.x - g.velocity_east_mps)
-            .hypot(sd.velocity_enu_mps.y + v_arm.y - g.velocity_north_mps)
+        let (g_e, g_n) = self.gnss_velocity_at_stamp(g, 0.0);
+        (sd.velocity_enu_mps.x + v_arm.x - g_e).hypot(sd.velocity_enu_mps.y + v_arm.y - g_n)
     }
 
     /// Replaces the mechanised velocity and position by the GNSS record's (at the IMU, i.e.
@@ -204,9 +271,14 @@ impl Mech {
         let e = Epoch {
             time_ns,
             nav,
-            gnss: fix.map(|g| GnssMeasurement {
-                position_residual,
-                ..g.measurement(ctx.default_velocity_sigma_mps)
+            gnss: fix.map(|g| {
+                let (velocity_east_mps, velocity_north_mps) = self.gnss_velocity_at_stamp(g, lag_s);
+                GnssMeasurement {
+                    position_residual,
+                    velocity_north_mps,
+                    velocity_east_mps,
+                    ..g.measurement(ctx.default_velocity_sigma_mps)
+                }
             }),
             dg: DgReading {
                 heading_deg: sd.heading_deg(),
