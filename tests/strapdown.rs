@@ -587,8 +587,9 @@ fn fixes_recorded_after_their_velocities_still_count() {
 }
 
 /// The software DG's own sigma is honest on the simulated drive (seeds 1–3): the forward and
-/// smoothed heading errors against the truth stay inside ±3σ at ≥ 98 % of the epochs, and the
-/// normalised squared error averages below 2 (the defaults are cautious, not overconfident).
+/// smoothed heading errors against the truth stay inside ±3σ at every epoch (issue 17), and
+/// the normalised squared error averages below 2 (the defaults are cautious, not
+/// overconfident: 0.16–0.23).
 #[test]
 fn simulated_drive_errors_stay_inside_the_filters_sigma() {
     let dir = tempfile::tempdir().unwrap();
@@ -620,7 +621,7 @@ fn simulated_drive_errors_stay_inside_the_filters_sigma() {
             );
             assert!(n > 1000, "{n}");
             assert!(
-                share >= 0.98 && nees < 2.0,
+                inside == n && nees < 2.0,
                 "seed {seed} {topic}: {share} {nees}"
             );
         }
