@@ -26,12 +26,18 @@ enum Command {
     Info(cmd::info::Args),
     /// Observability of the model at one operating point.
     Observability(cmd::observability::Args),
+    /// Process many logs: outputs, reports, a summary JSON, gates, JUnit XML.
+    Batch(cmd::batch::Args),
 }
 
-/// Exit codes (docs/usage.md): 0 success, 1 the input or a run failed, 2 usage or config error.
+/// Exit codes (docs/usage.md): 0 success, 1 the input or a run failed, 2 usage or config error;
+/// `dgkf batch`: 1 a gate failed, 2 a log could not be processed.
 pub(crate) enum Failure {
     Input(anyhow::Error),
     Usage(anyhow::Error),
+    /// This exit status, its reasons already printed (`dgkf batch`: 1 a gate failed, 2 a log
+    /// could not be processed).
+    Exit(u8),
 }
 
 pub(crate) fn settings(config: Option<&Path>) -> Result<Settings, Failure> {
@@ -66,6 +72,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Info(args) => cmd::info::run(args),
         Command::Observability(args) => cmd::observability::run(args),
+        Command::Batch(args) => cmd::batch::run(args),
     }
 }
 
@@ -110,6 +117,7 @@ fn main() -> ExitCode {
             eprintln!("dgkf: error: {e:#}");
             ExitCode::from(2)
         }
+        Err(Failure::Exit(code)) => ExitCode::from(code),
     }
 }
 

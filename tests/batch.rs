@@ -1,0 +1,202 @@
+//! `dgkf batch` end to end (issue 15): many logs in one call, one output and report each, a
+//! summary and JUnit XML that name the broken files, the exit status a CI system reads.
+
+mod common;
+use common::*;
+
+use std::path::Path;
+
+fn summary(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The issue's batch: the four paper scenarios × 5 seeds, the shipped sample, the real drive
+/// and two broken files (truncated, garbage) in one call give 22 reports and exit 2, the two
+/// broken files named in the summary, the JUnit XML and on stderr; the same logs with a gate
+/// that exactly one of them fails give exit 1 and name that log.
+#[test]
+fn a_batch_reports_every_log_and_names_the_broken_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("logs");
+    for scenario in [
+        "paper-basic",
+        "paper-compensated",
+        "paper-drift-2degh",
+        "paper-turns",
+    ] {
+        for seed in 1..=5 {
+            let log = inputs.join(scenario).join(format!("seed{seed}.mcap"));
+            std::fs::create_dir_all(log.parent().unwrap()).unwrap();
+            dgkf_ok(&[
+                "simulate",
+                "--scenario",
+                scenario,
+                "--seed",
+                &seed.to_string(),
+                "-o",
+                log.to_str().unwrap(),
+            ]);
+        }
+    }
+    let sample = root().join("data/sample.mcap");
+    std::fs::copy(&sample, inputs.join("sample.mcap")).unwrap();
+    let bytes = std::fs::read(&sample).unwrap();
+    std::fs::write(inputs.join("truncated.mcap"), &bytes[..bytes.len() / 3]).unwrap();
+    std::fs::write(
+        inputs.join("garbage.mcap"),
+        b"this is not an MCAP file at all",
+    )
+    .unwrap();
+    let drive = shared().join("data/drive_0708.mcap");
+    let out = dir.path().join("out");
+    let junit = dir.path().join("junit.xml");
+    let run = dgkf(&[
+        "batch",
+        inputs.to_str().unwrap(),
+        drive.to_str().unwrap(),
+        "--recursive",
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--junit",
+        junit.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    let s = summary(&out.join("summary.json"));
+    assert_eq!(
+        s["counts"],
+        serde_json::json!({"ok": 22, "gate_failed": 0, "error": 2}),
+        "{stderr}"
+    );
+    let logs = s["logs"].as_array().unwrap();
+    assert_eq!(logs.len(), 24);
+    let reports = logs
+        .iter()
+        .filter(|l| {
+            Path::new(
+                &l["output"]
+                    .as_str()
+                    .unwrap()
+                    .replace(".corrected.mcap", ".report.json"),
+            )
+            .exists()
+        })
+        .count();
+    assert_eq!(reports, 22);
+    for broken in ["truncated", "garbage"] {
+        let log = logs
+            .iter()
+            .find(|l| {
+                l["input"]
+                    .as_str()
+                    .unwrap()
+                    .ends_with(&format!("{broken}.mcap"))
+            })
+            .unwrap();
+        assert_eq!(log["status"], "error", "{log}");
+        let error = log["error"].as_str().unwrap();
+        assert!(error.contains(&format!("{broken}.mcap")), "{error}");
+        assert!(stderr.contains(error), "{stderr}");
+        // No output is left for a log that could not be processed.
+        assert!(!Path::new(log["output"].as_str().unwrap()).exists());
+    }
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        xml.contains("tests=\"24\" failures=\"0\" errors=\"2\""),
+        "{xml}"
+    );
+    assert_eq!(xml.matches("<testcase ").count(), 24);
+    assert_eq!(xml.matches("<error ").count(), 2);
+    // Each log's summary carries its report: the simulated ones their truth metrics.
+    let paper = logs
+        .iter()
+        .find(|l| l["name"].as_str().unwrap().ends_with("paper-turns/seed3"))
+        .unwrap();
+    assert!(
+        paper["report"]["truth"]["forward"]["rms_arcmin"]
+            .as_f64()
+            .is_some(),
+        "{paper}"
+    );
+
+    // A gate exactly one log fails: the final heading sigma between the largest and the next.
+    let mut sigmas: Vec<(f64, String)> = logs
+        .iter()
+        .filter(|l| l["status"] == "ok")
+        .map(|l| {
+            (
+                l["report"]["final"]["gamma_sigma_arcmin"].as_f64().unwrap() / 60.0,
+                l["input"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    sigmas.sort_by(|a, b| b.0.total_cmp(&a.0));
+    assert!(sigmas[0].0 > sigmas[1].0, "{sigmas:?}");
+    let threshold = format!("{}", 0.5 * (sigmas[0].0 + sigmas[1].0));
+    std::fs::remove_file(inputs.join("truncated.mcap")).unwrap();
+    std::fs::remove_file(inputs.join("garbage.mcap")).unwrap();
+    let out2 = dir.path().join("out2");
+    let run = dgkf(&[
+        "batch",
+        inputs.to_str().unwrap(),
+        drive.to_str().unwrap(),
+        "--recursive",
+        "--out-dir",
+        out2.to_str().unwrap(),
+        "--max-heading-sigma-deg",
+        &threshold,
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    let s = summary(&out2.join("summary.json"));
+    assert_eq!(
+        s["counts"],
+        serde_json::json!({"ok": 21, "gate_failed": 1, "error": 0}),
+        "{stderr}"
+    );
+    let failed = s["logs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["status"] == "gate_failed")
+        .unwrap();
+    assert_eq!(failed["input"].as_str().unwrap(), sigmas[0].1);
+    assert!(
+        stderr.contains(&format!(
+            "gate failed: {}: max-heading-sigma-deg",
+            sigmas[0].1
+        )),
+        "{stderr}"
+    );
+}
+
+/// Bad flags and inputs are usage errors (exit 2) before anything runs.
+#[test]
+fn batch_usage_errors_are_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let batch_fails = |input: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "batch",
+            input.to_str().unwrap(),
+            "--out-dir",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        dgkf_fails(&args, 2)
+    };
+    let e = batch_fails(&dir.path().join("missing.mcap"), &[]);
+    assert!(e.contains("missing.mcap: no such file or folder"), "{e}");
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = batch_fails(&empty, &[]);
+    assert!(e.contains("no .mcap logs"), "{e}");
+    let sample = root().join("data/sample.mcap");
+    let e = batch_fails(&sample, &["--min-measured-fraction", "-1"]);
+    assert!(
+        e.contains("--min-measured-fraction must be within 0..1"),
+        "{e}"
+    );
+}
