@@ -74,15 +74,8 @@ fn a_batch_reports_every_log_and_names_the_broken_ones() {
     assert_eq!(logs.len(), 24);
     let reports = logs
         .iter()
-        .filter(|l| {
-            Path::new(
-                &l["output"]
-                    .as_str()
-                    .unwrap()
-                    .replace(".corrected.mcap", ".report.json"),
-            )
-            .exists()
-        })
+        .filter_map(|l| l["output"].as_str())
+        .filter(|o| Path::new(&o.replace(".corrected.mcap", ".report.json")).exists())
         .count();
     assert_eq!(reports, 22);
     for broken in ["truncated", "garbage"] {
@@ -99,8 +92,9 @@ fn a_batch_reports_every_log_and_names_the_broken_ones() {
         let error = log["error"].as_str().unwrap();
         assert!(error.contains(&format!("{broken}.mcap")), "{error}");
         assert!(stderr.contains(error), "{stderr}");
-        // No output is left for a log that could not be processed.
-        assert!(!Path::new(log["output"].as_str().unwrap()).exists());
+        // No output is left for a log that could not be processed, nor named.
+        assert!(log["output"].is_null(), "{log}");
+        assert!(!out.join(format!("{broken}.corrected.mcap")).exists());
     }
     let xml = std::fs::read_to_string(&junit).unwrap();
     assert!(
@@ -199,4 +193,104 @@ fn batch_usage_errors_are_one_line() {
         e.contains("--min-measured-fraction must be within 0..1"),
         "{e}"
     );
+}
+
+/// The summary without what differs from run to run (wall time, peak memory).
+fn comparable(mut s: serde_json::Value) -> serde_json::Value {
+    for l in s["logs"].as_array_mut().unwrap() {
+        l["wall_time_s"] = serde_json::Value::Null;
+        if let Some(r) = l["report"].as_object_mut() {
+            r.remove("peak_rss_kb");
+        }
+    }
+    s
+}
+
+/// Shards: for N = 1, 2, 3, 7 the shards' summaries merged (`dgkf batch merge`) equal the
+/// unsharded batch's summary, wall times and peak memory aside; the merged JUnit XML has one
+/// case per log; a missing or repeated shard is refused.
+#[test]
+fn sharded_batches_merge_to_the_unsharded_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("logs");
+    for scenario in ["paper-basic", "paper-turns"] {
+        for seed in 1..=4 {
+            let log = inputs.join(scenario).join(format!("{seed}.mcap"));
+            std::fs::create_dir_all(log.parent().unwrap()).unwrap();
+            dgkf_ok(&[
+                "simulate",
+                "--scenario",
+                scenario,
+                "--seed",
+                &seed.to_string(),
+                "-o",
+                log.to_str().unwrap(),
+            ]);
+        }
+    }
+    std::fs::write(inputs.join("broken.mcap"), b"not an mcap").unwrap();
+    let out = dir.path().join("out");
+    let batch = |extra: &[&str]| {
+        let mut args = vec![
+            "batch",
+            inputs.to_str().unwrap(),
+            "--recursive",
+            "--out-dir",
+            out.to_str().unwrap(),
+            "--max-truth-rms-arcmin",
+            "4",
+        ];
+        args.extend(extra);
+        dgkf(&args)
+    };
+    let full = dir.path().join("full.json");
+    let run = batch(&["--summary", full.to_str().unwrap()]);
+    assert_eq!(
+        run.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let full = comparable(summary(&full));
+    assert_eq!(full["logs"].as_array().unwrap().len(), 9);
+    for n in [1, 2, 3, 7] {
+        let mut parts = Vec::new();
+        for i in 0..n {
+            let part = dir.path().join(format!("shard-{i}-of-{n}.json"));
+            let shard = format!("{i}/{n}");
+            let run = batch(&["--shard", &shard, "--summary", part.to_str().unwrap()]);
+            assert!(run.status.code().is_some_and(|c| c <= 2), "{run:?}");
+            parts.push(part);
+        }
+        let merged = dir.path().join(format!("merged-{n}.json"));
+        let junit = dir.path().join(format!("merged-{n}.xml"));
+        let mut args = vec!["batch", "merge"];
+        args.extend(parts.iter().map(|p| p.to_str().unwrap()));
+        args.extend([
+            "--summary",
+            merged.to_str().unwrap(),
+            "--junit",
+            junit.to_str().unwrap(),
+        ]);
+        let run = dgkf(&args);
+        // The broken log: exit 2, as the unsharded batch.
+        assert_eq!(
+            run.status.code(),
+            Some(2),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        assert_eq!(comparable(summary(&merged)), full, "N = {n}");
+        let xml = std::fs::read_to_string(&junit).unwrap();
+        assert_eq!(xml.matches("<testcase ").count(), 9, "{xml}");
+        if n == 3 {
+            let mut args = vec!["batch", "merge"];
+            args.extend(parts[..2].iter().map(|p| p.to_str().unwrap()));
+            let e = dgkf_fails(&args, 2);
+            assert!(e.contains("shard(s) 2/3 missing"), "{e}");
+            let p0 = parts[0].to_str().unwrap();
+            let e = dgkf_fails(&["batch", "merge", p0, p0], 2);
+            assert!(e.contains("shard 0/3 twice"), "{e}");
+        }
+    }
 }
