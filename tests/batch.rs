@@ -258,7 +258,14 @@ fn sharded_batches_merge_to_the_unsharded_summary() {
         for i in 0..n {
             let part = dir.path().join(format!("shard-{i}-of-{n}.json"));
             let shard = format!("{i}/{n}");
-            let run = batch(&["--shard", &shard, "--summary", part.to_str().unwrap()]);
+            // --force: the same outputs again, not reused from the run before.
+            let run = batch(&[
+                "--shard",
+                &shard,
+                "--summary",
+                part.to_str().unwrap(),
+                "--force",
+            ]);
             assert!(run.status.code().is_some_and(|c| c <= 2), "{run:?}");
             parts.push(part);
         }
@@ -293,4 +300,76 @@ fn sharded_batches_merge_to_the_unsharded_summary() {
             assert!(e.contains("shard 0/3 twice"), "{e}");
         }
     }
+}
+
+/// A rerun reuses the logs whose output is up to date (newer than the input, same dgkf
+/// version, configuration and smoothing) and makes the others again; `--force` makes all.
+#[test]
+fn a_rerun_makes_only_what_is_out_of_date() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("logs");
+    std::fs::create_dir_all(&inputs).unwrap();
+    for seed in ["1", "2"] {
+        let log = inputs.join(format!("{seed}.mcap"));
+        dgkf_ok(&[
+            "simulate",
+            "--scenario",
+            "paper-basic",
+            "--seed",
+            seed,
+            "-o",
+            log.to_str().unwrap(),
+        ]);
+    }
+    let out = dir.path().join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "batch",
+            inputs.to_str().unwrap(),
+            "--out-dir",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let stderr = dgkf_ok(&args);
+        let s = summary(&out.join("summary.json"));
+        let reused: Vec<bool> = s["logs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|l| l["up_to_date"].as_bool().unwrap())
+            .collect();
+        (reused, stderr)
+    };
+    assert_eq!(run(&[]).0, [false, false]);
+    let modified = |name: &str| {
+        std::fs::metadata(out.join(name))
+            .unwrap()
+            .modified()
+            .unwrap()
+    };
+    let before = modified("1.corrected.mcap");
+    let (reused, stderr) = run(&[]);
+    assert_eq!(reused, [true, true], "{stderr}");
+    assert!(stderr.contains("1 ok (up to date)"), "{stderr}");
+    assert_eq!(modified("1.corrected.mcap"), before);
+    // A newer input is made again, the other reused; its report still counts in the summary.
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let log = inputs.join("2.mcap");
+    std::fs::write(&log, std::fs::read(&log).unwrap()).unwrap();
+    assert_eq!(run(&[]).0, [true, false]);
+    // Another configuration or smoothing: every log again; --force: every log again.
+    assert_eq!(run(&["--smooth"]).0, [false, false]);
+    assert_eq!(run(&["--smooth"]).0, [true, true]);
+    assert_eq!(run(&["--smooth", "--force"]).0, [false, false]);
+    let config = dir.path().join("c.toml");
+    std::fs::write(&config, "[gnss]\ngate_sigma = 4.0\n").unwrap();
+    assert_eq!(
+        run(&["--smooth", "--config", config.to_str().unwrap()]).0,
+        [false, false]
+    );
+    let s = summary(&out.join("summary.json"));
+    assert!(s["logs"][0]["report"]["config"]
+        .as_str()
+        .unwrap()
+        .contains("gate_sigma = 4.0"));
 }

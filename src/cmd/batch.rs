@@ -46,6 +46,9 @@ pub struct Args {
     /// Write JUnit XML here: one test case per log, failed by its gates or its error.
     #[arg(long)]
     pub junit: Option<PathBuf>,
+    /// Process every log again, also those whose output is up to date.
+    #[arg(long)]
+    pub force: bool,
     /// Process only share I of N (0 ≤ I < N): the logs whose name hashes to I, whatever the
     /// order they are listed in; `dgkf batch merge` joins the shards' summaries.
     #[arg(long, value_name = "I/N", value_parser = parse_shard)]
@@ -218,6 +221,8 @@ struct Log {
 #[derive(Debug)]
 struct Outcome {
     status: &'static str,
+    /// The output was up to date and not made again.
+    up_to_date: bool,
     error: Option<String>,
     gates_failed: Vec<String>,
     report: Option<Value>,
@@ -525,6 +530,30 @@ fn write_atomically(path: &Path, text: &str) -> Result<(), Failure> {
     })
 }
 
+/// The report of an earlier run of this log when its output is up to date: the output and
+/// report newer than the input, written by this dgkf version with the same configuration and
+/// smoothing (the report records them, as the output's `dgkf` metadata does).
+fn up_to_date(
+    input: &Path,
+    output: &Path,
+    report: &Path,
+    config_toml: &str,
+    smooth: bool,
+) -> Option<Value> {
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let made = modified(input)?;
+    if modified(output)? < made || modified(report)? < made {
+        return None;
+    }
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(report).ok()?).ok()?;
+    let same = r["version"] == env!("CARGO_PKG_VERSION")
+        && r["config"] == config_toml
+        && r["smoothed"] == smooth
+        && r["output"] == output.display().to_string()
+        && r["input"] == input.display().to_string();
+    same.then_some(r)
+}
+
 /// Where `path` resolves to, whether or not it exists yet (its folder's links resolved).
 fn resolved(path: &Path) -> PathBuf {
     if let Ok(p) = path.canonicalize() {
@@ -717,6 +746,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         gnss_outages: Vec::new(),
         report: Some(report),
     };
+    let config_toml = settings.source.to_toml();
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let mut outcomes: Vec<Option<Outcome>> = (0..logs.len()).map(|_| None).collect();
@@ -726,6 +756,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                 let (next, done, logs, settings, options, gates) =
                     (&next, &done, &logs, &settings, &options, &args.gates);
                 let out_dir = &out_dir;
+                let (force, smooth, config_toml) = (args.force, args.smooth, &config_toml);
                 scope.spawn(move || {
                     let mut mine = Vec::new();
                     loop {
@@ -736,6 +767,10 @@ pub fn run(args: Args) -> Result<(), Failure> {
                         let output = out_dir.join(format!("{}.corrected.mcap", log.name));
                         let report = out_dir.join(format!("{}.report.json", log.name));
                         let start = Instant::now();
+                        let earlier = (!force && log.problem.is_none())
+                            .then(|| up_to_date(&log.input, &output, &report, config_toml, smooth))
+                            .flatten();
+                        let reused = earlier.is_some();
                         let result = match &log.problem {
                             Some(p) => Err(p.clone()),
                             None => Ok(()),
@@ -746,14 +781,15 @@ pub fn run(args: Args) -> Result<(), Failure> {
                                 .map_or(Ok(()), std::fs::create_dir_all)
                                 .map_err(|e| format!("cannot make {}: {e}", output.display()))
                         })
-                        .and_then(|()| {
-                            process(&log.input, &output, settings, &options(report))
-                                .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
+                        .and_then(|()| match earlier {
+                            Some(r) => Ok(r),
+                            None => process(&log.input, &output, settings, &options(report))
+                                .map(|r| serde_json::to_value(&r).unwrap_or(Value::Null))
+                                .map_err(|e| format!("{:#}", anyhow::Error::from(e))),
                         });
                         let wall_time_s = start.elapsed().as_secs_f64();
                         let outcome = match result {
-                            Ok(r) => {
-                                let report = serde_json::to_value(&r).unwrap_or(Value::Null);
+                            Ok(report) => {
                                 let gates_failed = gates.failed(&report);
                                 Outcome {
                                     status: if gates_failed.is_empty() {
@@ -761,6 +797,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                                     } else {
                                         "gate_failed"
                                     },
+                                    up_to_date: reused,
                                     error: None,
                                     gates_failed,
                                     report: Some(report),
@@ -769,6 +806,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                             }
                             Err(e) => Outcome {
                                 status: "error",
+                                up_to_date: false,
                                 error: Some(e),
                                 gates_failed: Vec::new(),
                                 report: None,
@@ -781,8 +819,13 @@ pub fn run(args: Args) -> Result<(), Failure> {
                             "gate_failed" => format!(": {}", outcome.gates_failed.join("; ")),
                             _ => String::new(),
                         };
+                        let how = if outcome.up_to_date {
+                            " (up to date)".to_string()
+                        } else {
+                            format!(" ({wall_time_s:.1} s)")
+                        };
                         eprintln!(
-                            "dgkf: [{n}/{}] {} {} ({wall_time_s:.1} s){detail}",
+                            "dgkf: [{n}/{}] {} {}{how}{detail}",
                             logs.len(),
                             log.name,
                             outcome.status
@@ -813,6 +856,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                 "output": (o.status != "error")
                     .then(|| out_dir.join(format!("{}.corrected.mcap", log.name)).display().to_string()),
                 "status": o.status,
+                "up_to_date": o.up_to_date,
                 "error": o.error,
                 "gates_failed": o.gates_failed,
                 "wall_time_s": o.wall_time_s,

@@ -246,7 +246,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     meta.insert("smooth".to_string(), options.smooth.to_string());
     out.mcap.metadata("dgkf", meta).map_err(at_output)?;
     let file = out.mcap.finish().map_err(at_output)?;
-    let report = Report::new(
+    let mut report = Report::new(
         summary,
         &stream,
         &names,
@@ -256,6 +256,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         output,
         options.smooth,
     );
+    report.config = settings.source.to_toml();
     Ok((report, file))
 }
 

@@ -364,6 +364,9 @@ pub struct Report {
     pub epochs: usize,
     /// Whether smoothing ran.
     pub smoothed: bool,
+    /// The configuration of the run as TOML (the output's `dgkf` metadata record holds the
+    /// same; `dgkf batch` compares it to decide whether an output is up to date).
+    pub config: String,
     /// First and last epoch time, s (sensor time).
     pub time_span_s: [f64; 2],
     /// Observability.
@@ -465,6 +468,7 @@ impl Report {
         let sigma = last.sigma();
         Report {
             version: crate::VERSION,
+            config: String::new(),
             input: input.display().to_string(),
             output: output.display().to_string(),
             model: kind_name,
