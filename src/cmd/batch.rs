@@ -157,19 +157,28 @@ impl Gates {
     pub fn failed(&self, report: &Value) -> Vec<String> {
         let num = |v: &Value| v.as_f64();
         let mut failed = Vec::new();
-        if let (Some(max), Some(sigma)) = (
-            self.max_heading_sigma_deg,
-            num(&report["final"]["gamma_sigma_arcmin"]),
-        ) {
-            let deg = sigma / 60.0;
-            if deg > max {
-                failed.push(format!(
-                    "max-heading-sigma-deg: final heading sigma {deg:.3}° > {max}°"
-                ));
+        // A value the report lacks (or a non-finite one, written as null) fails its gate.
+        let missing = |gate: &str, what: &str| format!("{gate}: the report has no {what}");
+        if let Some(max) = self.max_heading_sigma_deg {
+            match num(&report["final"]["gamma_sigma_arcmin"]) {
+                Some(sigma) if sigma / 60.0 <= max => {}
+                Some(sigma) => failed.push(format!(
+                    "max-heading-sigma-deg: final heading sigma {:.3}° > {max}°",
+                    sigma / 60.0
+                )),
+                None => failed.push(missing("max-heading-sigma-deg", "final heading sigma")),
             }
         }
         let gnss = &report["gnss"];
         let (measured, rejected) = (num(&gnss["epochs"]), num(&gnss["rejected"]));
+        if self.max_rejected_fraction.is_some() && (measured.is_none() || rejected.is_none()) {
+            failed.push(missing("max-rejected-fraction", "GNSS update counts"));
+        }
+        if self.min_measured_fraction.is_some()
+            && (measured.is_none() || num(&report["epochs"]).is_none())
+        {
+            failed.push(missing("min-measured-fraction", "epoch counts"));
+        }
         if let (Some(max), Some(m), Some(r)) = (self.max_rejected_fraction, measured, rejected) {
             // `gnss.epochs` counts every GNSS update, the rejected ones among them.
             let share = if m > 0.0 { r / m } else { 0.0 };
@@ -476,7 +485,11 @@ fn finish(
         + "\n";
     match summary_path {
         Some(path) => write_atomically(path, &text)?,
-        None => crate::write_stdout(&text)?,
+        // Exit 2, not 1 (a gate failed).
+        None => crate::write_stdout(&text).map_err(|e| match e {
+            Failure::Input(e) => Failure::Usage(e),
+            e => e,
+        })?,
     }
     let logs: Vec<Value> = logs.into_iter().map(|l| l.value).collect();
     if let Some(path) = junit_path {
@@ -531,8 +544,10 @@ fn write_atomically(path: &Path, text: &str) -> Result<(), Failure> {
 }
 
 /// The report of an earlier run of this log when its output is up to date: the output and
-/// report newer than the input, written by this dgkf version with the same configuration and
-/// smoothing (the report records them, as the output's `dgkf` metadata does).
+/// report newer than the input, written by this dgkf version for an input of the same size
+/// with the same configuration and smoothing (the report records them, as the output's `dgkf`
+/// metadata does). An input replaced by one of the same size and an older time (`cp -p`) is
+/// not noticed: `--force`.
 fn up_to_date(
     input: &Path,
     output: &Path,
@@ -542,11 +557,14 @@ fn up_to_date(
 ) -> Option<Value> {
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
     let made = modified(input)?;
-    if modified(output)? < made || modified(report)? < made {
+    // Strictly newer: a file written in the same clock tick as the input may predate it.
+    if modified(output)? <= made || modified(report)? <= made {
         return None;
     }
+    let bytes = std::fs::metadata(input).ok()?.len();
     let r: Value = serde_json::from_str(&std::fs::read_to_string(report).ok()?).ok()?;
     let same = r["version"] == env!("CARGO_PKG_VERSION")
+        && r["input_bytes"] == bytes
         && r["config"] == config_toml
         && r["smoothed"] == smooth
         && r["output"] == output.display().to_string()
@@ -669,6 +687,14 @@ fn merge(args: MergeArgs) -> Result<(), Failure> {
             missing.join(", ")
         )));
     }
+    let mut taken: Vec<PathBuf> = args.summaries.iter().map(|p| resolved(p)).collect();
+    if let Some(p) = &args.summary {
+        check_side_file("--summary", p, &taken).map_err(usage)?;
+        taken.push(resolved(p));
+    }
+    if let Some(p) = &args.junit {
+        check_side_file("--junit", p, &taken).map_err(usage)?;
+    }
     finish(logs, None, args.summary.as_deref(), args.junit.as_deref())
 }
 
@@ -716,10 +742,11 @@ pub fn run(args: Args) -> Result<(), Failure> {
             taken.push(at);
         }
     }
-    let summary_path = args
-        .summary
-        .clone()
-        .unwrap_or_else(|| out_dir.join("summary.json"));
+    // Shards sharing an out-dir each get their own default summary.
+    let summary_path = args.summary.clone().unwrap_or_else(|| match args.shard {
+        Some(sh) => out_dir.join(format!("summary.shard-{}-of-{}.json", sh.index, sh.count)),
+        None => out_dir.join("summary.json"),
+    });
     check_side_file("--summary", &summary_path, &taken).map_err(usage)?;
     if let Some(j) = &args.junit {
         taken.push(resolved(&summary_path));
@@ -783,9 +810,25 @@ pub fn run(args: Args) -> Result<(), Failure> {
                         })
                         .and_then(|()| match earlier {
                             Some(r) => Ok(r),
-                            None => process(&log.input, &output, settings, &options(report))
-                                .map(|r| serde_json::to_value(&r).unwrap_or(Value::Null))
-                                .map_err(|e| format!("{:#}", anyhow::Error::from(e))),
+                            // A panic is a bug, but one log's bug must not lose the batch.
+                            None => std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                                process(&log.input, &output, settings, &options(report))
+                            }))
+                            .map_err(|panic| {
+                                let what = panic
+                                    .downcast_ref::<String>()
+                                    .cloned()
+                                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                                    .unwrap_or_default();
+                                format!(
+                                    "{}: internal error (a bug, please report it): {what}",
+                                    log.input.display()
+                                )
+                            })
+                            .and_then(|r| {
+                                r.map(|r| serde_json::to_value(&r).unwrap_or(Value::Null))
+                                    .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
+                            }),
                         });
                         let wall_time_s = start.elapsed().as_secs_f64();
                         let outcome = match result {

@@ -72,7 +72,10 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
     let (latency_s, source, nis_by_latency) = match settings.gnss_latency_s {
         Some(latency_s) => (latency_s, "config", Vec::new()),
         None => {
-            let nis = sweep(input, settings, |lag| (lag, 0.0))?;
+            // A configured velocity lag is part of every latency probe (without positions the
+            // two add up: probing at no lag would count it twice).
+            let velocity_lag_s = settings.gnss_velocity_lag_s.unwrap_or(0.0);
+            let nis = sweep(input, settings, |lag| (lag, velocity_lag_s))?;
             // No probe measured over a common span (a log too short, or one that never
             // aligns): nothing was estimated, and the latency stays 0.
             match minimum(&nis) {

@@ -110,7 +110,9 @@ pub(crate) fn measure(
                 let w = to_base.to_base(&Vector3::from(s.angular_velocity_radps));
                 accel.push(s.time_ns, Vector3::from(s.linear_acceleration_mps2));
                 gyro.push(s.time_ns, w);
-                if accel.done() && gyro.done() && velocity.done() {
+                // The IMU's span bounds the pass: GNSS records after it are not needed
+                // (the velocity noise is only reported).
+                if accel.done() && gyro.done() {
                     break;
                 }
             }

@@ -354,6 +354,8 @@ pub struct Report {
     pub version: &'static str,
     /// Input file.
     pub input: String,
+    /// Its size, bytes (`dgkf batch` reuses an output only for the same input size).
+    pub input_bytes: u64,
     /// Output file.
     pub output: String,
     /// Model kind.
@@ -470,6 +472,7 @@ impl Report {
             version: crate::VERSION,
             config: String::new(),
             input: input.display().to_string(),
+            input_bytes: std::fs::metadata(input).map_or(0, |m| m.len()),
             output: output.display().to_string(),
             model: kind_name,
             state_names: names.to_vec(),

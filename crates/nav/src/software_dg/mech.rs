@@ -93,6 +93,11 @@ impl Mech {
     /// Turns the platform (and the levelled attitude) by `psi_enu`, rad.
     pub fn rotate(&mut self, psi_enu: &Vector3<f64>) {
         self.sd.remove_platform_error(psi_enu);
+        // The velocity increments kept for the GNSS velocity lag turn with the platform.
+        let turn = UnitQuaternion::from_scaled_axis(*psi_enu);
+        for (_, _, dv) in &mut self.increments {
+            *dv = turn * *dv;
+        }
         self.levelled = self
             .levelled
             .map(|q| UnitQuaternion::from_scaled_axis(*psi_enu) * q);
@@ -188,12 +193,10 @@ impl Mech {
     /// unknown heading is worthless.
     pub fn reset_to_gnss(&mut self, g: &GnssSample, settings: &SoftwareDgSettings) {
         let (arm_enu, v_arm) = lever_arm_enu(settings.lever_arm_m, &self.rate_nb_b, &self.sd);
+        // The record's velocity at its stamp (it lags by the velocity lag).
+        let (g_e, g_n) = self.gnss_velocity_at_stamp(g, 0.0);
         let sd = &mut self.sd;
-        sd.velocity_enu_mps = Vector3::new(
-            g.velocity_east_mps - v_arm.x,
-            g.velocity_north_mps - v_arm.y,
-            0.0,
-        );
+        sd.velocity_enu_mps = Vector3::new(g_e - v_arm.x, g_n - v_arm.y, 0.0);
         let (r_n, r_e) = sd.earth.radii_m(g.latitude_deg.to_radians());
         sd.latitude_rad = g.latitude_deg.to_radians() - arm_enu.y / (r_n + g.altitude_m);
         sd.longitude_rad = g.longitude_deg.to_radians()
