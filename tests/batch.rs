@@ -25,17 +25,11 @@ fn a_batch_reports_every_log_and_names_the_broken_ones() {
         "paper-turns",
     ] {
         for seed in 1..=5 {
-            let log = inputs.join(scenario).join(format!("seed{seed}.mcap"));
-            std::fs::create_dir_all(log.parent().unwrap()).unwrap();
-            dgkf_ok(&[
-                "simulate",
-                "--scenario",
+            simulate_to(
+                &inputs.join(scenario).join(format!("seed{seed}.mcap")),
                 scenario,
-                "--seed",
-                &seed.to_string(),
-                "-o",
-                log.to_str().unwrap(),
-            ]);
+                seed,
+            );
         }
     }
     let sample = root().join("data/sample.mcap");
@@ -215,17 +209,11 @@ fn sharded_batches_merge_to_the_unsharded_summary() {
     let inputs = dir.path().join("logs");
     for scenario in ["paper-basic", "paper-turns"] {
         for seed in 1..=4 {
-            let log = inputs.join(scenario).join(format!("{seed}.mcap"));
-            std::fs::create_dir_all(log.parent().unwrap()).unwrap();
-            dgkf_ok(&[
-                "simulate",
-                "--scenario",
+            simulate_to(
+                &inputs.join(scenario).join(format!("{seed}.mcap")),
                 scenario,
-                "--seed",
-                &seed.to_string(),
-                "-o",
-                log.to_str().unwrap(),
-            ]);
+                seed,
+            );
         }
     }
     std::fs::write(inputs.join("broken.mcap"), b"not an mcap").unwrap();
@@ -308,18 +296,8 @@ fn sharded_batches_merge_to_the_unsharded_summary() {
 fn a_rerun_makes_only_what_is_out_of_date() {
     let dir = tempfile::tempdir().unwrap();
     let inputs = dir.path().join("logs");
-    std::fs::create_dir_all(&inputs).unwrap();
-    for seed in ["1", "2"] {
-        let log = inputs.join(format!("{seed}.mcap"));
-        dgkf_ok(&[
-            "simulate",
-            "--scenario",
-            "paper-basic",
-            "--seed",
-            seed,
-            "-o",
-            log.to_str().unwrap(),
-        ]);
+    for seed in [1, 2] {
+        simulate_to(&inputs.join(format!("{seed}.mcap")), "paper-basic", seed);
     }
     let out = dir.path().join("out");
     let run = |extra: &[&str]| {

@@ -7,15 +7,7 @@ use std::path::Path;
 
 fn simulate(dir: &Path, scenario: &str, seed: u64) -> std::path::PathBuf {
     let p = dir.join(format!("{scenario}-{seed}.mcap"));
-    dgkf_ok(&[
-        "simulate",
-        "--scenario",
-        scenario,
-        "--seed",
-        &seed.to_string(),
-        "-o",
-        p.to_str().unwrap(),
-    ]);
+    simulate_to(&p, scenario, seed);
     p
 }
 

@@ -226,6 +226,18 @@ struct Log {
     problem: Option<String>,
 }
 
+impl Log {
+    /// Its output MCAP in `out_dir`.
+    fn output(&self, out_dir: &Path) -> PathBuf {
+        out_dir.join(format!("{}.corrected.mcap", self.name))
+    }
+
+    /// Its report in `out_dir`.
+    fn report(&self, out_dir: &Path) -> PathBuf {
+        out_dir.join(format!("{}.report.json", self.name))
+    }
+}
+
 /// What became of one log.
 #[derive(Debug)]
 struct Outcome {
@@ -726,10 +738,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
     let inputs: Vec<PathBuf> = logs.iter().map(|l| resolved(&l.input)).collect();
     let mut taken = inputs.clone();
     for log in &logs {
-        for file in [
-            out_dir.join(format!("{}.corrected.mcap", log.name)),
-            out_dir.join(format!("{}.report.json", log.name)),
-        ] {
+        for file in [log.output(&out_dir), log.report(&out_dir)] {
             let at = resolved(&file);
             if let Some(i) = inputs.iter().position(|p| *p == at) {
                 return Err(usage(format!(
@@ -791,8 +800,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                         let Some(log) = logs.get(index) else {
                             return mine;
                         };
-                        let output = out_dir.join(format!("{}.corrected.mcap", log.name));
-                        let report = out_dir.join(format!("{}.report.json", log.name));
+                        let (output, report) = (log.output(out_dir), log.report(out_dir));
                         let start = Instant::now();
                         let earlier = (!force && log.problem.is_none())
                             .then(|| up_to_date(&log.input, &output, &report, config_toml, smooth))
@@ -897,7 +905,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                 "input": log.input.display().to_string(),
                 "name": log.name,
                 "output": (o.status != "error")
-                    .then(|| out_dir.join(format!("{}.corrected.mcap", log.name)).display().to_string()),
+                    .then(|| log.output(&out_dir).display().to_string()),
                 "status": o.status,
                 "up_to_date": o.up_to_date,
                 "error": o.error,

@@ -28,6 +28,20 @@ pub fn process_fails(input: &Path, out: &Path, code: i32) -> String {
     )
 }
 
+/// `dgkf simulate --scenario SCENARIO --seed SEED -o LOG` (its folder made first).
+pub fn simulate_to(log: &Path, scenario: &str, seed: u64) {
+    std::fs::create_dir_all(log.parent().unwrap()).unwrap();
+    dgkf_ok(&[
+        "simulate",
+        "--scenario",
+        scenario,
+        "--seed",
+        &seed.to_string(),
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+}
+
 /// Runs dgkf and asserts success, returning stderr.
 pub fn dgkf_ok(args: &[&str]) -> String {
     let out = dgkf(args);
