@@ -351,3 +351,49 @@ fn a_rerun_makes_only_what_is_out_of_date() {
         .unwrap()
         .contains("gate_sigma = 4.0"));
 }
+
+/// On a terminal the batch draws one bar over the logs (done / all, the logs in flight) and
+/// prints each finished log's line above it; the single-log bars stay hidden. The terminal is
+/// `script`'s pseudo-terminal (util-linux, in every Debian system).
+#[test]
+fn a_batch_on_a_terminal_shows_one_bar_over_the_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("logs");
+    for seed in 1..=3 {
+        simulate_to(&inputs.join(format!("s{seed}.mcap")), "paper-basic", seed);
+    }
+    std::fs::write(inputs.join("garbage.mcap"), b"not an MCAP file").unwrap();
+    let out = dir.path().join("out");
+    let command = format!(
+        "{} batch {} --out-dir {} --jobs 2",
+        env!("CARGO_BIN_EXE_dgkf"),
+        inputs.display(),
+        out.display()
+    );
+    let run = std::process::Command::new("script")
+        .args(["-qec", &command, "/dev/null"])
+        .output()
+        .expect("script (util-linux) runs");
+    let tty = String::from_utf8_lossy(&run.stdout);
+    assert_eq!(run.status.code(), Some(2), "{tty}");
+    assert!(tty.contains("dgkf batch ["), "{tty}");
+    assert!(tty.contains("/4 logs"), "{tty}");
+    assert!(tty.contains("4/4 logs"), "{tty}");
+    for name in ["s1", "s2", "s3"] {
+        assert!(tty.contains(&format!("] {name} ok (")), "{tty}");
+    }
+    assert!(tty.contains("] garbage error"), "{tty}");
+    // No single-log bar ("dgkf: reading NAME").
+    assert!(!tty.contains("dgkf: reading"), "{tty}");
+    // Without a terminal: the lines only.
+    let plain = dgkf(&[
+        "batch",
+        inputs.to_str().unwrap(),
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--force",
+    ]);
+    let stderr = String::from_utf8_lossy(&plain.stderr);
+    assert!(!stderr.contains("dgkf batch ["), "{stderr}");
+    assert!(stderr.contains("] s1 ok ("), "{stderr}");
+}

@@ -781,16 +781,18 @@ pub fn run(args: Args) -> Result<(), Failure> {
         strict: false,
         gnss_outages: Vec::new(),
         report: Some(report),
+        no_progress: true,
     };
     let config_toml = settings.source.to_toml();
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
+    let bar = BatchBar::new(logs.len());
     let mut outcomes: Vec<Option<Outcome>> = (0..logs.len()).map(|_| None).collect();
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..jobs)
             .map(|_| {
-                let (next, done, logs, settings, options, gates) =
-                    (&next, &done, &logs, &settings, &options, &args.gates);
+                let (next, done, logs, settings, options, gates, bar) =
+                    (&next, &done, &logs, &settings, &options, &args.gates, &bar);
                 let out_dir = &out_dir;
                 let (force, smooth, config_toml) = (args.force, args.smooth, &config_toml);
                 scope.spawn(move || {
@@ -802,6 +804,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                         };
                         let (output, report) = (log.output(out_dir), log.report(out_dir));
                         let start = Instant::now();
+                        bar.start(&log.name);
                         let earlier = (!force && log.problem.is_none())
                             .then(|| up_to_date(&log.input, &output, &report, config_toml, smooth))
                             .flatten();
@@ -875,11 +878,14 @@ pub fn run(args: Args) -> Result<(), Failure> {
                         } else {
                             format!(" ({wall_time_s:.1} s)")
                         };
-                        eprintln!(
-                            "dgkf: [{n}/{}] {} {}{how}{detail}",
-                            logs.len(),
-                            log.name,
-                            outcome.status
+                        bar.finish(
+                            &log.name,
+                            format!(
+                                "dgkf: [{n}/{}] {} {}{how}{detail}",
+                                logs.len(),
+                                log.name,
+                                outcome.status
+                            ),
                         );
                         mine.push((index, outcome));
                     }
@@ -893,6 +899,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
             }
         }
     });
+    drop(bar);
     let outcomes: Vec<Outcome> = outcomes
         .into_iter()
         .map(|o| o.expect("every log processed"))
@@ -921,6 +928,69 @@ pub fn run(args: Args) -> Result<(), Failure> {
         Some(&summary_path),
         args.junit.as_deref(),
     )
+}
+
+/// The batch's progress on stderr. On a terminal: a bar over the logs (done / all, the
+/// estimated time left, the logs in flight), each finished log's line printed above it.
+/// Elsewhere (CI logs, files): just the lines.
+struct BatchBar {
+    bar: Option<indicatif::ProgressBar>,
+    running: std::sync::Mutex<Vec<String>>,
+}
+
+impl BatchBar {
+    fn new(logs: usize) -> Self {
+        use std::io::IsTerminal;
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(logs as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "dgkf batch [{bar:30}] {pos}/{len} logs ({eta} left) {msg}",
+            ) {
+                bar.set_style(style.progress_chars("=> "));
+            }
+            bar.enable_steady_tick(std::time::Duration::from_millis(200));
+            bar
+        });
+        BatchBar {
+            bar,
+            running: std::sync::Mutex::new(Vec::new()),
+        }
+    }
+
+    /// The names in flight, for the bar's message.
+    fn show_running(&self, running: &[String]) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(running.join(", "));
+        }
+    }
+
+    fn start(&self, name: &str) {
+        let mut running = self.running.lock().unwrap_or_else(|e| e.into_inner());
+        running.push(name.to_string());
+        self.show_running(&running);
+    }
+
+    /// One log done: its line (above the bar on a terminal), the bar advanced.
+    fn finish(&self, name: &str, line: String) {
+        let mut running = self.running.lock().unwrap_or_else(|e| e.into_inner());
+        running.retain(|n| n != name);
+        match &self.bar {
+            Some(bar) => {
+                bar.println(line);
+                bar.inc(1);
+                self.show_running(&running);
+            }
+            None => eprintln!("{line}"),
+        }
+    }
+}
+
+impl Drop for BatchBar {
+    fn drop(&mut self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 #[cfg(test)]

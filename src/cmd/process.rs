@@ -88,6 +88,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         strict,
         gnss_outages: gnss_outage,
         report,
+        no_progress: false,
     };
     let rep = process(&input, &output, &settings, &options).map_err(|e| match e {
         // Outputs that would destroy data (refused before anything is read) are a usage error.

@@ -39,6 +39,8 @@ pub struct ProcessOptions {
     pub gnss_outages: Vec<(f64, f64)>,
     /// Also write the report (JSON) here; committed together with the output MCAP.
     pub report: Option<PathBuf>,
+    /// No progress bar even on a terminal (`dgkf batch` draws one over the whole batch).
+    pub no_progress: bool,
 }
 
 /// Refuses outputs that would destroy data: an output or report that is the input (another
@@ -219,7 +221,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let out = Out::create(output, &input_name, options.smooth)?;
-    let progress = Progress::new(input, stream.progress_bytes().1);
+    let progress = Progress::new(input, stream.progress_bytes().1, !options.no_progress);
     let (produced, written) = run_stages(
         model, epochs, stream, out, &progress, output, settings, options, input,
     )?;

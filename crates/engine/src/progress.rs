@@ -7,9 +7,9 @@ use std::path::Path;
 pub(crate) struct Progress(pub(crate) indicatif::ProgressBar);
 
 impl Progress {
-    pub(crate) fn new(input: &Path, len: u64) -> Self {
+    pub(crate) fn new(input: &Path, len: u64, shown: bool) -> Self {
         use std::io::IsTerminal;
-        if !std::io::stderr().is_terminal() {
+        if !shown || !std::io::stderr().is_terminal() {
             return Progress(indicatif::ProgressBar::hidden());
         }
         let bar = indicatif::ProgressBar::new(len);

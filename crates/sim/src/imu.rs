@@ -68,7 +68,9 @@ pub fn simulate_imu(
         if k % sim.gnss_every == 0 {
             sim.gnss_record(t_ns, &m)?;
         }
-        sim.truth_record(t_ns, &m)?;
+        if k % sim.truth_every == 0 {
+            sim.truth_record(t_ns, &m)?;
+        }
     }
     sim.finish()
 }
@@ -93,6 +95,8 @@ struct ImuSimulation<'a> {
     n_imu: usize,
     /// A GNSS record every this many IMU records.
     gnss_every: usize,
+    /// A `/truth` record every this many IMU samples.
+    truth_every: usize,
     bias_g: Vector3<f64>,
     bias_a: Vector3<f64>,
     vibration_phase_rad: [f64; 3],
@@ -198,6 +202,9 @@ impl<'a> ImuSimulation<'a> {
             t0_ns,
             n_imu,
             gnss_every,
+            truth_every: scenario
+                .truth_rate_hz
+                .map_or(1, |hz| (scenario.imu_rate_hz / hz).round() as usize),
             bias_g,
             bias_a,
             vibration_phase_rad,

@@ -140,6 +140,13 @@ pub struct ImuScenario {
     pub gnss_outlier_mps: f64,
     /// Start time, Unix s.
     pub start_unix_s: f64,
+    /// Car: the legs driven this many times over (a lap must end at rest and level; the
+    /// heading carries on from lap to lap). Unset: once. For long logs (data/scenarios/day.toml).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub laps: Option<u32>,
+    /// `/truth` rate, Hz (a whole fraction of the IMU rate). Unset: one record per IMU sample.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth_rate_hz: Option<f64>,
 }
 
 impl Default for ImuScenario {
@@ -203,6 +210,8 @@ impl Default for ImuScenario {
             gnss_outlier_every: 0,
             gnss_outlier_mps: 5.0,
             start_unix_s: 1_751_990_000.0,
+            laps: None,
+            truth_rate_hz: None,
         }
     }
 }
@@ -232,8 +241,13 @@ fn attitude(heading_rad: f64, pitch_rad: f64) -> UnitQuaternion<f64> {
 }
 
 impl ImuScenario {
-    /// Total length of the drive, s.
+    /// Total length of the drive (every lap), s.
     pub fn duration_s(&self) -> f64 {
+        self.lap_s() * f64::from(self.laps.unwrap_or(1))
+    }
+
+    /// Length of one pass over the legs, s.
+    fn lap_s(&self) -> f64 {
         self.legs.iter().map(|l| l.duration_s).sum()
     }
 
@@ -248,9 +262,17 @@ impl ImuScenario {
     }
 
     /// A car's motion at `t`: speed, heading and pitch integrated leg by leg (each piecewise
-    /// linear in time), the body along the velocity.
+    /// linear in time), the body along the velocity. Lap `k` (of [`ImuScenario::laps`]) starts
+    /// at rest and level, turned by `k` times the legs' heading change.
     fn car_motion(&self, t: f64) -> Motion {
-        let (mut speed, mut heading, mut pitch) = (0.0f64, self.heading_deg.to_radians(), 0.0f64);
+        let (lap_s, mut heading) = (self.lap_s(), self.heading_deg.to_radians());
+        let mut t = t;
+        if self.laps.is_some() && t >= lap_s {
+            let k = (t / lap_s).floor();
+            t -= k * lap_s;
+            heading += k * self.lap_turn_rad();
+        }
+        let (mut speed, mut pitch) = (0.0f64, 0.0f64);
         let (mut accel, mut yaw_rate, mut pitch_rate) = (0.0, 0.0, 0.0);
         let mut start = 0.0;
         for leg in &self.legs {
@@ -293,6 +315,51 @@ impl ImuScenario {
         }
     }
 
+    /// The heading change over one pass of a car's legs, rad.
+    fn lap_turn_rad(&self) -> f64 {
+        self.legs
+            .iter()
+            .map(|l| (l.yaw_rate_deg_s * l.duration_s).to_radians())
+            .sum()
+    }
+
+    /// `laps` and `truth_rate_hz`: a lap that ends moving or pitched would jump.
+    fn validate_laps(&self) -> Result<(), String> {
+        if let Some(laps) = self.laps {
+            if laps == 0 || self.vehicle != Vehicle::Car {
+                return Err("laps must be 1 or more, for vehicle = \"car\" only".into());
+            }
+            let end = Self {
+                laps: None,
+                ..self.clone()
+            }
+            .car_motion(self.lap_s());
+            let pitch_deg: f64 = self
+                .legs
+                .iter()
+                .map(|l| l.pitch_rate_deg_s * l.duration_s)
+                .sum();
+            if end.velocity_enu_mps.norm() > 1e-9 || pitch_deg.abs() > 1e-9 {
+                return Err(format!(
+                    "laps: a lap must end at rest and level, it ends at {:.3} m/s and {pitch_deg:.3}° pitch",
+                    end.velocity_enu_mps.norm()
+                ));
+            }
+        }
+        if let Some(hz) = self.truth_rate_hz {
+            let every = self.imu_rate_hz / hz;
+            if !(hz.is_finite() && hz > 0.0 && every >= 1.0 && (every - every.round()).abs() < 1e-9)
+                || self.encoding == "px4"
+            {
+                return Err(format!(
+                    "truth_rate_hz must divide the IMU rate ({} Hz) and needs encoding json or ros2, got {hz}",
+                    self.imu_rate_hz
+                ));
+            }
+        }
+        Ok(())
+    }
+
     pub(crate) fn validate(&self) -> Result<(), String> {
         if !matches!(self.encoding.as_str(), "json" | "ros2" | "px4") {
             return Err(format!(
@@ -325,6 +392,7 @@ impl ImuScenario {
         if self.duration_s() * self.imu_rate_hz > 5e7 {
             return Err("too many IMU records (duration × rate > 5e7)".into());
         }
+        self.validate_laps()?;
         super::vehicle::validate(self)
     }
 
@@ -379,6 +447,37 @@ impl ImuScenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// data/scenarios/day.toml: 24 h of 10 min laps, each starting where the last ended (at
+    /// rest, level, the heading turned by the lap's turns); a lap that ends moving is refused.
+    #[test]
+    fn laps_join_up() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenarios/day.toml");
+        let day = ImuScenario::from_toml(&std::fs::read_to_string(path).unwrap(), "day").unwrap();
+        assert_eq!(day.duration_s(), 86_400.0);
+        assert_eq!((day.imu_rate_hz, day.gnss_rate_hz), (200.0, 10.0));
+        let lap = day.lap_s();
+        assert_eq!(lap, 600.0);
+        for k in [1.0, 2.0, 143.0] {
+            let (before, after) = (day.motion(k * lap - 1e-6), day.motion(k * lap));
+            assert!((before.velocity_enu_mps - after.velocity_enu_mps).norm() < 1e-9);
+            assert!(after.velocity_enu_mps.norm() == 0.0);
+            assert!(before.q_nb.angle_to(&after.q_nb) < 1e-9, "lap {k}");
+        }
+        // The lap turns by +90 − 180 + 18 = −72°.
+        let turned = day.motion(lap).heading_deg - day.motion(0.0).heading_deg;
+        assert!((turned.rem_euclid(360.0) - 288.0).abs() < 1e-9, "{turned}");
+        let mut moving = day.clone();
+        moving.legs.pop();
+        moving.legs.pop();
+        assert!(moving.validate().unwrap_err().contains("must end at rest"));
+        let odd = ImuScenario {
+            truth_rate_hz: Some(7.0),
+            ..day.clone()
+        };
+        assert!(odd.validate().unwrap_err().contains("truth_rate_hz"));
+    }
 
     /// data/scenarios/NAME.toml is the built-in `NAME`, key for key (imu-drive and the
     /// vehicles).

@@ -1,0 +1,134 @@
+//! The 24 h log (data/scenarios/day.toml: 200 Hz IMU, 10 Hz GNSS, ROS 2, 1.4 GB): `process`
+//! and `process --smooth` against a bare decode of the same file — the `mcap` crate's message
+//! stream (its sans-io `LinearReader`, chunks decompressed and CRC-checked) and a CDR decode of
+//! every IMU message, on one core. docs/performance.md quotes the results.
+//!
+//! `cargo bench --bench day` simulates the log into `TMPDIR` first (~35 s, 1.4 GB);
+//! `DGKF_DAY_LOG=day.mcap cargo bench --bench day` uses one made by
+//! `dgkf simulate --scenario data/scenarios/day.toml --seed 1 -o day.mcap`.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use criterion::{criterion_group, BatchSize, Criterion, Throughput};
+use dgkf_engine::{process, Config, ProcessOptions};
+use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader};
+
+/// Reads every record of `path`, decompressing its chunks, and decodes every
+/// `sensor_msgs/msg/Imu` message. Returns (messages, IMU messages).
+fn bare_decode(path: &Path) -> (u64, u64) {
+    let mut file = std::fs::File::open(path).unwrap();
+    let mut reader = LinearReader::new();
+    let mut imu_channels = std::collections::HashSet::new();
+    let mut imu_schemas = std::collections::HashSet::new();
+    let (mut messages, mut imu) = (0u64, 0u64);
+    while let Some(event) = reader.next_event() {
+        match event.unwrap() {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = file.read(reader.insert(need)).unwrap();
+                reader.notify_read(n);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                match mcap::parse_record(opcode, data).unwrap() {
+                    Record::Schema { header, .. } if header.name == "sensor_msgs/msg/Imu" => {
+                        imu_schemas.insert(header.id);
+                    }
+                    Record::Channel(c) if imu_schemas.contains(&c.schema_id) => {
+                        imu_channels.insert(c.id);
+                    }
+                    Record::Message { header, data } => {
+                        messages += 1;
+                        if imu_channels.contains(&header.channel_id) {
+                            std::hint::black_box(dgkf_reader::cdr::imu(&data).unwrap());
+                            imu += 1;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    (messages, imu)
+}
+
+/// The log: `DGKF_DAY_LOG`, or simulated into `dir`.
+fn day_log(dir: &Path) -> PathBuf {
+    if let Some(path) = std::env::var_os("DGKF_DAY_LOG") {
+        return PathBuf::from(path);
+    }
+    let text = include_str!("../data/scenarios/day.toml");
+    let scenario = dgkf_sim::imu::ImuScenario::from_toml(text, "day.toml").unwrap();
+    let log = dir.join("day.mcap");
+    dgkf_sim::imu::simulate_imu(&scenario, 1, &log).unwrap();
+    log
+}
+
+fn bench(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let log = day_log(dir.path());
+    let (messages, imu) = bare_decode(&log);
+    println!("{}: {messages} messages, {imu} IMU", log.display());
+    let settings = Config::default().settings("default").unwrap();
+    let out = dir.path().join("out.mcap");
+
+    let mut g = c.benchmark_group("day_24h");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(messages));
+    g.bench_function("bare_decode", |b| b.iter(|| bare_decode(&log)));
+    for (name, smooth) in [("process", false), ("process_smooth", true)] {
+        let options = ProcessOptions {
+            smooth,
+            ..Default::default()
+        };
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || {
+                    let _ = std::fs::remove_file(&out);
+                },
+                |()| process(&log, &out, &settings, &options).unwrap(),
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    g.finish();
+}
+
+/// `DGKF_DAY_ONCE=1`: each of the three once, timed, instead of criterion's ten samples each
+/// (a 24 h log takes minutes per sample).
+fn once() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = day_log(dir.path());
+    let settings = Config::default().settings("default").unwrap();
+    let out = dir.path().join("out.mcap");
+    let t = std::time::Instant::now();
+    let (messages, imu) = bare_decode(&log);
+    let decode_s = t.elapsed().as_secs_f64();
+    println!("bare decode: {decode_s:.2} s ({messages} messages, {imu} IMU)");
+    for smooth in [false, true] {
+        let _ = std::fs::remove_file(&out);
+        let options = ProcessOptions {
+            smooth,
+            ..Default::default()
+        };
+        let t = std::time::Instant::now();
+        let report = process(&log, &out, &settings, &options).unwrap();
+        let s = t.elapsed().as_secs_f64();
+        println!(
+            "process{}: {s:.2} s ({:.2}x the bare decode), peak RSS {:.1} MB",
+            if smooth { " --smooth" } else { "" },
+            s / decode_s,
+            report.peak_rss_kb.unwrap_or(0) as f64 / 1024.0
+        );
+    }
+}
+
+criterion_group!(benches, bench);
+
+fn main() {
+    if std::env::var_os("DGKF_DAY_ONCE").is_some() {
+        return once();
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
