@@ -19,13 +19,16 @@
 //! at least [`VELOCITY_LAG_GAIN`] against no lag. `[gnss] velocity_lag_s` fixes it instead.
 //! Without positions the two are the same thing and only the latency is probed.
 
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 use std::path::Path;
+use std::sync::Arc;
 
 use dgkf_core::units::{ns_to_s, s_to_ns};
 use dgkf_filter::ins::{Ins, M, N};
 use dgkf_filter::model::ForwardFilter;
 use dgkf_nav::{EpochSource, Mounting, SoftwareDg, TfMounting};
-use dgkf_reader::{McapSource, SampleStream, StreamOptions};
+use dgkf_reader::{Frames, McapSource, Sample, SampleStream, StreamOptions};
 use nalgebra::SMatrix;
 use serde::Serialize;
 
@@ -63,35 +66,38 @@ pub struct LatencyEstimate {
     pub nis_by_velocity_lag: Vec<[f64; 2]>,
 }
 
-/// One probe's (time ns, NIS) per update, or why it failed.
-type ProbeResult = Result<Vec<(i64, f64)>, ProcessError>;
-
 /// The latency and the velocity lag for a software-DG run: `[gnss] latency_s` and
 /// `velocity_lag_s` when set, else estimated.
 pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstimate, ProcessError> {
-    let (latency_s, source, nis_by_latency) = match settings.gnss_latency_s {
-        Some(latency_s) => (latency_s, "config", Vec::new()),
+    // Whether the velocity lag is probed at all: only with positions the software DG uses.
+    let lag_wanted = settings.gnss_velocity_lag_s.is_none() && settings.software.use_positions;
+    let (latency_s, source, nis_by_latency, positions) = match settings.gnss_latency_s {
+        Some(latency_s) => (latency_s, "config", Vec::new(), None),
         None => {
             // A configured velocity lag is part of every latency probe (without positions the
             // two add up: probing at no lag would count it twice).
             let velocity_lag_s = settings.gnss_velocity_lag_s.unwrap_or(0.0);
-            let nis = sweep(input, settings, |lag| (lag, velocity_lag_s))?;
+            let probes = LAGS_S.map(|lag| (lag, velocity_lag_s));
+            let (nis, positions) = sweep(input, settings, 0.0, &probes, lag_wanted)?;
             // No probe measured over a common span (a log too short, or one that never
             // aligns): nothing was estimated, and the latency stays 0.
             match minimum(&nis) {
-                Some(v) => (v, "estimated", nis),
-                None => (0.0, "default", nis),
+                Some(v) => (v, "estimated", nis, positions),
+                None => (0.0, "default", nis, positions),
             }
         }
+    };
+    let positions = match positions {
+        Some(p) => p,
+        None => lag_wanted && has_positions(input, settings)?,
     };
     let (velocity_lag_s, velocity_lag_source, nis_by_velocity_lag) =
         match settings.gnss_velocity_lag_s {
             Some(v) => (v, "config", Vec::new()),
-            None if !settings.software.use_positions || !has_positions(input, settings)? => {
-                (0.0, "no-positions", Vec::new())
-            }
+            None if !positions => (0.0, "no-positions", Vec::new()),
             None => {
-                let nis = sweep(input, settings, |lag| (latency_s, lag))?;
+                let probes = LAGS_S.map(|lag| (0.0, lag));
+                let (nis, _) = sweep(input, settings, latency_s, &probes, false)?;
                 match (minimum(&nis), nis.first()) {
                     (Some(v), Some(&[0.0, nis0])) => {
                         let best = nis.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
@@ -115,79 +121,176 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
     })
 }
 
+/// Watches the GNSS records for positions the software DG would use, over the first
+/// [`PROBE_SPAN_S`] of GNSS records: Some(answer) once known.
+#[derive(Default)]
+struct PositionsSeen {
+    first_ns: Option<i64>,
+    answer: Option<bool>,
+}
+
+impl PositionsSeen {
+    fn push(&mut self, sample: &Sample, settings: &Settings) {
+        let Sample::Gnss(g) = sample else { return };
+        if self.answer.is_some() {
+            return;
+        }
+        if g.position_sigma_m
+            .is_some_and(|s| s <= settings.software.position_sigma_max_m)
+        {
+            self.answer = Some(true);
+            return;
+        }
+        let first = *self.first_ns.get_or_insert(g.time_ns);
+        if ns_to_s(g.time_ns - first) > PROBE_SPAN_S {
+            self.answer = Some(false);
+        }
+    }
+}
+
 /// Whether the log's GNSS records carry positions the software DG would use (the first
 /// [`PROBE_SPAN_S`] of GNSS records).
 fn has_positions(input: &Path, settings: &Settings) -> Result<bool, ProcessError> {
     let mut stream = SampleStream::new(McapSource::open(input)?, settings.stream_options());
-    let mut first_ns = None;
+    let mut seen = PositionsSeen::default();
     while let Some(sample) = stream.next_sample() {
-        if let Ok(dgkf_reader::Sample::Gnss(g)) = sample {
-            if g.position_sigma_m
-                .is_some_and(|s| s <= settings.software.position_sigma_max_m)
-            {
-                return Ok(true);
-            }
-            let first = *first_ns.get_or_insert(g.time_ns);
-            if ns_to_s(g.time_ns - first) > PROBE_SPAN_S {
-                break;
-            }
+        if let Ok(sample) = sample {
+            seen.push(&sample, settings);
+        }
+        if let Some(answer) = seen.answer {
+            return Ok(answer);
         }
     }
     Ok(false)
 }
 
-/// One probe per lag of [`LAGS_S`], `at(lag)` giving its (latency, velocity lag): the mean
-/// NIS of each over the span they all cover, `[lag, NIS]`.
+/// A sample as the probes get it: with its arrival (the order among samples of one time)
+/// and the stream's frames when it was read.
+struct Fed {
+    sample: Sample,
+    arrival: u64,
+    frames: Arc<Frames>,
+}
+
+/// Samples sent to the probe workers at a time.
+const FED_BATCH: usize = 1024;
+
+/// Probes of one sweep: each moves the GNSS records `base_shift_s` + its own shift back and
+/// gives its velocities its velocity lag (`probes`: (shift s, velocity lag s)); the mean NIS of
+/// each over the span they all cover, `[lag, NIS]` with the lags of [`LAGS_S`]. One read of the
+/// log feeds them all (moved by `base_shift_s`), on one worker per core; with `positions`, it
+/// also says whether the log has positions ([`has_positions`], read from the same samples).
 fn sweep(
     input: &Path,
     settings: &Settings,
-    at: impl Fn(f64) -> (f64, f64) + Sync,
-) -> Result<Vec<[f64; 2]>, ProcessError> {
-    // One probe per core at a time: each holds a reader's chunks in memory (11 at once
-    // peaked at 218 MB on a 73 min log with 4 MB chunks; the probes are CPU-bound, so more
-    // threads than cores gain nothing).
+    base_shift_s: f64,
+    probes: &[(f64, f64); LAGS_S.len()],
+    positions: bool,
+) -> Result<(Vec<[f64; 2]>, Option<bool>), ProcessError> {
+    let mut stream = SampleStream::new(
+        McapSource::open(input)?,
+        StreamOptions {
+            gnss_time_offset_ns: settings.gnss_time_offset_ns - s_to_ns(base_shift_s),
+            ..settings.stream_options()
+        },
+    );
+    // The probes are CPU-bound: more workers than cores gain nothing.
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
-        .clamp(1, LAGS_S.len());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut probes: Vec<Option<ProbeResult>> = (0..LAGS_S.len()).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                let (next, at) = (&next, &at);
-                scope.spawn(move || {
-                    let mut done = Vec::new();
-                    loop {
-                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&lag) = LAGS_S.get(k) else {
-                            return done;
-                        };
-                        let (latency_s, velocity_lag_s) = at(lag);
-                        done.push((k, probe(input, settings, latency_s, velocity_lag_s)));
-                    }
+        .clamp(1, probes.len());
+    let mut seen = positions.then(PositionsSeen::default);
+    let results: Vec<Vec<(i64, f64)>> = std::thread::scope(|scope| {
+        let mut senders = Vec::new();
+        let mut handles = Vec::new();
+        for w in 0..workers {
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Arc<[Fed]>>(8);
+            senders.push(Some(tx));
+            let mine: Vec<(usize, Probe)> = probes
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| k % workers == w)
+                .map(|(k, &(shift_s, velocity_lag_s))| {
+                    (
+                        k,
+                        Probe::new(settings, base_shift_s, shift_s, velocity_lag_s),
+                    )
                 })
-            })
-            .collect();
+                .collect();
+            handles.push(scope.spawn(move || {
+                let mut mine = mine;
+                for batch in rx {
+                    for (_, p) in mine.iter_mut() {
+                        p.feed(&batch);
+                    }
+                    if mine.iter().all(|(_, p)| p.done) {
+                        break;
+                    }
+                }
+                mine.into_iter()
+                    .map(|(k, mut p)| (k, p.finish()))
+                    .collect::<Vec<_>>()
+            }));
+        }
+        let mut frames = Arc::new(stream.frames().clone());
+        let mut batch = Vec::with_capacity(FED_BATCH);
+        let send = |batch: Vec<Fed>, senders: &mut Vec<Option<_>>| {
+            let batch: Arc<[Fed]> = batch.into();
+            for s in senders.iter_mut() {
+                let gone =
+                    s.as_ref()
+                        .is_some_and(|tx: &std::sync::mpsc::SyncSender<Arc<[Fed]>>| {
+                            tx.send(batch.clone()).is_err()
+                        });
+                if gone {
+                    *s = None;
+                }
+            }
+        };
+        // Bad records are the real run's business (skipped or, with --strict, an error).
+        while let Some(sample) = stream.next_sample() {
+            let Ok(sample) = sample else { continue };
+            if let Some(seen) = seen.as_mut() {
+                seen.push(&sample, settings);
+            }
+            if stream.frames().version != frames.version {
+                frames = Arc::new(stream.frames().clone());
+            }
+            batch.push(Fed {
+                sample,
+                arrival: stream.last_arrival(),
+                frames: frames.clone(),
+            });
+            if batch.len() == FED_BATCH {
+                send(std::mem::take(&mut batch), &mut senders);
+                let answered = seen.as_ref().is_none_or(|s| s.answer.is_some());
+                if answered && senders.iter().all(Option::is_none) {
+                    break;
+                }
+            }
+        }
+        if !batch.is_empty() {
+            send(batch, &mut senders);
+        }
+        drop(senders);
+        let mut results: Vec<Vec<(i64, f64)>> = vec![Vec::new(); probes.len()];
         for h in handles {
             // A probe that panicked is a bug: not hidden as a probe with no NIS.
             match h.join() {
-                Ok(done) => done.into_iter().for_each(|(k, p)| probes[k] = Some(p)),
+                Ok(done) => done.into_iter().for_each(|(k, nis)| results[k] = nis),
                 Err(panic) => std::panic::resume_unwind(panic),
             }
         }
+        results
     });
-    let probes = probes
-        .into_iter()
-        .map(|p| p.expect("every lag probed"))
-        .collect::<Result<Vec<_>, _>>()?;
+    let positions = seen.map(|s| s.answer.unwrap_or(false));
     // The probes acquire their heading at slightly different times: each is weighed over the
     // span they all cover, from SETTLE_S after the last one's start.
-    let start = probes.iter().filter_map(|p| p.first().map(|x| x.0)).max();
-    let end = probes.iter().filter_map(|p| p.last().map(|x| x.0)).min();
+    let start = results.iter().filter_map(|p| p.first().map(|x| x.0)).max();
+    let end = results.iter().filter_map(|p| p.last().map(|x| x.0)).min();
     let mut nis = Vec::new();
     if let (Some(start), Some(end)) = (start, end) {
         let from = start + s_to_ns(SETTLE_S);
-        for (lag, p) in LAGS_S.iter().zip(&probes) {
+        for (lag, p) in LAGS_S.iter().zip(&results) {
             let v: Vec<f64> = p
                 .iter()
                 .filter(|x| x.0 >= from && x.0 <= end)
@@ -198,7 +301,7 @@ fn sweep(
             }
         }
     }
-    Ok(nis)
+    Ok((nis, positions))
 }
 
 /// The minimum of the parabola through the best point and its neighbours (the best point
@@ -220,70 +323,230 @@ fn minimum(points: &[[f64; 2]]) -> Option<f64> {
     }
 }
 
-/// A forward-only run of the software DG with the GNSS records moved back by `lag_s` and their
-/// velocities `velocity_lag_s` behind them: the NIS of its updates with their (unmoved) times
-/// (empty: none, or the filter failed — the real run will say why).
-fn probe(
-    input: &Path,
-    settings: &Settings,
-    lag_s: f64,
-    velocity_lag_s: f64,
-) -> Result<Vec<(i64, f64)>, ProcessError> {
-    let mut stream = SampleStream::new(
-        McapSource::open(input)?,
-        StreamOptions {
-            gnss_time_offset_ns: settings.gnss_time_offset_ns - s_to_ns(lag_s),
-            ..settings.stream_options()
-        },
-    );
-    let ins = Ins {
-        params: settings.ins,
-    };
-    let software = dgkf_nav::SoftwareDgSettings {
-        velocity_lag_s,
-        ..settings.software
-    };
-    let mut source = SoftwareDg::new(software, ins, settings.default_velocity_sigma_mps);
-    let mut kf = ForwardFilter::<Ins, N, M>::new(&ins, None);
-    let (mut frames, mut first_ns) = (0, None);
-    let mut nis = Vec::new();
-    let lag_ns = s_to_ns(lag_s);
-    // Bad records are the real run's business (skipped or, with --strict, an error).
-    while let Some(sample) = stream.next_sample() {
-        let Ok(sample) = sample else { continue };
-        if stream.frames().version != frames {
-            frames = stream.frames().version;
-            // A bad transform is the real run's error.
-            if let Ok(TfMounting::Found { mounting, .. }) = Mounting::from_frames(stream.frames()) {
-                source.tf_mounting(mounting);
-            }
+/// A sample waiting in a probe, ordered as the stream orders: (time, truth first, arrival).
+struct Held {
+    time_ns: i64,
+    rank: u8,
+    arrival: u64,
+    sample: Sample,
+    frames: Arc<Frames>,
+}
+
+impl Held {
+    fn key(&self) -> (i64, u8, u64) {
+        (self.time_ns, self.rank, self.arrival)
+    }
+}
+
+impl PartialEq for Held {
+    fn eq(&self, other: &Self) -> bool {
+        self.key() == other.key()
+    }
+}
+impl Eq for Held {}
+impl PartialOrd for Held {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Held {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.key().cmp(&other.key())
+    }
+}
+
+/// A forward-only run of the software DG with the GNSS records moved back by its shift (on
+/// top of the sweep's) and their velocities its velocity lag behind them: the NIS of its
+/// updates with their (unmoved) times (empty: none, or the filter failed — the real run will
+/// say why). It holds the samples back by its shift, so the records it moves back go in
+/// between them as the stream would have put them.
+struct Probe {
+    shift_ns: i64,
+    /// Added to an update's time for its unmoved time: the sweep's shift and this probe's.
+    unmove_ns: i64,
+    source: SoftwareDg,
+    kf: ForwardFilter<Ins, N, M>,
+    frames: u64,
+    first_ns: Option<i64>,
+    nis: Vec<(i64, f64)>,
+    held: BinaryHeap<Reverse<Held>>,
+    done: bool,
+}
+
+impl Probe {
+    fn new(settings: &Settings, base_shift_s: f64, shift_s: f64, velocity_lag_s: f64) -> Self {
+        let ins = Ins {
+            params: settings.ins,
+        };
+        let software = dgkf_nav::SoftwareDgSettings {
+            velocity_lag_s,
+            ..settings.software
+        };
+        Probe {
+            shift_ns: s_to_ns(shift_s),
+            unmove_ns: s_to_ns(base_shift_s + shift_s),
+            source: SoftwareDg::new(software, ins, settings.default_velocity_sigma_mps),
+            kf: ForwardFilter::<Ins, N, M>::new(&ins, None),
+            frames: 0,
+            first_ns: None,
+            nis: Vec::new(),
+            held: BinaryHeap::new(),
+            done: false,
         }
-        source.push(&sample);
-        while let Some(e) = source.pop() {
-            let first = *first_ns.get_or_insert(e.time_ns);
-            if first == e.time_ns {
-                if let Some(p) = source.take_prior().filter(|p| p.len() == N * N) {
-                    kf.set_initial_covariance(SMatrix::<f64, N, N>::from_column_slice(&p));
+    }
+
+    /// Takes a batch of the sweep's samples (in the stream's order) and runs what is settled.
+    fn feed(&mut self, batch: &[Fed]) {
+        for f in batch {
+            if self.done {
+                return;
+            }
+            let mut sample = f.sample;
+            if let Sample::Gnss(g) = &mut sample {
+                g.time_ns = g.time_ns.saturating_sub(self.shift_ns);
+            }
+            let time_ns = sample.time_ns();
+            self.held.push(Reverse(Held {
+                time_ns,
+                rank: u8::from(!matches!(sample, Sample::Truth(_))),
+                arrival: f.arrival,
+                sample,
+                frames: f.frames.clone(),
+            }));
+            // Later samples are at or after this one's time, so no moved record can come
+            // before (its time − the shift): what is older is settled.
+            let settled = f.sample.time_ns().saturating_sub(self.shift_ns);
+            while self
+                .held
+                .peek()
+                .is_some_and(|Reverse(h)| h.time_ns < settled)
+            {
+                let Some(Reverse(h)) = self.held.pop() else {
+                    break;
+                };
+                self.run(h);
+                if self.done {
+                    return;
                 }
-            }
-            let Ok(step) = kf.step(&e) else {
-                return Ok(Vec::new());
-            };
-            source.feedback(kf.take_state().as_slice());
-            if let Some(u) = step.update {
-                nis.push((e.time_ns + lag_ns, u.nis));
-            }
-            if ns_to_s(e.time_ns - first) > PROBE_SPAN_S {
-                return Ok(nis);
             }
         }
     }
-    Ok(nis)
+
+    /// The end of the samples: the rest, then the NIS.
+    fn finish(&mut self) -> Vec<(i64, f64)> {
+        while !self.done {
+            let Some(Reverse(h)) = self.held.pop() else {
+                break;
+            };
+            self.run(h);
+        }
+        std::mem::take(&mut self.nis)
+    }
+
+    fn run(&mut self, h: Held) {
+        if h.frames.version != self.frames {
+            self.frames = h.frames.version;
+            // A bad transform is the real run's error.
+            if let Ok(TfMounting::Found { mounting, .. }) = Mounting::from_frames(&h.frames) {
+                self.source.tf_mounting(mounting);
+            }
+        }
+        self.source.push(&h.sample);
+        while let Some(e) = self.source.pop() {
+            let first = *self.first_ns.get_or_insert(e.time_ns);
+            if first == e.time_ns {
+                if let Some(p) = self.source.take_prior().filter(|p| p.len() == N * N) {
+                    self.kf
+                        .set_initial_covariance(SMatrix::<f64, N, N>::from_column_slice(&p));
+                }
+            }
+            let Ok(step) = self.kf.step(&e) else {
+                self.nis.clear();
+                self.done = true;
+                return;
+            };
+            self.source.feedback(self.kf.take_state().as_slice());
+            if let Some(u) = step.update {
+                self.nis.push((e.time_ns + self.unmove_ns, u.nis));
+            }
+            if ns_to_s(e.time_ns - first) > PROBE_SPAN_S {
+                self.done = true;
+                return;
+            }
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A probe fed by the sweep's one read gives exactly the NIS it gives on a stream of its
+    /// own whose GNSS records are moved back by its lag (how each probe read the log before).
+    #[test]
+    fn one_read_feeds_every_probe_as_its_own_stream_would() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("drive.mcap");
+        let mut scenario = dgkf_sim::imu::ImuScenario::built_in("imu-drive-ros").unwrap();
+        scenario.legs.truncate(5);
+        dgkf_sim::imu::simulate_imu(&scenario, 3, &log).unwrap();
+        let settings = crate::Config::default().settings("default").unwrap();
+        let probes = LAGS_S.map(|lag| (lag, 0.03));
+        let (nis, positions) = sweep(&log, &settings, 0.02, &probes, true).unwrap();
+        assert_eq!(positions, Some(true));
+        assert_eq!(nis.len(), LAGS_S.len());
+        for (k, lag) in [(0, 0.0), (3, 0.15), (10, 0.5)] {
+            let mut stream = SampleStream::new(
+                McapSource::open(&log).unwrap(),
+                StreamOptions {
+                    gnss_time_offset_ns: settings.gnss_time_offset_ns - s_to_ns(0.02 + lag),
+                    ..settings.stream_options()
+                },
+            );
+            let mut alone = Probe::new(&settings, 0.02 + lag, 0.0, 0.03);
+            let mut frames = Arc::new(Frames::default());
+            while let Some(s) = stream.next_sample() {
+                if stream.frames().version != frames.version {
+                    frames = Arc::new(stream.frames().clone());
+                }
+                let fed = Fed {
+                    sample: s.unwrap(),
+                    arrival: stream.last_arrival(),
+                    frames: frames.clone(),
+                };
+                alone.feed(std::slice::from_ref(&fed));
+            }
+            let alone = alone.finish();
+            // The sweep's table is the mean over the common span; rebuild this probe's.
+            let mut fed = Probe::new(&settings, 0.02, lag, 0.03);
+            let mut stream = SampleStream::new(
+                McapSource::open(&log).unwrap(),
+                StreamOptions {
+                    gnss_time_offset_ns: settings.gnss_time_offset_ns - s_to_ns(0.02),
+                    ..settings.stream_options()
+                },
+            );
+            let mut batch = Vec::new();
+            let mut frames = Arc::new(Frames::default());
+            while let Some(s) = stream.next_sample() {
+                if stream.frames().version != frames.version {
+                    frames = Arc::new(stream.frames().clone());
+                }
+                batch.push(Fed {
+                    sample: s.unwrap(),
+                    arrival: stream.last_arrival(),
+                    frames: frames.clone(),
+                });
+            }
+            for chunk in batch.chunks(FED_BATCH) {
+                fed.feed(chunk);
+            }
+            let fed = fed.finish();
+            assert!(fed.len() > 100, "lag {lag}: {} updates", fed.len());
+            assert_eq!(fed, alone, "lag {lag}");
+            assert_eq!(nis[k][0], lag);
+        }
+    }
 
     #[test]
     fn the_parabola_finds_a_minimum_between_grid_points() {

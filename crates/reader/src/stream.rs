@@ -85,6 +85,8 @@ pub struct SampleStream {
     arrival: u64,
     newest_ns: i64,
     emitted_ns: Option<i64>,
+    /// The arrival of the sample returned last ([`SampleStream::last_arrival`]).
+    emitted_arrival: u64,
     last_per_role: BTreeMap<Role, i64>,
     skipped_log: Vec<Skipped>,
     last_fix: Option<crate::cdr::RosFix>,
@@ -253,6 +255,7 @@ impl SampleStream {
             arrival: 0,
             newest_ns: i64::MIN,
             emitted_ns: None,
+            emitted_arrival: 0,
             last_per_role: BTreeMap::new(),
             skipped_log: Vec::new(),
             last_fix: None,
@@ -288,6 +291,14 @@ impl SampleStream {
     /// The static transforms and the IMU's frame read so far.
     pub fn frames(&self) -> &Frames {
         &self.frames
+    }
+
+    /// The order of arrival of the sample returned last: among samples of one time (after
+    /// truth, which comes first) the earlier arrival comes first. A reader that moves some
+    /// samples' times (the latency probes) orders by (time, truth first, arrival) as the
+    /// stream would have.
+    pub fn last_arrival(&self) -> u64 {
+        self.emitted_arrival
     }
 
     /// Takes the records skipped since the last call.
@@ -1085,6 +1096,7 @@ impl SampleStream {
         }
         let Reverse(q) = self.heap.pop()?;
         self.emitted_ns = Some(q.time_ns);
+        self.emitted_arrival = q.arrival;
         Some(q.sample)
     }
 }
