@@ -5,7 +5,8 @@
 //!
 //! `cargo bench --bench day` simulates the log into `TMPDIR` first (~35 s, 1.4 GB);
 //! `DGKF_DAY_LOG=day.mcap cargo bench --bench day` uses one made by
-//! `dgkf simulate --scenario data/scenarios/day.toml --seed 1 -o day.mcap`.
+//! `dgkf simulate --scenario data/scenarios/day.toml --seed 1 -o day.mcap`;
+//! `DGKF_DAY_ROUNDS=3` runs interleaved rounds instead of criterion ([`rounds`]).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -94,40 +95,64 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-/// `DGKF_DAY_ONCE=1`: each of the three once, timed, instead of criterion's ten samples each
-/// (a 24 h log takes minutes per sample).
-fn once() {
+/// `DGKF_DAY_ROUNDS=R`: R rounds of the three one after another instead of criterion's ten
+/// samples each (a 24 h log takes minutes per sample), the median of each printed with its
+/// ratio to the bare decode: on a shared machine whose speed drifts over minutes, rounds that
+/// interleave the three are the fair reading of the ratios. Peak RSS is the `dgkf` binary's
+/// (docs/performance.md), not this process's.
+fn rounds(n: usize) {
     let dir = tempfile::tempdir().unwrap();
     let log = day_log(dir.path());
     let settings = Config::default().settings("default").unwrap();
     let out = dir.path().join("out.mcap");
-    let t = std::time::Instant::now();
-    let (messages, imu) = bare_decode(&log);
-    let decode_s = t.elapsed().as_secs_f64();
-    println!("bare decode: {decode_s:.2} s ({messages} messages, {imu} IMU)");
-    for smooth in [false, true] {
-        let _ = std::fs::remove_file(&out);
-        let options = ProcessOptions {
-            smooth,
-            ..Default::default()
-        };
+    let time = |f: &mut dyn FnMut()| {
         let t = std::time::Instant::now();
-        let report = process(&log, &out, &settings, &options).unwrap();
-        let s = t.elapsed().as_secs_f64();
+        f();
+        t.elapsed().as_secs_f64()
+    };
+    let mut runs: [Vec<f64>; 3] = Default::default();
+    for round in 1..=n {
+        runs[0].push(time(&mut || {
+            bare_decode(&log);
+        }));
+        for (i, smooth) in [(1, false), (2, true)] {
+            let _ = std::fs::remove_file(&out);
+            let options = ProcessOptions {
+                smooth,
+                ..Default::default()
+            };
+            runs[i].push(time(&mut || {
+                process(&log, &out, &settings, &options).unwrap();
+            }));
+        }
         println!(
-            "process{}: {s:.2} s ({:.2}x the bare decode), peak RSS {:.1} MB",
-            if smooth { " --smooth" } else { "" },
-            s / decode_s,
-            report.peak_rss_kb.unwrap_or(0) as f64 / 1024.0
+            "round {round}: bare decode {:.2} s, process {:.2} s, process --smooth {:.2} s",
+            runs[0][round - 1],
+            runs[1][round - 1],
+            runs[2][round - 1]
         );
     }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let [d, p, s] = runs.each_mut().map(median);
+    println!(
+        "median of {n} rounds: bare decode {d:.2} s, process {p:.2} s ({:.2}x), \
+         process --smooth {s:.2} s ({:.2}x)",
+        p / d,
+        s / d
+    );
 }
 
 criterion_group!(benches, bench);
 
 fn main() {
-    if std::env::var_os("DGKF_DAY_ONCE").is_some() {
-        return once();
+    if let Some(n) = std::env::var("DGKF_DAY_ROUNDS")
+        .ok()
+        .and_then(|n| n.parse().ok())
+    {
+        return rounds(n);
     }
     benches();
     Criterion::default().configure_from_args().final_summary();

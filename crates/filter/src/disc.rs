@@ -80,18 +80,44 @@ pub fn discretize<const N: usize>(
     }
 
     // A is sparse in every model here (a dozen entries of 81): the series only ever
-    // multiplies by A from the left, so do that product over A's non-zeros.
-    // (Column-major: column j of A times row j of m adds into out.)
+    // multiplies by A from the left, so do that product over A's non-zeros, listed once.
+    // (Column-major: column j of A times row j of m adds into out; the list keeps that
+    // order, so the sums are the same to the bit as a scan of A would give.)
+    let mut nonzeros = [(0u16, 0u16, 0.0f64); 160];
+    let mut count = 0;
+    let mut dense = false;
+    'scan: for j in 0..N {
+        for i in 0..N {
+            let v = a[(i, j)];
+            if v != 0.0 {
+                if count == nonzeros.len() {
+                    dense = true;
+                    break 'scan;
+                }
+                nonzeros[count] = (i as u16, j as u16, v);
+                count += 1;
+            }
+        }
+    }
     let a_times = |m: &SMatrix<f64, N, N>, scale: f64| {
         let mut out = SMatrix::<f64, N, N>::zeros();
-        for j in 0..N {
-            for i in 0..N {
-                let v = a[(i, j)];
-                if v != 0.0 {
-                    let v = v * scale;
-                    for c in 0..N {
-                        out[(i, c)] += v * m[(j, c)];
+        if dense {
+            for j in 0..N {
+                for i in 0..N {
+                    let v = a[(i, j)];
+                    if v != 0.0 {
+                        let v = v * scale;
+                        for c in 0..N {
+                            out[(i, c)] += v * m[(j, c)];
+                        }
                     }
+                }
+            }
+        } else {
+            for &(i, j, v) in &nonzeros[..count] {
+                let (i, j, v) = (usize::from(i), usize::from(j), v * scale);
+                for c in 0..N {
+                    out[(i, c)] += v * m[(j, c)];
                 }
             }
         }
