@@ -10,6 +10,10 @@
 # (the real drive and every IMU scenario) were recorded again, the DG logs' lines unchanged;
 # so again when the strapdown model's azimuth coupling took only the true specific force; the
 # --smooth reports again when they gained smoother_temp_file_bytes (every .mcap unchanged).
+# With issue 16 every output .mcap again (every report and simulated log unchanged): the poses'
+# origin is the log's first fix with --smooth too, /dgkf/tf was added, and the provenance (the
+# dgkf metadata's input_sha256, input_bytes and command_line; config.toml and report.json
+# attachments).
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail

@@ -94,6 +94,26 @@ fn remove_outputs_on_signals() {
     });
 }
 
+/// The command line as the output's provenance records it: `dgkf` and the arguments, each
+/// quoted for a POSIX shell when it needs it (the program's own path is left out, so the
+/// same command gives the same output wherever dgkf is installed).
+fn command_line() -> String {
+    std::iter::once("dgkf".to_string())
+        .chain(std::env::args_os().skip(1).map(|a| {
+            let a = a.to_string_lossy().into_owned();
+            let plain = !a.is_empty()
+                && a.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_./=:,@%+".contains(c));
+            if plain {
+                a
+            } else {
+                format!("'{}'", a.replace('\'', "'\\''"))
+            }
+        }))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 fn main() -> ExitCode {
     remove_outputs_on_signals();
     let cli = match Cli::try_parse() {

@@ -11,12 +11,13 @@ fn simulate(dir: &Path, scenario: &str, seed: u64) -> std::path::PathBuf {
     p
 }
 
-const DGKF_CHANNELS: [(&str, &str); 6] = [
+const DGKF_CHANNELS: [(&str, &str); 7] = [
     ("/dgkf/forward/heading", "dgkf.Heading"),
     ("/dgkf/forward/state", "dgkf.ErrorState"),
     ("/dgkf/innovation", "dgkf.Innovation"),
     ("/dgkf/location", "foxglove.LocationFix"),
     ("/dgkf/pose", "foxglove.PoseInFrame"),
+    ("/dgkf/tf", "foxglove.FrameTransform"),
     ("/dgkf/smoothed/heading", "dgkf.Heading"),
 ];
 
@@ -107,12 +108,16 @@ fn forward_only_and_no_passthrough() {
             "/dgkf/forward/state",
             "/dgkf/innovation",
             "/dgkf/location",
-            "/dgkf/pose"
+            "/dgkf/pose",
+            "/dgkf/tf"
         ]
     );
     assert_eq!(ch["/dgkf/pose"].messages.len(), 1200);
 }
 
+/// The default output name is beside the input; the same command gives the same bytes (the
+/// command line is part of the output's provenance, so the same command, not merely the same
+/// input).
 #[test]
 fn default_output_name_and_determinism() {
     let dir = tempfile::tempdir().unwrap();
@@ -120,16 +125,10 @@ fn default_output_name_and_determinism() {
     dgkf_ok(&["process", input.to_str().unwrap(), "--smooth"]);
     let default_out = dir.path().join("sample-5.corrected.mcap");
     let first = std::fs::read(&default_out).expect("default output beside the input");
-    let again = dir.path().join("again.mcap");
-    dgkf_ok(&[
-        "process",
-        input.to_str().unwrap(),
-        "--smooth",
-        "-o",
-        again.to_str().unwrap(),
-    ]);
+    std::fs::remove_file(&default_out).unwrap();
+    dgkf_ok(&["process", input.to_str().unwrap(), "--smooth"]);
     assert!(
-        first == std::fs::read(&again).unwrap(),
+        first == std::fs::read(&default_out).unwrap(),
         "same input, same bytes"
     );
 }
@@ -589,4 +588,161 @@ fn no_hang_or_panic_on_bad_numbers_or_a_full_disk() {
             "{args:?}: {err}"
         );
     }
+}
+
+/// `/dgkf/pose` is metres from the log's first fix with and without `--smooth` (issue 16: with
+/// smoothing it was the first fix of the latest smoothed block, which comes first): the
+/// earliest pose sits at the origin and both runs give the same track.
+#[test]
+fn poses_start_at_the_first_fix_in_every_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let sample = root().join("data/sample.mcap");
+    let track = |smooth: bool| {
+        let out = dir.path().join(format!("out-{smooth}.mcap"));
+        let mut args = vec![
+            "process",
+            sample.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        if smooth {
+            args.push("--smooth");
+        }
+        dgkf_ok(&args);
+        let (ch, _) = read_mcap(&out);
+        let mut poses: Vec<(u64, [f64; 3])> = ch["/dgkf/pose"]
+            .messages
+            .iter()
+            .map(|(t, m)| {
+                let p = &m["pose"]["position"];
+                (*t, ["x", "y", "z"].map(|k| p[k].as_f64().unwrap()))
+            })
+            .collect();
+        poses.sort_by_key(|p| p.0);
+        // /dgkf/tf is the same placement as a transform enu → base_link.
+        let mut tf: Vec<(u64, [f64; 3], serde_json::Value)> = ch["/dgkf/tf"]
+            .messages
+            .iter()
+            .map(|(t, m)| {
+                assert_eq!(
+                    (&m["parent_frame_id"], &m["child_frame_id"]),
+                    (&"enu".into(), &"base_link".into())
+                );
+                let p = &m["translation"];
+                (
+                    *t,
+                    ["x", "y", "z"].map(|k| p[k].as_f64().unwrap()),
+                    m["rotation"].clone(),
+                )
+            })
+            .collect();
+        tf.sort_by_key(|p| p.0);
+        let rotations: Vec<serde_json::Value> = {
+            let mut v: Vec<_> = ch["/dgkf/pose"].messages.iter().collect();
+            v.sort_by_key(|p| p.0);
+            v.iter()
+                .map(|(_, m)| m["pose"]["orientation"].clone())
+                .collect()
+        };
+        assert_eq!(tf.len(), poses.len());
+        for (((t, p), (tt, tp, rot)), orientation) in poses.iter().zip(&tf).zip(&rotations) {
+            assert_eq!((t, p), (tt, tp));
+            assert_eq!(rot, orientation, "at {t} ns");
+        }
+        poses
+    };
+    let (forward, smoothed) = (track(false), track(true));
+    assert_eq!(forward.len(), 1200);
+    assert_eq!(smoothed.len(), forward.len());
+    for poses in [&forward, &smoothed] {
+        assert_eq!(poses[0].1, [0.0, 0.0, 0.0]);
+        // The sample's track leaves the origin (else the check above would be empty).
+        assert!(poses.iter().any(|p| p.1[0].hypot(p.1[1]) > 100.0));
+    }
+    for (f, s) in forward.iter().zip(&smoothed) {
+        assert_eq!(f.0, s.0);
+        let d = (0..3).map(|i| (f.1[i] - s.1[i]).abs()).fold(0.0, f64::max);
+        assert!(d < 1e-6, "at {} ns: {:?} vs {:?}", f.0, f.1, s.1);
+    }
+}
+
+/// The output says what made it (issue 16): the `dgkf` metadata record has the version, the
+/// model, the input's name, size and SHA-256 and the command line; the configuration and the
+/// report are attachments (the report as `--report` writes it, without `output` and
+/// `peak_rss_kb`); `dgkf info` lists both; two runs of one command give the same bytes.
+#[test]
+fn the_output_carries_its_provenance() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("sample.mcap");
+    std::fs::copy(root().join("data/sample.mcap"), &input).unwrap();
+    let out = dir.path().join("out.mcap");
+    let report_path = dir.path().join("report.json");
+    let args = [
+        "process",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        report_path.to_str().unwrap(),
+    ];
+    dgkf_ok(&args);
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let meta = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).unwrap();
+    assert_eq!(meta.name, "dgkf");
+    let m = &meta.metadata;
+    assert_eq!(m["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(m["model"], "dg9");
+    assert_eq!(m["input"], "sample.mcap");
+    assert_eq!(
+        m["input_bytes"],
+        std::fs::metadata(&input).unwrap().len().to_string()
+    );
+    assert_eq!(m["command_line"], format!("dgkf {}", args.join(" ")));
+    // The hash, by coreutils' sha256sum.
+    let sum = std::process::Command::new("sha256sum")
+        .arg(&input)
+        .output()
+        .unwrap();
+    let sum = String::from_utf8(sum.stdout).unwrap();
+    assert_eq!(m["input_sha256"], sum.split_whitespace().next().unwrap());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report_path).unwrap()).unwrap();
+    let attached: Vec<_> = summary
+        .attachment_indexes
+        .iter()
+        .map(|i| mcap::read::attachment(&bytes, i).unwrap())
+        .collect();
+    let names: Vec<_> = attached.iter().map(|a| a.name.as_str()).collect();
+    assert_eq!(names, ["config.toml", "report.json"]);
+    assert_eq!(
+        std::str::from_utf8(&attached[0].data).unwrap(),
+        report["config"]
+    );
+    assert_eq!(std::str::from_utf8(&attached[0].data).unwrap(), m["config"]);
+    let mut expected = report.clone();
+    let fields = expected.as_object_mut().unwrap();
+    fields.remove("output");
+    fields.remove("peak_rss_kb");
+    let from_mcap: serde_json::Value = serde_json::from_slice(&attached[1].data).unwrap();
+    assert_eq!(from_mcap, expected);
+    assert_eq!(attached[1].media_type, "application/json");
+    // dgkf info lists them.
+    let info = dgkf(&["info", out.to_str().unwrap()]);
+    assert!(info.status.success());
+    let info = String::from_utf8(info.stdout).unwrap();
+    assert!(info.contains("metadata dgkf:"), "{info}");
+    assert!(
+        info.contains(&format!("input_sha256   {}", m["input_sha256"])),
+        "{info}"
+    );
+    assert!(info.contains("attachment config.toml"), "{info}");
+    assert!(info.contains("attachment report.json"), "{info}");
+    // The same command again: the same bytes (the report's run-dependent fields are not in it).
+    std::fs::remove_file(&out).unwrap();
+    dgkf_ok(&args);
+    assert!(
+        bytes == std::fs::read(&out).unwrap(),
+        "same command, same bytes"
+    );
 }

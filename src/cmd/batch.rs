@@ -782,6 +782,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         gnss_outages: Vec::new(),
         report: Some(report),
         no_progress: true,
+        command_line: Some(crate::command_line()),
     };
     let config_toml = settings.source.to_toml();
     let next = AtomicUsize::new(0);

@@ -68,5 +68,25 @@ pub fn run(args: Args) -> Result<(), Failure> {
             fix.topic
         );
     }
+    let (metadata, attachments) = dgkf_reader::info::metadata_and_attachments(&input);
+    for m in &metadata {
+        let _ = writeln!(out, "metadata {}:", m.name);
+        for (key, value) in &m.entries {
+            // A multi-line value (the configuration's TOML) is counted, not printed.
+            let lines = value.lines().count();
+            if lines > 1 {
+                let _ = writeln!(out, "  {key:<14} ({lines} lines)");
+            } else {
+                let _ = writeln!(out, "  {key:<14} {value}");
+            }
+        }
+    }
+    for a in &attachments {
+        let _ = writeln!(
+            out,
+            "attachment {:<16} {:<18} {:>9} bytes",
+            a.name, a.media_type, a.bytes
+        );
+    }
     write_stdout(&out)
 }

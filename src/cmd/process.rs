@@ -89,6 +89,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         gnss_outages: gnss_outage,
         report,
         no_progress: false,
+        command_line: Some(crate::command_line()),
     };
     let rep = process(&input, &output, &settings, &options).map_err(|e| match e {
         // Outputs that would destroy data (refused before anything is read) are a usage error.

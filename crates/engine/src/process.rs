@@ -41,6 +41,9 @@ pub struct ProcessOptions {
     pub report: Option<PathBuf>,
     /// No progress bar even on a terminal (`dgkf batch` draws one over the whole batch).
     pub no_progress: bool,
+    /// The command that asked for the run, for the output's `dgkf` metadata record
+    /// (`command_line`; unset: not recorded).
+    pub command_line: Option<String>,
 }
 
 /// Refuses outputs that would destroy data: an output or report that is the input (another
@@ -167,8 +170,98 @@ pub fn process(
     report.gnss.latency = latency;
     report.gnss.velocity_noise = velocity_noise;
     report.imu_noise = noise;
+    let mcap = mcap.finish(input, &report)?;
     commit_together(output, mcap, &report, report_file)?;
     Ok(report)
+}
+
+/// The output once its channels are written: the provenance still to add, then the summary.
+pub(crate) struct Unfinished {
+    mcap: dgkf_writer::McapOut<AtomicFile>,
+    /// The `dgkf` metadata record's entries so far.
+    meta: BTreeMap<String, String>,
+    output: PathBuf,
+    /// The first epoch's time, ns: the attachments' log time.
+    first_ns: i64,
+}
+
+impl Unfinished {
+    /// Adds the provenance — the `dgkf` metadata record with the input's SHA-256, and the
+    /// configuration and report as attachments — and writes the summary. The attached report
+    /// is the one `--report` writes without `output` and `peak_rss_kb`: those depend on the
+    /// run, not on the data, and would make two runs' outputs differ.
+    fn finish(mut self, input: &Path, report: &Report) -> Result<AtomicFile, ProcessError> {
+        let at_output = |e: WriteError| match e {
+            WriteError::Stream(source) => WriteError::Io {
+                path: self.output.clone(),
+                source,
+            },
+            other => other,
+        };
+        self.meta
+            .insert("input_sha256".to_string(), sha256_hex(input)?);
+        self.meta
+            .insert("input_bytes".to_string(), report.input_bytes.to_string());
+        let mut mcap = self.mcap;
+        mcap.metadata("dgkf", self.meta).map_err(at_output)?;
+        let log_time_ns = self.first_ns.max(0) as u64;
+        let mut attached = serde_json::to_value(report).map_err(WriteError::Json)?;
+        if let Some(fields) = attached.as_object_mut() {
+            fields.remove("output");
+            fields.remove("peak_rss_kb");
+        }
+        for (name, media_type, data) in [
+            (
+                "config.toml",
+                "application/toml",
+                report.config.clone().into_bytes(),
+            ),
+            (
+                "report.json",
+                "application/json",
+                serde_json::to_vec_pretty(&attached).map_err(WriteError::Json)?,
+            ),
+        ] {
+            mcap.attachment(dgkf_writer::Attachment {
+                log_time_ns,
+                create_time_ns: 0,
+                name: name.to_string(),
+                media_type: media_type.to_string(),
+                data,
+            })
+            .map_err(at_output)?;
+        }
+        Ok(mcap.finish().map_err(at_output)?)
+    }
+}
+
+/// The SHA-256 of a file, lowercase hex (read again at the end of the run: from the page
+/// cache, ~1 GB/s).
+fn sha256_hex(path: &Path) -> Result<String, ProcessError> {
+    use sha2::Digest;
+    let read_err = |source| {
+        ProcessError::Read(dgkf_reader::ReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    };
+    let mut file = std::fs::File::open(path).map_err(read_err)?;
+    let mut hasher = sha2::Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = match std::io::Read::read(&mut file, &mut buf) {
+            Ok(0) => break,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(read_err(e)),
+        };
+        hasher.update(&buf[..n]);
+    }
+    Ok(hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
 }
 
 /// `process` with the kind's model.
@@ -182,7 +275,7 @@ struct Run<'a> {
 }
 
 impl ModelVisitor for Run<'_> {
-    type Output = Result<(Report, AtomicFile), ProcessError>;
+    type Output = Result<(Report, Unfinished), ProcessError>;
     fn visit<Mo: Model<N, M> + Clone + 'static, const N: usize, const M: usize>(
         self,
         model: &Mo,
@@ -214,7 +307,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     output: &Path,
     settings: &Settings,
     options: &ProcessOptions,
-) -> Result<(Report, AtomicFile), ProcessError> {
+) -> Result<(Report, Unfinished), ProcessError> {
     let stream = open_stream(input, settings, options)?;
     let input_name = input
         .file_name()
@@ -234,7 +327,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         },
         other => other,
     };
-    let mut out = written.map_err(at_output)?;
+    let out = written.map_err(at_output)?;
     let (summary, stream) = produced?;
     drop(progress);
 
@@ -246,8 +339,10 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     meta.insert("config".to_string(), settings.source.to_toml());
     meta.insert("input".to_string(), input_name.clone());
     meta.insert("smooth".to_string(), options.smooth.to_string());
-    out.mcap.metadata("dgkf", meta).map_err(at_output)?;
-    let file = out.mcap.finish().map_err(at_output)?;
+    if let Some(line) = &options.command_line {
+        meta.insert("command_line".to_string(), line.clone());
+    }
+    let first_ns = summary.first_ns;
     let mut report = Report::new(
         summary,
         &stream,
@@ -259,7 +354,15 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         options.smooth,
     );
     report.config = settings.source.to_toml();
-    Ok((report, file))
+    Ok((
+        report,
+        Unfinished {
+            mcap: out.mcap,
+            meta,
+            output: output.to_path_buf(),
+            first_ns,
+        },
+    ))
 }
 
 /// The input's sample stream (input chunks captured for pass-through unless asked not to).

@@ -84,6 +84,7 @@ pub(crate) struct Channels {
     pub(crate) innovation: u16,
     pub(crate) location: u16,
     pub(crate) pose: u16,
+    pub(crate) tf: u16,
     pub(crate) log: u16,
     pub(crate) smoothed: Option<(u16, u16)>,
 }
@@ -110,6 +111,7 @@ impl<'p> Out<'p> {
             innovation: mcap.channel("/dgkf/innovation", "dgkf.Innovation")?,
             location: mcap.channel("/dgkf/location", "foxglove.LocationFix")?,
             pose: mcap.channel("/dgkf/pose", "foxglove.PoseInFrame")?,
+            tf: mcap.channel("/dgkf/tf", "foxglove.FrameTransform")?,
             log: mcap.channel("/dgkf/log", "foxglove.Log")?,
             smoothed: if smooth {
                 Some((
@@ -164,7 +166,16 @@ impl<'p> Out<'p> {
         Ok(heading_deg)
     }
 
-    /// Location and pose of a measured epoch (a coast epoch has no GNSS fix: none written).
+    /// Takes the first measured epoch's fix as the origin of `/dgkf/pose`.
+    pub(crate) fn note_origin(&mut self, track: &Track) {
+        if track.measured && self.origin.is_none() {
+            let n = &track.nav;
+            self.origin = Some([n.latitude_deg, n.longitude_deg, n.altitude_m]);
+        }
+    }
+
+    /// Location and pose of a measured epoch (a coast epoch has no GNSS fix: none written);
+    /// the pose in metres east, north and up of the origin ([`Out::note_origin`]).
     pub(crate) fn location_and_pose(
         &mut self,
         time_ns: i64,
@@ -196,21 +207,32 @@ impl<'p> Out<'p> {
         };
         self.mcap.json(self.ch.location, log_ns, &fix)?;
         let o = *self.origin.get_or_insert([lat, lon, alt]);
-        // Local ENU about the first fix (flat-Earth, metres).
+        // Local ENU about the log's first fix (flat-Earth, metres).
         let position = messages::Vector3 {
             x: (lon - o[1]).to_radians() * o[0].to_radians().cos() * Spherical::DEFAULT.radius_m,
             y: (lat - o[0]).to_radians() * Spherical::DEFAULT.radius_m,
             z: alt - o[2],
         };
+        let orientation = messages::enu_orientation(heading);
         let pose = messages::PoseInFrame {
             timestamp: t,
             frame_id: "enu",
             pose: messages::Pose {
                 position,
-                orientation: messages::enu_orientation(heading),
+                orientation,
             },
         };
-        self.mcap.json(self.ch.pose, log_ns, &pose)
+        self.mcap.json(self.ch.pose, log_ns, &pose)?;
+        // The same as a transform enu → base_link, for a 3D view that follows the vehicle
+        // (an input's /tf_static hangs the IMU's frame below base_link).
+        let tf = messages::FrameTransform {
+            timestamp: t,
+            parent_frame_id: "enu",
+            child_frame_id: "base_link",
+            translation: position,
+            rotation: orientation,
+        };
+        self.mcap.json(self.ch.tf, log_ns, &tf)
     }
 
     pub(crate) fn log_skipped(&mut self, s: &Skipped) -> Result<(), WriteError> {
@@ -285,6 +307,9 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                 OutRecord::Chunk(c) => out.mcap.copy_chunk(c)?,
                 OutRecord::Skipped(s) => out.log_skipped(&s)?,
                 OutRecord::Forward { est, update, best } => {
+                    // Forward records come in time order, before any smoothed one: the first
+                    // measured one is the log's first fix, the poses' origin in every mode.
+                    out.note_origin(&est.track);
                     let channels = (out.ch.fwd_heading, out.ch.fwd_state);
                     let heading = out.heading_and_state(channels, &est, gamma_index)?;
                     if let Some((innovation, nis, rejected)) = update {

@@ -136,6 +136,70 @@ pub fn roles_in_summary(
     Some(roles)
 }
 
+/// A metadata record of the file (from its summary's index).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MetadataInfo {
+    /// The record's name (`dgkf` for dgkf's provenance).
+    pub name: String,
+    /// Its entries.
+    pub entries: BTreeMap<String, String>,
+}
+
+/// An attachment of the file (from its summary's index).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AttachmentInfo {
+    /// File name.
+    pub name: String,
+    /// Media type.
+    pub media_type: String,
+    /// Size of its data, bytes.
+    pub bytes: u64,
+    /// Its log time, ns.
+    pub log_time_ns: u64,
+}
+
+/// The file's metadata records and attachments, as its summary indexes them (a file without
+/// a readable summary: none listed).
+pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<AttachmentInfo>) {
+    use mcap::records::Record;
+    use std::io::{Read, Seek, SeekFrom};
+    let Some(records) = crate::source::summary_records(path) else {
+        return (Vec::new(), Vec::new());
+    };
+    let mut file = std::fs::File::open(path).ok();
+    let mut metadata = Vec::new();
+    let mut attachments = Vec::new();
+    for r in records {
+        match r {
+            Record::MetadataIndex(mi) => {
+                // The record at its offset: opcode, length, body (a bad one is left out).
+                let read = file.as_mut().and_then(|f| {
+                    let mut bytes = vec![0u8; usize::try_from(mi.length).ok()?.min(64 << 20)];
+                    f.seek(SeekFrom::Start(mi.offset)).ok()?;
+                    f.read_exact(&mut bytes).ok()?;
+                    let body = bytes.get(9..)?;
+                    match mcap::parse_record(*bytes.first()?, body).ok()? {
+                        Record::Metadata(m) => Some(MetadataInfo {
+                            name: m.name,
+                            entries: m.metadata,
+                        }),
+                        _ => None,
+                    }
+                });
+                metadata.extend(read);
+            }
+            Record::AttachmentIndex(ai) => attachments.push(AttachmentInfo {
+                name: ai.name,
+                media_type: ai.media_type,
+                bytes: ai.data_size,
+                log_time_ns: ai.log_time,
+            }),
+            _ => {}
+        }
+    }
+    (metadata, attachments)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -28,6 +28,8 @@ mod op {
     pub const CHUNK: u8 = 0x06;
     pub const MESSAGE_INDEX: u8 = 0x07;
     pub const CHUNK_INDEX: u8 = 0x08;
+    pub const ATTACHMENT: u8 = 0x09;
+    pub const ATTACHMENT_INDEX: u8 = 0x0A;
     pub const STATISTICS: u8 = 0x0B;
     pub const METADATA: u8 = 0x0C;
     pub const METADATA_INDEX: u8 = 0x0D;
@@ -98,6 +100,8 @@ struct FileSink<W: Write> {
     channels: Vec<ChannelRecord>,
     chunk_indexes: Vec<ChunkIndex>,
     metadata_indexes: Vec<(u64, u64, String)>,
+    /// Attachment records written, for their index records in the summary.
+    attachment_indexes: Vec<AttachmentIndex>,
     channel_message_counts: BTreeMap<u16, u64>,
     message_bounds: Option<(u64, u64)>,
     compressor: zstd::bulk::Compressor<'static>,
@@ -180,6 +184,7 @@ impl<W: Write> FileSink<W> {
             channels: Vec::new(),
             chunk_indexes: Vec::new(),
             metadata_indexes: Vec::new(),
+            attachment_indexes: Vec::new(),
             channel_message_counts: BTreeMap::new(),
             message_bounds: None,
             compressor: {
@@ -240,6 +245,7 @@ impl<W: Write> FileSink<W> {
             Cmd::Chunk(c) => self.chunk(c),
             Cmd::Raw(c) => self.raw_chunk(&c),
             Cmd::Metadata(name, entries) => self.metadata(&name, &entries),
+            Cmd::Attachment(a) => self.attachment(a),
             Cmd::Finish => Ok(()),
         }
     }
@@ -365,6 +371,33 @@ impl<W: Write> FileSink<W> {
         Ok(())
     }
 
+    /// An attachment record: times, name, media type, the data and a CRC of all of it.
+    fn attachment(&mut self, a: Attachment) -> io::Result<()> {
+        let start = self.pos;
+        self.emit_record(op::ATTACHMENT, |b| {
+            let at = b.len();
+            put_u64(b, a.log_time_ns);
+            put_u64(b, a.create_time_ns);
+            put_bytes(b, a.name.as_bytes())?;
+            put_bytes(b, a.media_type.as_bytes())?;
+            put_u64(b, a.data.len() as u64);
+            b.extend_from_slice(&a.data);
+            let crc = crc32fast::hash(&b[at..]);
+            put_u32(b, crc);
+            Ok(())
+        })?;
+        self.attachment_indexes.push(AttachmentIndex {
+            offset: start,
+            length: self.pos - start,
+            data_size: a.data.len() as u64,
+            attachment: Attachment {
+                data: Vec::new(),
+                ..a
+            },
+        });
+        Ok(())
+    }
+
     /// Writes data end, summary, footer and magic, and returns the stream.
     fn finish(mut self) -> io::Result<W> {
         let data_crc = std::mem::take(&mut self.crc).finalize();
@@ -379,6 +412,31 @@ impl<W: Write> FileSink<W> {
     }
 }
 
+/// A file stored in the MCAP (an attachment record): dgkf's provenance, the run's
+/// configuration and report.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Attachment {
+    /// Time of the attachment, ns (dgkf: the first input record's).
+    pub log_time_ns: u64,
+    /// When it was made, ns.
+    pub create_time_ns: u64,
+    /// File name.
+    pub name: String,
+    /// Media type (`application/json`, ...).
+    pub media_type: String,
+    /// The file's bytes.
+    pub data: Vec<u8>,
+}
+
+/// Where an attachment record sits, for its index record.
+struct AttachmentIndex {
+    offset: u64,
+    length: u64,
+    data_size: u64,
+    /// Its times, name and media type (no data).
+    attachment: Attachment,
+}
+
 /// What the front end asks the file sink to do, in order.
 enum Cmd {
     Schema(SchemaRecord),
@@ -386,6 +444,7 @@ enum Cmd {
     Chunk(OpenChunk),
     Raw(Box<InputChunk>),
     Metadata(String, BTreeMap<String, String>),
+    Attachment(Attachment),
     /// Write the summary and hand the stream back (without it the stream is abandoned).
     Finish,
 }
@@ -550,6 +609,11 @@ impl<W: Write + Send + 'static> ChunkedWriter<W> {
         self.send(Cmd::Metadata(name.to_string(), entries.clone()))
     }
 
+    /// Writes an attachment record (and indexes it in the summary).
+    pub fn attachment(&mut self, a: Attachment) -> io::Result<()> {
+        self.send(Cmd::Attachment(a))
+    }
+
     /// Writes the last chunk, data end, summary, footer and magic, and returns the stream.
     pub fn finish(mut self) -> io::Result<W> {
         self.flush_chunk()?;
@@ -606,6 +670,14 @@ mod tests {
             }
         }
         w.metadata("m", &meta).unwrap();
+        w.attachment(Attachment {
+            log_time_ns: 1_000,
+            create_time_ns: 2_000,
+            name: "config.toml".into(),
+            media_type: "application/toml".into(),
+            data: b"[gnss]\ngate_sigma = 5.0\n".to_vec(),
+        })
+        .unwrap();
         w.finish().unwrap()
     }
 
@@ -652,6 +724,16 @@ mod tests {
             assert_eq!(indexed, 5000);
             let meta = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).unwrap();
             assert_eq!(meta.name, "m");
+            // The attachment through its index (the crate checks its CRC) and in the stats.
+            assert_eq!(stats.attachment_count, 1);
+            assert_eq!(summary.attachment_indexes.len(), 1);
+            let a = mcap::read::attachment(&bytes, &summary.attachment_indexes[0]).unwrap();
+            assert_eq!(
+                (a.name.as_str(), a.media_type.as_str()),
+                ("config.toml", "application/toml")
+            );
+            assert_eq!((a.log_time, a.create_time), (1_000, 2_000));
+            assert_eq!(&a.data[..], b"[gnss]\ngate_sigma = 5.0\n");
         }
     }
 

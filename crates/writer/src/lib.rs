@@ -12,7 +12,7 @@ pub mod validate;
 
 pub use atomic::AtomicFile;
 pub use cdr::CdrWriter;
-pub use file::ChunkedWriter;
+pub use file::{Attachment, ChunkedWriter};
 pub use messages::Time;
 
 use std::collections::BTreeMap;
@@ -293,6 +293,12 @@ impl<W: Write + Send + 'static> McapOut<W> {
     /// Writes a metadata record.
     pub fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
         self.inner.metadata(name, &entries)?;
+        Ok(())
+    }
+
+    /// Writes an attachment record (indexed in the summary).
+    pub fn attachment(&mut self, a: Attachment) -> Result<()> {
+        self.inner.attachment(a)?;
         Ok(())
     }
 

@@ -129,6 +129,21 @@ pub struct PoseInFrame<'a> {
     pub pose: Pose,
 }
 
+/// `foxglove.FrameTransform`: where the child frame is in the parent frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrameTransform<'a> {
+    /// Time.
+    pub timestamp: Time,
+    /// Parent frame (`enu`).
+    pub parent_frame_id: &'a str,
+    /// Child frame (`base_link`).
+    pub child_frame_id: &'a str,
+    /// The child's origin in the parent frame, m.
+    pub translation: Vector3,
+    /// The child's orientation in the parent frame.
+    pub rotation: Quaternion,
+}
+
 /// `foxglove.Log`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Log<'a> {

@@ -21,9 +21,11 @@ pub const LOCATION_FIX: &str = include_str!("../schemas/foxglove/LocationFix.jso
 pub const POSE_IN_FRAME: &str = include_str!("../schemas/foxglove/PoseInFrame.json");
 /// `foxglove.Log`.
 pub const LOG: &str = include_str!("../schemas/foxglove/Log.json");
+/// `foxglove.FrameTransform`.
+pub const FRAME_TRANSFORM: &str = include_str!("../schemas/foxglove/FrameTransform.json");
 
 /// All schemas by name.
-pub const ALL: [(&str, &str); 10] = [
+pub const ALL: [(&str, &str); 11] = [
     ("dgkf.Heading", HEADING),
     ("dgkf.ErrorState", ERROR_STATE),
     ("dgkf.Innovation", INNOVATION),
@@ -34,6 +36,7 @@ pub const ALL: [(&str, &str); 10] = [
     ("foxglove.LocationFix", LOCATION_FIX),
     ("foxglove.PoseInFrame", POSE_IN_FRAME),
     ("foxglove.Log", LOG),
+    ("foxglove.FrameTransform", FRAME_TRANSFORM),
 ];
 
 /// The schema text for `name`.

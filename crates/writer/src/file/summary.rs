@@ -79,6 +79,7 @@ impl<W: Write> FileSink<W> {
         s.group(op::CHANNEL, |s| self.channel_records(s))?;
         s.group(op::STATISTICS, |s| self.statistics(s))?;
         s.group(op::CHUNK_INDEX, |s| self.chunk_index_records(s))?;
+        s.group(op::ATTACHMENT_INDEX, |s| self.attachment_index_records(s))?;
         s.group(op::METADATA_INDEX, |s| self.metadata_index_records(s))?;
         s.close()
     }
@@ -107,7 +108,7 @@ impl<W: Write> FileSink<W> {
             put_u64(b, self.channel_message_counts.values().sum());
             put_u16(b, self.schemas.len() as u16);
             put_u32(b, self.channels.len() as u32);
-            put_u32(b, 0); // attachments
+            put_u32(b, self.attachment_indexes.len() as u32);
             put_u32(b, self.metadata_indexes.len() as u32);
             put_u32(b, self.chunk_indexes.len() as u32);
             put_u64(b, start);
@@ -130,6 +131,23 @@ impl<W: Write> FileSink<W> {
                 put_u64(b, c.compressed_size);
                 put_u64(b, c.uncompressed_size);
                 Ok(())
+            })?;
+        }
+        Ok(())
+    }
+
+    /// One attachment index record per attachment record written.
+    fn attachment_index_records(&self, s: &mut Vec<u8>) -> io::Result<()> {
+        for i in &self.attachment_indexes {
+            let a = &i.attachment;
+            put_record(s, op::ATTACHMENT_INDEX, |b| {
+                put_u64(b, i.offset);
+                put_u64(b, i.length);
+                put_u64(b, a.log_time_ns);
+                put_u64(b, a.create_time_ns);
+                put_u64(b, i.data_size);
+                put_bytes(b, a.name.as_bytes())?;
+                put_bytes(b, a.media_type.as_bytes())
             })?;
         }
         Ok(())
