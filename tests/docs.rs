@@ -65,7 +65,8 @@ fn usage_quotes_the_binary() {
     for args in cases {
         let line = line_in(dir.path(), args);
         assert!(line.starts_with("dgkf: error: "), "{args:?}: {line}");
-        if !usage.contains(&line) {
+        // A whole line of the docs, not a part of one.
+        if !usage.lines().any(|l| l == line) {
             stale.push(format!("dgkf {}\n  prints: {line}", args.join(" ")));
         }
     }
@@ -79,7 +80,11 @@ fn usage_quotes_the_binary() {
         "drive.mcap",
     ];
     let line = line_in(dir.path(), &args);
-    if !usage.contains(&format!("\n{line}\n")) {
+    assert!(
+        line.starts_with("dgkf: ") && line.contains(" epochs ("),
+        "{line}"
+    );
+    if !usage.lines().any(|l| l == line) {
         stale.push(format!("dgkf {}\n  prints: {line}", args.join(" ")));
     }
     assert!(

@@ -70,14 +70,14 @@ pub fn run(args: Args) -> Result<(), Failure> {
     }
     let (metadata, attachments) = dgkf_reader::info::metadata_and_attachments(&input);
     for m in &metadata {
-        let _ = writeln!(out, "metadata {}:", m.name);
+        let _ = writeln!(out, "metadata {}:", printable(&m.name));
         for (key, value) in &m.entries {
             // A multi-line value (the configuration's TOML) is counted, not printed.
             let lines = value.lines().count();
             if lines > 1 {
-                let _ = writeln!(out, "  {key:<14} ({lines} lines)");
+                let _ = writeln!(out, "  {:<14} ({lines} lines)", printable(key));
             } else {
-                let _ = writeln!(out, "  {key:<14} {value}");
+                let _ = writeln!(out, "  {:<14} {}", printable(key), printable(value));
             }
         }
     }
@@ -85,8 +85,24 @@ pub fn run(args: Args) -> Result<(), Failure> {
         let _ = writeln!(
             out,
             "attachment {:<16} {:<18} {:>9} bytes",
-            a.name, a.media_type, a.bytes
+            printable(&a.name),
+            printable(&a.media_type),
+            a.bytes
         );
     }
     write_stdout(&out)
+}
+
+/// Text from the file as it may be printed on a terminal: control characters (a crafted file's
+/// escape sequences) escaped.
+fn printable(s: &str) -> String {
+    s.chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect()
 }

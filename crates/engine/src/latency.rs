@@ -283,14 +283,19 @@ fn sweep(
         results
     });
     let positions = seen.map(|s| s.answer.unwrap_or(false));
-    // The probes acquire their heading at slightly different times: each is weighed over the
-    // span they all cover, from SETTLE_S after the last one's start.
+    Ok((common_span_means(&results), positions))
+}
+
+/// Each probe's mean NIS, `[lag, NIS]` with the lags of [`LAGS_S`]. The probes acquire their
+/// heading at slightly different times: each is weighed over the span they all cover, from
+/// SETTLE_S after the last one's start.
+fn common_span_means(results: &[Vec<(i64, f64)>]) -> Vec<[f64; 2]> {
     let start = results.iter().filter_map(|p| p.first().map(|x| x.0)).max();
     let end = results.iter().filter_map(|p| p.last().map(|x| x.0)).min();
     let mut nis = Vec::new();
     if let (Some(start), Some(end)) = (start, end) {
         let from = start + s_to_ns(SETTLE_S);
-        for (lag, p) in LAGS_S.iter().zip(&results) {
+        for (lag, p) in LAGS_S.iter().zip(results) {
             let v: Vec<f64> = p
                 .iter()
                 .filter(|x| x.0 >= from && x.0 <= end)
@@ -301,7 +306,7 @@ fn sweep(
             }
         }
     }
-    Ok((nis, positions))
+    nis
 }
 
 /// The minimum of the parabola through the best point and its neighbours (the best point
@@ -444,7 +449,9 @@ impl Probe {
     }
 
     fn run(&mut self, h: Held) {
-        if h.frames.version != self.frames {
+        // A record moved back may carry frames newer than the samples run after it: the
+        // frames only ever move forward, as in a stream of the probe's own.
+        if h.frames.version > self.frames {
             self.frames = h.frames.version;
             // A bad transform is the real run's error.
             if let Ok(TfMounting::Found { mounting, .. }) = Mounting::from_frames(&h.frames) {
@@ -495,7 +502,10 @@ mod tests {
         let (nis, positions) = sweep(&log, &settings, 0.02, &probes, true).unwrap();
         assert_eq!(positions, Some(true));
         assert_eq!(nis.len(), LAGS_S.len());
-        for (k, lag) in [(0, 0.0), (3, 0.15), (10, 0.5)] {
+        // Every probe alone, on a stream of its own with the GNSS records moved back by the
+        // sweep's shift and its own (how each probe read the log before).
+        let mut alone_results = Vec::new();
+        for &(lag, _) in &probes {
             let mut stream = SampleStream::new(
                 McapSource::open(&log).unwrap(),
                 StreamOptions {
@@ -517,35 +527,13 @@ mod tests {
                 alone.feed(std::slice::from_ref(&fed));
             }
             let alone = alone.finish();
-            // The sweep's table is the mean over the common span; rebuild this probe's.
-            let mut fed = Probe::new(&settings, 0.02, lag, 0.03);
-            let mut stream = SampleStream::new(
-                McapSource::open(&log).unwrap(),
-                StreamOptions {
-                    gnss_time_offset_ns: settings.gnss_time_offset_ns - s_to_ns(0.02),
-                    ..settings.stream_options()
-                },
-            );
-            let mut batch = Vec::new();
-            let mut frames = Arc::new(Frames::default());
-            while let Some(s) = stream.next_sample() {
-                if stream.frames().version != frames.version {
-                    frames = Arc::new(stream.frames().clone());
-                }
-                batch.push(Fed {
-                    sample: s.unwrap(),
-                    arrival: stream.last_arrival(),
-                    frames: frames.clone(),
-                });
-            }
-            for chunk in batch.chunks(FED_BATCH) {
-                fed.feed(chunk);
-            }
-            let fed = fed.finish();
-            assert!(fed.len() > 100, "lag {lag}: {} updates", fed.len());
-            assert_eq!(fed, alone, "lag {lag}");
-            assert_eq!(nis[k][0], lag);
+            assert!(alone.len() > 100, "lag {lag}: {} updates", alone.len());
+            alone_results.push(alone);
         }
+        // The threaded sweep's table is exactly the table of the probes alone.
+        assert_eq!(nis, common_span_means(&alone_results));
+        // And the moved probes do differ from each other (the test is not vacuous).
+        assert!(nis.windows(2).all(|w| w[0][1] != w[1][1]), "{nis:?}");
     }
 
     #[test]

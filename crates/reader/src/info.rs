@@ -166,26 +166,46 @@ pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<Attachme
     let Some(records) = crate::source::summary_records(path) else {
         return (Vec::new(), Vec::new());
     };
-    let mut file = std::fs::File::open(path).ok();
+    let Some(mut file) = std::fs::File::open(path).ok() else {
+        return (Vec::new(), Vec::new());
+    };
+    let file_len = file.metadata().map_or(0, |m| m.len());
     let mut metadata = Vec::new();
     let mut attachments = Vec::new();
+    // A crafted summary could index one record many times, or bytes that are not a metadata
+    // record: each offset is read once, and only a record whose own header says it is a
+    // metadata record of the indexed length inside the file.
+    let mut seen = std::collections::BTreeSet::new();
     for r in records {
         match r {
             Record::MetadataIndex(mi) => {
-                // The record at its offset: opcode, length, body (a bad one is left out).
-                let read = file.as_mut().and_then(|f| {
-                    let mut bytes = vec![0u8; usize::try_from(mi.length).ok()?.min(64 << 20)];
-                    f.seek(SeekFrom::Start(mi.offset)).ok()?;
-                    f.read_exact(&mut bytes).ok()?;
-                    let body = bytes.get(9..)?;
-                    match mcap::parse_record(*bytes.first()?, body).ok()? {
+                if !seen.insert(mi.offset) {
+                    continue;
+                }
+                let read = (|| {
+                    let end = mi.offset.checked_add(mi.length)?;
+                    if end > file_len || mi.length < 9 {
+                        return None;
+                    }
+                    let mut head = [0u8; 9];
+                    file.seek(SeekFrom::Start(mi.offset)).ok()?;
+                    file.read_exact(&mut head).ok()?;
+                    let body_len = u64::from_le_bytes(head[1..9].try_into().ok()?);
+                    if head[0] != mcap::records::op::METADATA
+                        || body_len.checked_add(9)? != mi.length
+                    {
+                        return None;
+                    }
+                    let mut body = vec![0u8; usize::try_from(body_len).ok()?];
+                    file.read_exact(&mut body).ok()?;
+                    match mcap::parse_record(head[0], &body).ok()? {
                         Record::Metadata(m) => Some(MetadataInfo {
                             name: m.name,
                             entries: m.metadata,
                         }),
                         _ => None,
                     }
-                });
+                })();
                 metadata.extend(read);
             }
             Record::AttachmentIndex(ai) => attachments.push(AttachmentInfo {
@@ -203,6 +223,72 @@ pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<Attachme
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A record: opcode, body length, body.
+    fn record(op: u8, body: &[u8]) -> Vec<u8> {
+        let mut r = vec![op];
+        r.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        r.extend_from_slice(body);
+        r
+    }
+
+    fn string(s: &str) -> Vec<u8> {
+        let mut b = (s.len() as u32).to_le_bytes().to_vec();
+        b.extend_from_slice(s.as_bytes());
+        b
+    }
+
+    /// A summary that indexes one metadata record and 20 000 bogus ones (a huge length at the
+    /// file's start, an offset past its end, a record of another kind): the real one is
+    /// listed, the rest left out, without reading the file thousands of times over.
+    #[test]
+    fn a_crafted_metadata_index_is_not_followed() {
+        let mut f = mcap::MAGIC.to_vec();
+        f.extend(record(0x01, &[string(""), string("test")].concat()));
+        let at = f.len() as u64;
+        let meta = record(0x0C, &[string("m"), 0u32.to_le_bytes().to_vec()].concat());
+        f.extend(&meta);
+        f.extend(record(0x0F, &0u32.to_le_bytes()));
+        let summary_start = f.len() as u64;
+        let index = |offset: u64, length: u64, name: &str| {
+            record(
+                0x0D,
+                &[
+                    offset.to_le_bytes().to_vec(),
+                    length.to_le_bytes().to_vec(),
+                    string(name),
+                ]
+                .concat(),
+            )
+        };
+        for k in 0..20_000u64 {
+            f.extend(match k % 3 {
+                0 => index(8, 1_000_000_000, "huge"),
+                1 => index(u64::MAX - 4, 100, "past the end"),
+                _ => index(8, 30, "the header record"),
+            });
+        }
+        f.extend(index(at, meta.len() as u64, "m"));
+        f.extend(record(
+            0x02,
+            &[summary_start.to_le_bytes(), 0u64.to_le_bytes()].concat()[..]
+                .iter()
+                .copied()
+                .chain(0u32.to_le_bytes())
+                .collect::<Vec<u8>>(),
+        ));
+        f.extend(mcap::MAGIC);
+        let path = std::env::temp_dir().join(format!("dgkf-crafted-{}.mcap", std::process::id()));
+        std::fs::write(&path, &f).unwrap();
+        let started = std::time::Instant::now();
+        let (metadata, attachments) = metadata_and_attachments(&path);
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(metadata.len(), 1, "{metadata:?}");
+        assert_eq!(metadata[0].name, "m");
+        assert!(attachments.is_empty());
+        // Generous: the unguarded read took 12 s here.
+        assert!(started.elapsed().as_secs_f64() < 3.0);
+    }
 
     /// An MCAP with a DG channel (with or without messages) and an IMU channel with one.
     fn log(dg_messages: usize) -> Vec<u8> {

@@ -348,7 +348,12 @@ impl ImuScenario {
         }
         if let Some(hz) = self.truth_rate_hz {
             let every = self.imu_rate_hz / hz;
-            if !(hz.is_finite() && hz > 0.0 && every >= 1.0 && (every - every.round()).abs() < 1e-9)
+            let samples = self.duration_s() * self.imu_rate_hz;
+            if !(hz.is_finite()
+                && hz > 0.0
+                && every >= 1.0
+                && every <= samples
+                && (every - every.round()).abs() < 1e-9)
                 || self.encoding == "px4"
             {
                 return Err(format!(
