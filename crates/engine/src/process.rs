@@ -191,13 +191,8 @@ impl Unfinished {
     /// is the one `--report` writes without `output` and `peak_rss_kb`: those depend on the
     /// run, not on the data, and would make two runs' outputs differ.
     fn finish(mut self, input: &Path, report: &Report) -> Result<AtomicFile, ProcessError> {
-        let at_output = |e: WriteError| match e {
-            WriteError::Stream(source) => WriteError::Io {
-                path: self.output.clone(),
-                source,
-            },
-            other => other,
-        };
+        let output = self.output.clone();
+        let at_output = |e| at_output(&output, e);
         self.meta
             .insert("input_sha256".to_string(), sha256_hex(input)?);
         self.meta
@@ -232,6 +227,17 @@ impl Unfinished {
             .map_err(at_output)?;
         }
         Ok(mcap.finish().map_err(at_output)?)
+    }
+}
+
+/// A failed write of the output stream, named by the output file.
+fn at_output(output: &Path, e: WriteError) -> WriteError {
+    match e {
+        WriteError::Stream(source) => WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        },
+        other => other,
     }
 }
 
@@ -319,15 +325,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
         model, epochs, stream, out, &progress, output, settings, options, input,
     )?;
     // A writer failure explains a producer's "writer stopped" error, so it comes first.
-    // A failed write of the stream names the output file.
-    let at_output = |e: WriteError| match e {
-        WriteError::Stream(source) => WriteError::Io {
-            path: output.to_path_buf(),
-            source,
-        },
-        other => other,
-    };
-    let out = written.map_err(at_output)?;
+    let out = written.map_err(|e| at_output(output, e))?;
     let (summary, stream) = produced?;
     drop(progress);
 
