@@ -11,8 +11,9 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use criterion::{criterion_group, BatchSize, Criterion, Throughput};
-use dgkf_engine::{process, Config, ProcessOptions};
+use criterion::{criterion_group, Criterion};
+mod common;
+
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader};
 
@@ -70,29 +71,19 @@ fn bench(c: &mut Criterion) {
     let log = day_log(dir.path());
     let (messages, imu) = bare_decode(&log);
     println!("{}: {messages} messages, {imu} IMU", log.display());
-    let settings = Config::default().settings("default").unwrap();
     let out = dir.path().join("out.mcap");
-
-    let mut g = c.benchmark_group("day_24h");
-    g.sample_size(10);
-    g.throughput(Throughput::Elements(messages));
-    g.bench_function("bare_decode", |b| b.iter(|| bare_decode(&log)));
-    for (name, smooth) in [("process", false), ("process_smooth", true)] {
-        let options = ProcessOptions {
-            smooth,
-            ..Default::default()
-        };
-        g.bench_function(name, |b| {
-            b.iter_batched(
-                || {
-                    let _ = std::fs::remove_file(&out);
-                },
-                |()| process(&log, &out, &settings, &options).unwrap(),
-                BatchSize::PerIteration,
-            )
-        });
-    }
-    g.finish();
+    let decode = || {
+        bare_decode(&log);
+    };
+    common::group(
+        c,
+        "day_24h",
+        10,
+        messages,
+        ("bare_decode", &decode),
+        &log,
+        &out,
+    );
 }
 
 /// `DGKF_DAY_ROUNDS=R`: R rounds of the three one after another instead of criterion's ten
@@ -103,40 +94,15 @@ fn bench(c: &mut Criterion) {
 fn rounds(n: usize) {
     let dir = tempfile::tempdir().unwrap();
     let log = day_log(dir.path());
-    let settings = Config::default().settings("default").unwrap();
     let out = dir.path().join("out.mcap");
-    let time = |f: &mut dyn FnMut()| {
-        let t = std::time::Instant::now();
-        f();
-        t.elapsed().as_secs_f64()
+    let decode = || {
+        bare_decode(&log);
     };
-    let mut runs: [Vec<f64>; 3] = Default::default();
-    for round in 1..=n {
-        runs[0].push(time(&mut || {
-            bare_decode(&log);
-        }));
-        for (i, smooth) in [(1, false), (2, true)] {
-            let _ = std::fs::remove_file(&out);
-            let options = ProcessOptions {
-                smooth,
-                ..Default::default()
-            };
-            runs[i].push(time(&mut || {
-                process(&log, &out, &settings, &options).unwrap();
-            }));
-        }
+    let [d, p, s] = common::interleaved(n, &decode, &log, &out, |round, [d, p, s]| {
         println!(
-            "round {round}: bare decode {:.2} s, process {:.2} s, process --smooth {:.2} s",
-            runs[0][round - 1],
-            runs[1][round - 1],
-            runs[2][round - 1]
+            "round {round}: bare decode {d:.2} s, process {p:.2} s, process --smooth {s:.2} s"
         );
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let [d, p, s] = runs.each_mut().map(median);
+    });
     println!(
         "median of {n} rounds: bare decode {d:.2} s, process {p:.2} s ({:.2}x), \
          process --smooth {s:.2} s ({:.2}x)",
