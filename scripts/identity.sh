@@ -13,7 +13,8 @@
 # With issue 16 every output .mcap again (every report and simulated log unchanged): the poses'
 # origin is the log's first fix with --smooth too, /dgkf/tf was added, and the provenance (the
 # dgkf metadata's input_sha256, input_bytes and command_line; config.toml and report.json
-# attachments).
+# attachments); and again (reports and simulated logs unchanged) when dgkf.Heading gained its
+# ±σ edges, dgkf.Innovation the gate's threshold, and /dgkf/log the run's summary line.
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail

@@ -28,6 +28,8 @@ enum Command {
     Observability(cmd::observability::Args),
     /// Process many logs: outputs, reports, a summary JSON, gates, JUnit XML.
     Batch(cmd::batch::Args),
+    /// Make a self-contained HTML QC report of a processed output MCAP.
+    Report(cmd::report::Args),
 }
 
 /// Exit codes (docs/usage.md): 0 success, 1 the input or a run failed, 2 usage or config error;
@@ -73,6 +75,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Command::Info(args) => cmd::info::run(args),
         Command::Observability(args) => cmd::observability::run(args),
         Command::Batch(args) => cmd::batch::run(args),
+        Command::Report(args) => cmd::report::run(args),
     }
 }
 

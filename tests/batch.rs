@@ -397,3 +397,54 @@ fn a_batch_on_a_terminal_shows_one_bar_over_the_logs() {
     assert!(!stderr.contains("dgkf batch ["), "{stderr}");
     assert!(stderr.contains("] s1 ok ("), "{stderr}");
 }
+
+/// `--html`: a QC page per log beside its output and an index page linking them, naming the
+/// log that could not be processed; a rerun with nothing out of date leaves the pages alone.
+#[test]
+fn batch_html_writes_a_page_per_log_and_an_index() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("logs");
+    simulate_to(&inputs.join("paper/seed1.mcap"), "paper-basic", 1);
+    std::fs::copy(root().join("data/sample.mcap"), inputs.join("sample.mcap")).unwrap();
+    std::fs::write(inputs.join("garbage.mcap"), b"not an MCAP file").unwrap();
+    let out = dir.path().join("out");
+    let args = [
+        "batch",
+        inputs.to_str().unwrap(),
+        "--recursive",
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--html",
+    ];
+    let run = dgkf(&args);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    let index = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(index.contains("2 of 3 logs passed"), "{index}");
+    for page in ["paper/seed1.html", "sample.html"] {
+        assert!(index.contains(&format!("<a href=\"{page}\">")), "{index}");
+        let html = std::fs::read_to_string(out.join(page)).unwrap();
+        assert_eq!(html.matches("<figure id=\"fig-").count(), 7, "{page}");
+    }
+    assert!(!out.join("garbage.html").exists());
+    assert!(index.contains("garbage.mcap: not an MCAP file"), "{index}");
+    assert!(
+        index.contains("ok: 1200 epochs (0 coasted, 1 rejected)"),
+        "{index}"
+    );
+    // A rerun: nothing out of date, so no page is made again.
+    let made = std::fs::metadata(out.join("sample.html"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let run = dgkf(&args);
+    assert_eq!(run.status.code(), Some(2));
+    let again = std::fs::metadata(out.join("sample.html"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(made, again);
+    let index = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(index.contains("2 of 3 logs passed"), "{index}");
+}

@@ -108,6 +108,7 @@ fn forward_only_and_no_passthrough() {
             "/dgkf/forward/state",
             "/dgkf/innovation",
             "/dgkf/location",
+            "/dgkf/log",
             "/dgkf/pose",
             "/dgkf/tf"
         ]

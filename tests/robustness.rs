@@ -134,12 +134,27 @@ fn bad_records_are_skipped_counted_logged_and_strict_fails() {
     let (ch, _) = read_mcap(&out);
     let log = &ch["/dgkf/log"];
     assert_eq!(log.schema, "foxglove.Log");
-    assert_eq!(log.messages.len(), 7);
+    // Seven skipped records (level 3) and the run's summary line (level 2, last).
+    assert_eq!(log.messages.len(), 8);
     let text: Vec<String> = log
         .messages
         .iter()
         .map(|(_, m)| m["message"].as_str().unwrap().to_string())
         .collect();
+    let levels: Vec<u64> = log
+        .messages
+        .iter()
+        .map(|(_, m)| m["level"].as_u64().unwrap())
+        .collect();
+    assert_eq!(levels.iter().filter(|l| **l == 3).count(), 7, "{text:?}");
+    assert_eq!(levels.last(), Some(&2), "{text:?}");
+    assert!(
+        text.last()
+            .unwrap()
+            .starts_with(&format!("dgkf {} (dg9): ", env!("CARGO_PKG_VERSION")))
+            && text.last().unwrap().contains(" epochs ("),
+        "{text:?}"
+    );
     assert!(
         text.iter()
             .any(|t| t.contains("/gnss") && t.contains("speed 400.0 m/s")),

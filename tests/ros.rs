@@ -168,7 +168,8 @@ fn dg_log_with_ros_gnss_processes_and_skips_truncated_cdr() {
     );
     assert_eq!(r["gnss"]["epochs"], 1197);
     let (ch, _) = read_mcap(&out);
-    assert_eq!(ch["/dgkf/log"].messages.len(), 3);
+    // The three skipped records and the run's summary line.
+    assert_eq!(ch["/dgkf/log"].messages.len(), 4);
     assert_eq!(
         ch["/gnss/fix_velocity"].encoding, "cdr",
         "ROS channels pass through"

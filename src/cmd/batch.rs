@@ -49,6 +49,10 @@ pub struct Args {
     /// Process every log again, also those whose output is up to date.
     #[arg(long)]
     pub force: bool,
+    /// Also write each log's HTML QC report (`NAME.html`, as `dgkf report` makes it) and
+    /// OUT_DIR/index.html linking them.
+    #[arg(long)]
+    pub html: bool,
     /// Process only share I of N (0 ≤ I < N): the logs whose name hashes to I, whatever the
     /// order they are listed in; `dgkf batch merge` joins the shards' summaries.
     #[arg(long, value_name = "I/N", value_parser = parse_shard)]
@@ -235,6 +239,11 @@ impl Log {
     /// Its report in `out_dir`.
     fn report(&self, out_dir: &Path) -> PathBuf {
         out_dir.join(format!("{}.report.json", self.name))
+    }
+
+    /// Its HTML report in `out_dir` (`--html`), relative to the folder.
+    fn html(&self) -> String {
+        format!("{}.html", self.name)
     }
 }
 
@@ -534,6 +543,30 @@ fn finish(
     }
 }
 
+/// Writes the HTML report of `output` at `page`, unless an earlier run's is newer than it.
+fn page(output: &Path, page: &Path, reused: bool) -> Result<(), String> {
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if reused && modified(page).is_some() && modified(page) >= modified(output) {
+        return Ok(());
+    }
+    dgkf_report::write(output, page, None)
+        .map(|_| ())
+        .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
+}
+
+/// A log's one-line result for the index page, from its report.
+fn summary_line(r: &Value) -> String {
+    let n = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
+    format!(
+        "ok: {} epochs ({} coasted, {} rejected), final gamma {:.2} ± {:.2} arcmin",
+        r["epochs"],
+        r["gnss"]["coast_epochs"],
+        r["gnss"]["rejected"],
+        n(&r["final"]["gamma_arcmin"]),
+        n(&r["final"]["gamma_sigma_arcmin"])
+    )
+}
+
 /// Writes `text` to `path` through a temporary name in the same folder.
 fn write_atomically(path: &Path, text: &str) -> Result<(), Failure> {
     // Exit 2: in `batch`, 1 means a gate failed.
@@ -738,7 +771,11 @@ pub fn run(args: Args) -> Result<(), Failure> {
     let inputs: Vec<PathBuf> = logs.iter().map(|l| resolved(&l.input)).collect();
     let mut taken = inputs.clone();
     for log in &logs {
-        for file in [log.output(&out_dir), log.report(&out_dir)] {
+        let page = args.html.then(|| out_dir.join(log.html()));
+        for file in [log.output(&out_dir), log.report(&out_dir)]
+            .into_iter()
+            .chain(page)
+        {
             let at = resolved(&file);
             if let Some(i) = inputs.iter().position(|p| *p == at) {
                 return Err(usage(format!(
@@ -757,9 +794,17 @@ pub fn run(args: Args) -> Result<(), Failure> {
         None => out_dir.join("summary.json"),
     });
     check_side_file("--summary", &summary_path, &taken).map_err(usage)?;
+    taken.push(resolved(&summary_path));
     if let Some(j) = &args.junit {
-        taken.push(resolved(&summary_path));
         check_side_file("--junit", j, &taken).map_err(usage)?;
+        taken.push(resolved(j));
+    }
+    let index_path = args.html.then(|| match args.shard {
+        Some(sh) => out_dir.join(format!("index.shard-{}-of-{}.html", sh.index, sh.count)),
+        None => out_dir.join("index.html"),
+    });
+    if let Some(p) = &index_path {
+        check_side_file("the index page", p, &taken).map_err(usage)?;
     }
     std::fs::create_dir_all(&out_dir).map_err(|e| {
         usage(format!(
@@ -796,6 +841,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                     (&next, &done, &logs, &settings, &options, &args.gates, &bar);
                 let out_dir = &out_dir;
                 let (force, smooth, config_toml) = (args.force, args.smooth, &config_toml);
+                let html = args.html;
                 scope.spawn(move || {
                     let mut mine = Vec::new();
                     loop {
@@ -841,6 +887,12 @@ pub fn run(args: Args) -> Result<(), Failure> {
                                 r.map(|r| serde_json::to_value(&r).unwrap_or(Value::Null))
                                     .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
                             }),
+                        })
+                        .and_then(|r| {
+                            if html {
+                                page(&output, &out_dir.join(log.html()), reused)?;
+                            }
+                            Ok(r)
                         });
                         let wall_time_s = start.elapsed().as_secs_f64();
                         let outcome = match result {
@@ -905,6 +957,27 @@ pub fn run(args: Args) -> Result<(), Failure> {
         .into_iter()
         .map(|o| o.expect("every log processed"))
         .collect();
+    if let Some(index) = &index_path {
+        let entries: Vec<dgkf_report::IndexEntry> = logs
+            .iter()
+            .zip(&outcomes)
+            .map(|(log, o)| dgkf_report::IndexEntry {
+                log: log.name.clone(),
+                report: (o.status != "error").then(|| log.html()),
+                note: match o.status {
+                    "error" => format!("error: {}", o.error.as_deref().unwrap_or("")),
+                    "gate_failed" => format!("gate failed: {}", o.gates_failed.join("; ")),
+                    _ => o
+                        .report
+                        .as_ref()
+                        .map_or_else(|| "ok".to_string(), summary_line),
+                },
+                ok: o.status == "ok",
+            })
+            .collect();
+        dgkf_report::write_index(index, "dgkf batch", &entries)
+            .map_err(|e| Failure::Usage(e.into()))?;
+    }
     let entries = logs
         .iter()
         .zip(outcomes)

@@ -4,4 +4,5 @@ pub mod batch;
 pub mod info;
 pub mod observability;
 pub mod process;
+pub mod report;
 pub mod simulate;

@@ -25,6 +25,9 @@ pub struct Args {
     /// Write the run report (JSON) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Also write the HTML QC report of the output here (as `dgkf report` makes it).
+    #[arg(long, value_name = "FILE")]
+    pub html: Option<PathBuf>,
     /// Do not copy the input channels into the output.
     #[arg(long)]
     pub no_passthrough: bool,
@@ -76,12 +79,28 @@ pub fn run(args: Args) -> Result<(), Failure> {
         config,
         smooth,
         report,
+        html,
         no_passthrough,
         strict,
         gnss_outage,
     } = args;
     let settings = settings(config.as_deref())?;
     let output = output.unwrap_or_else(|| default_output(&input));
+    if let Some(h) = &html {
+        // Refused before anything is read: the page must not overwrite an input or output.
+        let clash = [Some(output.as_path()), report.as_deref()]
+            .into_iter()
+            .flatten()
+            .find(|o| dgkf_writer::atomic::same_file(h, o));
+        if let Some(o) = clash {
+            return Err(Failure::Usage(anyhow::anyhow!(
+                "refusing to write {}: it is also the output {}",
+                h.display(),
+                o.display()
+            )));
+        }
+        dgkf_writer::atomic::check_output(h, &[&input]).map_err(|e| Failure::Usage(e.into()))?;
+    }
     let options = ProcessOptions {
         smooth,
         no_passthrough,
@@ -108,6 +127,15 @@ pub fn run(args: Args) -> Result<(), Failure> {
         );
     for w in &rep.warnings {
         eprintln!("dgkf: warning: {w}");
+    }
+    if let Some(h) = &html {
+        let page = dgkf_report::write(&output, h, None).map_err(super::report::failure)?;
+        eprintln!(
+            "dgkf: report of {} epochs ({} figures), wrote {}",
+            page.epochs,
+            page.figures.len(),
+            h.display()
+        );
     }
     for (topic, c) in &rep.channels {
         if c.derived_velocities > 0 {

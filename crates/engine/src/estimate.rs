@@ -246,7 +246,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             },
             update: step
                 .update
-                .map(|u| (u.innovation.into(), u.nis, u.rejected)),
+                .map(|u| (u.innovation.into(), u.nis, u.rejected, self.gnss.gate_nis)),
             best: !self.smooth,
         })?;
         self.last = Some(post);

@@ -183,6 +183,10 @@ pub(crate) struct Unfinished {
     output: PathBuf,
     /// The first epoch's time, ns: the attachments' log time.
     first_ns: i64,
+    /// `/dgkf/log`'s channel, for the run's summary line.
+    log_channel: u16,
+    /// The input's file name (the log messages' `file`).
+    input_name: String,
 }
 
 impl Unfinished {
@@ -198,6 +202,38 @@ impl Unfinished {
         self.meta
             .insert("input_bytes".to_string(), report.input_bytes.to_string());
         let mut mcap = self.mcap;
+        // The run's summary line and warnings on /dgkf/log, at the last epoch (Foxglove's Log
+        // panel shows them beside any skipped input records).
+        let last_ns = (report.time_span_s[1] * 1e9).round().max(0.0) as i64;
+        let g = &report.gnss;
+        let summary = format!(
+            "dgkf {} ({}): {} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin",
+            report.version,
+            report.model,
+            report.epochs,
+            g.epochs,
+            g.coast_epochs,
+            g.rejected,
+            report.final_estimate.gamma_arcmin,
+            report.final_estimate.gamma_sigma_arcmin
+        );
+        let lines = std::iter::once((2, summary))
+            .chain(report.warnings.iter().map(|w| (3, format!("warning: {w}"))));
+        for (level, message) in lines {
+            mcap.json(
+                self.log_channel,
+                last_ns as u64,
+                &dgkf_writer::messages::Log {
+                    timestamp: dgkf_writer::Time::from_ns(last_ns),
+                    level,
+                    message: &message,
+                    name: "dgkf",
+                    file: &self.input_name,
+                    line: 0,
+                },
+            )
+            .map_err(at_output)?;
+        }
         mcap.metadata("dgkf", self.meta).map_err(at_output)?;
         let log_time_ns = self.first_ns.max(0) as u64;
         let mut attached = serde_json::to_value(report).map_err(WriteError::Json)?;
@@ -355,10 +391,12 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     Ok((
         report,
         Unfinished {
+            log_channel: out.ch.log,
             mcap: out.mcap,
             meta,
             output: output.to_path_buf(),
             first_ns,
+            input_name,
         },
     ))
 }

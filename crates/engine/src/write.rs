@@ -143,13 +143,16 @@ impl<'p> Out<'p> {
         let log_ns = time_ns.max(0) as u64;
         let gamma = est_x[gamma_index];
         let heading_deg = corrected_heading_deg(raw_heading_deg, gamma);
+        let heading_sigma_deg = est_sigma[gamma_index] * RAD2DEG;
         self.mcap.json(
             channels.0,
             log_ns,
             &Heading {
                 timestamp: t,
                 heading_deg,
-                heading_sigma_deg: est_sigma[gamma_index] * RAD2DEG,
+                heading_sigma_deg,
+                heading_minus_sigma_deg: heading_deg - heading_sigma_deg,
+                heading_plus_sigma_deg: heading_deg + heading_sigma_deg,
                 raw_heading_deg,
                 gamma_arcmin: gamma * RAD2ARCMIN,
             },
@@ -263,8 +266,8 @@ pub(crate) enum OutRecord<const N: usize, const M: usize> {
     /// A forward epoch (heading, state, innovation, and location/pose when it is the best).
     Forward {
         est: Estimated<N>,
-        /// Innovation, NIS, rejected (None for a coast epoch).
-        update: Option<([f64; M], f64, bool)>,
+        /// Innovation, NIS, rejected, the gate's NIS threshold (None for a coast epoch).
+        update: Option<([f64; M], f64, bool, Option<f64>)>,
         best: bool,
     },
     /// A smoothed epoch (heading, state, location, pose).
@@ -312,7 +315,7 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                     out.note_origin(&est.track);
                     let channels = (out.ch.fwd_heading, out.ch.fwd_state);
                     let heading = out.heading_and_state(channels, &est, gamma_index)?;
-                    if let Some((innovation, nis, rejected)) = update {
+                    if let Some((innovation, nis, rejected, gate_nis)) = update {
                         out.mcap.json(
                             out.ch.innovation,
                             est.time_ns.max(0) as u64,
@@ -321,6 +324,7 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                                 innovation: &innovation,
                                 nis,
                                 rejected,
+                                gate_nis,
                             },
                         )?;
                     }

@@ -220,6 +220,41 @@ pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<Attachme
     (metadata, attachments)
 }
 
+/// The data of the attachment named `name`, as the file's summary indexes it; `None` when
+/// the file has no readable summary, no such attachment, or the indexed bytes are not an
+/// attachment record of at most `max_bytes` inside the file (a crafted index is not followed).
+pub fn attachment_data(path: &Path, name: &str, max_bytes: u64) -> Option<Vec<u8>> {
+    use mcap::records::Record;
+    use std::io::{Read, Seek, SeekFrom};
+    let records = crate::source::summary_records(path)?;
+    let mut file = std::fs::File::open(path).ok()?;
+    let file_len = file.metadata().ok()?.len();
+    records.into_iter().find_map(|r| match r {
+        Record::AttachmentIndex(ai) if ai.name == name => {
+            let end = ai.offset.checked_add(ai.length)?;
+            if end > file_len || ai.length < 9 || ai.length > max_bytes.saturating_add(1024) {
+                return None;
+            }
+            let mut head = [0u8; 9];
+            file.seek(SeekFrom::Start(ai.offset)).ok()?;
+            file.read_exact(&mut head).ok()?;
+            let body_len = u64::from_le_bytes(head[1..9].try_into().ok()?);
+            if head[0] != mcap::records::op::ATTACHMENT || body_len.checked_add(9)? != ai.length {
+                return None;
+            }
+            let mut body = vec![0u8; usize::try_from(body_len).ok()?];
+            file.read_exact(&mut body).ok()?;
+            match mcap::parse_record(head[0], &body).ok()? {
+                Record::Attachment { header, data, .. } if header.name == name => {
+                    Some(data.into_owned())
+                }
+                _ => None,
+            }
+        }
+        _ => None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -32,6 +32,10 @@ pub struct Heading {
     pub heading_deg: f64,
     /// One-sigma heading uncertainty, deg.
     pub heading_sigma_deg: f64,
+    /// `heading_deg - heading_sigma_deg` (not wrapped), deg: the lower edge of a ±σ band.
+    pub heading_minus_sigma_deg: f64,
+    /// `heading_deg + heading_sigma_deg` (not wrapped), deg: the upper edge of a ±σ band.
+    pub heading_plus_sigma_deg: f64,
     /// DG reading, deg.
     pub raw_heading_deg: f64,
     /// Estimated gamma, arcmin.
@@ -60,6 +64,8 @@ pub struct Innovation<'a> {
     pub nis: f64,
     /// Rejected by the gate.
     pub rejected: bool,
+    /// The gate's NIS threshold (`null` when the gate is off).
+    pub gate_nis: Option<f64>,
 }
 
 /// `foxglove.Vector3`.

@@ -41,8 +41,18 @@ fn check(schema: &Value, value: &Value, path: &str) -> Result<(), String> {
 
 /// `type`: one of the JSON types (`integer` for whole numbers only).
 fn check_type(s: &Value, value: &Value, path: &str) -> Result<(), String> {
-    let t = s.as_str().ok_or("type must be a string")?;
+    if let Some(types) = s.as_array() {
+        // `["number", "null"]`: any one of them.
+        return match types.iter().any(|t| check_type(t, value, path).is_ok()) {
+            true => Ok(()),
+            false => Err(format!("{path}: expected one of {s}, got {value}")),
+        };
+    }
+    let t = s
+        .as_str()
+        .ok_or("type must be a string or an array of strings")?;
     let ok = match t {
+        "null" => value.is_null(),
         "object" => value.is_object(),
         "array" => value.is_array(),
         "string" => value.is_string(),
