@@ -422,7 +422,7 @@ fn batch_html_writes_a_page_per_log_and_an_index() {
     let index = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(index.contains("2 of 3 logs passed"), "{index}");
     for page in ["paper/seed1.html", "sample.html"] {
-        assert!(index.contains(&format!("<a href=\"{page}\">")), "{index}");
+        assert!(index.contains(&format!("<a href=\"./{page}\">")), "{index}");
         let html = std::fs::read_to_string(out.join(page)).unwrap();
         assert_eq!(html.matches("<figure id=\"fig-").count(), 7, "{page}");
     }

@@ -9,14 +9,8 @@ use std::process::Command;
 
 use common::*;
 
-const FIGURES: [&str; 6] = [
-    "heading",
-    "correction",
-    "innovations",
-    "nis",
-    "gnss",
-    "track",
-];
+/// Every page's figures: all but the truth one, which only simulated logs have.
+const FIGURES: &[&str] = dgkf_report::FIGURE_NAMES.split_at(6).0;
 
 fn figure_ids(html: &str) -> Vec<String> {
     html.match_indices("<figure id=\"fig-")
@@ -198,6 +192,177 @@ fn report_errors_are_one_line() {
         .collect();
     left.sort();
     assert_eq!(left, ["junk.mcap", "o.mcap", "o.report.json"]);
+}
+
+/// An MCAP with one `/dgkf/forward/heading` message of this JSON (a crafted "output").
+fn crafted(path: &Path, heading_json: &str) {
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(path).unwrap(),
+    ))
+    .unwrap();
+    let schema = w
+        .add_schema(
+            "dgkf.Heading",
+            "jsonschema",
+            dgkf_writer::schemas::HEADING.as_bytes(),
+        )
+        .unwrap();
+    let ch = w
+        .add_channel(schema, "/dgkf/forward/heading", "json", &Default::default())
+        .unwrap();
+    let header = mcap::records::MessageHeader {
+        channel_id: ch,
+        sequence: 0,
+        log_time: 1,
+        publish_time: 1,
+    };
+    w.write_to_known_channel(&header, heading_json.as_bytes())
+        .unwrap();
+    w.finish().unwrap();
+}
+
+/// What a hostile pass found: values dgkf never writes, a FIFO, figure files that would
+/// overwrite the input or the page, a page that cannot be written — each one line, nothing
+/// left behind, no input changed.
+#[test]
+fn hostile_inputs_and_paths_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let page = d.join("p.html");
+    for (name, json) in [
+        (
+            "huge.mcap",
+            r#"{"timestamp":{"sec":1,"nsec":0},"heading_deg":-4e9,"heading_sigma_deg":0.1,"raw_heading_deg":1,"gamma_arcmin":0}"#,
+        ),
+        (
+            "late.mcap",
+            r#"{"timestamp":{"sec":9223372036,"nsec":900000000},"heading_deg":1,"heading_sigma_deg":0.1,"raw_heading_deg":1,"gamma_arcmin":0}"#,
+        ),
+    ] {
+        let f = d.join(name);
+        crafted(&f, json);
+        let e = dgkf_fails(
+            &["report", f.to_str().unwrap(), "-o", page.to_str().unwrap()],
+            1,
+        );
+        assert!(
+            e.contains(name) && e.contains("/dgkf/forward/heading"),
+            "{e}"
+        );
+        assert!(e.contains("is not a"), "{e}");
+    }
+    // A FIFO is refused at once (opening one would wait for a writer).
+    let fifo = d.join("fifo.mcap");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    for cmd in ["report", "process"] {
+        let started = std::time::Instant::now();
+        let e = dgkf_fails(
+            &[cmd, fifo.to_str().unwrap(), "-o", page.to_str().unwrap()],
+            1,
+        );
+        assert!(e.contains("is not a regular file"), "{e}");
+        assert!(started.elapsed().as_secs() < 20, "{cmd} waited on the FIFO");
+    }
+    std::fs::remove_file(&fifo).unwrap();
+    // An input that --svg-dir would overwrite, and a page that is a figure's file.
+    let out = d.join("o.mcap");
+    process(&root().join("data/sample.mcap"), &out, &[]);
+    let svg = d.join("svg");
+    std::fs::create_dir_all(&svg).unwrap();
+    let input = svg.join("heading.svg");
+    std::fs::copy(&out, &input).unwrap();
+    let before = std::fs::read(&input).unwrap();
+    let e = dgkf_fails(
+        &[
+            "report",
+            input.to_str().unwrap(),
+            "-o",
+            page.to_str().unwrap(),
+            "--svg-dir",
+            svg.to_str().unwrap(),
+        ],
+        2,
+    );
+    assert!(e.contains("refusing to write"), "{e}");
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+    let clash = d.join("fig");
+    let e = dgkf_fails(
+        &[
+            "report",
+            out.to_str().unwrap(),
+            "-o",
+            clash.join("nis.svg").to_str().unwrap(),
+            "--svg-dir",
+            clash.to_str().unwrap(),
+        ],
+        2,
+    );
+    assert!(e.contains("is also the page"), "{e}");
+    // --svg-dir naming a file, or the page itself.
+    let json = d.join("o.report.json");
+    for (dir, why) in [(&json, "is not a folder"), (&page, "is also the page")] {
+        let e = dgkf_fails(
+            &[
+                "report",
+                out.to_str().unwrap(),
+                "-o",
+                page.to_str().unwrap(),
+                "--svg-dir",
+                dir.to_str().unwrap(),
+            ],
+            2,
+        );
+        assert!(e.contains(why), "{e}");
+    }
+    // A page in a missing folder fails before the log is read: the old output stays.
+    let old = d.join("old.mcap");
+    std::fs::write(&old, b"old").unwrap();
+    let e = dgkf_fails(
+        &[
+            "process",
+            root().join("data/sample.mcap").to_str().unwrap(),
+            "-o",
+            old.to_str().unwrap(),
+            "--html",
+            d.join("missing/r.html").to_str().unwrap(),
+        ],
+        1,
+    );
+    assert!(e.contains("missing/r.html"), "{e}");
+    assert_eq!(std::fs::read(&old).unwrap(), b"old");
+    assert!(!page.exists());
+    // Nothing left but what the test made.
+    let mut left: Vec<String> = walk(d);
+    left.sort();
+    assert_eq!(
+        left,
+        [
+            "huge.mcap",
+            "late.mcap",
+            "o.mcap",
+            "o.report.json",
+            "old.mcap",
+            "svg/heading.svg"
+        ]
+    );
+}
+
+fn walk(d: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(d).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            out.extend(walk(&p).into_iter().map(|f| format!("{name}/{f}")));
+        } else {
+            out.push(p.file_name().unwrap().to_string_lossy().into_owned());
+        }
+    }
+    out
 }
 
 /// Headless Chromium as the machine guide starts it (no network, a fresh profile).

@@ -543,13 +543,20 @@ fn finish(
     }
 }
 
-/// Writes the HTML report of `output` at `page`, unless an earlier run's is newer than it.
-fn page(output: &Path, page: &Path, reused: bool) -> Result<(), String> {
+/// Writes the HTML report of `output` into `pending`, unless an earlier run's page at `path`
+/// is newer than the output (then `pending` is dropped and the page left as it is).
+fn make_page(
+    pending: dgkf_report::Pending,
+    output: &Path,
+    path: &Path,
+    reused: bool,
+) -> Result<(), String> {
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    if reused && modified(page).is_some() && modified(page) >= modified(output) {
+    if reused && modified(path).is_some() && modified(path) >= modified(output) {
         return Ok(());
     }
-    dgkf_report::write(output, page, None)
+    pending
+        .finish(output)
         .map(|_| ())
         .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
 }
@@ -856,6 +863,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                             .then(|| up_to_date(&log.input, &output, &report, config_toml, smooth))
                             .flatten();
                         let reused = earlier.is_some();
+                        let mut page = None;
                         let result = match &log.problem {
                             Some(p) => Err(p.clone()),
                             None => Ok(()),
@@ -865,6 +873,21 @@ pub fn run(args: Args) -> Result<(), Failure> {
                                 .parent()
                                 .map_or(Ok(()), std::fs::create_dir_all)
                                 .map_err(|e| format!("cannot make {}: {e}", output.display()))
+                        })
+                        .and_then(|()| {
+                            // The page opened first: one that cannot be written fails the log
+                            // before it is processed, and leaves nothing.
+                            page = html
+                                .then(|| {
+                                    dgkf_report::Pending::create(
+                                        &out_dir.join(log.html()),
+                                        None,
+                                        &[&log.input, &output, &report],
+                                    )
+                                    .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
+                                })
+                                .transpose()?;
+                            Ok(())
                         })
                         .and_then(|()| match earlier {
                             Some(r) => Ok(r),
@@ -889,8 +912,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
                             }),
                         })
                         .and_then(|r| {
-                            if html {
-                                page(&output, &out_dir.join(log.html()), reused)?;
+                            if let Some(p) = page.take() {
+                                make_page(p, &output, &out_dir.join(log.html()), reused)?;
                             }
                             Ok(r)
                         });

@@ -86,21 +86,25 @@ pub fn run(args: Args) -> Result<(), Failure> {
     } = args;
     let settings = settings(config.as_deref())?;
     let output = output.unwrap_or_else(|| default_output(&input));
-    if let Some(h) = &html {
-        // Refused before anything is read: the page must not overwrite an input or output.
-        let clash = [Some(output.as_path()), report.as_deref()]
-            .into_iter()
-            .flatten()
-            .find(|o| dgkf_writer::atomic::same_file(h, o));
-        if let Some(o) = clash {
-            return Err(Failure::Usage(anyhow::anyhow!(
-                "refusing to write {}: it is also the output {}",
-                h.display(),
-                o.display()
-            )));
+    // The page is opened (under a temporary name) before anything is read: one that cannot be
+    // written fails first, and a failed run leaves none.
+    let page = match &html {
+        Some(h) => {
+            for (what, other) in [
+                ("output", Some(output.as_path())),
+                ("report", report.as_deref()),
+            ] {
+                if other.is_some_and(|o| dgkf_writer::atomic::same_file(h, o)) {
+                    return Err(Failure::Usage(anyhow::anyhow!(
+                        "refusing to write {}: it is also the {what}",
+                        h.display()
+                    )));
+                }
+            }
+            Some(dgkf_report::Pending::create(h, None, &[&input]).map_err(super::report::failure)?)
         }
-        dgkf_writer::atomic::check_output(h, &[&input]).map_err(|e| Failure::Usage(e.into()))?;
-    }
+        None => None,
+    };
     let options = ProcessOptions {
         smooth,
         no_passthrough,
@@ -128,8 +132,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
     for w in &rep.warnings {
         eprintln!("dgkf: warning: {w}");
     }
-    if let Some(h) = &html {
-        let page = dgkf_report::write(&output, h, None).map_err(super::report::failure)?;
+    if let (Some(h), Some(page)) = (&html, page) {
+        let page = page.finish(&output).map_err(super::report::failure)?;
         eprintln!(
             "dgkf: report of {} epochs ({} figures), wrote {}",
             page.epochs,

@@ -166,7 +166,7 @@ pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<Attachme
     let Some(records) = crate::source::summary_records(path) else {
         return (Vec::new(), Vec::new());
     };
-    let Some(mut file) = std::fs::File::open(path).ok() else {
+    let Some(mut file) = crate::source::open_regular(path).ok() else {
         return (Vec::new(), Vec::new());
     };
     let file_len = file.metadata().map_or(0, |m| m.len());
@@ -227,7 +227,7 @@ pub fn attachment_data(path: &Path, name: &str, max_bytes: u64) -> Option<Vec<u8
     use mcap::records::Record;
     use std::io::{Read, Seek, SeekFrom};
     let records = crate::source::summary_records(path)?;
-    let mut file = std::fs::File::open(path).ok()?;
+    let mut file = crate::source::open_regular(path).ok()?;
     let file_len = file.metadata().ok()?.len();
     records.into_iter().find_map(|r| match r {
         Record::AttachmentIndex(ai) if ai.name == name => {

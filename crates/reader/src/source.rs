@@ -80,6 +80,26 @@ pub enum SourceItem {
     Chunk(Box<InputChunk>),
 }
 
+/// Opens `path` unless it is a FIFO, a socket or a device: opening a FIFO blocks until a
+/// writer comes, and an MCAP is read with seeks anyway.
+pub(crate) fn open_regular(path: &Path) -> std::io::Result<File> {
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+        return Err(std::io::Error::other("is not a regular file"));
+    }
+    File::open(path)
+}
+
+/// A pipe, a socket or a device (`/dev/stdin` from a pipe): an MCAP is read with seeks
+/// (summary, chunk indexes), so it must be a file.
+fn not_a_file(path: PathBuf) -> ReadError {
+    ReadError::Io {
+        path,
+        source: std::io::Error::other(
+            "is not a regular file (a pipe or a device); save the log to a file first",
+        ),
+    }
+}
+
 /// A file that counts the bytes read from it (for progress).
 struct Counted {
     file: File,
@@ -173,7 +193,7 @@ pub(crate) fn summary_records(path: &Path) -> Option<Vec<Record<'static>>> {
     use std::io::{Read, Seek, SeekFrom};
     // Footer: opcode, length, summary start, summary offset start, CRC; then the magic.
     const FOOTER: u64 = 1 + 8 + 8 + 8 + 4;
-    let mut f = File::open(path).ok()?;
+    let mut f = open_regular(path).ok()?;
     let len = f.metadata().ok()?.len();
     let tail = FOOTER + mcap::MAGIC.len() as u64;
     if len < tail + mcap::MAGIC.len() as u64 {
@@ -218,7 +238,7 @@ fn add_definitions(channels: &mut ChannelAccumulator<'static>, records: &[Record
 /// skipped)? A file that cannot be walked so counts as having them.
 fn has_loose_messages(path: &Path) -> bool {
     use std::io::{Read, Seek, SeekFrom};
-    let Ok(mut f) = File::open(path) else {
+    let Ok(mut f) = open_regular(path) else {
         return true;
     };
     let mut at = mcap::MAGIC.len() as u64;
@@ -270,7 +290,7 @@ impl Merge {
         add_definitions(channels, records);
         chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
         Some(Merge {
-            file: File::open(path).ok()?,
+            file: open_regular(path).ok()?,
             order: chunks,
             next: 0,
             heap: Default::default(),
@@ -283,6 +303,10 @@ impl McapSource {
     /// Opens `path`.
     pub fn open(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
+        // A FIFO is refused before it is opened: opening one blocks until a writer comes.
+        if std::fs::metadata(&path).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+            return Err(not_a_file(path));
+        }
         let file = File::open(&path).map_err(|source| ReadError::Io {
             path: path.clone(),
             source,
@@ -298,14 +322,7 @@ impl McapSource {
             });
         }
         if !meta.is_file() {
-            // A pipe, a socket or a device (`/dev/stdin` from a pipe): an MCAP is read with
-            // seeks (summary, chunk indexes), so it must be a file.
-            return Err(ReadError::Io {
-                path,
-                source: std::io::Error::other(
-                    "is not a regular file (a pipe or a device); save the log to a file first",
-                ),
-            });
+            return Err(not_a_file(path));
         }
         if meta.len() == 0 {
             return Err(ReadError::Io {

@@ -89,8 +89,8 @@ pub fn page(input: &Path, d: &LogData, figures: &[Figure]) -> String {
             row(&mut o, key, v);
         }
     }
-    row(&mut o, "forward epochs", &d.forward.messages.to_string());
-    row(&mut o, "smoothed epochs", &d.smoothed.messages.to_string());
+    row(&mut o, "forward epochs", &d.forward.seen().to_string());
+    row(&mut o, "smoothed epochs", &d.smoothed.seen().to_string());
     o.push_str("</table>\n");
     summary_tables(&mut o, d);
     o.push_str("<h2>Figures</h2>\n");
@@ -103,33 +103,105 @@ pub fn page(input: &Path, d: &LogData, figures: &[Figure]) -> String {
             escape(&f.caption)
         );
     }
-    if d.log_count > 0 {
-        let _ = writeln!(
-            o,
-            "<h2>Run log (/dgkf/log: the summary, warnings, skipped input records)</h2>\n<p>{} messages; the first {}:</p>\n<ul>",
-            d.log_count,
-            d.log_lines.len()
-        );
-        for l in &d.log_lines {
-            let _ = writeln!(o, "<li><code>{}</code></li>", escape(l));
-        }
-        o.push_str("</ul>\n");
-    }
+    run_log(&mut o, d);
     o.push_str("</body>\n</html>\n");
     o
+}
+
+/// The run's summary line, the `/dgkf/log` counts by level and the first warnings, and
+/// the skipped records per channel of the attached report.
+fn run_log(o: &mut String, d: &LogData) {
+    o.push_str("<h2>Run log (/dgkf/log)</h2>\n");
+    if let Some(s) = &d.log_summary {
+        let _ = writeln!(o, "<p><code>{}</code></p>", escape(s));
+    }
+    let level = |l: u8| match l {
+        1 => "debug",
+        2 => "info",
+        3 => "warning",
+        4 => "error",
+        5 => "fatal",
+        _ => "unknown",
+    };
+    let counts: Vec<String> = d
+        .log_levels
+        .iter()
+        .map(|(l, n)| format!("{n} {}", level(*l)))
+        .collect();
+    let _ = writeln!(
+        o,
+        "<p>{} ({}){}</p>",
+        crate::plot::count(d.log_count, "message"),
+        escape(&counts.join(", ")),
+        if d.log_lines.is_empty() {
+            String::new()
+        } else {
+            format!("; the first {} besides the summary:", d.log_lines.len())
+        }
+    );
+    if !d.log_lines.is_empty() {
+        o.push_str("<table>\n<tr><th>time, s</th><th>level</th><th>message</th></tr>\n");
+        for (t, l, text) in &d.log_lines {
+            let _ = writeln!(
+                o,
+                "<tr><td class=\"n\">{:.3}</td><td>{}</td><td><code>{}</code></td></tr>",
+                d.t_s(*t),
+                level(*l),
+                escape(text)
+            );
+        }
+        o.push_str("</table>\n");
+    }
+    let skipped: Vec<(String, String, String)> = d
+        .report
+        .as_ref()
+        .and_then(|r| r["channels"].as_object())
+        .into_iter()
+        .flatten()
+        .flat_map(|(topic, c)| {
+            c["skipped"]
+                .as_object()
+                .into_iter()
+                .flatten()
+                .map(move |(why, n)| (topic.clone(), why.clone(), num(n)))
+        })
+        .collect();
+    if !skipped.is_empty() {
+        o.push_str("<p>Skipped input records, by channel and reason:</p>\n<table>\n<tr><th>topic</th><th>reason</th><th>records</th></tr>\n");
+        for (topic, why, n) in skipped {
+            let _ = writeln!(
+                o,
+                "<tr><td>{}</td><td>{}</td><td class=\"n\">{}</td></tr>",
+                escape(&topic),
+                escape(&why),
+                escape(&n)
+            );
+        }
+        o.push_str("</table>\n");
+    }
 }
 
 /// The tables from the `report.json` attachment (GNSS accounting, truth, reference,
 /// warnings); without it, the counts the messages give.
 fn summary_tables(o: &mut String, d: &LogData) {
     o.push_str("<h2>GNSS accounting</h2>\n<table>\n");
-    let u = &d.innovation;
     match d.report.as_ref().map(|r| &r["gnss"]) {
         Some(Value::Object(g)) => {
             for (k, v) in g {
                 match v {
                     Value::Array(a) if k == "outages_s" => {
-                        row(o, k, &format!("{} windows", a.len()));
+                        let windows: Vec<String> = a
+                            .iter()
+                            .map(|w| format!("{} s for {} s", num(&w[0]), num(&w[1])))
+                            .collect();
+                        row(
+                            o,
+                            "outages (from the first GNSS record)",
+                            &windows.join("; "),
+                        );
+                    }
+                    Value::Number(_) if k == "nis_mean" && d.accepted_count == 0 => {
+                        row(o, k, "— (no accepted update)");
                     }
                     Value::Object(_) | Value::Array(_) => {}
                     v => {
@@ -144,8 +216,8 @@ fn summary_tables(o: &mut String, d: &LogData) {
             }
         }
         _ => {
-            row(o, "updates", &u.messages.to_string());
-            row(o, "rejected", &u.rejected_count.to_string());
+            row(o, "updates", &d.updates.seen().to_string());
+            row(o, "rejected", &d.rejected_count.to_string());
             row(o, "coasted epochs", &d.coasted_count.to_string());
         }
     }
@@ -192,6 +264,24 @@ fn summary_tables(o: &mut String, d: &LogData) {
     }
 }
 
+/// A relative file path as a URL path: every byte but the unreserved ones and `/`
+/// percent-encoded, and `./` in front, so that no name can read as a scheme (`javascript:`)
+/// or carry a query or fragment.
+pub fn url_path(path: &str) -> String {
+    let mut o = String::from("./");
+    for b in path.bytes() {
+        match b {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'_' | b'.' | b'~' | b'/' => {
+                o.push(b as char)
+            }
+            _ => {
+                let _ = write!(o, "%{b:02X}");
+            }
+        }
+    }
+    o
+}
+
 /// One log of a batch's index page.
 #[derive(Clone, Debug)]
 pub struct IndexEntry {
@@ -223,7 +313,7 @@ pub fn write_index(path: &Path, title: &str, entries: &[IndexEntry]) -> Result<(
     for e in entries {
         let link = e.report.as_ref().map_or_else(
             || "—".to_string(),
-            |r| format!("<a href=\"{}\">report</a>", escape(r)),
+            |r| format!("<a href=\"{}\">report</a>", escape(&url_path(r))),
         );
         let _ = writeln!(
             o,
@@ -236,4 +326,20 @@ pub fn write_index(path: &Path, title: &str, entries: &[IndexEntry]) -> Result<(
     o.push_str("</table>\n</body>\n</html>\n");
     dgkf_writer::atomic::write_all(path, o.as_bytes())?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn links_and_text_are_inert() {
+        assert_eq!(url_path("a/b c#1?.html"), "./a/b%20c%231%3F.html");
+        assert_eq!(
+            url_path("javascript:alert(1).html"),
+            "./javascript%3Aalert%281%29.html"
+        );
+        assert_eq!(url_path("c%41.html"), "./c%2541.html");
+        assert_eq!(escape("<script>&\"'"), "&lt;script&gt;&amp;&quot;&#39;");
+    }
 }

@@ -10,7 +10,10 @@ pub mod data;
 pub mod html;
 pub mod plot;
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
+
+use dgkf_writer::{atomic, AtomicFile, WriteError};
 
 pub use html::{write_index, IndexEntry};
 pub use plot::Figure;
@@ -76,24 +79,104 @@ pub fn render(input: &Path) -> Result<Report, ReportError> {
     Ok(Report {
         html,
         figures,
-        epochs: d.forward.messages,
+        epochs: d.forward.seen(),
     })
 }
 
-/// Renders the report of `input` and writes it to `output` (atomically), and each figure
-/// to `svg_dir/<name>.svg` when given.
-pub fn write(input: &Path, output: &Path, svg_dir: Option<&Path>) -> Result<Report, ReportError> {
-    dgkf_writer::atomic::check_output(output, &[input])?;
-    let report = render(input)?;
-    if let Some(dir) = svg_dir {
-        std::fs::create_dir_all(dir).map_err(|source| dgkf_writer::WriteError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-        for f in &report.figures {
-            dgkf_writer::atomic::write_all(dir.join(format!("{}.svg", f.name)), f.svg.as_bytes())?;
+/// Every figure a page can have, by name (`--svg-dir` writes `NAME.svg`).
+pub const FIGURE_NAMES: [&str; 7] = [
+    "heading",
+    "correction",
+    "innovations",
+    "nis",
+    "gnss",
+    "track",
+    "truth",
+];
+
+/// A report's files, opened under temporary names before anything is read (so a page that
+/// cannot be written fails first, and a failed run leaves none of them): the page and, with
+/// an SVG folder, a file per figure. [`Pending::finish`] renders and commits them together.
+pub struct Pending {
+    page: AtomicFile,
+    svgs: Vec<(&'static str, AtomicFile)>,
+}
+
+impl Pending {
+    /// Opens `page` (and `svg_dir/NAME.svg` per figure), refusing any that is one of
+    /// `inputs`, another of them, a link or not a regular file.
+    pub fn create(
+        page: &Path,
+        svg_dir: Option<&Path>,
+        inputs: &[&Path],
+    ) -> Result<Pending, ReportError> {
+        let refuse = |path: &Path, reason: String| {
+            ReportError::Write(WriteError::Refused {
+                path: path.to_path_buf(),
+                reason,
+            })
+        };
+        atomic::check_output(page, inputs)?;
+        let mut svg_paths = Vec::new();
+        if let Some(dir) = svg_dir {
+            if atomic::same_file(dir, page) {
+                return Err(refuse(dir, "is also the page (--svg-dir)".into()));
+            }
+            if dir.exists() && !dir.is_dir() {
+                return Err(refuse(dir, "is not a folder (--svg-dir)".into()));
+            }
+            for name in FIGURE_NAMES {
+                let path = dir.join(format!("{name}.svg"));
+                atomic::check_output(&path, inputs)?;
+                if atomic::same_file(&path, page) {
+                    return Err(refuse(&path, "is also the page".into()));
+                }
+                svg_paths.push((name, path));
+            }
         }
+        let page = AtomicFile::create(page)?;
+        if let Some(dir) = svg_dir {
+            std::fs::create_dir_all(dir).map_err(|source| WriteError::Io {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+        }
+        let svgs = svg_paths
+            .into_iter()
+            .map(|(name, path)| Ok((name, AtomicFile::create(path)?)))
+            .collect::<Result<Vec<_>, WriteError>>()?;
+        Ok(Pending { page, svgs })
     }
-    dgkf_writer::atomic::write_all(output, report.html.as_bytes())?;
-    Ok(report)
+
+    /// Renders the report of the output MCAP `input` into the opened files and commits them
+    /// (a figure the page does not have leaves no file).
+    pub fn finish(self, input: &Path) -> Result<Report, ReportError> {
+        let report = render(input)?;
+        let Pending { mut page, svgs } = self;
+        let io = |path: &Path, source| WriteError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut keep = Vec::new();
+        for (name, mut file) in svgs {
+            if let Some(f) = report.figures.iter().find(|f| f.name == name) {
+                file.write_all(f.svg.as_bytes())
+                    .map_err(|e| io(file.path(), e))?;
+                keep.push(file);
+            }
+        }
+        page.write_all(report.html.as_bytes())
+            .map_err(|e| io(page.path(), e))?;
+        for f in keep {
+            f.commit()?;
+        }
+        page.commit()?;
+        Ok(report)
+    }
+}
+
+/// Renders the report of `input` and writes it to `output`, and each figure to
+/// `svg_dir/<name>.svg` when given: all under temporary names until the page is made.
+pub fn write(input: &Path, output: &Path, svg_dir: Option<&Path>) -> Result<Report, ReportError> {
+    Pending::create(output, svg_dir, &[input])?.finish(input)
 }

@@ -1,9 +1,10 @@
 //! The report's figures, drawn by plotters into SVG strings.
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::data::{truth_at, wrap_deg, HeadingSeries, LogData};
+use crate::data::{truth_at, wrap_deg, HeadingPoint, LogData, Thinned};
 
 /// One figure: a short name (its element id and file name), a title and the SVG.
 #[derive(Clone, Debug)]
@@ -18,7 +19,9 @@ pub struct Figure {
 
 const WIDTH: u32 = 960;
 const HEIGHT: u32 = 320;
-const RAW: RGBColor = RGBColor(150, 150, 150);
+/// Room right of each plot for its legend, px.
+const LEGEND_W: u32 = 190;
+const RAW: RGBColor = RGBColor(90, 90, 90);
 const FORWARD: RGBColor = RGBColor(31, 119, 180);
 const SMOOTHED: RGBColor = RGBColor(214, 39, 40);
 const BOUND: RGBColor = RGBColor(44, 160, 44);
@@ -34,9 +37,15 @@ const COMPONENTS: [RGBColor; 6] = [
 const SIGMA_99: f64 = 2.575_829_303_548_901;
 
 type Result<T> = std::result::Result<T, String>;
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
+}
+
+/// "1 epoch", "2 epochs".
+pub fn count(n: u64, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }
 
 /// Draws every figure the data allows.
@@ -70,7 +79,12 @@ fn range(values: impl IntoIterator<Item = f64>) -> std::ops::Range<f64> {
 }
 
 fn time_range(d: &LogData) -> std::ops::Range<f64> {
-    let ts = d.forward.t_s.iter().chain(&d.smoothed.t_s).copied();
+    let ts = d
+        .forward
+        .items
+        .iter()
+        .chain(&d.smoothed.items)
+        .map(|p| d.t_s(p.time_ns));
     let r = range(ts);
     r.start.max(0.0)..r.end
 }
@@ -90,11 +104,74 @@ fn svg(
     Ok(s)
 }
 
+/// A chart of `x` against `y`, its mesh drawn, with room on the right for the legend.
+fn chart<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<Chart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(root)
+        .margin(10)
+        .margin_right(LEGEND_W)
+        .x_label_area_size(40)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x, y)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
+const TIME: &str = "time since the first epoch, s";
+
+/// How a legend entry is drawn.
+#[derive(Clone, Copy)]
+enum Glyph {
+    Line(RGBColor),
+    Dashed(RGBColor),
+    Dot(RGBColor),
+    Cross(RGBColor),
+}
+
+type Keys = Vec<(String, Glyph)>;
+
+/// Draws the legend in the room right of the plot (on the whole figure, where it hides no
+/// data and nothing clips it).
+fn legend(root: &DrawingArea<SVGBackend<'_>, Shift>, keys: &Keys) -> Result<()> {
+    let x = (root.dim_in_pixel().0 - LEGEND_W + 12) as i32;
+    for (k, (label, glyph)) in keys.iter().enumerate() {
+        let y = 18 + 18 * k as i32;
+        let line = |a: i32, b: i32, c: RGBColor| {
+            root.draw(&PathElement::new(
+                vec![(x + a, y), (x + b, y)],
+                c.stroke_width(2),
+            ))
+        };
+        match *glyph {
+            Glyph::Line(c) => line(0, 22, c),
+            Glyph::Dashed(c) => line(0, 8, c).and_then(|()| line(14, 22, c)),
+            Glyph::Dot(c) => root.draw(&Circle::new((x + 11, y), 3, c.filled())),
+            Glyph::Cross(c) => root.draw(&Cross::new((x + 11, y), 4, c.stroke_width(2))),
+        }
+        .map_err(err)?;
+        let font = ("sans-serif", 13).into_font();
+        root.draw(&Text::new(label.clone(), (x + 30, y - 7), font))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
 /// Splits a heading track where it wraps through north, so no line crosses the plot.
-fn unwrapped_segments(t: &[f64], v: &[f64]) -> Vec<Vec<(f64, f64)>> {
+fn unwrapped_segments(points: impl Iterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
     let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
     let mut last: Option<f64> = None;
-    for (&t, &v) in t.iter().zip(v) {
+    for (t, v) in points {
         if last.is_some_and(|l| (v - l).abs() > 180.0) {
             segments.push(Vec::new());
         }
@@ -104,215 +181,248 @@ fn unwrapped_segments(t: &[f64], v: &[f64]) -> Vec<Vec<(f64, f64)>> {
     segments
 }
 
-fn legend_line(c: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
-    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+fn smoothed(d: &LogData) -> bool {
+    !d.smoothed.items.is_empty()
 }
 
-type Chart<'a, 'b> = ChartContext<
-    'a,
-    SVGBackend<'b>,
-    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
->;
-
-/// A chart of time (s since the first epoch) against `y`, its mesh drawn.
-fn time_chart<'a, 'b>(
-    root: &'a DrawingArea<SVGBackend<'b>, Shift>,
-    x: std::ops::Range<f64>,
-    y: std::ops::Range<f64>,
-    y_desc: &str,
-) -> Result<Chart<'a, 'b>> {
-    let mut chart = ChartBuilder::on(root)
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(65)
-        .build_cartesian_2d(x, y)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("time since the first epoch, s")
-        .y_desc(y_desc)
-        .draw()
-        .map_err(err)?;
-    Ok(chart)
-}
-
-/// Draws the chart's legend.
-fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
-    chart: &mut ChartContext<'a, DB, CT>,
-) -> Result<()> {
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)
+/// The software DG feeds every correction back into its mechanisation (model `ins`).
+fn closed_loop(d: &LogData) -> bool {
+    d.metadata.get("model").is_some_and(|m| m == "ins")
 }
 
 fn heading(d: &LogData) -> Result<Figure> {
     let svg = svg((WIDTH, HEIGHT), |root| {
-        let mut chart = time_chart(root, time_range(d), 0.0..360.0, "heading, deg")?;
-        let tracks: [(&str, &HeadingSeries, bool, RGBColor); 3] = [
-            ("raw (DG / mechanisation)", &d.forward, true, RAW),
+        let mut chart = chart(root, time_range(d), 0.0..360.0, TIME, "heading, deg")?;
+        let mut keys = Keys::new();
+        let tracks: [(&str, &Thinned<HeadingPoint>, bool, RGBColor); 3] = [
             ("forward", &d.forward, false, FORWARD),
             ("smoothed", &d.smoothed, false, SMOOTHED),
+            ("raw (dashed)", &d.forward, true, RAW),
         ];
         for (label, s, raw, colour) in tracks {
-            if s.t_s.is_empty() {
-                continue;
-            }
-            let values = if raw { &s.raw_deg } else { &s.heading_deg };
-            for (k, seg) in unwrapped_segments(&s.t_s, values).into_iter().enumerate() {
-                let drawn = chart
-                    .draw_series(LineSeries::new(seg, colour.stroke_width(1)))
-                    .map_err(err)?;
+            let points = s.items.iter().map(|p| {
+                let v = if raw { p.raw_deg } else { p.heading_deg };
+                (d.t_s(p.time_ns), v.rem_euclid(360.0))
+            });
+            for (k, seg) in unwrapped_segments(points).into_iter().enumerate() {
+                if seg.is_empty() {
+                    continue;
+                }
+                if raw {
+                    chart.draw_series(DashedLineSeries::new(seg, 5, 5, colour.stroke_width(1)))
+                } else {
+                    chart.draw_series(LineSeries::new(seg, colour.stroke_width(2)))
+                }
+                .map_err(err)?;
                 if k == 0 {
-                    drawn.label(label).legend(legend_line(colour));
+                    let glyph = if raw {
+                        Glyph::Dashed(colour)
+                    } else {
+                        Glyph::Line(colour)
+                    };
+                    keys.push((label.to_string(), glyph));
                 }
             }
         }
-        legend(&mut chart)?;
-        Ok(())
+        legend(root, &keys)
     })?;
     Ok(Figure {
         name: "heading",
-        caption: "Heading: the raw reading, the forward (real-time) and the smoothed estimate"
-            .into(),
+        caption: format!(
+            "Heading: the forward (real-time) estimate{}, and the raw reading dashed{}",
+            if smoothed(d) {
+                ", the smoothed one"
+            } else {
+                ""
+            },
+            if closed_loop(d) {
+                " (the software DG's mechanisation, corrected at every epoch, so it lies on the forward track)"
+            } else {
+                " (the DG's own; it differs from the estimate by the correction below)"
+            }
+        ),
         svg,
     })
 }
 
-/// Draws `values` with a `± k·sigma` band around them.
-fn band_series<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    t: &[f64],
-    values: &[f64],
-    sigma: &[f64],
+/// A point with a band: time s, value, half-width.
+type Banded = (f64, f64, f64);
+
+/// Draws `(t, value, half-width)` with a band of that half-width around it.
+fn band_series(
+    chart: &mut Chart<'_, '_>,
+    keys: &mut Keys,
+    points: &[(f64, f64, f64)],
     colour: RGBColor,
     label: &str,
 ) -> Result<()> {
-    let upper = t
-        .iter()
-        .zip(values)
-        .zip(sigma)
-        .map(|((t, v), s)| (*t, v + s));
-    let lower = t
-        .iter()
-        .zip(values)
-        .zip(sigma)
-        .map(|((t, v), s)| (*t, v - s));
-    let mut outline: Vec<(f64, f64)> = upper.collect();
-    outline.extend(lower.rev());
+    let mut outline: Vec<(f64, f64)> = points.iter().map(|(t, v, s)| (*t, v + s)).collect();
+    outline.extend(points.iter().rev().map(|(t, v, s)| (*t, v - s)));
     chart
         .draw_series(std::iter::once(Polygon::new(
             outline,
             colour.mix(0.2).filled(),
         )))
-        .map_err(|e| format!("{e:?}"))?;
+        .map_err(err)?;
     chart
         .draw_series(LineSeries::new(
-            t.iter().copied().zip(values.iter().copied()),
+            points.iter().map(|(t, v, _)| (*t, *v)),
             colour.stroke_width(1),
         ))
-        .map_err(|e| format!("{e:?}"))?
-        .label(label)
-        .legend(legend_line(colour));
+        .map_err(err)?;
+    keys.push((label.to_string(), Glyph::Line(colour)));
     Ok(())
 }
 
-/// corrected − raw, arcmin (= −γ), per epoch of `s`.
-fn correction_arcmin(s: &HeadingSeries) -> Vec<f64> {
-    s.heading_deg
-        .iter()
-        .zip(&s.raw_deg)
-        .map(|(h, r)| wrap_deg(h - r) * 60.0)
-        .collect()
-}
-
-fn arcmin(v: &[f64], k: f64) -> Vec<f64> {
-    v.iter().map(|s| s * 60.0 * k).collect()
-}
-
 fn correction(d: &LogData) -> Result<Figure> {
-    let tracks: Vec<(&str, &HeadingSeries, RGBColor)> = [
+    let series: Vec<(&str, Vec<Banded>, RGBColor)> = [
         ("forward ± σ", &d.forward, FORWARD),
         ("smoothed ± σ", &d.smoothed, SMOOTHED),
     ]
     .into_iter()
-    .filter(|(_, s, _)| !s.t_s.is_empty())
+    .filter(|(_, s, _)| !s.items.is_empty())
+    .map(|(label, s, colour)| {
+        let points = s
+            .items
+            .iter()
+            .map(|p| {
+                let c = wrap_deg(p.heading_deg - p.raw_deg) * 60.0;
+                (d.t_s(p.time_ns), c, p.sigma_deg * 60.0)
+            })
+            .collect();
+        (label, points, colour)
+    })
     .collect();
-    let series: Vec<(Vec<f64>, Vec<f64>)> = tracks
-        .iter()
-        .map(|(_, s, _)| (correction_arcmin(s), arcmin(&s.sigma_deg, 1.0)))
-        .collect();
-    let y = range(series.iter().flat_map(|(c, s)| {
-        c.iter()
-            .zip(s)
-            .flat_map(|(c, s)| [c - s, c + s])
-            .collect::<Vec<_>>()
-    }));
+    let y = range(
+        series
+            .iter()
+            .flat_map(|(_, p, _)| p.iter().flat_map(|(_, c, s)| [c - s, c + s])),
+    );
     let svg = svg((WIDTH, HEIGHT), |root| {
-        let mut chart = time_chart(root, time_range(d), y, "corrected − raw, arcmin")?;
-        for ((label, s, colour), (c, sigma)) in tracks.iter().zip(&series) {
-            band_series(&mut chart, &s.t_s, c, sigma, *colour, label)?;
+        let mut chart = chart(root, time_range(d), y, TIME, "corrected − raw, arcmin")?;
+        let mut keys = Keys::new();
+        for (label, points, colour) in &series {
+            band_series(&mut chart, &mut keys, points, *colour, label)?;
         }
-        legend(&mut chart)?;
-        Ok(())
+        legend(root, &keys)
     })?;
     Ok(Figure {
         name: "correction",
-        caption: "Heading correction (corrected − raw heading = −γ) with its one-sigma band".into(),
+        caption: format!(
+            "Heading correction (corrected − raw heading = −γ) with its one-sigma band{}",
+            if closed_loop(d) {
+                ": the software DG feeds each correction back into its mechanisation, so the forward one is only the epoch's own step; the smoothed one is what the whole log adds"
+            } else {
+                ""
+            }
+        ),
         svg,
     })
 }
 
+/// The innovation components' names, by the output's model.
+fn component_names(d: &LogData) -> Vec<String> {
+    let names: &[&str] = match d.metadata.get("model").map(String::as_str) {
+        Some("dg9") | Some("dg9-consistent") => {
+            &["y1 accelerometer (m/s²)", "y2 north velocity (m/s)"]
+        }
+        Some("dg15") | Some("dg15-consistent") => &[
+            "y1 north accelerometer (m/s²)",
+            "y2 north velocity (m/s)",
+            "y3 east accelerometer (m/s²)",
+            "y4 east velocity (m/s)",
+        ],
+        Some("ins") => &[
+            "north velocity (m/s)",
+            "east velocity (m/s)",
+            "zero rate (rad/s)",
+            "north position (m)",
+            "east position (m)",
+            "course (rad)",
+        ],
+        _ => &[],
+    };
+    (0..d.components)
+        .map(|k| {
+            names
+                .get(k)
+                .map_or_else(|| format!("component {k}"), |n| n.to_string())
+        })
+        .collect()
+}
+
 fn innovations(d: &LogData) -> Result<Figure> {
-    let u = &d.innovation;
-    let y = range(u.components.iter().flatten().copied());
+    let names = component_names(d);
+    // Per component, its measured values (a masked component is written as 0).
+    let per: Vec<Vec<(f64, f64)>> = (0..d.components)
+        .map(|k| {
+            d.updates
+                .items
+                .iter()
+                .filter_map(|u| {
+                    let v = *u.innovation.get(k)?;
+                    (v != 0.0).then(|| (d.t_s(u.time_ns), v))
+                })
+                .collect()
+        })
+        .collect();
+    let y = range(per.iter().flatten().map(|p| p.1));
     let svg = svg((WIDTH, HEIGHT), |root| {
-        let mut chart = time_chart(root, time_range(d), y, "innovation (m/s, m/s²)")?;
-        for (k, c) in u.components.iter().enumerate() {
+        let mut chart = chart(
+            root,
+            time_range(d),
+            y,
+            TIME,
+            "y − H x⁻ (units by component)",
+        )?;
+        let mut keys = Keys::new();
+        for (k, points) in per.iter().enumerate().filter(|(_, p)| !p.is_empty()) {
             let colour = COMPONENTS[k % COMPONENTS.len()];
             chart
-                .draw_series(
-                    u.t_s
-                        .iter()
-                        .zip(c)
-                        .map(|(t, v)| Circle::new((*t, *v), 1, colour.filled())),
-                )
-                .map_err(err)?
-                .label(format!("component {k}"))
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
+                .draw_series(points.iter().map(|p| Circle::new(*p, 1, colour.filled())))
+                .map_err(err)?;
+            keys.push((names[k].clone(), Glyph::Dot(colour)));
         }
-        legend(&mut chart)?;
-        Ok(())
+        legend(root, &keys)
     })?;
+    let unmeasured: Vec<&str> = per
+        .iter()
+        .zip(&names)
+        .filter(|(p, _)| p.is_empty())
+        .map(|(_, n)| n.as_str())
+        .collect();
     Ok(Figure {
         name: "innovations",
         caption: format!(
-            "Innovations y − H x⁻ of the {} updates, per component in the model's measurement order",
-            u.messages
+            "Innovations y − H x⁻ of the {}, each component where it was measured{}",
+            count(d.updates.seen(), "update"),
+            if unmeasured.is_empty() {
+                String::new()
+            } else {
+                format!(" (never measured: {})", unmeasured.join(", "))
+            }
         ),
         svg,
     })
 }
 
 fn nis(d: &LogData) -> Result<Figure> {
-    let u = &d.innovation;
-    let dim = u.components.len().max(1);
-    let bound = dgkf_filter::gate::nis_threshold(SIGMA_99, dim).unwrap_or(f64::NAN);
     let floor = 1e-3;
-    let top = u
-        .nis
+    let bound = |dim: usize| dgkf_filter::gate::nis_threshold(SIGMA_99, dim.max(1));
+    let mut updates: Vec<(f64, f64, usize)> = d
+        .updates
+        .items
         .iter()
-        .chain(u.rejected.iter().map(|(_, n)| n))
-        .chain(u.gate_nis.iter())
-        .copied()
-        .chain([bound])
+        .filter(|u| !u.rejected)
+        .map(|u| (d.t_s(u.time_ns), u.nis, u.dim))
+        .collect();
+    updates.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let top = updates
+        .iter()
+        .map(|u| u.1)
+        .chain(d.rejected.iter().map(|(_, n)| *n))
+        .chain(d.gate_nis)
+        .chain(updates.iter().filter_map(|u| bound(u.2)))
         .filter(|v| v.is_finite())
         .fold(1.0f64, f64::max)
         * 2.0;
@@ -320,150 +430,143 @@ fn nis(d: &LogData) -> Result<Figure> {
     let svg = svg((WIDTH, HEIGHT), |root| {
         let mut chart = ChartBuilder::on(root)
             .margin(10)
+            .margin_right(LEGEND_W)
             .x_label_area_size(40)
             .y_label_area_size(65)
             .build_cartesian_2d(tr.clone(), (floor..top).log_scale())
             .map_err(err)?;
         chart
             .configure_mesh()
-            .x_desc("time since the first epoch, s")
+            .x_desc(TIME)
             .y_desc("NIS")
             .draw()
             .map_err(err)?;
         chart
             .draw_series(
-                u.t_s
+                updates
                     .iter()
-                    .zip(&u.nis)
-                    .map(|(t, n)| Circle::new((*t, n.max(floor)), 1, FORWARD.filled())),
+                    .map(|(t, n, _)| Circle::new((*t, n.max(floor)), 1, FORWARD.filled())),
             )
-            .map_err(err)?
-            .label("NIS")
-            .legend(|(x, y)| Circle::new((x + 10, y), 3, FORWARD.filled()));
-        let line = |v: f64| vec![(tr.start, v), (tr.end, v)];
+            .map_err(err)?;
+        let mut keys: Keys = vec![("NIS".into(), Glyph::Dot(FORWARD))];
+        // Per update: its dimension (the NIS's mean if consistent) and the χ² 99 % bound.
+        let steps = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+            updates.iter().map(|(t, _, dim)| (*t, f(*dim))).collect()
+        };
         chart
-            .draw_series(LineSeries::new(line(dim as f64), BLACK.stroke_width(1)))
-            .map_err(err)?
-            .label(format!("its mean if consistent: {dim}"))
-            .legend(legend_line(BLACK));
+            .draw_series(LineSeries::new(
+                steps(&|dim| dim as f64),
+                BLACK.stroke_width(1),
+            ))
+            .map_err(err)?;
+        keys.push(("dimension (its mean)".into(), Glyph::Line(BLACK)));
         chart
-            .draw_series(LineSeries::new(line(bound), BOUND.stroke_width(1)))
-            .map_err(err)?
-            .label(format!("χ²({dim}) 99 %: {bound:.2}"))
-            .legend(legend_line(BOUND));
-        if let Some(g) = u.gate_nis.filter(|g| g.is_finite()) {
+            .draw_series(LineSeries::new(
+                steps(&|dim| bound(dim).unwrap_or(floor)),
+                BOUND.stroke_width(1),
+            ))
+            .map_err(err)?;
+        keys.push(("χ² 99 % of it".into(), Glyph::Line(BOUND)));
+        if let Some(g) = d.gate_nis.filter(|g| g.is_finite()) {
             chart
-                .draw_series(LineSeries::new(line(g), SMOOTHED.stroke_width(2)))
-                .map_err(err)?
-                .label(format!("gate: {g:.2}"))
-                .legend(legend_line(SMOOTHED));
+                .draw_series(LineSeries::new(
+                    vec![(tr.start, g), (tr.end, g)],
+                    SMOOTHED.stroke_width(2),
+                ))
+                .map_err(err)?;
+            keys.push((format!("gate: {g:.2}"), Glyph::Line(SMOOTHED)));
         }
-        if !u.rejected.is_empty() {
+        if !d.rejected.is_empty() {
             chart
-                .draw_series(
-                    u.rejected
-                        .iter()
-                        .map(|(t, n)| Cross::new((*t, n.max(floor)), 4, SMOOTHED.stroke_width(2))),
-                )
-                .map_err(err)?
-                .label("rejected")
-                .legend(|(x, y)| Cross::new((x + 10, y), 4, SMOOTHED.stroke_width(2)));
+                .draw_series(d.rejected.iter().map(|(t, n)| {
+                    Cross::new((d.t_s(*t), n.max(floor)), 4, SMOOTHED.stroke_width(2))
+                }))
+                .map_err(err)?;
+            keys.push(("rejected".into(), Glyph::Cross(SMOOTHED)));
         }
-        legend(&mut chart)?;
-        Ok(())
+        legend(root, &keys)
     })?;
-    let mean = if u.messages > 0 {
-        u.nis_sum / u.messages as f64
-    } else {
-        f64::NAN
-    };
+    let (sum, dims) = d.accepted_nis_dim;
+    let accepted = d.accepted_count.max(1) as f64;
     Ok(Figure {
         name: "nis",
         caption: format!(
-            "Normalised innovation squared (mean {mean:.2} for dimension {dim}), the χ² bound{}",
-            if u.gate_nis.is_some() {
-                " and the gate"
+            "Normalised innovation squared of the accepted updates: mean {:.2} over a mean dimension {:.2} (ratio {:.2}; 1 when the stated sigmas are honest), with the χ² 99 % bound of each update's dimension{}",
+            sum / accepted,
+            dims as f64 / accepted,
+            if dims > 0 { sum / dims as f64 } else { f64::NAN },
+            if d.gate_nis.is_some() {
+                format!("; {} by the gate", count(d.rejected_count, "update") + " rejected")
             } else {
-                "; the gate is off"
+                "; the gate is off".to_string()
             }
         ),
         svg,
     })
 }
 
-fn outages(d: &LogData) -> Vec<(f64, f64)> {
-    let t0 = d.t0_ns.unwrap_or(0) as f64 * 1e-9;
-    d.report
-        .as_ref()
-        .and_then(|r| r["gnss"]["outages_s"].as_array().cloned())
-        .unwrap_or_default()
-        .iter()
-        .filter_map(|w| Some((w[0].as_f64()? - t0, w[1].as_f64()? - t0)))
-        .collect()
-}
-
 fn gnss(d: &LogData) -> Result<Figure> {
-    let u = &d.innovation;
-    let outages = outages(d);
-    let svg =
-        svg((WIDTH, 200), |root| {
-            let mut chart = ChartBuilder::on(root)
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(80)
-                .build_cartesian_2d(time_range(d), -0.5f64..3.5f64)
-                .map_err(err)?;
-            chart
-                .configure_mesh()
-                .disable_y_mesh()
-                .y_labels(4)
-                .y_label_formatter(&|y| {
-                    match y.round() as i64 {
-                        0 => "measured",
-                        1 => "rejected",
-                        2 => "coasted",
-                        3 => "outage",
-                        _ => "",
-                    }
-                    .to_string()
-                })
-                .x_desc("time since the first epoch, s")
-                .draw()
-                .map_err(err)?;
-            chart
-                .draw_series(u.t_s.iter().map(|t| {
-                    PathElement::new(vec![(*t, -0.3), (*t, 0.3)], FORWARD.stroke_width(1))
-                }))
-                .map_err(err)?;
-            chart
-                .draw_series(u.rejected.iter().map(|(t, _)| {
-                    PathElement::new(vec![(*t, 0.7), (*t, 1.3)], SMOOTHED.stroke_width(2))
-                }))
-                .map_err(err)?;
+    let svg = svg((WIDTH, 190), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .margin(10)
+            .margin_right(LEGEND_W)
+            .x_label_area_size(40)
+            .y_label_area_size(65)
+            .build_cartesian_2d(time_range(d), -0.5f64..2.5f64)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(3)
+            .y_label_formatter(&|y| {
+                match y.round() as i64 {
+                    0 => "measured",
+                    1 => "rejected",
+                    2 => "coasted",
+                    _ => "",
+                }
+                .to_string()
+            })
+            .x_desc(TIME)
+            .draw()
+            .map_err(err)?;
+        let tick = |t: f64, row: f64| vec![(t, row - 0.3), (t, row + 0.3)];
+        let rows: [(Vec<f64>, f64, RGBColor); 3] = [
+            (
+                d.updates
+                    .items
+                    .iter()
+                    .filter(|u| !u.rejected)
+                    .map(|u| d.t_s(u.time_ns))
+                    .collect(),
+                0.0,
+                FORWARD,
+            ),
+            (
+                d.rejected.iter().map(|(t, _)| d.t_s(*t)).collect(),
+                1.0,
+                SMOOTHED,
+            ),
+            (d.coasted_ns.iter().map(|t| d.t_s(*t)).collect(), 2.0, RAW),
+        ];
+        for (times, row, colour) in rows {
             chart
                 .draw_series(
-                    d.coasted_s
-                        .iter()
-                        .map(|t| PathElement::new(vec![(*t, 1.7), (*t, 2.3)], RAW.stroke_width(1))),
+                    times
+                        .into_iter()
+                        .map(|t| PathElement::new(tick(t, row), colour.stroke_width(1))),
                 )
                 .map_err(err)?;
-            chart
-                .draw_series(
-                    outages.iter().map(|(a, b)| {
-                        Rectangle::new([(*a, 2.7), (*b, 3.3)], BLACK.mix(0.5).filled())
-                    }),
-                )
-                .map_err(err)?;
-            Ok(())
-        })?;
+        }
+        Ok(())
+    })?;
     Ok(Figure {
         name: "gnss",
         caption: format!(
-            "GNSS accounting per epoch: {} measured, {} rejected by the gate, {} coasted, {} configured outages",
-            u.messages.saturating_sub(u.rejected_count),
-            u.rejected_count,
-            d.coasted_count,
-            outages.len()
+            "GNSS accounting per epoch: {} measured, {} rejected by the gate, {} coasted (no usable GNSS record: gaps and configured outages)",
+            d.accepted_count,
+            d.rejected_count,
+            d.coasted_count
         ),
         svg,
     })
@@ -471,62 +574,75 @@ fn gnss(d: &LogData) -> Result<Figure> {
 
 fn track(d: &LogData) -> Result<Figure> {
     let (w, h) = (WIDTH, 480u32);
-    let xr = range(d.track_m.iter().map(|p| p.0));
-    let yr = range(d.track_m.iter().map(|p| p.1));
+    let pts = &d.track.items;
+    let xr = range(pts.iter().map(|p| p.1));
+    let yr = range(pts.iter().map(|p| p.2));
     // Equal scales: widen the narrower span to the plot's aspect (label areas aside).
-    let (pw, ph) = ((w - 90) as f64, (h - 60) as f64);
+    let (pw, ph) = ((w - 85 - LEGEND_W) as f64, (h - 60) as f64);
     let per_px = ((xr.end - xr.start) / pw).max((yr.end - yr.start) / ph);
     let (cx, cy) = ((xr.start + xr.end) / 2.0, (yr.start + yr.end) / 2.0);
     let xr = (cx - per_px * pw / 2.0)..(cx + per_px * pw / 2.0);
     let yr = (cy - per_px * ph / 2.0)..(cy + per_px * ph / 2.0);
+    // The track is broken where poses are missing (a GNSS gap): no chord across it.
+    let mut gaps: Vec<i64> = pts.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    gaps.sort_unstable();
+    let typical = gaps.get(gaps.len() / 2).copied().unwrap_or(0);
+    let gap_ns = (3 * typical).max(1_500_000_000);
+    let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    for (i, p) in pts.iter().enumerate() {
+        if i > 0 && p.0 - pts[i - 1].0 > gap_ns {
+            segments.push(Vec::new());
+        }
+        segments.last_mut().expect("one segment").push((p.1, p.2));
+    }
     let svg = svg((w, h), |root| {
-        let mut chart = ChartBuilder::on(root)
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr, yr)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("east of the first fix, m")
-            .y_desc("north, m")
-            .draw()
-            .map_err(err)?;
-        chart
-            .draw_series(LineSeries::new(
-                d.track_m.iter().copied(),
-                FORWARD.stroke_width(2),
-            ))
-            .map_err(err)?;
-        if let Some(p) = d.track_m.first() {
+        let mut chart = chart(root, xr, yr, "east of the first fix, m", "north, m")?;
+        let mut keys: Keys = vec![("track".into(), Glyph::Line(FORWARD))];
+        for seg in &segments {
             chart
-                .draw_series(std::iter::once(Circle::new(*p, 5, BOUND.filled())))
+                .draw_series(LineSeries::new(
+                    seg.iter().copied(),
+                    FORWARD.stroke_width(2),
+                ))
                 .map_err(err)?;
         }
-        Ok(())
+        if let Some(p) = pts.first() {
+            chart
+                .draw_series(std::iter::once(Circle::new((p.1, p.2), 5, BOUND.filled())))
+                .map_err(err)?;
+            keys.push(("first fix".into(), Glyph::Dot(BOUND)));
+        }
+        legend(root, &keys)
     })?;
     Ok(Figure {
         name: "track",
         caption: format!(
-            "The track (/dgkf/pose, the best estimate), {} points, from the first fix (green)",
-            d.track_m.len()
+            "The track (/dgkf/pose, the best estimate, equal scales), {} plotted{}",
+            count(pts.len() as u64, "point"),
+            if segments.len() > 1 {
+                format!(", broken at {}", count(segments.len() as u64 - 1, "gap"))
+            } else {
+                String::new()
+            }
         ),
         svg,
     })
 }
 
-/// dgkf − truth, arcmin, at the epochs of `s` with a truth.
-fn truth_error(d: &LogData, s: &HeadingSeries, raw: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let (mut t, mut e, mut sig) = (Vec::new(), Vec::new(), Vec::new());
-    for i in 0..s.t_s.len() {
-        if let Some(truth) = truth_at(&d.truth, s.time_ns[i]) {
-            let h = if raw { s.raw_deg[i] } else { s.heading_deg[i] };
-            t.push(s.t_s[i]);
-            e.push(wrap_deg(h - truth) * 60.0);
-            sig.push(s.sigma_deg[i] * 60.0 * 3.0);
-        }
-    }
-    (t, e, sig)
+/// (t s, dgkf − truth arcmin, 3σ arcmin) at the epochs of `s` with a truth.
+fn truth_error(d: &LogData, s: &Thinned<HeadingPoint>, raw: bool) -> Vec<(f64, f64, f64)> {
+    s.items
+        .iter()
+        .filter_map(|p| {
+            let truth = truth_at(&d.truth, p.time_ns)?;
+            let h = if raw { p.raw_deg } else { p.heading_deg };
+            Some((
+                d.t_s(p.time_ns),
+                wrap_deg(h - truth) * 60.0,
+                p.sigma_deg * 60.0 * 3.0,
+            ))
+        })
+        .collect()
 }
 
 fn truth(d: &LogData) -> Result<Figure> {
@@ -534,43 +650,39 @@ fn truth(d: &LogData) -> Result<Figure> {
     let smo = truth_error(d, &d.smoothed, false);
     let raw = truth_error(d, &d.forward, true);
     let y = range(
-        [&fwd, &smo]
-            .iter()
-            .flat_map(|(_, e, s)| e.iter().zip(s).flat_map(|(e, s)| [e - s, e + s]))
-            .chain(raw.1.iter().copied()),
+        fwd.iter()
+            .chain(&smo)
+            .flat_map(|(_, e, s)| [e - s, e + s])
+            .chain(raw.iter().map(|p| p.1)),
     );
     let svg = svg((WIDTH, HEIGHT), |root| {
-        let mut chart = time_chart(root, time_range(d), y, "heading − truth, arcmin")?;
-        chart
-            .draw_series(LineSeries::new(
-                raw.0.iter().copied().zip(raw.1.iter().copied()),
-                RAW.stroke_width(1),
-            ))
-            .map_err(err)?
-            .label("raw")
-            .legend(legend_line(RAW));
-        for ((t, e, s), label, colour) in [
+        let mut chart = chart(root, time_range(d), y, TIME, "heading − truth, arcmin")?;
+        let mut keys = Keys::new();
+        for (points, label, colour) in [
             (&fwd, "forward ± 3σ", FORWARD),
             (&smo, "smoothed ± 3σ", SMOOTHED),
         ] {
-            if !t.is_empty() {
-                band_series(&mut chart, t, e, s, colour, label)?;
+            if !points.is_empty() {
+                band_series(&mut chart, &mut keys, points, colour, label)?;
             }
         }
-        legend(&mut chart)?;
-        Ok(())
+        chart
+            .draw_series(DashedLineSeries::new(
+                raw.iter().map(|p| (p.0, p.1)),
+                5,
+                5,
+                RAW.stroke_width(1),
+            ))
+            .map_err(err)?;
+        keys.push(("raw (dashed)".into(), Glyph::Dashed(RAW)));
+        legend(root, &keys)
     })?;
-    let inside = fwd
-        .1
-        .iter()
-        .zip(&fwd.2)
-        .filter(|(e, s)| e.abs() <= **s)
-        .count();
+    let inside = fwd.iter().filter(|(_, e, s)| e.abs() <= *s).count();
     Ok(Figure {
         name: "truth",
         caption: format!(
             "Heading error against the simulator's truth, with the filter's own ±3σ: the forward error is inside it at {inside} of {} plotted epochs",
-            fwd.1.len()
+            fwd.len()
         ),
         svg,
     })
