@@ -653,3 +653,58 @@ fn an_imu_log_that_never_moves_is_one_clear_error() {
     assert_eq!(err.lines().count(), 1);
     assert!(!out.exists());
 }
+
+/// `[imu] gate = true` (issue 17): the chi-square gate on the software DG's updates, except
+/// in the first 10 s after the heading is found and at rest. On the real drive a 5σ gate then
+/// rejects 4 updates (scripts/gate_rejections.py: an isolated 0.41 m/s velocity jump, and
+/// three alternating ones in a 27°/s turn), none at rest or while settling; the rejected ones
+/// are marked in /dgkf/innovation with the threshold, and the heading is as good against the
+/// course.
+#[test]
+fn the_gate_can_be_turned_on_for_imu_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = shared().join("data/drive_0708.mcap");
+    let config = dir.path().join("gate.toml");
+    std::fs::write(&config, "[imu]\ngate = true\n").unwrap();
+    let out = dir.path().join("drive.mcap");
+    let r = process(&input, &out, &["--config", config.to_str().unwrap()]);
+    let rejected = r["gnss"]["rejected"].as_u64().unwrap();
+    assert!((1..=8).contains(&rejected), "{}", r["gnss"]);
+    assert!(
+        r["gnss"]["gate_nis"].as_f64().unwrap() > 28.0,
+        "{}",
+        r["gnss"]
+    );
+    let (ch, _) = read_mcap(&out);
+    let updates = &ch["/dgkf/innovation"].messages;
+    let first = time_ns(&updates[0].1);
+    let speed: std::collections::BTreeMap<i64, f64> = ch["/dgkf/location"]
+        .messages
+        .iter()
+        .map(|(_, m)| {
+            let v = &m["velocity"];
+            (
+                time_ns(m),
+                v["x"].as_f64().unwrap().hypot(v["y"].as_f64().unwrap()),
+            )
+        })
+        .collect();
+    let marked: Vec<i64> = updates
+        .iter()
+        .filter(|(_, m)| m["rejected"] == true)
+        .inspect(|(_, m)| assert!(m["nis"].as_f64() > m["gate_nis"].as_f64(), "{m}"))
+        .map(|(_, m)| time_ns(m))
+        .collect();
+    assert_eq!(marked.len() as u64, rejected);
+    for t in &marked {
+        assert!(t - first >= 10_000_000_000, "rejected while settling: {t}");
+        assert!(speed[t] > 0.5, "rejected at rest: {t}");
+    }
+    let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &[]);
+    assert_eq!(n, 822);
+    assert!(fwd < 0.2, "forward {fwd}° RMS vs course with the gate on");
+    // Off by default: the same log without the key rejects nothing.
+    let plain = dir.path().join("plain.mcap");
+    let r = process(&input, &plain, &["--no-passthrough"]);
+    assert_eq!(r["gnss"]["rejected"], 0, "{}", r["gnss"]);
+}

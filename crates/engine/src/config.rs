@@ -92,6 +92,10 @@ pub struct ImuSection {
     /// "course"`), `always` or `never`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub course_aid: Option<CourseAidKey>,
+    /// Apply `[gnss] gate_sigma`'s chi-square gate to the software DG's updates too (default
+    /// false: docs/strapdown.md, "The gate stays off for IMU logs").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gate: Option<bool>,
     /// Number of yaw hypotheses in the bank.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub yaw_hypotheses: Option<usize>,
@@ -414,6 +418,8 @@ pub struct Settings {
     pub gnss_velocity_lag_s: Option<f64>,
     /// IMU logs: the GNSS velocity sigma's scale (None: 1).
     pub gnss_velocity_sigma_scale: Option<f64>,
+    /// IMU logs: the chi-square gate applies to the software DG's updates (`[imu] gate`).
+    pub imu_gate: bool,
     /// The configuration these settings came from (written into the output's metadata).
     pub source: Config,
 }
@@ -951,6 +957,7 @@ impl Config {
                 }
                 v => v,
             },
+            imu_gate: self.imu.gate.unwrap_or(false),
             source: self.clone(),
         })
     }
@@ -1148,6 +1155,13 @@ mod tests {
             assert!(e.contains("expected 3 numbers [x, y, z]"), "{text}: {e}");
         }
         // The defaults pass, and 0 where a key allows it.
+        let s = Config::parse("[imu]\ngate = true\n", "c")
+            .unwrap()
+            .settings("c")
+            .unwrap();
+        assert!(s.imu_gate);
+        assert!(!Config::default().settings("d").unwrap().imu_gate);
+        assert!(Config::parse("[imu]\ngate = 1\n", "c").is_err());
         let c = Config::parse("[gnss]\ngate_sigma = 0.0\ntime_offset_s = 0\n", "c").unwrap();
         assert!(c.settings("c").is_ok());
     }

@@ -8,6 +8,9 @@ use dgkf_core::epoch::MAX_DG_GAP_NS;
 use dgkf_core::units::ns_to_s;
 use dgkf_core::{Epoch, GnssMeasurement};
 use dgkf_filter::gate::nis_threshold;
+
+/// `[imu] gate` applies from this long after the first epoch, ns.
+const IMU_GATE_SETTLE_NS: i64 = 10_000_000_000;
 use dgkf_filter::kalman::{Estimate, UpdateOutcome};
 use dgkf_filter::model::{ForwardFilter, Model};
 use dgkf_filter::observability::{of_model, Observability};
@@ -93,13 +96,14 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         outages: &Outages,
         path: &'a Path,
     ) -> Result<Self, ProcessError> {
-        // The software DG is not gated here. With its GNSS velocity taken as valid its
-        // latency before the stamp, the real drive's NIS is 0.45 of its dimension, but the
-        // parking lot's tight turns still give a few updates beyond a 5σ gate (NIS 40–75, at
-        // 316 s and 507–514 s), and a rejected update in the closed loop is not fed back, so
-        // the next misses further (docs/strapdown.md). Gross GNSS errors are rejected against
-        // the mechanisation instead (`[imu] outlier_velocity_mps`).
-        let gate_nis = if closed_loop {
+        // The software DG is not gated unless `[imu] gate = true`: its NIS is 0.45 of its
+        // dimension on the real drive (the receiver's sigma is cautious), and an ungated 5σ
+        // gate rejects good updates there — the first ones after the heading is found, and at
+        // a stop, where each rejection, not fed back into the closed loop, leaves the next
+        // further off. With the key the gate waits for the filter to settle and skips epochs
+        // at rest (see `step`); docs/strapdown.md lists what it then rejects. Gross GNSS errors
+        // are rejected against the mechanisation in any case (`[imu] outlier_velocity_mps`).
+        let gate_nis = if closed_loop && !settings.imu_gate {
             None
         } else {
             nis_threshold(settings.gate_sigma, M)
@@ -187,6 +191,20 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
                     to_s: ns_to_s(e.time_ns),
                 });
             }
+        }
+        if epochs.closed_loop() {
+            // `[imu] gate`: not while the filter settles after the heading is found (its first
+            // updates meet an alignment error P does not yet hold), nor at rest (a GNSS velocity
+            // of zero is right; the mechanisation still moving is what is wrong).
+            let settling = self
+                .span_ns
+                .is_none_or(|(first, _)| e.time_ns - first < IMU_GATE_SETTLE_NS);
+            let stop = self.settings.software.stop_speed_mps;
+            let at_rest = e.platform.and_then(|p| p.zero_rate).is_some()
+                || e.gnss
+                    .is_some_and(|g| g.velocity_north_mps.hypot(g.velocity_east_mps) < stop);
+            self.kf
+                .set_gate(self.gnss.gate_nis.filter(|_| !settling && !at_rest));
         }
         let step = self.kf.step(&e).map_err(self.filter_error(e.time_ns))?;
         if epochs.closed_loop() {

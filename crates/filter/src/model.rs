@@ -110,6 +110,11 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
         }
     }
 
+    /// Replaces the gate (`None`: every update is taken) from the next update on.
+    pub fn set_gate(&mut self, gate_nis: Option<f64>) {
+        self.gate_nis = gate_nis;
+    }
+
     /// The model.
     pub fn model(&self) -> &Mo {
         &self.model
