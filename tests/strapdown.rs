@@ -700,6 +700,9 @@ fn the_gate_can_be_turned_on_for_imu_logs() {
         assert!(t - first >= 10_000_000_000, "rejected while settling: {t}");
         assert!(speed[t] > 0.5, "rejected at rest: {t}");
     }
+    // `gate_nis` is the gate each update met: none while the filter settles.
+    assert!(updates[0].1["gate_nis"].is_null(), "{}", updates[0].1);
+    assert!(updates.iter().any(|(_, m)| m["gate_nis"].is_number()));
     let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &[]);
     assert_eq!(n, 822);
     assert!(fwd < 0.2, "forward {fwd}° RMS vs course with the gate on");

@@ -206,6 +206,8 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             self.kf
                 .set_gate(self.gnss.gate_nis.filter(|_| !settling && !at_rest));
         }
+        // The gate this epoch's update meets, as /dgkf/innovation's `gate_nis` shows it.
+        let applied_gate = self.kf.gate();
         let step = self.kf.step(&e).map_err(self.filter_error(e.time_ns))?;
         if epochs.closed_loop() {
             // The correction goes into the mechanisation; the filter restarts from zero error.
@@ -264,7 +266,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             },
             update: step
                 .update
-                .map(|u| (u.innovation.into(), u.nis, u.rejected, self.gnss.gate_nis)),
+                .map(|u| (u.innovation.into(), u.nis, u.rejected, applied_gate)),
             best: !self.smooth,
         })?;
         self.last = Some(post);

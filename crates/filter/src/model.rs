@@ -115,6 +115,11 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
         self.gate_nis = gate_nis;
     }
 
+    /// The gate the next update meets (`None`: none).
+    pub fn gate(&self) -> Option<f64> {
+        self.gate_nis
+    }
+
     /// The model.
     pub fn model(&self) -> &Mo {
         &self.model
