@@ -186,12 +186,7 @@ fn report_errors_are_one_line() {
     assert_eq!(std::fs::read(&out).unwrap(), before);
     assert!(!page.exists());
     // Nothing but the files this test made.
-    let mut left: Vec<_> = std::fs::read_dir(dir.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    left.sort();
-    assert_eq!(left, ["junk.mcap", "o.mcap", "o.report.json"]);
+    assert_eq!(names(dir.path()), ["junk.mcap", "o.mcap", "o.report.json"]);
 }
 
 /// An MCAP with one `/dgkf/forward/heading` message of this JSON (a crafted "output").

@@ -555,10 +555,12 @@ fn make_page(
     if reused && modified(path).is_some() && modified(path) >= modified(output) {
         return Ok(());
     }
-    pending
-        .finish(output)
-        .map(|_| ())
-        .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
+    pending.finish(output).map(|_| ()).map_err(one_line)
+}
+
+/// An error and its causes on one line, as the summary and the index page record a log's.
+fn one_line(e: impl Into<anyhow::Error>) -> String {
+    format!("{:#}", e.into())
 }
 
 /// A log's one-line result for the index page, from its report.
@@ -884,7 +886,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                                         None,
                                         &[&log.input, &output, &report],
                                     )
-                                    .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
+                                    .map_err(one_line)
                                 })
                                 .transpose()?;
                             Ok(())
@@ -908,7 +910,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
                             })
                             .and_then(|r| {
                                 r.map(|r| serde_json::to_value(&r).unwrap_or(Value::Null))
-                                    .map_err(|e| format!("{:#}", anyhow::Error::from(e)))
+                                    .map_err(one_line)
                             }),
                         })
                         .and_then(|r| {

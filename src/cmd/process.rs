@@ -119,27 +119,13 @@ pub fn run(args: Args) -> Result<(), Failure> {
         ProcessError::Write(WriteError::Refused { .. }) => Failure::Usage(e.into()),
         e => input_err(e.into()),
     })?;
-    eprintln!(
-            "dgkf: {} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin, wrote {}",
-            rep.epochs,
-            rep.gnss.epochs,
-            rep.gnss.coast_epochs,
-            rep.gnss.rejected,
-            rep.final_estimate.gamma_arcmin,
-            rep.final_estimate.gamma_sigma_arcmin,
-            output.display()
-        );
+    eprintln!("dgkf: {}, wrote {}", rep.summary(), output.display());
     for w in &rep.warnings {
         eprintln!("dgkf: warning: {w}");
     }
     if let (Some(h), Some(page)) = (&html, page) {
         let page = page.finish(&output).map_err(super::report::failure)?;
-        eprintln!(
-            "dgkf: report of {} epochs ({} figures), wrote {}",
-            page.epochs,
-            page.figures.len(),
-            h.display()
-        );
+        super::report::wrote(&page, h);
     }
     for (topic, c) in &rep.channels {
         if c.derived_velocities > 0 {

@@ -40,11 +40,16 @@ pub fn run(args: Args) -> Result<(), Failure> {
     } = args;
     let output = output.unwrap_or_else(|| default_output(&input));
     let report = dgkf_report::write(&input, &output, svg_dir.as_deref()).map_err(failure)?;
+    wrote(&report, &output);
+    Ok(())
+}
+
+/// The one line on stderr for a page written (`report`, `process --html`).
+pub(crate) fn wrote(report: &dgkf_report::Report, page: &Path) {
     eprintln!(
         "dgkf: report of {} epochs ({} figures), wrote {}",
         report.epochs,
         report.figures.len(),
-        output.display()
+        page.display()
     );
-    Ok(())
 }

@@ -8,9 +8,6 @@ use dgkf_core::epoch::MAX_DG_GAP_NS;
 use dgkf_core::units::ns_to_s;
 use dgkf_core::{Epoch, GnssMeasurement};
 use dgkf_filter::gate::nis_threshold;
-
-/// `[imu] gate` applies from this long after the first epoch, ns.
-const IMU_GATE_SETTLE_NS: i64 = 10_000_000_000;
 use dgkf_filter::kalman::{Estimate, UpdateOutcome};
 use dgkf_filter::model::{ForwardFilter, Model};
 use dgkf_filter::observability::{of_model, Observability};
@@ -63,6 +60,9 @@ impl<const N: usize> ObservabilityWatch<N> {
 /// Epochs further apart than this (1 day) are a clock that jumped or logs joined, not a gap
 /// a heading is carried over: the run ends, naming the jump.
 const MAX_EPOCH_INTERVAL_NS: i64 = 86_400 * 1_000_000_000;
+
+/// `[imu] gate` applies from this long after the first epoch, ns.
+const IMU_GATE_SETTLE_NS: i64 = 10_000_000_000;
 
 /// The forward pass over the log: filter, tape, accounting.
 struct Estimator<'a, Mo, const N: usize, const M: usize> {

@@ -205,17 +205,11 @@ impl Unfinished {
         // The run's summary line and warnings on /dgkf/log, at the last epoch (Foxglove's Log
         // panel shows them beside any skipped input records).
         let last_ns = (report.time_span_s[1] * 1e9).round().max(0.0) as i64;
-        let g = &report.gnss;
         let summary = format!(
-            "dgkf {} ({}): {} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin",
+            "dgkf {} ({}): {}",
             report.version,
             report.model,
-            report.epochs,
-            g.epochs,
-            g.coast_epochs,
-            g.rejected,
-            report.final_estimate.gamma_arcmin,
-            report.final_estimate.gamma_sigma_arcmin
+            report.summary()
         );
         let lines = std::iter::once((2, summary))
             .chain(report.warnings.iter().map(|w| (3, format!("warning: {w}"))));

@@ -422,6 +422,21 @@ pub struct AlignmentReport {
 }
 
 impl Report {
+    /// The run in one line: epochs measured, coasted and rejected, and the final heading
+    /// correction (what `dgkf process` prints and `/dgkf/log` records).
+    pub fn summary(&self) -> String {
+        let g = &self.gnss;
+        format!(
+            "{} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin",
+            self.epochs,
+            g.epochs,
+            g.coast_epochs,
+            g.rejected,
+            self.final_estimate.gamma_arcmin,
+            self.final_estimate.gamma_sigma_arcmin
+        )
+    }
+
     /// The report of a finished run.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn new<const N: usize>(

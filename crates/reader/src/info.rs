@@ -161,8 +161,7 @@ pub struct AttachmentInfo {
 /// The file's metadata records and attachments, as its summary indexes them (a file without
 /// a readable summary: none listed).
 pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<AttachmentInfo>) {
-    use mcap::records::Record;
-    use std::io::{Read, Seek, SeekFrom};
+    use mcap::records::{op, Record};
     let Some(records) = crate::source::summary_records(path) else {
         return (Vec::new(), Vec::new());
     };
@@ -182,30 +181,14 @@ pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<Attachme
                 if !seen.insert(mi.offset) {
                     continue;
                 }
-                let read = (|| {
-                    let end = mi.offset.checked_add(mi.length)?;
-                    if end > file_len || mi.length < 9 {
-                        return None;
-                    }
-                    let mut head = [0u8; 9];
-                    file.seek(SeekFrom::Start(mi.offset)).ok()?;
-                    file.read_exact(&mut head).ok()?;
-                    let body_len = u64::from_le_bytes(head[1..9].try_into().ok()?);
-                    if head[0] != mcap::records::op::METADATA
-                        || body_len.checked_add(9)? != mi.length
-                    {
-                        return None;
-                    }
-                    let mut body = vec![0u8; usize::try_from(body_len).ok()?];
-                    file.read_exact(&mut body).ok()?;
-                    match mcap::parse_record(head[0], &body).ok()? {
-                        Record::Metadata(m) => Some(MetadataInfo {
+                let read =
+                    match read_indexed(&mut file, file_len, mi.offset, mi.length, op::METADATA) {
+                        Some(Record::Metadata(m)) => Some(MetadataInfo {
                             name: m.name,
                             entries: m.metadata,
                         }),
                         _ => None,
-                    }
-                })();
+                    };
                 metadata.extend(read);
             }
             Record::AttachmentIndex(ai) => attachments.push(AttachmentInfo {
@@ -224,27 +207,16 @@ pub fn metadata_and_attachments(path: &Path) -> (Vec<MetadataInfo>, Vec<Attachme
 /// the file has no readable summary, no such attachment, or the indexed bytes are not an
 /// attachment record of at most `max_bytes` inside the file (a crafted index is not followed).
 pub fn attachment_data(path: &Path, name: &str, max_bytes: u64) -> Option<Vec<u8>> {
-    use mcap::records::Record;
-    use std::io::{Read, Seek, SeekFrom};
+    use mcap::records::{op, Record};
     let records = crate::source::summary_records(path)?;
     let mut file = crate::source::open_regular(path).ok()?;
     let file_len = file.metadata().ok()?.len();
     records.into_iter().find_map(|r| match r {
         Record::AttachmentIndex(ai) if ai.name == name => {
-            let end = ai.offset.checked_add(ai.length)?;
-            if end > file_len || ai.length < 9 || ai.length > max_bytes.saturating_add(1024) {
+            if ai.length > max_bytes.saturating_add(1024) {
                 return None;
             }
-            let mut head = [0u8; 9];
-            file.seek(SeekFrom::Start(ai.offset)).ok()?;
-            file.read_exact(&mut head).ok()?;
-            let body_len = u64::from_le_bytes(head[1..9].try_into().ok()?);
-            if head[0] != mcap::records::op::ATTACHMENT || body_len.checked_add(9)? != ai.length {
-                return None;
-            }
-            let mut body = vec![0u8; usize::try_from(body_len).ok()?];
-            file.read_exact(&mut body).ok()?;
-            match mcap::parse_record(head[0], &body).ok()? {
+            match read_indexed(&mut file, file_len, ai.offset, ai.length, op::ATTACHMENT)? {
                 Record::Attachment { header, data, .. } if header.name == name => {
                     Some(data.into_owned())
                 }
@@ -253,6 +225,35 @@ pub fn attachment_data(path: &Path, name: &str, max_bytes: u64) -> Option<Vec<u8
         }
         _ => None,
     })
+}
+
+/// The record a summary index points at (`offset`, `length`), when the bytes there are inside
+/// the file and the record's own header says it is an `opcode` record of that length; `None`
+/// otherwise, so that a crafted index is not followed.
+fn read_indexed(
+    file: &mut std::fs::File,
+    file_len: u64,
+    offset: u64,
+    length: u64,
+    opcode: u8,
+) -> Option<mcap::records::Record<'static>> {
+    use std::io::{Read, Seek, SeekFrom};
+    let end = offset.checked_add(length)?;
+    if end > file_len || length < 9 {
+        return None;
+    }
+    let mut head = [0u8; 9];
+    file.seek(SeekFrom::Start(offset)).ok()?;
+    file.read_exact(&mut head).ok()?;
+    let body_len = u64::from_le_bytes(head[1..9].try_into().ok()?);
+    if head[0] != opcode || body_len.checked_add(9)? != length {
+        return None;
+    }
+    let mut body = vec![0u8; usize::try_from(body_len).ok()?];
+    file.read_exact(&mut body).ok()?;
+    mcap::parse_record(head[0], &body)
+        .ok()
+        .map(|r| r.into_owned())
 }
 
 #[cfg(test)]

@@ -104,6 +104,19 @@ fn svg(
     Ok(s)
 }
 
+/// Every figure's layout: its margins, label areas and the room on the right for the legend.
+fn frame<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, Shift>,
+) -> ChartBuilder<'a, 'a, SVGBackend<'b>> {
+    let mut builder = ChartBuilder::on(root);
+    builder
+        .margin(10)
+        .margin_right(LEGEND_W)
+        .x_label_area_size(40)
+        .y_label_area_size(65);
+    builder
+}
+
 /// A chart of `x` against `y`, its mesh drawn, with room on the right for the legend.
 fn chart<'a, 'b>(
     root: &'a DrawingArea<SVGBackend<'b>, Shift>,
@@ -112,13 +125,7 @@ fn chart<'a, 'b>(
     x_desc: &str,
     y_desc: &str,
 ) -> Result<Chart<'a, 'b>> {
-    let mut chart = ChartBuilder::on(root)
-        .margin(10)
-        .margin_right(LEGEND_W)
-        .x_label_area_size(40)
-        .y_label_area_size(65)
-        .build_cartesian_2d(x, y)
-        .map_err(err)?;
+    let mut chart = frame(root).build_cartesian_2d(x, y).map_err(err)?;
     chart
         .configure_mesh()
         .x_desc(x_desc)
@@ -428,11 +435,7 @@ fn nis(d: &LogData) -> Result<Figure> {
         * 2.0;
     let tr = time_range(d);
     let svg = svg((WIDTH, HEIGHT), |root| {
-        let mut chart = ChartBuilder::on(root)
-            .margin(10)
-            .margin_right(LEGEND_W)
-            .x_label_area_size(40)
-            .y_label_area_size(65)
+        let mut chart = frame(root)
             .build_cartesian_2d(tr.clone(), (floor..top).log_scale())
             .map_err(err)?;
         chart
@@ -507,11 +510,7 @@ fn nis(d: &LogData) -> Result<Figure> {
 
 fn gnss(d: &LogData) -> Result<Figure> {
     let svg = svg((WIDTH, 190), |root| {
-        let mut chart = ChartBuilder::on(root)
-            .margin(10)
-            .margin_right(LEGEND_W)
-            .x_label_area_size(40)
-            .y_label_area_size(65)
+        let mut chart = frame(root)
             .build_cartesian_2d(time_range(d), -0.5f64..2.5f64)
             .map_err(err)?;
         chart
