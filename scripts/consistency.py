@@ -23,15 +23,17 @@ from mcap.reader import make_reader
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import outage_sweep  # noqa: E402  (the drive, the binary, the course epochs)
 
+STATED = "[gnss]\nvelocity_sigma_scale = 1.0\nposition_sigma_scale = 1.0\nvelocity_sigma_per_accel_s = 0.0\n"  # the receiver's sigmas as it states them
 CASES = [
     ("defaults (no configuration)", ""),
-    ("no velocity lag: `[gnss] velocity_lag_s = 0` (before issue 17)", "[gnss]\nvelocity_lag_s = 0.0\n"),
-    ("`[gnss] velocity_sigma_scale = 0.5`", "[gnss]\nvelocity_sigma_scale = 0.5\n"),
+    ("the gate off: `[imu] gate = false`", "[imu]\ngate = false\n"),
+    ("no acceleration term: `[gnss] velocity_sigma_per_accel_s = 0`", "[gnss]\nvelocity_sigma_per_accel_s = 0.0\n"),
+    ("the receiver's stated sigmas (scales 1, no acceleration term), gate off (before issue 17's matching)",
+     STATED + "[imu]\ngate = false\n"),
+    ("stated sigmas, gate off, no velocity lag (before issue 17)",
+     STATED + "velocity_lag_s = 0.0\n[imu]\ngate = false\n"),
     ("velocity only: `[gnss] use_positions = false`", "[gnss]\nuse_positions = false\n"),
-    ("`[gnss] position_sigma_floor_m = 0.02`", "[gnss]\nposition_sigma_floor_m = 0.02\n"),
-    ("`[gnss] position_sigma_floor_m = 0.03`", "[gnss]\nposition_sigma_floor_m = 0.03\n"),
     ("`[gnss] position_sigma_floor_m = 0.05`", "[gnss]\nposition_sigma_floor_m = 0.05\n"),
-    ("`[gnss] position_sigma_floor_m = 0.1`", "[gnss]\nposition_sigma_floor_m = 0.1\n"),
     ("`[gnss] antenna_lever_arm_m = [0.5, 0.0, 0.0]`", "[gnss]\nantenna_lever_arm_m = [0.5, 0.0, 0.0]\n"),
     ("`[gnss] antenna_lever_arm_m = [-0.5, 0.0, 0.0]`", "[gnss]\nantenna_lever_arm_m = [-0.5, 0.0, 0.0]\n"),
     ("`[gnss] antenna_lever_arm_m = [0.0, 0.5, 0.0]`", "[gnss]\nantenna_lever_arm_m = [0.0, 0.5, 0.0]\n"),

@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
-"""The updates a chi-square gate rejects on the real drive (issue 17): `dgkf process` with
-`[imu] gate = true`, then, per rejected update, its time (from the first epoch), NIS against
+"""The updates the chi-square gate rejects on the real drive (issue 17): `dgkf process` with no
+configuration (the gate is on for IMU logs), then, per rejected update, its time (from the first epoch), NIS against
 the gate's threshold, the speed and turn rate there (from /dgkf/location), and the innovation
-(velocity north/east m/s, position north/east m; zero rate and course when measured).
+(velocity north/east m/s, position north/east m; zero rate and course when measured), and
+how far the record's velocity is off its neighbours' (|v_k − (v_k−1 + v_k+1)/2| over the white
+noise that difference has, sqrt(1.5) × the report's `gnss.velocity_noise.measured_mps`): a
+record well off its neighbours is the receiver's; one in line with them was rejected because
+the mechanisation was off.
 
     cargo build --release && target/refenv/bin/python scripts/gate_rejections.py
 
@@ -20,11 +24,11 @@ import outage_sweep  # noqa: E402  (the drive and the binary)
 def main():
     with tempfile.TemporaryDirectory() as d:
         d = pathlib.Path(d)
-        (d / "c.toml").write_text("[imu]\ngate = true\n")
         run = subprocess.run([outage_sweep.DGKF, "process", str(outage_sweep.DRIVE), "--no-passthrough",
-                              "-o", str(d / "o.mcap"), "--config", str(d / "c.toml")],
+                              "-o", str(d / "o.mcap"), "--report", str(d / "r.json")],
                              check=True, capture_output=True, text=True)
         print(run.stderr.strip().splitlines()[-1])
+        noise = json.loads((d / "r.json").read_text())["gnss"]["velocity_noise"]["measured_mps"]
         inn, loc = [], {}
         with open(d / "o.mcap", "rb") as f:
             for _, ch, m in make_reader(f).iter_messages(topics=["/dgkf/innovation", "/dgkf/location"]):
@@ -34,11 +38,20 @@ def main():
                     inn.append((t, j))
                 else:
                     loc[t] = j
+    from consistency import course  # noqa: E402  (the records, as the tool reads them)
+    from mcap_ros2.decoder import DecoderFactory
+    rt, rv = [], []
+    with open(outage_sweep.DRIVE, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, _, _, m in reader.iter_decoded_messages(topics=["/gnss/fix_velocity"], log_time_order=True):
+            rt.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+            rv.append((m.twist.twist.linear.y, m.twist.twist.linear.x))
+    rt, rv = np.array(rt), np.array(rv)
     t0 = inn[0][0]
     lt = np.array(sorted(loc))
     heading = np.unwrap(np.array([loc[t]["heading"] for t in lt]))
-    print("| t, s | NIS | gate | speed, m/s | turn rate, °/s | innovation |")
-    print("|---|---|---|---|---|---|")
+    print("| t, s | NIS | gate | speed, m/s | turn rate, °/s | innovation | record off its neighbours, σ |")
+    print("|---|---|---|---|---|---|---|")
     for t, j in inn:
         if not j["rejected"]:
             continue
@@ -47,8 +60,10 @@ def main():
         rate = np.degrees((heading[b] - heading[a]) / ((lt[b] - lt[a]) * 1e-9))
         v = loc.get(t, {}).get("velocity", {"x": float("nan"), "y": float("nan")})
         comps = ", ".join(f"{x:+.3f}" for x in j["innovation"] if x != 0.0)
+        k = int(np.argmin(np.abs(rt - t)))
+        off = np.hypot(*(rv[k] - (rv[k - 1] + rv[k + 1]) / 2)) / (np.sqrt(1.5) * noise)
         print(f"| {(t - t0) * 1e-9:.2f} | {j['nis']:.1f} | {j['gate_nis']:.1f} | "
-              f"{np.hypot(v['x'], v['y']):.2f} | {rate:+.1f} | {comps} |")
+              f"{np.hypot(v['x'], v['y']):.2f} | {rate:+.1f} | {comps} | {off:.1f} |")
 
 
 if __name__ == "__main__":

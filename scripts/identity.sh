@@ -15,6 +15,8 @@
 # dgkf metadata's input_sha256, input_bytes and command_line; config.toml and report.json
 # attachments); and again (reports and simulated logs unchanged) when dgkf.Heading gained its
 # ±σ edges, dgkf.Innovation the gate's threshold, and /dgkf/log the run's summary line.
+# With issue 17 the software DG's outputs and reports again (the GNSS noise matched to the
+# innovations, the gate on for IMU logs); every DG log's line unchanged.
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail

@@ -861,7 +861,8 @@ fn a_stamp_out_of_line_is_skipped_alone_and_a_clock_step_is_named() {
             r["channels"][topic]
         );
     }
-    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 0.05);
+    let worst = assert_within_3_sigma_of(&clean, &out, 1900);
+    assert!(worst < SAME_AS_CLEAN_DEG, "{worst}°");
     // The IMU's clock steps back 1 s at its 30 000th sample and keeps that offset.
     let log = dir.path().join("step.mcap");
     drive_restamped(&log, |topic, i| {
@@ -1055,7 +1056,7 @@ fn gnss_records_no_receiver_would_mean_are_skipped_and_counted() {
             r["gnss"]
         );
         let worst = assert_within_3_sigma_of(&clean, &out, 2000);
-        assert!(worst < 0.05, "{off_m} m: {worst}°");
+        assert!(worst < SAME_AS_CLEAN_DEG, "{off_m} m: {worst}°");
     }
     // Every fix "no fix".
     let log = drive_with_fixes(
@@ -1411,5 +1412,6 @@ fn a_permanent_position_shift_re_anchors() {
     assert!((latency(&r) - latency(&rc)).abs() < 1e-3, "{}", r["gnss"]);
     let nis = |r: &serde_json::Value| r["gnss"]["nis_mean"].as_f64().unwrap();
     assert!(nis(&r) < 1.1 * nis(&rc), "{} vs {}", nis(&r), nis(&rc));
-    assert!(assert_within_3_sigma_of(&clean, &out, 1900) < 0.01);
+    let worst = assert_within_3_sigma_of(&clean, &out, 1900);
+    assert!(worst < SAME_AS_CLEAN_DEG, "{worst}°");
 }

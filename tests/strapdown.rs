@@ -117,28 +117,48 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
     assert!(fwd <= 0.65, "forward {fwd}");
     assert!(smo <= 0.25, "smoothed {smo}");
     assert!(smo <= fwd);
-    // Its positions are on time and its velocity lags them (issue 17): found from the log, it
-    // brings the mean NIS from 13.1 (no lag) to 2.0; both are in the report.
+    // Its positions are on time and its velocity lags them (issue 17): found from the log.
     let latency = &gnss["latency"];
     assert_eq!(latency["latency_s"], 0.0, "{latency}");
     assert_eq!(latency["velocity_lag_source"], "estimated", "{latency}");
     let lag = latency["velocity_lag_s"].as_f64().unwrap();
     assert!((0.08..0.16).contains(&lag), "{latency}");
-    let nis = gnss["nis_mean"].as_f64().unwrap();
-    assert!(nis < 3.0, "{gnss}");
+    // The GNSS noise matched to the innovations (issue 17): the receiver's velocity sigma is
+    // cautious (scale ~0.37) but grows in hard acceleration (~0.017 s per m/s²), its position
+    // sigma ~0.6 of what it states; with them the NIS is near its dimension.
     let noise = &gnss["velocity_noise"];
-    assert_eq!(noise["source"], "stated", "{noise}");
+    assert_eq!(noise["source"], "innovations", "{noise}");
+    assert_eq!(noise["per_accel_source"], "innovations", "{noise}");
+    let scale = noise["sigma_scale"].as_f64().unwrap();
+    assert!((0.25..0.5).contains(&scale), "{noise}");
+    let per_accel = noise["sigma_per_accel_s"].as_f64().unwrap();
+    assert!((0.005..0.04).contains(&per_accel), "{noise}");
     let measured = noise["measured_mps"].as_f64().unwrap();
     assert!((0.015..0.025).contains(&measured), "{noise}");
-    let config = dir.path().join("no_lag.toml");
-    std::fs::write(&config, "[gnss]\nvelocity_lag_s = 0.0\n").unwrap();
-    let no_lag = process(
-        &input,
-        &dir.path().join("no_lag.mcap"),
-        &["--config", config.to_str().unwrap()],
+    let position = &gnss["position_noise"];
+    assert_eq!(position["source"], "innovations", "{position}");
+    assert!(
+        (0.4..0.8).contains(&position["sigma_scale"].as_f64().unwrap()),
+        "{position}"
     );
+    let ratio = nis_per_dimension(&out);
+    eprintln!("real drive: NIS / dimension {ratio:.2}");
+    assert!((0.7..=1.5).contains(&ratio), "NIS / dimension {ratio}");
+    // With the receiver's stated noise, the velocity lag takes the mean NIS from 13.1 to 2.0.
+    let stated = "[gnss]\nvelocity_sigma_scale = 1.0\nposition_sigma_scale = 1.0\n\
+                  velocity_sigma_per_accel_s = 0.0\n";
+    let nis_with = |name: &str, toml: String| {
+        let config = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&config, toml).unwrap();
+        let out = dir.path().join(format!("{name}.mcap"));
+        let r = process(&input, &out, &["--config", config.to_str().unwrap()]);
+        assert_eq!(r["gnss"]["velocity_noise"]["source"], "config");
+        (r["gnss"]["nis_mean"].as_f64().unwrap(), r)
+    };
+    let (nis, _) = nis_with("stated", stated.to_string());
+    let (nis_no_lag, no_lag) = nis_with("no_lag", format!("{stated}velocity_lag_s = 0.0\n"));
     assert_eq!(no_lag["gnss"]["latency"]["velocity_lag_source"], "config");
-    let nis_no_lag = no_lag["gnss"]["nis_mean"].as_f64().unwrap();
+    assert!(nis < 3.0, "{nis}");
     assert!(nis_no_lag > 4.0 * nis, "{nis_no_lag} vs {nis}");
 
     // Three 20 s GNSS outages cut in: < 0.6° inside them (the public filter: 0.46°).
@@ -275,15 +295,21 @@ fn mounting_config_and_time_offsets_act_as_documented() {
         })
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "{worst}°");
+    // The mean heading difference at the epochs two runs share, from the 200th (each run
+    // finds its heading at its own time).
+    let mean_after_200 = |a: &[(i64, f64)], b: &[(i64, f64)]| {
+        let b: BTreeMap<i64, f64> = b.iter().copied().collect();
+        let d: Vec<f64> = a
+            .iter()
+            .skip(200)
+            .filter_map(|(t, h)| b.get(t).map(|hb| wrap(h - hb)))
+            .collect();
+        assert!(d.len() > 1500, "{} common epochs", d.len());
+        d.iter().sum::<f64>() / d.len() as f64
+    };
     // The course alignment starts both at the course; after it the offset is the mounting's.
     let turned = run("turned", mounting(1.0));
-    let mean: f64 = turned
-        .iter()
-        .zip(&reference)
-        .skip(200)
-        .map(|(a, b)| wrap(a.1 - b.1))
-        .sum::<f64>()
-        / (turned.len() - 200) as f64;
+    let mean = mean_after_200(&turned, &reference);
     assert!((mean - 1.0).abs() < 0.1, "{mean}");
     // 10 ms on both clocks: the same headings, 10 ms later.
     let shifted = run(
@@ -302,15 +328,28 @@ fn mounting_config_and_time_offsets_act_as_documented() {
         run(name, toml)
     };
     let (aided_reference, aided_turned) = (aided("aided", 0.0), aided("aided-turned", 1.0));
-    let mean = aided_turned
-        .iter()
-        .zip(&aided_reference)
-        .skip(200)
-        .map(|(a, b)| wrap(a.1 - b.1))
-        .sum::<f64>()
-        / (aided_turned.len() - 200) as f64;
+    let mean = mean_after_200(&aided_turned, &aided_reference);
     eprintln!("mounting yaw +1°, course aid on: heading moved by {mean:.3}°");
     assert!(mean.abs() < 0.3, "{mean}");
+}
+
+/// The mean NIS over the mean dimension of `/dgkf/innovation` (the innovation's non-zero
+/// entries: a masked component is 0), as scripts/consistency.py computes it.
+fn nis_per_dimension(out: &Path) -> f64 {
+    let (ch, _) = read_mcap(out);
+    let updates = &ch["/dgkf/innovation"].messages;
+    let nis: f64 = updates
+        .iter()
+        .map(|(_, m)| m["nis"].as_f64().unwrap())
+        .sum();
+    let dim: usize = updates
+        .iter()
+        .map(|(_, m)| {
+            let v = m["innovation"].as_array().unwrap();
+            v.iter().filter(|x| x.as_f64() != Some(0.0)).count()
+        })
+        .sum();
+    nis / dim as f64
 }
 
 /// The 95th percentile of |smoothed heading − true heading| over the epochs (the truth is
@@ -605,7 +644,21 @@ fn simulated_drive_errors_stay_inside_the_filters_sigma() {
             log.to_str().unwrap(),
         ]);
         let out = dir.path().join(format!("drive{seed}.out.mcap"));
-        process(&log, &out, &["--smooth"]);
+        let r = process(&log, &out, &["--smooth"]);
+        // The simulator's stated sigmas are its noise: the innovations' match finds them
+        // (the velocity's ~10 % low), and no acceleration term.
+        let (v, p) = (&r["gnss"]["velocity_noise"], &r["gnss"]["position_noise"]);
+        eprintln!("seed {seed}: velocity {v}, position {p}");
+        assert_eq!(v["source"], "innovations", "{v}");
+        assert!(
+            (0.8..1.1).contains(&v["sigma_scale"].as_f64().unwrap()),
+            "{v}"
+        );
+        assert!(v["sigma_per_accel_s"].as_f64().unwrap() < 0.005, "{v}");
+        assert!(
+            (0.9..1.1).contains(&p["sigma_scale"].as_f64().unwrap()),
+            "{p}"
+        );
         let (ch, _) = read_mcap(&out);
         for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
             let (mut inside, mut nees, mut n) = (0usize, 0.0, 0usize);
@@ -654,22 +707,19 @@ fn an_imu_log_that_never_moves_is_one_clear_error() {
     assert!(!out.exists());
 }
 
-/// `[imu] gate = true` (issue 17): the chi-square gate on the software DG's updates, except
-/// in the first 10 s after the heading is found and at rest. On the real drive a 5σ gate then
-/// rejects 4 updates (scripts/gate_rejections.py: an isolated 0.41 m/s velocity jump, and
-/// three alternating ones in a 27°/s turn), none at rest or while settling; the rejected ones
-/// are marked in /dgkf/innovation with the threshold, and the heading is as good against the
-/// course.
+/// The chi-square gate is on for IMU logs (issue 17), except in the first 10 s after the
+/// heading is found, at rest, and for the update after two rejected in a row. On the real
+/// drive a 5σ gate then rejects about 1 % of the updates (scripts/gate_rejections.py:
+/// docs/strapdown.md lists them); the rejected ones are marked in /dgkf/innovation with the
+/// threshold, never more than two in a row, and the heading is as good against the course.
 #[test]
-fn the_gate_can_be_turned_on_for_imu_logs() {
+fn the_gate_is_on_for_imu_logs() {
     let dir = tempfile::tempdir().unwrap();
     let input = shared().join("data/drive_0708.mcap");
-    let config = dir.path().join("gate.toml");
-    std::fs::write(&config, "[imu]\ngate = true\n").unwrap();
     let out = dir.path().join("drive.mcap");
-    let r = process(&input, &out, &["--config", config.to_str().unwrap()]);
+    let r = process(&input, &out, &["--no-passthrough"]);
     let rejected = r["gnss"]["rejected"].as_u64().unwrap();
-    assert!((1..=8).contains(&rejected), "{}", r["gnss"]);
+    assert!((1..=30).contains(&rejected), "{}", r["gnss"]);
     assert!(
         r["gnss"]["gate_nis"].as_f64().unwrap() > 28.0,
         "{}",
@@ -696,6 +746,12 @@ fn the_gate_can_be_turned_on_for_imu_logs() {
         .map(|(_, m)| time_ns(m))
         .collect();
     assert_eq!(marked.len() as u64, rejected);
+    // A run of rejections ends at two: the third is taken.
+    let flags: Vec<bool> = updates.iter().map(|(_, m)| m["rejected"] == true).collect();
+    assert!(
+        flags.windows(3).all(|w| !w.iter().all(|&x| x)),
+        "three rejected in a row"
+    );
     for t in &marked {
         assert!(t - first >= 10_000_000_000, "rejected while settling: {t}");
         assert!(speed[t] > 0.5, "rejected at rest: {t}");
@@ -706,8 +762,15 @@ fn the_gate_can_be_turned_on_for_imu_logs() {
     let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &[]);
     assert_eq!(n, 822);
     assert!(fwd < 0.2, "forward {fwd}° RMS vs course with the gate on");
-    // Off by default: the same log without the key rejects nothing.
+    // `[imu] gate = false` turns it off: nothing rejected.
+    let config = dir.path().join("no-gate.toml");
+    std::fs::write(&config, "[imu]\ngate = false\n").unwrap();
     let plain = dir.path().join("plain.mcap");
-    let r = process(&input, &plain, &["--no-passthrough"]);
+    let r = process(
+        &input,
+        &plain,
+        &["--no-passthrough", "--config", config.to_str().unwrap()],
+    );
     assert_eq!(r["gnss"]["rejected"], 0, "{}", r["gnss"]);
+    assert!(r["gnss"]["gate_nis"].is_null(), "{}", r["gnss"]);
 }

@@ -322,19 +322,33 @@ pub fn heading_track(out: &Path, topic: &str) -> BTreeMap<i64, (f64, f64)> {
         .collect()
 }
 
+/// How far a drive with one record or one fault skipped may be from the clean run once both
+/// have settled, deg. Each run matches the GNSS noise to its own innovations and gates its
+/// own updates (issue 17), so a skipped record moves the noise estimate slightly and with it
+/// the gate's decisions: up to 0.12° was seen, below the drive's heading σ (0.24°).
+pub const SAME_AS_CLEAN_DEG: f64 = 0.2;
+
 /// Issue 14's bar for a faulty log: at every epoch it shares with the clean run, the forward
 /// heading is within 3σ + 0.5° of the clean one (σ the larger of the two), over at least
-/// `min_common` common epochs. Returns the largest difference, deg.
+/// `min_common` common epochs. Returns the largest difference once both have settled (10 s
+/// after the later first epoch: each run finds its own heading, from its own noise estimate,
+/// at its own time, and differs by its degree-wide sigma at first), deg.
 pub fn assert_within_3_sigma_of(clean: &Path, faulty: &Path, min_common: usize) -> f64 {
     let topic = "/dgkf/forward/heading";
     let (clean, faulty) = (heading_track(clean, topic), heading_track(faulty, topic));
     let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
+    let first = |track: &std::collections::BTreeMap<i64, (f64, f64)>| {
+        track.keys().next().copied().unwrap_or_default()
+    };
+    let settled = first(&clean).max(first(&faulty)) + 10_000_000_000;
     let (mut common, mut worst) = (0, 0.0f64);
     for (t, (h, s)) in &faulty {
         if let Some((hc, sc)) = clean.get(t) {
             common += 1;
             let d = wrap(h - hc).abs();
-            worst = worst.max(d);
+            if *t >= settled {
+                worst = worst.max(d);
+            }
             assert!(
                 d <= 3.0 * s.max(*sc) + 0.5,
                 "at {t}: {d}° (σ {s}°, clean σ {sc}°)"

@@ -93,7 +93,7 @@ pub struct ImuSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub course_aid: Option<CourseAidKey>,
     /// Apply `[gnss] gate_sigma`'s chi-square gate to the software DG's updates too (default
-    /// false: docs/strapdown.md, "The gate stays off for IMU logs").
+    /// true; docs/strapdown.md, "The gate on IMU logs").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gate: Option<bool>,
     /// Number of yaw hypotheses in the bank.
@@ -305,9 +305,19 @@ pub struct GnssSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub velocity_lag_s: Option<f64>,
     /// IMU logs: every GNSS velocity sigma (the record's, else `velocity_sigma_mps`) is taken
-    /// times this; unset = 1. The report's `gnss.velocity_noise` has the log's own scatter.
+    /// times this; unset = estimated from the innovations (report `gnss.velocity_noise`,
+    /// which also has the log's own scatter).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub velocity_sigma_scale: Option<f64>,
+    /// IMU logs: every GNSS position sigma is taken times this (before
+    /// `position_sigma_floor_m`); unset = estimated from the innovations (report
+    /// `gnss.position_noise`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position_sigma_scale: Option<f64>,
+    /// IMU logs: each GNSS velocity sigma grows with the horizontal acceleration, `σ² =
+    /// (velocity_sigma_scale σ)² + (this |a|)²`, s; unset = estimated from the innovations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_sigma_per_accel_s: Option<f64>,
 }
 
 impl Default for GnssSection {
@@ -326,6 +336,8 @@ impl Default for GnssSection {
             latency_s: None,
             velocity_lag_s: None,
             velocity_sigma_scale: None,
+            position_sigma_scale: None,
+            velocity_sigma_per_accel_s: None,
         }
     }
 }
@@ -416,8 +428,12 @@ pub struct Settings {
     pub gnss_latency_s: Option<f64>,
     /// IMU logs: the GNSS velocity's lag behind its record, s (None: estimated from the log).
     pub gnss_velocity_lag_s: Option<f64>,
-    /// IMU logs: the GNSS velocity sigma's scale (None: 1).
+    /// IMU logs: the GNSS velocity sigma's scale (None: estimated from the innovations).
     pub gnss_velocity_sigma_scale: Option<f64>,
+    /// `[gnss] position_sigma_scale` (None: estimated from the innovations).
+    pub gnss_position_sigma_scale: Option<f64>,
+    /// `[gnss] velocity_sigma_per_accel_s`, s (None: estimated from the innovations).
+    pub gnss_velocity_sigma_per_accel_s: Option<f64>,
     /// IMU logs: the chi-square gate applies to the software DG's updates (`[imu] gate`).
     pub imu_gate: bool,
     /// The configuration these settings came from (written into the output's metadata).
@@ -806,8 +822,11 @@ impl Config {
             // `[gnss] velocity_lag_s` or the log's estimate, set before the run
             // (crate::latency).
             velocity_lag_s: 0.0,
-            // `[gnss] velocity_sigma_scale`, set before the run (crate::noise).
+            // `[gnss] velocity_sigma_scale` and `position_sigma_scale` or the innovations'
+            // estimates, set before the run (crate::latency::noise_scales).
             velocity_sigma_scale: 1.0,
+            position_sigma_scale: 1.0,
+            velocity_sigma_per_accel_s: 0.0,
             alignment,
             course_aid,
             bank,
@@ -884,6 +903,13 @@ impl Config {
             message,
         };
         check_numbers(self).map_err(invalid)?;
+        // A `[gnss] *_sigma_scale`: above 0, at most 10.
+        let sigma_scale = |key: &str, v: Option<f64>| match v {
+            Some(v) if !(v > 0.0 && v <= 10.0) => Err(invalid(format!(
+                "[gnss] {key} must be above 0 and at most 10, got {v}"
+            ))),
+            v => Ok(v),
+        };
         let kind = self.model.kind;
         let params = self.dg_params();
         params.validate().map_err(invalid)?;
@@ -949,15 +975,23 @@ impl Config {
                 }
                 v => v,
             },
-            gnss_velocity_sigma_scale: match self.gnss.velocity_sigma_scale {
-                Some(v) if !(v > 0.0 && v <= 10.0) => {
+            gnss_velocity_sigma_scale: sigma_scale(
+                "velocity_sigma_scale",
+                self.gnss.velocity_sigma_scale,
+            )?,
+            gnss_position_sigma_scale: sigma_scale(
+                "position_sigma_scale",
+                self.gnss.position_sigma_scale,
+            )?,
+            gnss_velocity_sigma_per_accel_s: match self.gnss.velocity_sigma_per_accel_s {
+                Some(v) if !(0.0..=1.0).contains(&v) => {
                     return Err(invalid(format!(
-                        "[gnss] velocity_sigma_scale must be above 0 and at most 10, got {v}"
+                        "[gnss] velocity_sigma_per_accel_s must be within 0..1 s, got {v}"
                     )))
                 }
                 v => v,
             },
-            imu_gate: self.imu.gate.unwrap_or(false),
+            imu_gate: self.imu.gate.unwrap_or(true),
             source: self.clone(),
         })
     }
@@ -1155,12 +1189,12 @@ mod tests {
             assert!(e.contains("expected 3 numbers [x, y, z]"), "{text}: {e}");
         }
         // The defaults pass, and 0 where a key allows it.
-        let s = Config::parse("[imu]\ngate = true\n", "c")
+        let s = Config::parse("[imu]\ngate = false\n", "c")
             .unwrap()
             .settings("c")
             .unwrap();
-        assert!(s.imu_gate);
-        assert!(!Config::default().settings("d").unwrap().imu_gate);
+        assert!(!s.imu_gate);
+        assert!(Config::default().settings("d").unwrap().imu_gate);
         assert!(Config::parse("[imu]\ngate = 1\n", "c").is_err());
         let c = Config::parse("[gnss]\ngate_sigma = 0.0\ntime_offset_s = 0\n", "c").unwrap();
         assert!(c.settings("c").is_ok());

@@ -63,6 +63,11 @@ const MAX_EPOCH_INTERVAL_NS: i64 = 86_400 * 1_000_000_000;
 
 /// `[imu] gate` applies from this long after the first epoch, ns.
 const IMU_GATE_SETTLE_NS: i64 = 10_000_000_000;
+/// `[imu] gate`: after this many updates rejected in a row the next is taken whatever its
+/// NIS. In the closed loop a rejected update is not fed back, so the next innovation is
+/// larger by the drift in between: without a limit one rejection in a hard turn grew into
+/// a run of 20 and an error of 4 m/s.
+pub const IMU_GATE_MAX_REJECTED_IN_A_ROW: usize = 2;
 
 /// The forward pass over the log: filter, tape, accounting.
 struct Estimator<'a, Mo, const N: usize, const M: usize> {
@@ -82,6 +87,8 @@ struct Estimator<'a, Mo, const N: usize, const M: usize> {
     /// The forward heading against the on-board estimator's.
     fwd_ref: ErrorStats,
     last_measured_ns: Option<i64>,
+    /// Updates the gate rejected since the last one it took.
+    rejected_in_a_row: usize,
     span_ns: Option<(i64, i64)>,
     observability: ObservabilityWatch<N>,
     last: Option<Estimate<N>>,
@@ -96,13 +103,12 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         outages: &Outages,
         path: &'a Path,
     ) -> Result<Self, ProcessError> {
-        // The software DG is not gated unless `[imu] gate = true`: its NIS is 0.45 of its
-        // dimension on the real drive (the receiver's sigma is cautious), and an ungated 5σ
-        // gate rejects good updates there — the first ones after the heading is found, and at
-        // a stop, where each rejection, not fed back into the closed loop, leaves the next
-        // further off. With the key the gate waits for the filter to settle and skips epochs
-        // at rest (see `step`); docs/strapdown.md lists what it then rejects. Gross GNSS errors
-        // are rejected against the mechanisation in any case (`[imu] outlier_velocity_mps`).
+        // The software DG is gated unless `[imu] gate = false` (issue 17): with the GNSS
+        // noise matched to the log's innovations (crate::innovations) the NIS is near its
+        // dimension. The gate waits for the filter to settle, skips epochs at rest and takes
+        // the update after a run of rejections (see `epoch`); docs/strapdown.md lists what it
+        // rejects on the real drive. Gross GNSS errors are rejected against the mechanisation
+        // in any case (`[imu] outlier_velocity_mps`).
         let gate_nis = if closed_loop && !settings.imu_gate {
             None
         } else {
@@ -142,6 +148,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             fwd_err: ErrorStats::new(!outages.windows_s().is_empty()),
             fwd_ref: ErrorStats::default(),
             last_measured_ns: None,
+            rejected_in_a_row: 0,
             span_ns: None,
             observability: ObservabilityWatch {
                 worst: None,
@@ -203,12 +210,23 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             let at_rest = e.platform.and_then(|p| p.zero_rate).is_some()
                 || e.gnss
                     .is_some_and(|g| g.velocity_north_mps.hypot(g.velocity_east_mps) < stop);
-            self.kf
-                .set_gate(self.gnss.gate_nis.filter(|_| !settling && !at_rest));
+            let run_ends = self.rejected_in_a_row >= IMU_GATE_MAX_REJECTED_IN_A_ROW;
+            self.kf.set_gate(
+                self.gnss
+                    .gate_nis
+                    .filter(|_| !settling && !at_rest && !run_ends),
+            );
         }
         // The gate this epoch's update meets, as /dgkf/innovation's `gate_nis` shows it.
         let applied_gate = self.kf.gate();
         let step = self.kf.step(&e).map_err(self.filter_error(e.time_ns))?;
+        if let Some(u) = &step.update {
+            self.rejected_in_a_row = if u.rejected {
+                self.rejected_in_a_row + 1
+            } else {
+                0
+            };
+        }
         if epochs.closed_loop() {
             // The correction goes into the mechanisation; the filter restarts from zero error.
             // The posterior written and smoothed below is the pre-reset one.

@@ -78,7 +78,8 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
             // two add up: probing at no lag would count it twice).
             let velocity_lag_s = settings.gnss_velocity_lag_s.unwrap_or(0.0);
             let probes = LAGS_S.map(|lag| (lag, velocity_lag_s));
-            let (nis, positions) = sweep(input, settings, 0.0, &probes, lag_wanted)?;
+            let (results, positions) = sweep(input, settings, 0.0, &probes, lag_wanted)?;
+            let nis = common_span_means(&LAGS_S, &results);
             // No probe measured over a common span (a log too short, or one that never
             // aligns): nothing was estimated, and the latency stays 0.
             match minimum(&nis) {
@@ -97,7 +98,8 @@ pub(crate) fn latency(input: &Path, settings: &Settings) -> Result<LatencyEstima
             None if !positions => (0.0, "no-positions", Vec::new()),
             None => {
                 let probes = LAGS_S.map(|lag| (0.0, lag));
-                let (nis, _) = sweep(input, settings, latency_s, &probes, false)?;
+                let (results, _) = sweep(input, settings, latency_s, &probes, false)?;
+                let nis = common_span_means(&LAGS_S, &results);
                 match (minimum(&nis), nis.first()) {
                     (Some(v), Some(&[0.0, nis0])) => {
                         let best = nis.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
@@ -176,17 +178,17 @@ struct Fed {
 const FED_BATCH: usize = 1024;
 
 /// Probes of one sweep: each moves the GNSS records `base_shift_s` + its own shift back and
-/// gives its velocities its velocity lag (`probes`: (shift s, velocity lag s)); the mean NIS of
-/// each over the span they all cover, `[lag, NIS]` with the lags of [`LAGS_S`]. One read of the
-/// log feeds them all (moved by `base_shift_s`), on one worker per core; with `positions`, it
-/// also says whether the log has positions ([`has_positions`], read from the same samples).
-fn sweep(
+/// gives its velocities its velocity lag (`probes`: (shift s, velocity lag s)); the updates of
+/// each, in probe order. One read of the log feeds them all (moved by `base_shift_s`), on one
+/// worker per core; with `positions`, it also says whether the log has positions
+/// ([`has_positions`], read from the same samples).
+pub(crate) fn sweep(
     input: &Path,
     settings: &Settings,
     base_shift_s: f64,
-    probes: &[(f64, f64); LAGS_S.len()],
+    probes: &[(f64, f64)],
     positions: bool,
-) -> Result<(Vec<[f64; 2]>, Option<bool>), ProcessError> {
+) -> Result<(Vec<Vec<Probed>>, Option<bool>), ProcessError> {
     let mut stream = SampleStream::new(
         McapSource::open(input)?,
         StreamOptions {
@@ -199,7 +201,7 @@ fn sweep(
         .map_or(1, |n| n.get())
         .clamp(1, probes.len());
     let mut seen = positions.then(PositionsSeen::default);
-    let results: Vec<Vec<(i64, f64)>> = std::thread::scope(|scope| {
+    let results: Vec<Vec<Probed>> = std::thread::scope(|scope| {
         let mut senders = Vec::new();
         let mut handles = Vec::new();
         for w in 0..workers {
@@ -272,7 +274,7 @@ fn sweep(
             send(batch, &mut senders);
         }
         drop(senders);
-        let mut results: Vec<Vec<(i64, f64)>> = vec![Vec::new(); probes.len()];
+        let mut results: Vec<Vec<Probed>> = vec![Vec::new(); probes.len()];
         for h in handles {
             // A probe that panicked is a bug: not hidden as a probe with no NIS.
             match h.join() {
@@ -283,23 +285,35 @@ fn sweep(
         results
     });
     let positions = seen.map(|s| s.answer.unwrap_or(false));
-    Ok((common_span_means(&results), positions))
+    Ok((results, positions))
 }
 
-/// Each probe's mean NIS, `[lag, NIS]` with the lags of [`LAGS_S`]. The probes acquire their
-/// heading at slightly different times: each is weighed over the span they all cover, from
-/// SETTLE_S after the last one's start.
-fn common_span_means(results: &[Vec<(i64, f64)>]) -> Vec<[f64; 2]> {
-    let start = results.iter().filter_map(|p| p.first().map(|x| x.0)).max();
-    let end = results.iter().filter_map(|p| p.last().map(|x| x.0)).min();
+/// The span every probe's NIS is weighed over, ns: the probes acquire their heading at
+/// slightly different times, so from SETTLE_S after the last one's first update to the first
+/// one's last (probes without updates do not count; None: no probe has any).
+pub(crate) fn common_span(results: &[Vec<Probed>]) -> Option<(i64, i64)> {
+    let start = results
+        .iter()
+        .filter_map(|p| p.first())
+        .map(|x| x.time_ns)
+        .max()?;
+    let end = results
+        .iter()
+        .filter_map(|p| p.last())
+        .map(|x| x.time_ns)
+        .min()?;
+    Some((start + s_to_ns(SETTLE_S), end))
+}
+
+/// Each probe's mean NIS over the [`common_span`], `[lag, NIS]` with the lags of `lags`.
+fn common_span_means(lags: &[f64], results: &[Vec<Probed>]) -> Vec<[f64; 2]> {
     let mut nis = Vec::new();
-    if let (Some(start), Some(end)) = (start, end) {
-        let from = start + s_to_ns(SETTLE_S);
-        for (lag, p) in LAGS_S.iter().zip(results) {
+    if let Some((from, to)) = common_span(results) {
+        for (lag, p) in lags.iter().zip(results) {
             let v: Vec<f64> = p
                 .iter()
-                .filter(|x| x.0 >= from && x.0 <= end)
-                .map(|x| x.1)
+                .filter(|x| (from..=to).contains(&x.time_ns))
+                .map(|x| x.nis)
                 .collect();
             if !v.is_empty() {
                 nis.push([*lag, v.iter().sum::<f64>() / v.len() as f64]);
@@ -325,6 +339,95 @@ fn minimum(points: &[[f64; 2]]) -> Option<f64> {
         Some((-b / (2.0 * a)).clamp(x0, x2))
     } else {
         Some(x1)
+    }
+}
+
+/// One update of a probe.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Probed {
+    /// The update's time (unmoved), ns.
+    pub time_ns: i64,
+    pub nis: f64,
+    /// Its GNSS components' terms for covariance matching ([`crate::innovations`]).
+    pub matching: Matching,
+}
+
+/// Weighted least-squares sums of a group of innovation components for covariance matching
+/// (Mehra 1970): with the model right, a component's innovation `ν = y − H x⁻` has `E[ν²] =
+/// (H P⁻ Hᵀ) + R`, so `z = ν² − (S − R)` is what it shows of the measurement noise. The
+/// model fitted is `z ≈ α r + β a²` (`r`: the noise assumed without the acceleration term,
+/// `a`: the horizontal acceleration, m/s²), each component weighted by `1 / R²` (the variance
+/// of `ν²` is `2 S²`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Sums {
+    /// Components summed.
+    pub n: usize,
+    /// Σ w r², Σ w r a², Σ w a⁴.
+    pub rr: f64,
+    pub ra: f64,
+    pub aa: f64,
+    /// Σ w z r, Σ w z a².
+    pub zr: f64,
+    pub za: f64,
+}
+
+impl Sums {
+    /// A component: innovation `nu`, its `S` and `R` entries, `r` of `R` without the
+    /// acceleration term, and the acceleration squared `a2`.
+    pub(crate) fn add(&mut self, nu: f64, s: f64, big_r: f64, r: f64, a2: f64) {
+        let w = 1.0 / (big_r * big_r);
+        let z = nu * nu - (s - big_r);
+        self.n += 1;
+        self.rr += w * r * r;
+        self.ra += w * r * a2;
+        self.aa += w * a2 * a2;
+        self.zr += w * z * r;
+        self.za += w * z * a2;
+    }
+
+    pub fn merge(&mut self, o: &Sums) {
+        self.n += o.n;
+        self.rr += o.rr;
+        self.ra += o.ra;
+        self.aa += o.aa;
+        self.zr += o.zr;
+        self.za += o.za;
+    }
+}
+
+/// An update's velocity (north, east) and position (north, east; when used) terms.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Matching {
+    pub velocity: Sums,
+    pub position: Sums,
+}
+
+impl Matching {
+    /// From an update of [`Ins`] at epoch `e` (rows: [`dgkf_filter::ins::row`]), whose
+    /// velocity sigma has the acceleration term `per_accel_s` (s).
+    fn of(
+        u: &dgkf_filter::kalman::UpdateOutcome<M>,
+        e: &dgkf_core::Epoch,
+        per_accel_s: f64,
+    ) -> Self {
+        use dgkf_filter::ins::row;
+        let mut m = Matching::default();
+        let Some(g) = e.gnss else { return m };
+        let [a_e, a_n] = e.accel_en_mps2;
+        let a2 = a_e * a_e + a_n * a_n;
+        let big_r = g.velocity_sigma_mps * g.velocity_sigma_mps;
+        let r = (big_r - per_accel_s * per_accel_s * a2).max(0.0);
+        for i in [row::V_N, row::V_E] {
+            m.velocity.add(u.innovation[i], u.s[(i, i)], big_r, r, a2);
+        }
+        if let Some(p) = g.position_residual {
+            let big_r = p.sigma_m * p.sigma_m;
+            for i in [row::P_N, row::P_E] {
+                m.position
+                    .add(u.innovation[i], u.s[(i, i)], big_r, big_r, 0.0);
+            }
+        }
+        m
     }
 }
 
@@ -373,7 +476,9 @@ struct Probe {
     kf: ForwardFilter<Ins, N, M>,
     frames: u64,
     first_ns: Option<i64>,
-    nis: Vec<(i64, f64)>,
+    nis: Vec<Probed>,
+    /// The velocity sigma's acceleration term, s (`SoftwareDgSettings`).
+    per_accel_s: f64,
     held: BinaryHeap<Reverse<Held>>,
     done: bool,
 }
@@ -395,6 +500,7 @@ impl Probe {
             frames: 0,
             first_ns: None,
             nis: Vec::new(),
+            per_accel_s: settings.software.velocity_sigma_per_accel_s,
             held: BinaryHeap::new(),
             done: false,
         }
@@ -437,8 +543,8 @@ impl Probe {
         }
     }
 
-    /// The end of the samples: the rest, then the NIS.
-    fn finish(&mut self) -> Vec<(i64, f64)> {
+    /// The end of the samples: the rest, then the updates.
+    fn finish(&mut self) -> Vec<Probed> {
         while !self.done {
             let Some(Reverse(h)) = self.held.pop() else {
                 break;
@@ -474,7 +580,11 @@ impl Probe {
             };
             self.source.feedback(self.kf.take_state().as_slice());
             if let Some(u) = step.update {
-                self.nis.push((e.time_ns + self.unmove_ns, u.nis));
+                self.nis.push(Probed {
+                    time_ns: e.time_ns + self.unmove_ns,
+                    nis: u.nis,
+                    matching: Matching::of(&u, &e, self.per_accel_s),
+                });
             }
             if ns_to_s(e.time_ns - first) > PROBE_SPAN_S {
                 self.done = true;
@@ -499,7 +609,8 @@ mod tests {
         dgkf_sim::imu::simulate_imu(&scenario, 3, &log).unwrap();
         let settings = crate::Config::default().settings("default").unwrap();
         let probes = LAGS_S.map(|lag| (lag, 0.03));
-        let (nis, positions) = sweep(&log, &settings, 0.02, &probes, true).unwrap();
+        let (results, positions) = sweep(&log, &settings, 0.02, &probes, true).unwrap();
+        let nis = common_span_means(&LAGS_S, &results);
         assert_eq!(positions, Some(true));
         assert_eq!(nis.len(), LAGS_S.len());
         // Every probe alone, on a stream of its own with the GNSS records moved back by the
@@ -531,7 +642,7 @@ mod tests {
             alone_results.push(alone);
         }
         // The threaded sweep's table is exactly the table of the probes alone.
-        assert_eq!(nis, common_span_means(&alone_results));
+        assert_eq!(nis, common_span_means(&LAGS_S, &alone_results));
         // And the moved probes do differ from each other (the test is not vacuous).
         assert!(nis.windows(2).all(|w| w[0][1] != w[1][1]), "{nis:?}");
     }

@@ -7,6 +7,7 @@ pub mod config;
 mod epochs;
 mod error;
 mod estimate;
+pub mod innovations;
 pub mod latency;
 pub mod noise;
 pub mod observability;

@@ -40,12 +40,19 @@ pub struct ImuNoise {
 pub struct VelocityNoise {
     /// Every GNSS velocity sigma is taken times this.
     pub sigma_scale: f64,
-    /// `config` (`[gnss] velocity_sigma_scale`) or `stated` (1: the receiver's sigma as it
-    /// states it). Not taken from the measurement below: second differences understate a
-    /// smoothed receiver's error, and on the real drive, whose records scatter by half their
-    /// stated sigma, a scale of 0.5 makes the NIS its dimension but the heading's sigma
-    /// optimistic in the parking lot's tight turns (docs/strapdown.md).
+    /// `innovations` (estimated from the run's innovations, [`crate::innovations`]), `config`
+    /// (`[gnss] velocity_sigma_scale`) or `stated` (1: the receiver's sigma as it states it,
+    /// too few updates to estimate it). Not taken from the scatter below: second differences
+    /// understate a smoothed receiver's error.
     pub source: &'static str,
+    /// Innovation components the scale was estimated from (with `innovations`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub components: Option<usize>,
+    /// Each velocity sigma grows with the horizontal acceleration: `σ² = (sigma_scale σ)² +
+    /// (sigma_per_accel_s |a|)²`, s.
+    pub sigma_per_accel_s: f64,
+    /// As `source`, for `sigma_per_accel_s` (`stated`: 0).
+    pub per_accel_source: &'static str,
     /// The records' white noise from their second differences, m/s (over the log's first
     /// 600 s; None: too few records at a steady interval).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -65,6 +72,9 @@ fn velocity_noise(fixed: Option<f64>, meter: &VelocityScatter) -> VelocityNoise 
     VelocityNoise {
         sigma_scale: fixed.unwrap_or(1.0),
         source: if fixed.is_some() { "config" } else { "stated" },
+        components: None,
+        sigma_per_accel_s: 0.0,
+        per_accel_source: "stated",
         measured_mps: m.map(|m| m.measured_mps),
         stated_mps: m.map(|m| m.stated_mps),
         lag1_correlation: m.map(|m| m.lag1_correlation),

@@ -120,16 +120,33 @@ pub fn process(
         || heading_source(input, &settings.topics)? == Some(Role::Imu);
     // The software DG's IMU noise and GNSS latency, from the log unless configured.
     let measured;
-    let (settings, noise, velocity_noise, latency) = if strapdown {
+    let (settings, noise, velocity_noise, position_noise, latency) = if strapdown {
         let mut s = settings.clone();
-        let (noise, velocity_noise) = crate::noise::measure(input, &mut s)?;
+        let (noise, mut velocity_noise) = crate::noise::measure(input, &mut s)?;
         let latency = crate::latency::latency(input, &s)?;
         s.gnss_time_offset_ns -= dgkf_core::units::s_to_ns(latency.latency_s);
         s.software.velocity_lag_s = latency.velocity_lag_s;
+        // The GNSS sigmas as the innovations at that latency show them.
+        let gnss = crate::innovations::noise_scales(input, &s)?;
+        s.software.velocity_sigma_scale = gnss.velocity.sigma_scale;
+        s.software.velocity_sigma_per_accel_s = gnss.velocity_per_accel.sigma_scale;
+        s.software.position_sigma_scale = gnss.position.sigma_scale;
+        velocity_noise.sigma_scale = gnss.velocity.sigma_scale;
+        velocity_noise.source = gnss.velocity.source;
+        velocity_noise.components = gnss.velocity.components;
+        velocity_noise.sigma_per_accel_s = gnss.velocity_per_accel.sigma_scale;
+        velocity_noise.per_accel_source = gnss.velocity_per_accel.source;
         measured = s;
-        (&measured, Some(noise), Some(velocity_noise), Some(latency))
+        let position = measured.software.use_positions.then_some(gnss.position);
+        (
+            &measured,
+            Some(noise),
+            Some(velocity_noise),
+            position,
+            Some(latency),
+        )
     } else {
-        (settings, None, None, None)
+        (settings, None, None, None, None)
     };
     let (kind, source): (_, Box<dyn EpochSource>) = if strapdown {
         (
@@ -169,6 +186,7 @@ pub fn process(
     }
     report.gnss.latency = latency;
     report.gnss.velocity_noise = velocity_noise;
+    report.gnss.position_noise = position_noise;
     report.imu_noise = noise;
     let mcap = mcap.finish(input, &report)?;
     commit_together(output, mcap, &report, report_file)?;

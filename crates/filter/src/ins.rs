@@ -66,6 +66,22 @@ pub mod idx {
     pub const DP_E: usize = 11;
 }
 
+/// Measurement rows (the order of `y`).
+pub mod row {
+    /// North velocity, m/s.
+    pub const V_N: usize = 0;
+    /// East velocity, m/s.
+    pub const V_E: usize = 1;
+    /// Zero angular rate of the z gyro, rad/s.
+    pub const ZERO_RATE: usize = 2;
+    /// North position, m.
+    pub const P_N: usize = 3;
+    /// East position, m.
+    pub const P_E: usize = 4;
+    /// Heading from the GNSS course, rad.
+    pub const HEADING: usize = 5;
+}
+
 /// State names.
 pub const STATE_NAMES: [&str; N] = [
     "beta", "gamma", "dv_n", "alpha", "dv_e", "bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "dp_n",
@@ -311,51 +327,38 @@ impl Model<N, M> for Ins {
         SVector::zeros()
     }
     fn measurement(&self, e: &Epoch, g: &GnssMeasurement) -> Measurement<N, M> {
+        // y = H x + v, one row per entry of `row`; a masked row has H = 0, y = 0, R = 1 (no
+        // information).
         let mut h = SMatrix::<f64, M, N>::zeros();
-        h[(0, idx::DV_N)] = 1.0;
-        h[(1, idx::DV_E)] = 1.0;
+        let mut y = SVector::<f64, M>::zeros();
+        let mut r = SVector::<f64, M>::from_element(1.0);
         let v = g.velocity_sigma_mps.powi(2);
-        let (zero_rate, zero_rate_var) = match e.platform.and_then(|p| p.zero_rate) {
-            Some(z) => {
-                h[(2, idx::BG + 2)] = 1.0;
-                (z.residual_radps, z.sigma_radps * z.sigma_radps)
-            }
-            // Masked: no information (H row zero, y = 0).
-            None => (0.0, 1.0),
-        };
-        let ([dp_n, dp_e], position_var) = match g.position_residual {
-            Some(r) => {
-                h[(3, idx::DP_N)] = 1.0;
-                h[(4, idx::DP_E)] = 1.0;
-                ([r.north_m, r.east_m], r.sigma_m * r.sigma_m)
-            }
-            None => ([0.0, 0.0], 1.0),
-        };
-        let (heading, heading_var) = match e.platform.and_then(|p| p.heading_aid) {
-            Some(a) => {
-                h[(5, idx::GAMMA)] = 1.0;
-                (a.residual_rad, a.sigma_rad * a.sigma_rad)
-            }
-            None => (0.0, 1.0),
-        };
+        h[(row::V_N, idx::DV_N)] = 1.0;
+        h[(row::V_E, idx::DV_E)] = 1.0;
+        y[row::V_N] = e.dg.velocity_mps - g.velocity_north_mps;
+        y[row::V_E] = e.dg.east.unwrap_or_default().velocity_mps - g.velocity_east_mps;
+        (r[row::V_N], r[row::V_E]) = (v, v);
+        if let Some(z) = e.platform.and_then(|p| p.zero_rate) {
+            h[(row::ZERO_RATE, idx::BG + 2)] = 1.0;
+            y[row::ZERO_RATE] = z.residual_radps;
+            r[row::ZERO_RATE] = z.sigma_radps * z.sigma_radps;
+        }
+        if let Some(p) = g.position_residual {
+            h[(row::P_N, idx::DP_N)] = 1.0;
+            h[(row::P_E, idx::DP_E)] = 1.0;
+            (y[row::P_N], y[row::P_E]) = (p.north_m, p.east_m);
+            let var = p.sigma_m * p.sigma_m;
+            (r[row::P_N], r[row::P_E]) = (var, var);
+        }
+        if let Some(a) = e.platform.and_then(|p| p.heading_aid) {
+            h[(row::HEADING, idx::GAMMA)] = 1.0;
+            y[row::HEADING] = a.residual_rad;
+            r[row::HEADING] = a.sigma_rad * a.sigma_rad;
+        }
         Measurement {
-            y: SVector::<f64, M>::from([
-                e.dg.velocity_mps - g.velocity_north_mps,
-                e.dg.east.unwrap_or_default().velocity_mps - g.velocity_east_mps,
-                zero_rate,
-                dp_n,
-                dp_e,
-                heading,
-            ]),
+            y,
             h,
-            r: SMatrix::<f64, M, M>::from_diagonal(&SVector::<f64, M>::from([
-                v,
-                v,
-                zero_rate_var,
-                position_var,
-                position_var,
-                heading_var,
-            ])),
+            r: SMatrix::<f64, M, M>::from_diagonal(&r),
         }
     }
     fn uses_east_channel(&self) -> bool {

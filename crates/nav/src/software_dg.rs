@@ -166,6 +166,13 @@ pub struct SoftwareDgSettings {
     /// (`[gnss] velocity_sigma_scale`; a receiver's sigma is often cautious,
     /// [`crate::scatter::VelocityScatter`]).
     pub velocity_sigma_scale: f64,
+    /// Every GNSS position sigma is taken times this, before `position_sigma_floor_m`
+    /// (`[gnss] position_sigma_scale`).
+    pub position_sigma_scale: f64,
+    /// A GNSS velocity's sigma grows with the horizontal acceleration: `σ² = (scale σ_stated)²
+    /// + (k |a|)²` with this `k`, s (`[gnss] velocity_sigma_per_accel_s`; a timing error of
+    /// the records against the IMU shows as `a δt`).
+    pub velocity_sigma_per_accel_s: f64,
 }
 
 impl Default for SoftwareDgSettings {
@@ -187,6 +194,8 @@ impl Default for SoftwareDgSettings {
             max_imu_gap_s: 1.0,
             velocity_lag_s: 0.0,
             velocity_sigma_scale: 1.0,
+            position_sigma_scale: 1.0,
+            velocity_sigma_per_accel_s: 0.0,
         }
     }
 }

@@ -268,7 +268,8 @@ impl Mech {
                         * sd.latitude_rad.cos()
                         + sd.velocity_enu_mps.x * lag_s
                         + arm_enu.x,
-                    sigma_m: sigma_m.max(settings.position_sigma_floor_m),
+                    sigma_m: (sigma_m * settings.position_sigma_scale)
+                        .max(settings.position_sigma_floor_m),
                 }
             });
         let e = Epoch {
@@ -276,11 +277,15 @@ impl Mech {
             nav,
             gnss: fix.map(|g| {
                 let (velocity_east_mps, velocity_north_mps) = self.gnss_velocity_at_stamp(g, lag_s);
+                let m = g.measurement(ctx.default_velocity_sigma_mps);
                 GnssMeasurement {
                     position_residual,
                     velocity_north_mps,
                     velocity_east_mps,
-                    ..g.measurement(ctx.default_velocity_sigma_mps)
+                    // σ² = σ_record² + (k |a|)² (`velocity_sigma_per_accel_s`).
+                    velocity_sigma_mps: m
+                        .velocity_sigma_mps
+                        .hypot(settings.velocity_sigma_per_accel_s * f.x.hypot(f.y)),
                 }
             }),
             dg: DgReading {
