@@ -14,9 +14,10 @@
 //! to 1.9 in the parking lot's 2–3 m/s² turns), as a timing error of `δt` against the IMU
 //! makes it `a δt`. The position's is `(scale σ_stated)²`. The run is repeated with the new
 //! values until they move by less than [`CONVERGED`] (the prior `P⁻` depends on the `R`
-//! assumed). Updates the gate would reject are left out: an outlier is not noise. `[gnss]
-//! velocity_sigma_scale`, `velocity_sigma_per_accel_s` and `position_sigma_scale` fix any of
-//! them instead.
+//! assumed). Updates the gate would reject are left out (none with `[imu] gate = false`): an
+//! outlier is not noise; so are positions held at `[gnss] position_sigma_floor_m`, whose R
+//! does not scale. `[gnss] velocity_sigma_scale`, `velocity_sigma_per_accel_s` and
+//! `position_sigma_scale` fix any of them instead.
 
 use std::path::Path;
 
@@ -71,6 +72,8 @@ pub struct GnssNoise {
     /// The velocity sigma's acceleration term `k`, s, and where it came from (as a scale).
     pub velocity_per_accel: SigmaScale,
     pub position: SigmaScale,
+    /// The probe runs had position updates (the log's positions are used).
+    pub positions_seen: bool,
 }
 
 /// The GNSS noise for a run with `settings` (its latency and velocity lag already set): what
@@ -84,6 +87,7 @@ pub(crate) fn noise_scales(input: &Path, settings: &Settings) -> Result<GnssNois
             ..SigmaScale::fixed(fixed_k)
         },
         position: SigmaScale::fixed(settings.gnss_position_sigma_scale),
+        positions_seen: false,
     };
     let free_scale = settings.gnss_velocity_sigma_scale.is_none();
     let free_k = fixed_k.is_none();
@@ -91,7 +95,9 @@ pub(crate) fn noise_scales(input: &Path, settings: &Settings) -> Result<GnssNois
     if !(free_scale || free_k || free_p) {
         return Ok(noise);
     }
-    let gate = dgkf_filter::gate::nis_threshold(settings.gate_sigma, dgkf_filter::ins::M);
+    // What the real run's gate would reject is left out (with `[imu] gate = false`, nothing).
+    let gate = dgkf_filter::gate::nis_threshold(settings.gate_sigma, dgkf_filter::ins::M)
+        .filter(|_| settings.imu_gate);
     let mut s = settings.clone();
     for _ in 0..MAX_RUNS {
         s.software.velocity_sigma_scale = noise.velocity.sigma_scale;
@@ -100,6 +106,7 @@ pub(crate) fn noise_scales(input: &Path, settings: &Settings) -> Result<GnssNois
         let probe = [(0.0, s.software.velocity_lag_s)];
         let (results, _) = sweep(input, &s, 0.0, &probe, false)?;
         let (v, p) = sums(&results, gate);
+        noise.positions_seen |= results.iter().flatten().any(|u| u.matching.position_used);
         let mut moved = false;
         let estimated = |value: f64, n: usize| SigmaScale {
             sigma_scale: value,
@@ -108,21 +115,25 @@ pub(crate) fn noise_scales(input: &Path, settings: &Settings) -> Result<GnssNois
         };
         if (free_scale || free_k) && v.n >= MIN_COMPONENTS && v.rr > 0.0 {
             let k = noise.velocity_per_accel.sigma_scale;
+            // A fit that is not finite (degenerate sums) leaves the values as they are.
             let (alpha, beta) = fit_velocity(&v, free_scale, free_k, k);
-            let scale = (noise.velocity.sigma_scale * alpha.max(0.0).sqrt())
-                .clamp(SCALE_RANGE.0, SCALE_RANGE.1);
-            let k_next = beta.max(0.0).sqrt().min(PER_ACCEL_MAX_S);
-            moved |= (scale / noise.velocity.sigma_scale - 1.0).abs() >= CONVERGED
-                || (k_next - k).abs() >= CONVERGED * k.max(PER_ACCEL_RESOLUTION_S);
-            if free_scale {
-                noise.velocity = estimated(scale, v.n);
-            }
-            if free_k && v.aa > 0.0 {
-                noise.velocity_per_accel = estimated(k_next, v.n);
+            if alpha.is_finite() && beta.is_finite() {
+                if free_scale {
+                    let scale = (noise.velocity.sigma_scale * alpha.max(0.0).sqrt())
+                        .clamp(SCALE_RANGE.0, SCALE_RANGE.1);
+                    moved |= (scale / noise.velocity.sigma_scale - 1.0).abs() >= CONVERGED;
+                    noise.velocity = estimated(scale, v.n);
+                }
+                if free_k && v.aa > 0.0 {
+                    let k_next = beta.max(0.0).sqrt().min(PER_ACCEL_MAX_S);
+                    moved |= (k_next - k).abs() >= CONVERGED * k.max(PER_ACCEL_RESOLUTION_S);
+                    noise.velocity_per_accel = estimated(k_next, v.n);
+                }
             }
         }
-        if free_p && p.n >= MIN_COMPONENTS && p.rr > 0.0 {
-            let scale = (noise.position.sigma_scale * (p.zr / p.rr).max(0.0).sqrt())
+        let ratio = p.zr / p.rr;
+        if free_p && p.n >= MIN_COMPONENTS && p.rr > 0.0 && ratio.is_finite() {
+            let scale = (noise.position.sigma_scale * ratio.max(0.0).sqrt())
                 .clamp(SCALE_RANGE.0, SCALE_RANGE.1);
             moved |= (scale / noise.position.sigma_scale - 1.0).abs() >= CONVERGED;
             noise.position = estimated(scale, p.n);
@@ -133,15 +144,18 @@ pub(crate) fn noise_scales(input: &Path, settings: &Settings) -> Result<GnssNois
     }
     Ok(noise)
 }
+
 /// The velocity fit `z ≈ α r + β a²` (weighted least squares over `v`): α multiplies the
 /// current scale², β is k². With the scale fixed α = 1; with `k` fixed β = k². A negative β
 /// (no sign of an acceleration term) is taken as 0 and α fitted alone.
 fn fit_velocity(v: &Sums, free_scale: bool, free_k: bool, k: f64) -> (f64, f64) {
     match (free_scale, free_k) {
         (true, true) => {
+            // Nearly collinear r and a² (the acceleration hardly varies) leave β undetermined:
+            // α alone then.
             let det = v.rr * v.aa - v.ra * v.ra;
             let beta = (v.rr * v.za - v.ra * v.zr) / det;
-            if det > 0.0 && beta > 0.0 {
+            if det > 1e-9 * v.rr * v.aa && beta > 0.0 {
                 ((v.aa * v.zr - v.ra * v.za) / det, beta)
             } else {
                 (v.zr / v.rr, 0.0)

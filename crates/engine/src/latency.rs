@@ -356,8 +356,9 @@ pub(crate) struct Probed {
 /// (Mehra 1970): with the model right, a component's innovation `ν = y − H x⁻` has `E[ν²] =
 /// (H P⁻ Hᵀ) + R`, so `z = ν² − (S − R)` is what it shows of the measurement noise. The
 /// model fitted is `z ≈ α r + β a²` (`r`: the noise assumed without the acceleration term,
-/// `a`: the horizontal acceleration, m/s²), each component weighted by `1 / R²` (the variance
-/// of `ν²` is `2 S²`).
+/// `a`: the horizontal acceleration, m/s²), each component weighted by `1 / R²`: the fit is
+/// about R, and the terms are summed normalised by it (`r / R`, `a² / R`, `z / R`), so that
+/// they are of order 1 whatever the sigma's size.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct Sums {
     /// Components summed.
@@ -375,14 +376,18 @@ impl Sums {
     /// A component: innovation `nu`, its `S` and `R` entries, `r` of `R` without the
     /// acceleration term, and the acceleration squared `a2`.
     pub(crate) fn add(&mut self, nu: f64, s: f64, big_r: f64, r: f64, a2: f64) {
-        let w = 1.0 / (big_r * big_r);
-        let z = nu * nu - (s - big_r);
+        let (z, r, a2) = ((nu * nu - (s - big_r)) / big_r, r / big_r, a2 / big_r);
+        // A component whose terms are not finite (a sigma of 0, or one that overflows) says
+        // nothing about the noise: left out.
+        if !(z.is_finite() && r.is_finite() && a2.is_finite()) {
+            return;
+        }
         self.n += 1;
-        self.rr += w * r * r;
-        self.ra += w * r * a2;
-        self.aa += w * a2 * a2;
-        self.zr += w * z * r;
-        self.za += w * z * a2;
+        self.rr += r * r;
+        self.ra += r * a2;
+        self.aa += a2 * a2;
+        self.zr += z * r;
+        self.za += z * a2;
     }
 
     pub fn merge(&mut self, o: &Sums) {
@@ -400,15 +405,19 @@ impl Sums {
 pub(crate) struct Matching {
     pub velocity: Sums,
     pub position: Sums,
+    /// The update measured a position (floored or not).
+    pub position_used: bool,
 }
 
 impl Matching {
     /// From an update of [`Ins`] at epoch `e` (rows: [`dgkf_filter::ins::row`]), whose
-    /// velocity sigma has the acceleration term `per_accel_s` (s).
+    /// velocity sigma has the acceleration term `per_accel_s` (s) and whose position sigma is
+    /// at least `position_floor_m` (a floored position is left out: its R does not scale).
     fn of(
         u: &dgkf_filter::kalman::UpdateOutcome<M>,
         e: &dgkf_core::Epoch,
         per_accel_s: f64,
+        position_floor_m: f64,
     ) -> Self {
         use dgkf_filter::ins::row;
         let mut m = Matching::default();
@@ -420,7 +429,8 @@ impl Matching {
         for i in [row::V_N, row::V_E] {
             m.velocity.add(u.innovation[i], u.s[(i, i)], big_r, r, a2);
         }
-        if let Some(p) = g.position_residual {
+        m.position_used = g.position_residual.is_some();
+        if let Some(p) = g.position_residual.filter(|p| p.sigma_m > position_floor_m) {
             let big_r = p.sigma_m * p.sigma_m;
             for i in [row::P_N, row::P_E] {
                 m.position
@@ -477,8 +487,10 @@ struct Probe {
     frames: u64,
     first_ns: Option<i64>,
     nis: Vec<Probed>,
-    /// The velocity sigma's acceleration term, s (`SoftwareDgSettings`).
+    /// The velocity sigma's acceleration term, s, and the position sigma's floor, m
+    /// (`SoftwareDgSettings`).
     per_accel_s: f64,
+    position_floor_m: f64,
     held: BinaryHeap<Reverse<Held>>,
     done: bool,
 }
@@ -501,6 +513,7 @@ impl Probe {
             first_ns: None,
             nis: Vec::new(),
             per_accel_s: settings.software.velocity_sigma_per_accel_s,
+            position_floor_m: settings.software.position_sigma_floor_m,
             held: BinaryHeap::new(),
             done: false,
         }
@@ -583,7 +596,7 @@ impl Probe {
                 self.nis.push(Probed {
                     time_ns: e.time_ns + self.unmove_ns,
                     nis: u.nis,
-                    matching: Matching::of(&u, &e, self.per_accel_s),
+                    matching: Matching::of(&u, &e, self.per_accel_s, self.position_floor_m),
                 });
             }
             if ns_to_s(e.time_ns - first) > PROBE_SPAN_S {

@@ -143,7 +143,15 @@ pub(crate) fn measure(
     ins.gyro_noise_rad_per_rt_s = chosen.map(|c| c.0);
     let deg_rt_h = |v: f64| v / DEG * RT_H;
     let velocity = velocity_noise(velocity_fixed, &velocity);
+    // The configured GNSS noise, for the latency probes (what is not configured is matched to
+    // the innovations after them, crate::innovations).
     settings.software.velocity_sigma_scale = velocity.sigma_scale;
+    if let Some(v) = settings.gnss_position_sigma_scale {
+        settings.software.position_sigma_scale = v;
+    }
+    if let Some(v) = settings.gnss_velocity_sigma_per_accel_s {
+        settings.software.velocity_sigma_per_accel_s = v;
+    }
     let imu = ImuNoise {
         accel_noise_mps_rt_h: accel_used * RT_H,
         accel_source,

@@ -133,11 +133,17 @@ pub fn process(
         s.software.position_sigma_scale = gnss.position.sigma_scale;
         velocity_noise.sigma_scale = gnss.velocity.sigma_scale;
         velocity_noise.source = gnss.velocity.source;
-        velocity_noise.components = gnss.velocity.components;
+        velocity_noise.components = gnss
+            .velocity
+            .components
+            .or(gnss.velocity_per_accel.components);
         velocity_noise.sigma_per_accel_s = gnss.velocity_per_accel.sigma_scale;
         velocity_noise.per_accel_source = gnss.velocity_per_accel.source;
         measured = s;
-        let position = measured.software.use_positions.then_some(gnss.position);
+        // The position's noise when positions are used: configured, or seen by the probes.
+        let position = (measured.software.use_positions
+            && (gnss.positions_seen || gnss.position.source == "config"))
+            .then_some(gnss.position);
         (
             &measured,
             Some(noise),

@@ -86,7 +86,8 @@ pub struct GnssReport {
     /// IMU logs: the scale on the GNSS velocity sigma, and how it was found.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub velocity_noise: Option<crate::noise::VelocityNoise>,
-    /// IMU logs with positions: the GNSS position sigma's scale and where it came from.
+    /// IMU logs whose positions are used: the GNSS position sigma's scale and where it came
+    /// from.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub position_noise: Option<crate::innovations::SigmaScale>,
 }
