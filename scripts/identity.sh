@@ -17,13 +17,15 @@
 # ±σ edges, dgkf.Innovation the gate's threshold, and /dgkf/log the run's summary line.
 # With issue 17 the software DG's outputs and reports again (the GNSS noise matched to the
 # innovations, the gate on for IMU logs); every DG log's line unchanged.
+# And again the outputs with GNSS gaps (the real drive, bad-gnss): coast epochs at the GNSS
+# records' interval after the first (dgkf_core::epoch::CoastClock); every other line unchanged.
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 shared="$root/../shared"
 cargo build --release --quiet --manifest-path "$root/Cargo.toml"
-bin="$root/target/release/dgkf"
+bin="${CARGO_TARGET_DIR:-$root/target}/release/dgkf"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 cd "$work"

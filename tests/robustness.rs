@@ -211,11 +211,12 @@ fn gnss_outliers_are_gated_and_outages_coasted() {
         let nu = f64s(&m["innovation"])[1];
         assert!((nu + sc.gnss_outlier_mps).abs() < 1.0, "{nu}");
     }
-    // The 20 s outage (60..80 s) is coasted: predict-only epochs every second with a
-    // growing sigma, no innovation for them; the 5 s one (140..145 s) likewise.
+    // The 20 s outage (60..80 s) is coasted: predict-only epochs with a growing sigma, no
+    // innovation for them, the first 1 s after the last record and then at the GNSS
+    // records' interval (0.1 s); the 5 s one (140..145 s) likewise.
     let coast = r["gnss"]["coast_epochs"].as_u64().unwrap();
-    // 60.9, 61.9, …, 79.9 s and 140.9 … 144.9 s.
-    assert_eq!(coast, 25, "coast epochs");
+    // 1.0, 1.1, …, 20.0 s into the 20.1 s gap (191) and 1.0 … 5.0 s into the 5.1 s one (41).
+    assert_eq!(coast, 191 + 41, "coast epochs");
     assert_eq!(
         r["epochs"].as_u64().unwrap(),
         r["gnss"]["epochs"].as_u64().unwrap() + coast
@@ -230,7 +231,7 @@ fn gnss_outliers_are_gated_and_outages_coasted() {
         .filter(|m| (60.0..80.0).contains(&rel(m)))
         .map(|m| m["heading_sigma_deg"].as_f64().unwrap())
         .collect();
-    assert!(sigmas.len() >= 19, "{} epochs in the outage", sigmas.len());
+    assert!(sigmas.len() >= 180, "{} epochs in the outage", sigmas.len());
     assert!(
         sigmas.windows(2).all(|w| w[1] > w[0]),
         "sigma grows while coasting: {sigmas:?}"

@@ -190,7 +190,9 @@ fn real_drive_meets_the_issue_targets_as_a_software_dg() {
 fn outage_sweep_windows_meet_the_worst_window_targets() {
     let dir = tempfile::tempdir().unwrap();
     let input = shared().join("data/drive_0708.mcap");
-    for start in [178.0, 318.0, 448.0] {
+    // 338 s has one straight fast epoch, 12 s into the outage at the start of a turn: the
+    // heading there must be the filter's, not interpolated between sparse coast epochs.
+    for (start, min_epochs) in [(178.0, 10), (318.0, 10), (338.0, 1), (448.0, 10)] {
         let out = dir.path().join(format!("sweep-{start}.mcap"));
         let window = format!("{start}:20");
         process(
@@ -202,9 +204,38 @@ fn outage_sweep_windows_meet_the_worst_window_targets() {
         let (fwd, n) = heading_vs_course(&input, &out, "/dgkf/forward/heading", &w);
         let (smo, _) = heading_vs_course(&input, &out, "/dgkf/smoothed/heading", &w);
         eprintln!("outage at {start} s ({n} epochs): forward {fwd:.3}°, smoothed {smo:.3}° RMS");
-        assert!(n >= 10, "{n} epochs at {start} s");
+        assert!(n >= min_epochs, "{n} epochs at {start} s");
         assert!(fwd < 0.8, "forward {fwd} at {start} s");
         assert!(smo < 0.5, "smoothed {smo} at {start} s");
+        // Through the outage the heading track keeps the GNSS records' 4 Hz after its first
+        // second (dgkf_core::epoch::CoastClock).
+        // The outage: the widest gap between innovations (measured epochs).
+        let (ch, _) = read_mcap(&out);
+        let measured: Vec<i64> = ch["/dgkf/innovation"]
+            .messages
+            .iter()
+            .map(|(_, m)| time_ns(m))
+            .collect();
+        let (a, b) = measured
+            .windows(2)
+            .map(|w| (w[0], w[1]))
+            .max_by_key(|(a, b)| b - a)
+            .unwrap();
+        assert!(
+            (b - a - 20_000_000_000).abs() < 500_000_000,
+            "outage {a}..{b}"
+        );
+        let inside: Vec<i64> = headings(&out, "/dgkf/forward/heading")
+            .into_iter()
+            .map(|(t, _)| t)
+            .filter(|&t| t >= a + 1_000_000_000 && t < b)
+            .collect();
+        let widest = inside.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+        assert!(
+            inside.len() >= 75 && widest < 300_000_000,
+            "{} coast epochs, {widest} ns apart at most, at {start} s",
+            inside.len()
+        );
     }
 }
 

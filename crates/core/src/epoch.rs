@@ -190,6 +190,93 @@ impl Epoch {
 
 /// DG records further apart than this are not interpolated across, ns.
 pub const MAX_DG_GAP_NS: i64 = 1_000_000_000;
-/// With no GNSS record for this long, coast (predict-only) epochs are made at this interval
-/// (at DG record or IMU sample times), ns.
+/// With no GNSS record for this long, coast (predict-only) epochs are made (at DG record or
+/// IMU sample times), ns; after the first, at the log's GNSS record interval ([`CoastClock`]),
+/// at most this.
 pub const COAST_INTERVAL_NS: i64 = 1_000_000_000;
+
+/// When an epoch source makes its next coast epoch: an outage's length (normally
+/// [`COAST_INTERVAL_NS`]) after the last measured epoch, then every GNSS record interval (the
+/// last one between two measured epochs, at most the outage's length), so that the heading track keeps the rate it had
+/// through an outage: at one epoch a second, a reader interpolating the heading between them
+/// in a turn would see errors the filter does not make.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoastClock {
+    /// No GNSS record for this long is an outage, ns.
+    outage_ns: i64,
+    /// The last epoch, ns, and whether it was measured.
+    last: Option<(i64, bool)>,
+    /// The last measured epoch, ns.
+    last_measured_ns: Option<i64>,
+    /// The last interval between two measured epochs, ns.
+    gnss_interval_ns: Option<i64>,
+}
+
+impl CoastClock {
+    /// A clock for which no GNSS record for `outage_ns` is an outage.
+    pub fn new(outage_ns: i64) -> Self {
+        CoastClock {
+            outage_ns,
+            last: None,
+            last_measured_ns: None,
+            gnss_interval_ns: None,
+        }
+    }
+
+    /// A measured epoch at `time_ns`.
+    pub fn measured(&mut self, time_ns: i64) {
+        if let Some(t) = self.last_measured_ns {
+            let interval = time_ns - t;
+            if interval > 0 {
+                self.gnss_interval_ns = Some(interval);
+            }
+        }
+        self.last_measured_ns = Some(time_ns);
+        self.last = Some((time_ns, true));
+    }
+
+    /// A coast epoch at `time_ns`.
+    pub fn coasted(&mut self, time_ns: i64) {
+        self.last = Some((time_ns, false));
+    }
+
+    /// Is a coast epoch due at `time_ns` (none before the first measured epoch)?
+    pub fn due(&self, time_ns: i64) -> bool {
+        let Some((last_ns, measured)) = self.last else {
+            return false;
+        };
+        let wait_ns = match self.gnss_interval_ns {
+            Some(i) if !measured => i.min(self.outage_ns),
+            _ => self.outage_ns,
+        };
+        time_ns.saturating_sub(last_ns) >= wait_ns
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coast_epochs_keep_the_gnss_rate_once_an_outage_is_seen() {
+        let mut c = CoastClock::new(100);
+        assert!(!c.due(1_000), "nothing before the first measured epoch");
+        c.measured(0);
+        c.measured(25);
+        assert!(!c.due(124));
+        assert!(c.due(125), "an outage: the first coast epoch");
+        c.coasted(125);
+        assert!(!c.due(149));
+        assert!(c.due(150), "then at the GNSS interval");
+        c.coasted(150);
+        c.measured(160);
+        assert!(!c.due(259), "a new measurement: an outage's length again");
+        // An interval longer than the outage's length is capped by it.
+        let mut slow = CoastClock::new(100);
+        slow.measured(0);
+        slow.measured(300);
+        slow.coasted(400);
+        assert!(!slow.due(499));
+        assert!(slow.due(500));
+    }
+}

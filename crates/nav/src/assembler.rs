@@ -4,6 +4,7 @@
 
 use std::collections::VecDeque;
 
+use dgkf_core::epoch::CoastClock;
 use dgkf_core::units::{lerp_heading_deg, seconds};
 use dgkf_core::{DgReading, EastChannel, Epoch};
 use dgkf_filter::accel::AccelFromGnss;
@@ -53,10 +54,11 @@ pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgReading {
 #[derive(Debug)]
 pub struct EpochAssembler {
     max_dg_gap_ns: i64,
-    coast_interval_ns: i64,
+    /// When the next coast epoch is due.
+    coast: CoastClock,
     default_velocity_sigma_mps: f64,
-    /// The last epoch's time and the GNSS record it was (coast epochs hold its position).
-    last_epoch: Option<(i64, GnssSample)>,
+    /// The last measured epoch's GNSS record (coast epochs hold its position).
+    last_gnss: Option<GnssSample>,
     /// Coast epochs wait for the next GNSS epoch: only gaps *between* GNSS records are
     /// coasted (after the last record nothing is written).
     coasting: VecDeque<Epoch>,
@@ -71,7 +73,8 @@ pub struct EpochAssembler {
 impl EpochAssembler {
     /// An assembler that refuses to interpolate across DG gaps longer than `max_dg_gap_ns`
     /// and, when no GNSS record comes for `coast_interval_ns`, emits a coast epoch at the next
-    /// DG record (and every `coast_interval_ns` after), so outages are coasted through. GNSS
+    /// DG record (and at the GNSS record interval after, [`CoastClock`]), so outages are
+    /// coasted through. GNSS
     /// records without a velocity sigma get `default_velocity_sigma_mps`; the acceleration is
     /// low-passed with time constant `accel_filter_tau_s`.
     pub fn new(
@@ -82,9 +85,9 @@ impl EpochAssembler {
     ) -> Self {
         EpochAssembler {
             max_dg_gap_ns,
-            coast_interval_ns,
+            coast: CoastClock::new(coast_interval_ns),
             default_velocity_sigma_mps,
-            last_epoch: None,
+            last_gnss: None,
             coasting: VecDeque::new(),
             previous_dg: None,
             waiting: VecDeque::new(),
@@ -122,12 +125,13 @@ impl EpochAssembler {
                             dg: interpolate(&a, d, g.time_ns),
                             ..Default::default()
                         });
-                        self.last_epoch = Some((g.time_ns, g));
+                        self.last_gnss = Some(g);
+                        self.coast.measured(g.time_ns);
                     }
                 }
                 // Samples arrive in time order, so no GNSS record before d is still to come.
-                if let Some((t_last, g)) = self.last_epoch {
-                    if self.waiting.is_empty() && d.time_ns - t_last >= self.coast_interval_ns {
+                if let Some(g) = self.last_gnss {
+                    if self.waiting.is_empty() && self.coast.due(d.time_ns) {
                         self.coasting.push_back(Epoch {
                             time_ns: d.time_ns,
                             nav: g.nav(),
@@ -135,7 +139,7 @@ impl EpochAssembler {
                             dg: d.dg,
                             ..Default::default()
                         });
-                        self.last_epoch = Some((d.time_ns, g));
+                        self.coast.coasted(d.time_ns);
                     }
                 }
                 self.previous_dg = Some(*d);
@@ -242,7 +246,9 @@ mod tests {
         let mut a = EpochAssembler::new(100, 30, 0.1, 0.0);
         a.push(&Sample::Dg(dg(0, 10.0)));
         a.push(&Sample::Gnss(gnss(5)));
-        for t in (10..=100).step_by(10) {
+        a.push(&Sample::Dg(dg(10, 10.0)));
+        a.push(&Sample::Gnss(gnss(15)));
+        for t in (20..=100).step_by(10) {
             a.push(&Sample::Dg(dg(t, 10.0)));
         }
         a.push(&Sample::Gnss(gnss(105)));
@@ -254,13 +260,18 @@ mod tests {
         let times: Vec<(i64, bool)> = std::iter::from_fn(|| a.pop())
             .map(|e| (e.time_ns, e.measured()))
             .collect();
-        // Coasted inside the gap; nothing after the last GNSS record.
+        // Coasted inside the gap: the first epoch 30 after the last record, then at the
+        // GNSS records' interval (10); nothing after the last GNSS record.
         assert_eq!(
             times,
             [
                 (5, true),
-                (40, false),
+                (15, true),
+                (50, false),
+                (60, false),
                 (70, false),
+                (80, false),
+                (90, false),
                 (100, false),
                 (105, true)
             ]

@@ -15,7 +15,8 @@
 //! the virtual DG's heading reading, its two integrators (the mechanised north and east
 //! velocity, carried from the last IMU sample to the GNSS time), its platform attitude and,
 //! when the record's position is good enough, the mechanised minus the GNSS position — and a
-//! coast epoch is written every second without GNSS. At rest the epoch carries a
+//! coast epoch is written without GNSS (from 1 s after the last record, at the GNSS records'
+//! interval: `dgkf_core::epoch::CoastClock`). At rest the epoch carries a
 //! zero-angular-rate update on the z gyro. After each epoch the filter's estimate is fed back
 //! into the mechanisation (attitude, velocity, position and biases together) and the filter's
 //! state reset to zero.
@@ -29,7 +30,7 @@ mod mech;
 
 use std::collections::VecDeque;
 
-use dgkf_core::epoch::COAST_INTERVAL_NS;
+use dgkf_core::epoch::{CoastClock, COAST_INTERVAL_NS};
 use dgkf_core::units::{heading_difference_deg, ns_to_s, s_to_ns, DEG};
 use dgkf_core::Epoch;
 use dgkf_filter::ins::Ins;
@@ -253,7 +254,8 @@ pub struct SoftwareDg {
     /// The previous sample in base_link: (time ns, rate rad/s, specific force m/s²).
     previous: Option<(i64, Vector3<f64>, Vector3<f64>)>,
     latest_gnss: Option<GnssSample>,
-    last_epoch_ns: Option<i64>,
+    /// When the next coast epoch is due.
+    coast: CoastClock,
     ready: VecDeque<Epoch>,
     counts: SourceCounts,
     /// Time of the last measured epoch, ns.
@@ -341,7 +343,7 @@ impl SoftwareDg {
             phase: Phase::Levelling,
             previous: None,
             latest_gnss: None,
-            last_epoch_ns: None,
+            coast: CoastClock::new(COAST_INTERVAL_NS),
             ready: VecDeque::new(),
             counts: SourceCounts::default(),
             last_measured_ns: None,
@@ -467,9 +469,10 @@ impl SoftwareDg {
             }
         }
         self.previous = Some((s.time_ns, w, f));
-        // A coast epoch every second without GNSS (after alignment).
-        if let (Phase::Aligned(m), Some(last)) = (&mut self.phase, self.last_epoch_ns) {
-            if s.time_ns - last >= COAST_INTERVAL_NS {
+        // Coast epochs without GNSS (after alignment): 1 s after the last record, then at the
+        // GNSS records' interval.
+        if let Phase::Aligned(m) = &mut self.phase {
+            if self.coast.due(s.time_ns) {
                 let ctx = EpochContext {
                     settings: &self.settings,
                     default_velocity_sigma_mps: self.default_velocity_sigma_mps,
@@ -773,7 +776,11 @@ impl SoftwareDg {
         }
         self.counts.position_updates +=
             usize::from(e.gnss.is_some_and(|g| g.position_residual.is_some()));
-        self.last_epoch_ns = Some(e.time_ns);
+        if e.measured() {
+            self.coast.measured(e.time_ns);
+        } else {
+            self.coast.coasted(e.time_ns);
+        }
         self.ready.push_back(e);
     }
 }
