@@ -5,8 +5,13 @@ the gate's threshold, the speed and turn rate there (from /dgkf/location), and t
 (velocity north/east m/s, position north/east m; zero rate and course when measured), and
 how far the record's velocity is off its neighbours' (|v_k − (v_k−1 + v_k+1)/2| over the white
 noise that difference has, sqrt(1.5) × the report's `gnss.velocity_noise.measured_mps`): a
-record well off its neighbours is the receiver's; one in line with them was rejected because
-the mechanisation was off.
+record well off its neighbours is a jump in the receiver's velocity, or in the vehicle's (a jerk
+the IMU saw too). The test that decides is in the last two columns: the NIS of the next two
+updates with the record rejected (this run) and with it used (a second run with the gate off
+and this run's GNSS noise fixed: `[gnss] velocity_sigma_scale`, `velocity_sigma_per_accel_s`,
+`position_sigma_scale` from its report). A record that makes the following updates worse when
+used is an outlier; one that makes them better agreed with what came after it and was
+rejected in error.
 
     cargo build --release && target/refenv/bin/python scripts/gate_rejections.py
 
@@ -28,7 +33,17 @@ def main():
                               "-o", str(d / "o.mcap"), "--report", str(d / "r.json")],
                              check=True, capture_output=True, text=True)
         print(run.stderr.strip().splitlines()[-1])
-        noise = json.loads((d / "r.json").read_text())["gnss"]["velocity_noise"]["measured_mps"]
+        gnss = json.loads((d / "r.json").read_text())["gnss"]
+        noise = gnss["velocity_noise"]["measured_mps"]
+        (d / "used.toml").write_text(
+            "[gnss]\n"
+            f"velocity_sigma_scale = {gnss['velocity_noise']['sigma_scale']!r}\n"
+            f"velocity_sigma_per_accel_s = {gnss['velocity_noise']['sigma_per_accel_s']!r}\n"
+            f"position_sigma_scale = {gnss['position_noise']['sigma_scale']!r}\n"
+            "[imu]\ngate = false\n")
+        subprocess.run([outage_sweep.DGKF, "process", str(outage_sweep.DRIVE), "--no-passthrough",
+                        "--config", str(d / "used.toml"), "-o", str(d / "used.mcap")],
+                       check=True, capture_output=True, text=True)
         inn, loc = [], {}
         with open(d / "o.mcap", "rb") as f:
             for _, ch, m in make_reader(f).iter_messages(topics=["/dgkf/innovation", "/dgkf/location"]):
@@ -38,6 +53,11 @@ def main():
                     inn.append((t, j))
                 else:
                     loc[t] = j
+        used = {}
+        with open(d / "used.mcap", "rb") as f:
+            for _, _, m in make_reader(f).iter_messages(topics=["/dgkf/innovation"]):
+                j = json.loads(m.data)
+                used[j["timestamp"]["sec"] * 10**9 + j["timestamp"]["nsec"]] = j["nis"]
     from consistency import course  # noqa: E402  (the records, as the tool reads them)
     from mcap_ros2.decoder import DecoderFactory
     rt, rv = [], []
@@ -50,11 +70,18 @@ def main():
     t0 = inn[0][0]
     lt = np.array(sorted(loc))
     heading = np.unwrap(np.array([loc[t]["heading"] for t in lt]))
-    print("| t, s | NIS | gate | speed, m/s | turn rate, °/s | innovation | record off its neighbours, σ |")
-    print("|---|---|---|---|---|---|---|")
-    for t, j in inn:
+    print("| t, s | NIS | gate | speed, m/s | turn rate, °/s | innovation | record off its neighbours, σ "
+          "| next 2 updates' NIS: rejected / used | verdict |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    verdicts = []
+    for n, (t, j) in enumerate(inn):
         if not j["rejected"]:
             continue
+        after = [u for u, _ in inn[n + 1:n + 3]]
+        nis_rejected = sum(x["nis"] for _, x in inn[n + 1:n + 3])
+        nis_used = sum(used[u] for u in after)
+        verdict = "outlier" if nis_used > nis_rejected else "agrees with what follows"
+        verdicts.append(verdict)
         i = int(np.searchsorted(lt, t))
         a, b = max(i - 2, 0), min(i + 2, len(lt) - 1)
         rate = np.degrees((heading[b] - heading[a]) / ((lt[b] - lt[a]) * 1e-9))
@@ -63,7 +90,12 @@ def main():
         k = int(np.argmin(np.abs(rt - t)))
         off = np.hypot(*(rv[k] - (rv[k - 1] + rv[k + 1]) / 2)) / (np.sqrt(1.5) * noise)
         print(f"| {(t - t0) * 1e-9:.2f} | {j['nis']:.1f} | {j['gate_nis']:.1f} | "
-              f"{np.hypot(v['x'], v['y']):.2f} | {rate:+.1f} | {comps} | {off:.1f} |")
+              f"{np.hypot(v['x'], v['y']):.2f} | {rate:+.1f} | {comps} | {off:.1f} | "
+              f"{nis_rejected:.1f} / {nis_used:.1f} | {verdict} |")
+    print()
+    print(f"{verdicts.count('outlier')} of {len(verdicts)} rejected records make the next two updates "
+          f"worse when used (outliers); {len(verdicts) - verdicts.count('outlier')} make them better "
+          "(rejected in error).")
 
 
 if __name__ == "__main__":
