@@ -196,10 +196,12 @@ pub const MAX_DG_GAP_NS: i64 = 1_000_000_000;
 pub const COAST_INTERVAL_NS: i64 = 1_000_000_000;
 
 /// When an epoch source makes its next coast epoch: an outage's length (normally
-/// [`COAST_INTERVAL_NS`]) after the last measured epoch, then every GNSS record interval (the
-/// last one between two measured epochs, at most the outage's length), so that the heading track keeps the rate it had
-/// through an outage: at one epoch a second, a reader interpolating the heading between them
-/// in a turn would see errors the filter does not make.
+/// [`COAST_INTERVAL_NS`]) after the last measured epoch, then every GNSS record interval, so
+/// that the heading track keeps the rate it had through an outage: at one epoch a second, a
+/// reader interpolating the heading between them in a turn would see errors the filter does
+/// not make. The interval is the median of the last [`COAST_INTERVALS`] between measured
+/// epochs shorter than an outage (one odd pair of records does not set it), and at least a
+/// fiftieth of the outage's length (20 ms: coast epochs at 50 Hz at most).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CoastClock {
     /// No GNSS record for this long is an outage, ns.
@@ -208,9 +210,14 @@ pub struct CoastClock {
     last: Option<(i64, bool)>,
     /// The last measured epoch, ns.
     last_measured_ns: Option<i64>,
-    /// The last interval between two measured epochs, ns.
-    gnss_interval_ns: Option<i64>,
+    /// The last intervals between two measured epochs, ns, oldest overwritten first.
+    intervals_ns: [i64; COAST_INTERVALS],
+    /// How many of `intervals_ns` are filled.
+    intervals: usize,
 }
+
+/// Intervals between measured epochs whose median sets the coast epochs' interval.
+pub const COAST_INTERVALS: usize = 5;
 
 impl CoastClock {
     /// A clock for which no GNSS record for `outage_ns` is an outage.
@@ -219,7 +226,8 @@ impl CoastClock {
             outage_ns,
             last: None,
             last_measured_ns: None,
-            gnss_interval_ns: None,
+            intervals_ns: [0; COAST_INTERVALS],
+            intervals: 0,
         }
     }
 
@@ -227,8 +235,9 @@ impl CoastClock {
     pub fn measured(&mut self, time_ns: i64) {
         if let Some(t) = self.last_measured_ns {
             let interval = time_ns - t;
-            if interval > 0 {
-                self.gnss_interval_ns = Some(interval);
+            if interval > 0 && interval < self.outage_ns {
+                self.intervals_ns[self.intervals % COAST_INTERVALS] = interval;
+                self.intervals += 1;
             }
         }
         self.last_measured_ns = Some(time_ns);
@@ -245,11 +254,20 @@ impl CoastClock {
         let Some((last_ns, measured)) = self.last else {
             return false;
         };
-        let wait_ns = match self.gnss_interval_ns {
-            Some(i) if !measured => i.min(self.outage_ns),
+        let wait_ns = match self.gnss_interval_ns() {
+            Some(i) if !measured => i.max(self.outage_ns / 50),
             _ => self.outage_ns,
         };
         time_ns.saturating_sub(last_ns) >= wait_ns
+    }
+
+    /// The median of the intervals seen, ns (the upper one of an even count).
+    fn gnss_interval_ns(&self) -> Option<i64> {
+        let n = self.intervals.min(COAST_INTERVALS);
+        let mut seen = self.intervals_ns;
+        let seen = &mut seen[..n];
+        seen.sort_unstable();
+        seen.get(n / 2).copied()
     }
 }
 
@@ -271,12 +289,29 @@ mod tests {
         c.coasted(150);
         c.measured(160);
         assert!(!c.due(259), "a new measurement: an outage's length again");
-        // An interval longer than the outage's length is capped by it.
+        // Intervals as long as an outage are not the GNSS rate: an outage's length then.
         let mut slow = CoastClock::new(100);
         slow.measured(0);
         slow.measured(300);
         slow.coasted(400);
         assert!(!slow.due(499));
         assert!(slow.due(500));
+        // One odd pair of records (1 apart) does not set the rate: the median of the last
+        // intervals does, and never below a fiftieth of an outage.
+        let mut odd = CoastClock::new(100);
+        for t in [0, 25, 50, 51, 76] {
+            odd.measured(t);
+        }
+        odd.coasted(176);
+        assert!(
+            !odd.due(200) && odd.due(201),
+            "25, the median of 25, 25, 1, 25"
+        );
+        let mut fast = CoastClock::new(100);
+        for t in [0, 1, 2, 3] {
+            fast.measured(t);
+        }
+        fast.coasted(103);
+        assert!(!fast.due(104) && fast.due(105), "at least 2");
     }
 }
