@@ -1416,3 +1416,35 @@ fn a_permanent_position_shift_re_anchors() {
     let worst = assert_within_3_sigma_of(&clean, &out, 1900);
     assert!(worst < SAME_AS_CLEAN_DEG, "{worst}°");
 }
+
+#[test]
+fn imu_logs_coast_through_outages_whatever_their_gnss_rate() {
+    // The simulator's GNSS records fall on IMU sample times, so the coast epoch due at the
+    // end of an outage, or 1 s after the last record with 1 Hz GNSS, is at the time of the
+    // next record: that record is the epoch there (no second epoch at one time).
+    let dir = tempfile::tempdir().unwrap();
+    for gnss_rate_hz in [4.0, 1.0] {
+        let mut sc = dgkf_sim::imu::ImuScenario::built_in("imu-drive").unwrap();
+        sc.gnss_rate_hz = gnss_rate_hz;
+        let input = dir.path().join(format!("imu-{gnss_rate_hz}.mcap"));
+        dgkf_sim::imu::simulate_imu(&sc, 3, &input).unwrap();
+        let out = dir.path().join(format!("imu-{gnss_rate_hz}.out.mcap"));
+        let r = process(&input, &out, &["--smooth", "--gnss-outage", "100:30"]);
+        let (ch, _) = read_mcap(&out);
+        for topic in ["/dgkf/forward/heading", "/dgkf/smoothed/heading"] {
+            let t: Vec<i64> = ch[topic].messages.iter().map(|m| time_ns(&m.1)).collect();
+            assert!(
+                t.windows(2).all(|w| w[1] > w[0]),
+                "{topic} at {gnss_rate_hz} Hz"
+            );
+        }
+        // Inside the 30 s outage: from 1 s after its last record, one coast epoch per GNSS
+        // interval.
+        let coast = r["gnss"]["coast_epochs"].as_u64().unwrap() as f64;
+        let expected = (30.0 - 1.0) * gnss_rate_hz;
+        assert!(
+            (coast - expected).abs() <= 1.0,
+            "{coast} coast epochs at {gnss_rate_hz} Hz, {expected} expected"
+        );
+    }
+}

@@ -46,7 +46,8 @@ pub struct ObservabilityReport {
 pub struct GnssReport {
     /// Measured epochs (a GNSS record paired with the DG).
     pub epochs: usize,
-    /// Coast epochs written inside GNSS outages (prediction only).
+    /// Coast epochs written (prediction only): inside GNSS outages, and for IMU logs also after
+    /// the last GNSS record to the end of the IMU data.
     pub coast_epochs: usize,
     /// Updates rejected by the gate.
     pub rejected: usize,

@@ -49,6 +49,9 @@ pub fn interpolate(a: &DgSample, b: &DgSample, t_ns: i64) -> DgReading {
     }
 }
 
+/// Coast epochs held for the next GNSS epoch at most (an outage of 1000 s at 10 Hz).
+const MAX_COASTING: usize = 10_000;
+
 /// Turns time-ordered samples into epochs. A GNSS record waits for the first DG record at or
 /// after its time, then is interpolated between it and the one before.
 #[derive(Debug)]
@@ -117,6 +120,9 @@ impl EpochAssembler {
                     if d.time_ns - a.time_ns > self.max_dg_gap_ns {
                         self.dropped.push((g, Dropped::DgGap));
                     } else {
+                        // A coast epoch made at a DG record of this record's time (samples of
+                        // one time come DG first) gives way to it.
+                        self.coasting.retain(|c| c.time_ns < g.time_ns);
                         self.ready.append(&mut self.coasting);
                         self.ready.push_back(Epoch {
                             time_ns: g.time_ns,
@@ -140,6 +146,12 @@ impl EpochAssembler {
                             ..Default::default()
                         });
                         self.coast.coasted(d.time_ns);
+                        // A long outage: the oldest wait no longer (memory stays bounded; if
+                        // the log then ends without GNSS, they are written after its last
+                        // record).
+                        if self.coasting.len() > MAX_COASTING {
+                            self.ready.extend(self.coasting.pop_front());
+                        }
                     }
                 }
                 self.previous_dg = Some(*d);
@@ -276,6 +288,27 @@ mod tests {
                 (105, true)
             ]
         );
+    }
+
+    #[test]
+    fn a_gnss_record_at_a_coast_time_is_the_epoch_there() {
+        // GNSS every 10 after 5, 15; then nothing until 60, a DG record's time: the coast
+        // epoch made at the DG record of 60 gives way to the GNSS epoch at 60.
+        let mut a = EpochAssembler::new(100, 30, 0.1, 0.0);
+        a.push(&Sample::Dg(dg(0, 10.0)));
+        a.push(&Sample::Gnss(gnss(5)));
+        a.push(&Sample::Dg(dg(10, 10.0)));
+        a.push(&Sample::Gnss(gnss(15)));
+        for t in (20..=60).step_by(10) {
+            a.push(&Sample::Dg(dg(t, 10.0)));
+        }
+        a.push(&Sample::Gnss(gnss(60)));
+        a.push(&Sample::Dg(dg(70, 10.0)));
+        a.finish();
+        let times: Vec<(i64, bool)> = std::iter::from_fn(|| a.pop())
+            .map(|e| (e.time_ns, e.measured()))
+            .collect();
+        assert_eq!(times, [(5, true), (15, true), (50, false), (60, true)]);
     }
 
     #[test]

@@ -256,6 +256,8 @@ pub struct SoftwareDg {
     latest_gnss: Option<GnssSample>,
     /// When the next coast epoch is due.
     coast: CoastClock,
+    /// A coast epoch due at this IMU sample time, ns, made when the next sample comes.
+    coast_due_ns: Option<i64>,
     ready: VecDeque<Epoch>,
     counts: SourceCounts,
     /// Time of the last measured epoch, ns.
@@ -344,6 +346,7 @@ impl SoftwareDg {
             previous: None,
             latest_gnss: None,
             coast: CoastClock::new(COAST_INTERVAL_NS),
+            coast_due_ns: None,
             ready: VecDeque::new(),
             counts: SourceCounts::default(),
             last_measured_ns: None,
@@ -429,6 +432,7 @@ impl SoftwareDg {
     }
 
     fn imu(&mut self, s: &ImuSample) {
+        self.coast_if_due(None);
         let (w, f) = (
             self.base(s.angular_velocity_radps),
             self.base(s.linear_acceleration_mps2),
@@ -470,19 +474,33 @@ impl SoftwareDg {
         }
         self.previous = Some((s.time_ns, w, f));
         // Coast epochs without GNSS (after alignment): 1 s after the last record, then at the
-        // GNSS records' interval.
+        // GNSS records' interval. Made when the next sample comes: a GNSS record at this
+        // very time (samples of one time come IMU first) is an epoch here instead.
+        if matches!(self.phase, Phase::Aligned(_)) && self.coast.due(s.time_ns) {
+            self.coast_due_ns = Some(s.time_ns);
+        }
+    }
+
+    /// The coast epoch due at the last IMU sample, if any, where the mechanisation is (it has
+    /// not moved since): before a later sample, or not at all when a GNSS record comes at its
+    /// time (`measured_at`: that record's time).
+    fn coast_if_due(&mut self, measured_at: Option<i64>) {
+        let Some(t) = self.coast_due_ns.take() else {
+            return;
+        };
+        if measured_at.is_some_and(|g| g <= t) {
+            return;
+        }
         if let Phase::Aligned(m) = &mut self.phase {
-            if self.coast.due(s.time_ns) {
-                let ctx = EpochContext {
-                    settings: &self.settings,
-                    default_velocity_sigma_mps: self.default_velocity_sigma_mps,
-                    last_imu_ns: Some(s.time_ns),
-                    course: None,
-                };
-                // Where the mechanisation is: no GNSS record to say otherwise.
-                let e = m.epoch(s.time_ns, m.nav(), None, &ctx);
-                self.push_epoch(e);
-            }
+            let ctx = EpochContext {
+                settings: &self.settings,
+                default_velocity_sigma_mps: self.default_velocity_sigma_mps,
+                last_imu_ns: Some(t),
+                course: None,
+            };
+            // Where the mechanisation is: no GNSS record to say otherwise.
+            let e = m.epoch(t, m.nav(), None, &ctx);
+            self.push_epoch(e);
         }
     }
 
@@ -566,6 +584,7 @@ impl SoftwareDg {
     }
 
     fn gnss(&mut self, g: &GnssSample) {
+        self.coast_if_due(Some(g.time_ns));
         let scaled = GnssSample {
             velocity_sigma_mps: Some(
                 g.velocity_sigma_mps
