@@ -7,11 +7,13 @@ how far the record's velocity is off its neighbours' (|v_k − (v_k−1 + v_k+1)
 noise that difference has, sqrt(1.5) × the report's `gnss.velocity_noise.measured_mps`): a
 record well off its neighbours is a jump in the receiver's velocity, or in the vehicle's (a jerk
 the IMU saw too). The test that decides is in the last two columns: the NIS of the next two
-updates with the record rejected (this run) and with it used (a second run with the gate off
-and this run's GNSS noise fixed: `[gnss] velocity_sigma_scale`, `velocity_sigma_per_accel_s`,
-`position_sigma_scale` from its report). A record that makes the following updates worse when
-used is an outlier; one that makes them better agreed with what came after it and was
-rejected in error.
+updates this run took after the record, with the record rejected (this run) and with it used
+(a second run with the gate off and this run's GNSS noise fixed: `[gnss]
+velocity_sigma_scale`, `velocity_sigma_per_accel_s`, `position_sigma_scale` from its report).
+Rejections closer than CLUSTER_S are judged together, as the second run uses them all. A
+record that makes the following updates worse when used is an outlier; one that makes them
+better agreed with what came after it and was rejected in error — or shares an error with the
+records after it (a receiver error lasting several records would look the same).
 
     cargo build --release && target/refenv/bin/python scripts/gate_rejections.py
 
@@ -24,6 +26,8 @@ from mcap.reader import make_reader
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import outage_sweep  # noqa: E402  (the drive and the binary)
+
+CLUSTER_S = 1.0  # rejections closer than this are judged together, s
 
 
 def main():
@@ -73,15 +77,29 @@ def main():
     print("| t, s | NIS | gate | speed, m/s | turn rate, °/s | innovation | record off its neighbours, σ "
           "| next 2 updates' NIS: rejected / used | verdict |")
     print("|---|---|---|---|---|---|---|---|---|")
-    verdicts = []
-    for n, (t, j) in enumerate(inn):
-        if not j["rejected"]:
-            continue
-        after = [u for u, _ in inn[n + 1:n + 3]]
-        nis_rejected = sum(x["nis"] for _, x in inn[n + 1:n + 3])
+    # Rejections less than CLUSTER_S apart are judged together (the gate-off run uses them
+    # all): by the next two updates the default run took after the cluster's last.
+    rejected = [n for n, (_, j) in enumerate(inn) if j["rejected"]]
+    clusters = []
+    for n in rejected:
+        if clusters and (inn[n][0] - inn[clusters[-1][-1]][0]) * 1e-9 < CLUSTER_S:
+            clusters[-1].append(n)
+        else:
+            clusters.append([n])
+    judged = {}
+    for c in clusters:
+        after = [u for u, x in inn[c[-1] + 1:] if not x["rejected"]][:2]
+        nis_rejected = sum(x["nis"] for u, x in inn if u in after)
         nis_used = sum(used[u] for u in after)
         verdict = "outlier" if nis_used > nis_rejected else "agrees with what follows"
-        verdicts.append(verdict)
+        for n in c:
+            judged[n] = (nis_rejected, nis_used, verdict, len(c))
+    verdicts = [judged[n][2] for n in rejected]
+    for n in rejected:
+        t, j = inn[n]
+        nis_rejected, nis_used, verdict, size = judged[n]
+        if size > 1:
+            verdict += f" ({size} together)"
         i = int(np.searchsorted(lt, t))
         a, b = max(i - 2, 0), min(i + 2, len(lt) - 1)
         rate = np.degrees((heading[b] - heading[a]) / ((lt[b] - lt[a]) * 1e-9))
@@ -93,9 +111,10 @@ def main():
               f"{np.hypot(v['x'], v['y']):.2f} | {rate:+.1f} | {comps} | {off:.1f} | "
               f"{nis_rejected:.1f} / {nis_used:.1f} | {verdict} |")
     print()
-    print(f"{verdicts.count('outlier')} of {len(verdicts)} rejected records make the next two updates "
-          f"worse when used (outliers); {len(verdicts) - verdicts.count('outlier')} make them better "
-          "(rejected in error).")
+    outliers = verdicts.count("outlier")
+    print(f"{len(clusters)} groups of rejected records (closer than {CLUSTER_S:g} s); {outliers} of the "
+          f"{len(verdicts)} records are in groups that make the next two updates worse when used "
+          f"(outliers), {len(verdicts) - outliers} in groups that make them better (rejected in error).")
 
 
 if __name__ == "__main__":
