@@ -86,10 +86,10 @@ def main():
             clusters[-1].append(n)
         else:
             clusters.append([n])
-    judged = {}
+    judged, by_time = {}, dict(inn)
     for c in clusters:
         after = [u for u, x in inn[c[-1] + 1:] if not x["rejected"]][:2]
-        nis_rejected = sum(x["nis"] for u, x in inn if u in after)
+        nis_rejected = sum(by_time[u]["nis"] for u in after)
         nis_used = sum(used[u] for u in after)
         verdict = "outlier" if nis_used > nis_rejected else "agrees with what follows"
         for n in c:

@@ -77,9 +77,9 @@ impl EpochAssembler {
     /// An assembler that refuses to interpolate across DG gaps longer than `max_dg_gap_ns`
     /// and, when no GNSS record comes for `coast_interval_ns`, emits a coast epoch at the next
     /// DG record (and at the GNSS record interval after, [`CoastClock`]), so outages are
-    /// coasted through. GNSS
-    /// records without a velocity sigma get `default_velocity_sigma_mps`; the acceleration is
-    /// low-passed with time constant `accel_filter_tau_s`.
+    /// coasted through. GNSS records without a velocity sigma get
+    /// `default_velocity_sigma_mps`; the acceleration is low-passed with time constant
+    /// `accel_filter_tau_s`.
     pub fn new(
         max_dg_gap_ns: i64,
         coast_interval_ns: i64,
@@ -253,13 +253,28 @@ mod tests {
         assert_eq!(at.accel_mps2, 5.0);
     }
 
-    #[test]
-    fn coasts_through_gnss_outages() {
-        let mut a = EpochAssembler::new(100, 30, 0.1, 0.0);
+    /// An assembler for which `outage_ns` without GNSS is an outage, with DG records at 0
+    /// and 10 and GNSS records at 5 and 15 (an interval of 10).
+    fn two_records_then_outages_of(outage_ns: i64) -> EpochAssembler {
+        let mut a = EpochAssembler::new(100, outage_ns, 0.1, 0.0);
         a.push(&Sample::Dg(dg(0, 10.0)));
         a.push(&Sample::Gnss(gnss(5)));
         a.push(&Sample::Dg(dg(10, 10.0)));
         a.push(&Sample::Gnss(gnss(15)));
+        a
+    }
+
+    /// The epochs after the end of input: (time, measured).
+    fn epoch_times(mut a: EpochAssembler) -> Vec<(i64, bool)> {
+        a.finish();
+        std::iter::from_fn(|| a.pop())
+            .map(|e| (e.time_ns, e.measured()))
+            .collect()
+    }
+
+    #[test]
+    fn coasts_through_gnss_outages() {
+        let mut a = two_records_then_outages_of(30);
         for t in (20..=100).step_by(10) {
             a.push(&Sample::Dg(dg(t, 10.0)));
         }
@@ -268,10 +283,7 @@ mod tests {
         for t in (120..=200).step_by(10) {
             a.push(&Sample::Dg(dg(t, 10.0)));
         }
-        a.finish();
-        let times: Vec<(i64, bool)> = std::iter::from_fn(|| a.pop())
-            .map(|e| (e.time_ns, e.measured()))
-            .collect();
+        let times = epoch_times(a);
         // Coasted inside the gap: the first epoch 30 after the last record, then at the
         // GNSS records' interval (10); nothing after the last GNSS record.
         assert_eq!(
@@ -294,20 +306,13 @@ mod tests {
     fn a_gnss_record_at_a_coast_time_is_the_epoch_there() {
         // GNSS every 10 after 5, 15; then nothing until 60, a DG record's time: the coast
         // epoch made at the DG record of 60 gives way to the GNSS epoch at 60.
-        let mut a = EpochAssembler::new(100, 30, 0.1, 0.0);
-        a.push(&Sample::Dg(dg(0, 10.0)));
-        a.push(&Sample::Gnss(gnss(5)));
-        a.push(&Sample::Dg(dg(10, 10.0)));
-        a.push(&Sample::Gnss(gnss(15)));
+        let mut a = two_records_then_outages_of(30);
         for t in (20..=60).step_by(10) {
             a.push(&Sample::Dg(dg(t, 10.0)));
         }
         a.push(&Sample::Gnss(gnss(60)));
         a.push(&Sample::Dg(dg(70, 10.0)));
-        a.finish();
-        let times: Vec<(i64, bool)> = std::iter::from_fn(|| a.pop())
-            .map(|e| (e.time_ns, e.measured()))
-            .collect();
+        let times = epoch_times(a);
         assert_eq!(times, [(5, true), (15, true), (50, false), (60, true)]);
     }
 
