@@ -352,13 +352,10 @@ mod tests {
     }
 
     fn roles_of(bytes: &[u8]) -> Option<std::collections::BTreeSet<Role>> {
-        let dir = std::env::temp_dir().join(format!("dgkf-summary-roles-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join(format!("{}.mcap", bytes.len()));
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("log.mcap");
         std::fs::write(&p, bytes).unwrap();
-        let r = summary_roles(&p, &Topics::default());
-        std::fs::remove_file(&p).unwrap();
-        r
+        summary_roles(&p, &Topics::default())
     }
 
     #[test]
