@@ -27,6 +27,7 @@ STATED = "[gnss]\nvelocity_sigma_scale = 1.0\nposition_sigma_scale = 1.0\nveloci
 CASES = [
     ("defaults (no configuration)", ""),
     ("the gate off: `[imu] gate = false`", "[imu]\ngate = false\n"),
+    ("no look-ahead (a rejection is final): `[imu] gate_look_ahead = 0`", "[imu]\ngate_look_ahead = 0\n"),
     ("no acceleration term: `[gnss] velocity_sigma_per_accel_s = 0`", "[gnss]\nvelocity_sigma_per_accel_s = 0.0\n"),
     ("the receiver's stated sigmas (scales 1, no acceleration term), gate off (before issue 17's matching)",
      STATED + "[imu]\ngate = false\n"),

@@ -10,7 +10,8 @@ the IMU saw too). The test that decides is in the last two columns: the NIS of t
 updates this run took after the record, with the record rejected (this run) and with it used
 (a second run with the gate off and this run's GNSS noise fixed: `[gnss]
 velocity_sigma_scale`, `velocity_sigma_per_accel_s`, `position_sigma_scale` from its report).
-Rejections closer than CLUSTER_S are judged together, as the second run uses them all. A
+Rejections with fewer than AFTER updates taken between them are judged together, as the second
+run uses them all (and as the run's look-ahead gate, `[imu] gate_look_ahead`, judges them). A
 record that makes the following updates worse when used is an outlier; one that makes them
 better agreed with what came after it and was rejected in error — or shares an error with the
 records after it (a receiver error lasting several records would look the same).
@@ -27,7 +28,7 @@ from mcap.reader import make_reader
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import outage_sweep  # noqa: E402  (the drive and the binary)
 
-CLUSTER_S = 1.0  # rejections closer than this are judged together, s
+AFTER = 2  # a group of rejections is judged by the next AFTER updates taken after it
 
 
 def main():
@@ -75,20 +76,21 @@ def main():
     lt = np.array(sorted(loc))
     heading = np.unwrap(np.array([loc[t]["heading"] for t in lt]))
     print("| t, s | NIS | gate | speed, m/s | turn rate, °/s | innovation | record off its neighbours, σ "
-          "| next 2 updates' NIS: rejected / used | verdict |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    # Rejections less than CLUSTER_S apart are judged together (the gate-off run uses them
+          "| next 2 updates' NIS: rejected / used | verdict | the run |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    # Rejections with fewer than AFTER updates taken between them are judged together (the gate-off run uses them
     # all): by the next two updates the default run took after the cluster's last.
     rejected = [n for n, (_, j) in enumerate(inn) if j["rejected"]]
     clusters = []
     for n in rejected:
-        if clusters and (inn[n][0] - inn[clusters[-1][-1]][0]) * 1e-9 < CLUSTER_S:
+        between = n - clusters[-1][-1] - 1 if clusters else AFTER
+        if between < AFTER:
             clusters[-1].append(n)
         else:
             clusters.append([n])
     judged, by_time = {}, dict(inn)
     for c in clusters:
-        after = [u for u, x in inn[c[-1] + 1:] if not x["rejected"]][:2]
+        after = [u for u, x in inn[c[-1] + 1:] if not x["rejected"]][:AFTER]
         nis_rejected = sum(by_time[u]["nis"] for u in after)
         nis_used = sum(used[u] for u in after)
         verdict = "outlier" if nis_used > nis_rejected else "agrees with what follows"
@@ -109,13 +111,15 @@ def main():
         off = np.hypot(*(rv[k] - (rv[k - 1] + rv[k + 1]) / 2)) / (np.sqrt(1.5) * noise)
         print(f"| {(t - t0) * 1e-9:.2f} | {j['nis']:.1f} | {j['gate_nis']:.1f} | "
               f"{np.hypot(v['x'], v['y']):.2f} | {rate:+.1f} | {comps} | {off:.1f} | "
-              f"{nis_rejected:.1f} / {nis_used:.1f} | {verdict} |")
+              f"{nis_rejected:.1f} / {nis_used:.1f} | {verdict} | {'used late' if j.get('reinstated') else 'rejected'} |")
     print()
-    outliers = verdicts.count("outlier")
-    print(f"{len(clusters)} groups of rejected records (closer than {CLUSTER_S:g} s); {outliers} of the "
-          f"{len(verdicts)} records are in groups that make the next two updates worse when used "
-          f"(outliers), {len(verdicts) - outliers} in groups that make them better (rejected in error).")
-
+    late = [judged[n][2] for n in rejected if inn[n][1].get("reinstated")]
+    kept = [judged[n][2] for n in rejected if not inn[n][1].get("reinstated")]
+    print(f"{len(clusters)} groups of rejected records (fewer than {AFTER} updates taken between them). "
+          f"The run kept {len(kept)} records rejected: {kept.count('outlier')} in groups that make the next "
+          f"{AFTER} updates worse when used (outliers), {len(kept) - kept.count('outlier')} in groups that make "
+          f"them better (rejected in error). It used {len(late)} late: {len(late) - late.count('outlier')} "
+          f"agree with what follows, {late.count('outlier')} are outliers (used in error).")
 
 if __name__ == "__main__":
     main()

@@ -776,7 +776,15 @@ fn the_gate_is_on_for_imu_logs() {
         .inspect(|(_, m)| assert!(m["nis"].as_f64() > m["gate_nis"].as_f64(), "{m}"))
         .map(|(_, m)| time_ns(m))
         .collect();
-    assert_eq!(marked.len() as u64, rejected);
+    // The look-ahead gate used some of them late; the report counts the rest.
+    let late = updates
+        .iter()
+        .filter(|(_, m)| m["reinstated"] == true)
+        .inspect(|(_, m)| assert_eq!(m["rejected"], true, "{m}"))
+        .count() as u64;
+    assert!(late > 0, "{}", r["gnss"]);
+    assert_eq!(r["gnss"]["reinstated"], late, "{}", r["gnss"]);
+    assert_eq!(marked.len() as u64, rejected + late);
     // A run of rejections ends at two: the third is taken.
     let flags: Vec<bool> = updates.iter().map(|(_, m)| m["rejected"] == true).collect();
     assert!(
@@ -804,4 +812,114 @@ fn the_gate_is_on_for_imu_logs() {
     );
     assert_eq!(r["gnss"]["rejected"], 0, "{}", r["gnss"]);
     assert!(r["gnss"]["gate_nis"].is_null(), "{}", r["gnss"]);
+}
+
+/// The real drive with no configuration rejects no record in error (issue 17), by the test
+/// of `scripts/gate_rejections.py`: a group of rejected records (fewer than two updates taken
+/// between them) is judged by the next two updates taken after it — their NIS summed with the
+/// records rejected (the default run) and with them used (a second run with the gate off and
+/// the default run's matched GNSS noise fixed). Every record the run keeps rejected must make
+/// those updates worse when used (an outlier), every one it used late better. Without the
+/// look-ahead (`[imu] gate_look_ahead = 0`) the same test finds records rejected in error.
+#[test]
+fn the_gate_rejects_no_record_in_error_on_the_drive() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = shared().join("data/drive_0708.mcap");
+    let innovations = |out: &Path| -> Vec<(i64, serde_json::Value)> {
+        let (ch, _) = read_mcap(out);
+        ch["/dgkf/innovation"]
+            .messages
+            .iter()
+            .map(|(_, m)| (time_ns(m), m.clone()))
+            .collect()
+    };
+    let run = |name: &str, config: &str| {
+        let path = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&path, config).unwrap();
+        let out = dir.path().join(format!("{name}.mcap"));
+        let r = process(
+            &input,
+            &out,
+            &["--no-passthrough", "--config", path.to_str().unwrap()],
+        );
+        (r, innovations(&out))
+    };
+    // (rejected groups judged outliers, judged in error; late groups judged right, in error)
+    let judge = |look_ahead: usize| -> [usize; 4] {
+        let (r, inn) = run(
+            &format!("default-{look_ahead}"),
+            &format!("[imu]\ngate_look_ahead = {look_ahead}\n"),
+        );
+        let g = &r["gnss"];
+        let (_, used) = run(
+            &format!("used-{look_ahead}"),
+            &format!(
+                "[gnss]\nvelocity_sigma_scale = {}\nvelocity_sigma_per_accel_s = {}\n\
+                 position_sigma_scale = {}\n[imu]\ngate = false\n",
+                g["velocity_noise"]["sigma_scale"],
+                g["velocity_noise"]["sigma_per_accel_s"],
+                g["position_noise"]["sigma_scale"]
+            ),
+        );
+        let used: BTreeMap<i64, f64> = used
+            .iter()
+            .map(|(t, m)| (*t, m["nis"].as_f64().unwrap()))
+            .collect();
+        let flag = |n: usize, key: &str| inn[n].1[key] == true;
+        let rejected: Vec<usize> = (0..inn.len()).filter(|&n| flag(n, "rejected")).collect();
+        assert!(!rejected.is_empty());
+        let mut groups: Vec<Vec<usize>> = vec![];
+        for n in rejected {
+            match groups.last_mut() {
+                Some(g) if n - g[g.len() - 1] - 1 < 2 => g.push(n),
+                _ => groups.push(vec![n]),
+            }
+        }
+        let mut counts = [0; 4];
+        for g in &groups {
+            let after: Vec<usize> = (g[g.len() - 1] + 1..inn.len())
+                .filter(|&n| !flag(n, "rejected"))
+                .take(2)
+                .collect();
+            assert_eq!(after.len(), 2, "the drive goes on after its rejections");
+            let nis_rejected: f64 = after
+                .iter()
+                .map(|&n| inn[n].1["nis"].as_f64().unwrap())
+                .sum();
+            let nis_used: f64 = after
+                .iter()
+                .map(|&n| {
+                    let t = inn[n].0;
+                    *used
+                        .get(&t)
+                        .unwrap_or_else(|| panic!("no update at {t} ns with the gate off"))
+                })
+                .sum();
+            let outlier = nis_used > nis_rejected;
+            let late = flag(g[0], "reinstated");
+            assert!(
+                g.iter().all(|&n| flag(n, "reinstated") == late),
+                "a group is judged whole"
+            );
+            let class = match (late, outlier) {
+                (false, true) => 0,  // kept rejected, an outlier
+                (false, false) => 1, // kept rejected, in error
+                (true, false) => 2,  // used late, agreeing with what follows
+                (true, true) => 3,   // used late, an outlier
+            };
+            counts[class] += g.len();
+        }
+        counts
+    };
+    let [kept_outliers, kept_in_error, late_right, late_in_error] = judge(2);
+    assert!(kept_outliers > 0, "the drive has outliers to reject");
+    assert_eq!(kept_in_error, 0, "records rejected in error");
+    assert!(late_right > 0);
+    assert_eq!(late_in_error, 0, "outliers used late");
+    let [_, in_error_without, late, _] = judge(0);
+    assert_eq!(late, 0);
+    assert!(
+        in_error_without > 0,
+        "without the look-ahead the gate rejects good records"
+    );
 }

@@ -96,6 +96,11 @@ pub struct ImuSection {
     /// true; docs/strapdown.md, "The gate on IMU logs").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gate: Option<bool>,
+    /// The gate's look-ahead: a rejected update is judged by this many updates after it and
+    /// used late when they agree with it (default 2; 0 = a rejection is final;
+    /// docs/strapdown.md, "The gate on IMU logs").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gate_look_ahead: Option<usize>,
     /// Number of yaw hypotheses in the bank.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub yaw_hypotheses: Option<usize>,
@@ -436,6 +441,8 @@ pub struct Settings {
     pub gnss_velocity_sigma_per_accel_s: Option<f64>,
     /// IMU logs: the chi-square gate applies to the software DG's updates (`[imu] gate`).
     pub imu_gate: bool,
+    /// IMU logs: updates a rejection is judged by (`[imu] gate_look_ahead`; 0 = none).
+    pub imu_gate_look_ahead: usize,
     /// The configuration these settings came from (written into the output's metadata).
     pub source: Config,
 }
@@ -496,6 +503,13 @@ fn as_written(v: f64) -> String {
         format!("{v:e}")
     }
 }
+
+/// `[imu] gate_look_ahead` by default: a rejection is judged by the next two updates
+/// (docs/strapdown.md, "The gate on IMU logs").
+pub const DEFAULT_GATE_LOOK_AHEAD: usize = 2;
+/// `[imu] gate_look_ahead` at most: the branch that used a rejection is linear in the
+/// filter's own, so it should not be carried long.
+const MAX_GATE_LOOK_AHEAD: usize = 10;
 
 /// Numbers every key must stay within, by magnitude: beyond them the model's noise and
 /// discretisation overflow or underflow (the run would fail with a numerical error naming no
@@ -992,6 +1006,14 @@ impl Config {
                 v => v,
             },
             imu_gate: self.imu.gate.unwrap_or(true),
+            imu_gate_look_ahead: match self.imu.gate_look_ahead {
+                Some(n) if n > MAX_GATE_LOOK_AHEAD => {
+                    return Err(invalid(format!(
+                        "[imu] gate_look_ahead must be 0..{MAX_GATE_LOOK_AHEAD} updates, got {n}"
+                    )))
+                }
+                n => n.unwrap_or(DEFAULT_GATE_LOOK_AHEAD),
+            },
             source: self.clone(),
         })
     }

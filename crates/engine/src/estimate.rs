@@ -9,7 +9,7 @@ use dgkf_core::units::ns_to_s;
 use dgkf_core::{Epoch, GnssMeasurement};
 use dgkf_filter::gate::nis_threshold;
 use dgkf_filter::kalman::{Estimate, UpdateOutcome};
-use dgkf_filter::model::{ForwardFilter, Model};
+use dgkf_filter::model::{ForwardFilter, Model, Verdict};
 use dgkf_filter::observability::{of_model, Observability};
 use dgkf_filter::smoother::{record_len, RtsSmoother, Tape};
 use dgkf_filter::FilterError;
@@ -25,7 +25,7 @@ use crate::error::ProcessError;
 use crate::read::{ReadItem, ReaderStage};
 use crate::report::{ErrorStats, GnssReport, ReferenceReport, Summary, TruthReport, OBS_TOLERANCE};
 use crate::tape::FileTape;
-use crate::write::{corrected_heading_deg, Estimated, OutRecord, Track};
+use crate::write::{corrected_heading_deg, Estimated, OutRecord, Track, UpdateRecord};
 
 /// Evaluate observability every this many epochs.
 pub const OBS_EVERY: usize = 100;
@@ -68,6 +68,10 @@ const IMU_GATE_SETTLE_NS: i64 = 10_000_000_000;
 /// larger by the drift in between: without a limit one rejection in a hard turn grew into
 /// a run of 20 and an error of 4 m/s.
 pub const IMU_GATE_MAX_REJECTED_IN_A_ROW: usize = 2;
+/// `[imu] gate_look_ahead`: the updates that judge a rejection must come within this long of
+/// it (else it stays rejected: across a GNSS outage the linear branch that used it is not
+/// carried), ns.
+const IMU_GATE_LOOK_AHEAD_MAX_WAIT_NS: i64 = 5_000_000_000;
 
 /// The forward pass over the log: filter, tape, accounting.
 struct Estimator<'a, Mo, const N: usize, const M: usize> {
@@ -89,6 +93,8 @@ struct Estimator<'a, Mo, const N: usize, const M: usize> {
     last_measured_ns: Option<i64>,
     /// Updates the gate rejected since the last one it took.
     rejected_in_a_row: usize,
+    /// Forward records held while the look-ahead gate waits for its verdict on a rejection.
+    held: Vec<OutRecord<N, M>>,
     span_ns: Option<(i64, i64)>,
     observability: ObservabilityWatch<N>,
     last: Option<Estimate<N>>,
@@ -133,9 +139,16 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             outages_s: outages.windows_s().iter().map(|&(a, d)| [a, d]).collect(),
             ..Default::default()
         };
+        let mut kf = ForwardFilter::new(model, gate_nis);
+        if closed_loop && gate_nis.is_some() {
+            kf.set_look_ahead(
+                settings.imu_gate_look_ahead,
+                IMU_GATE_LOOK_AHEAD_MAX_WAIT_NS,
+            );
+        }
         Ok(Estimator {
             model,
-            kf: ForwardFilter::new(model, gate_nis),
+            kf,
             smoother,
             tape_disk_bytes,
             settings,
@@ -149,6 +162,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
             fwd_ref: ErrorStats::default(),
             last_measured_ns: None,
             rejected_in_a_row: 0,
+            held: Vec::new(),
             span_ns: None,
             observability: ObservabilityWatch {
                 worst: None,
@@ -275,19 +289,54 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
                 source,
             })?;
         }
-        sink.send(OutRecord::Forward {
+        if let Some(v) = step.verdict {
+            self.release(v == Verdict::Reinstated, sink)?;
+        }
+        let record = OutRecord::Forward {
             est: Estimated {
                 time_ns: e.time_ns,
                 x: post.x.into(),
                 sigma: post.sigma().into(),
                 track,
             },
-            update: step
-                .update
-                .map(|u| (u.innovation.into(), u.nis, u.rejected, applied_gate)),
+            update: step.update.map(|u| UpdateRecord {
+                innovation: u.innovation.into(),
+                nis: u.nis,
+                rejected: u.rejected,
+                gate_nis: applied_gate,
+                reinstated: false,
+            }),
             best: !self.smooth,
-        })?;
+        };
+        if self.kf.waiting() {
+            self.held.push(record);
+        } else {
+            sink.send(record)?;
+        }
         self.last = Some(post);
+        Ok(())
+    }
+
+    /// The look-ahead gate's verdict on the rejections among the held records: they stay
+    /// rejected, or were used late (`reinstated`); the held records go to the writer.
+    fn release(
+        &mut self,
+        reinstated: bool,
+        sink: &mut Batcher<OutRecord<N, M>>,
+    ) -> Result<(), ProcessError> {
+        for mut r in self.held.drain(..) {
+            if let OutRecord::Forward {
+                update: Some(u), ..
+            } = &mut r
+            {
+                if u.rejected && reinstated {
+                    u.reinstated = true;
+                    self.gnss.rejected -= 1;
+                    self.gnss.reinstated += 1;
+                }
+            }
+            sink.send(r)?;
+        }
         Ok(())
     }
 
@@ -318,6 +367,8 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         sink: &mut Batcher<OutRecord<N, M>>,
         progress: &crate::progress::Progress,
     ) -> Result<Summary<N>, ProcessError> {
+        // A rejection still waiting for the look-ahead gate's updates stays rejected.
+        self.release(false, sink)?;
         let counts = epochs.finish();
         if let Some(cause) = epochs.take_tf_unnamed() {
             return Err(ProcessError::Mounting {
@@ -356,7 +407,8 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
                 reason,
             });
         };
-        let accepted = self.gnss.epochs - self.gnss.rejected;
+        // NIS over the updates taken at their epoch (not those used late).
+        let accepted = self.gnss.epochs - self.gnss.rejected - self.gnss.reinstated;
         self.gnss.nis_mean = if accepted > 0 {
             self.nis_sum / accepted as f64
         } else {

@@ -49,8 +49,12 @@ pub struct GnssReport {
     /// Coast epochs written (prediction only): inside GNSS outages, and for IMU logs also after
     /// the last GNSS record to the end of the IMU data.
     pub coast_epochs: usize,
-    /// Updates rejected by the gate.
+    /// Updates rejected by the gate (not counting those it reinstated).
     pub rejected: usize,
+    /// Updates the gate rejected at their epoch and used late, because the updates after them
+    /// agreed with them (IMU logs, `[imu] gate_look_ahead`); absent when none.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub reinstated: usize,
     /// NIS threshold of the gate (None = off).
     pub gate_nis: Option<f64>,
     /// Mean NIS over accepted updates.
@@ -431,8 +435,13 @@ impl Report {
     /// correction (what `dgkf process` prints and `/dgkf/log` records).
     pub fn summary(&self) -> String {
         let g = &self.gnss;
+        let late = if g.reinstated > 0 {
+            format!(", {} used late", g.reinstated)
+        } else {
+            String::new()
+        };
         format!(
-            "{} epochs ({} measured, {} coasted; {} rejected by the gate), final gamma {:.2} ± {:.2} arcmin",
+            "{} epochs ({} measured, {} coasted; {} rejected by the gate{late}), final gamma {:.2} ± {:.2} arcmin",
             self.epochs,
             g.epochs,
             g.coast_epochs,

@@ -266,12 +266,25 @@ pub(crate) enum OutRecord<const N: usize, const M: usize> {
     /// A forward epoch (heading, state, innovation, and location/pose when it is the best).
     Forward {
         est: Estimated<N>,
-        /// Innovation, NIS, rejected, the gate's NIS threshold (None for a coast epoch).
-        update: Option<([f64; M], f64, bool, Option<f64>)>,
+        /// The update (None for a coast epoch).
+        update: Option<UpdateRecord<M>>,
         best: bool,
     },
     /// A smoothed epoch (heading, state, location, pose).
     Smoothed(Estimated<N>),
+}
+
+/// A measurement update to write on /dgkf/innovation.
+#[derive(Clone, Copy)]
+pub(crate) struct UpdateRecord<const M: usize> {
+    pub(crate) innovation: [f64; M],
+    pub(crate) nis: f64,
+    /// The gate rejected it at its epoch.
+    pub(crate) rejected: bool,
+    /// The gate's NIS threshold it met (None: no gate applied).
+    pub(crate) gate_nis: Option<f64>,
+    /// Rejected, then used late: the look-ahead gate found the updates after it agreed.
+    pub(crate) reinstated: bool,
 }
 
 /// An estimate to write: the state and its sigma at an epoch, with the epoch's track.
@@ -315,16 +328,17 @@ pub(crate) fn write_loop<const N: usize, const M: usize>(
                     out.note_origin(&est.track);
                     let channels = (out.ch.fwd_heading, out.ch.fwd_state);
                     let heading = out.heading_and_state(channels, &est, gamma_index)?;
-                    if let Some((innovation, nis, rejected, gate_nis)) = update {
+                    if let Some(u) = update {
                         out.mcap.json(
                             out.ch.innovation,
                             est.time_ns.max(0) as u64,
                             &messages::Innovation {
                                 timestamp: Time::from_ns(est.time_ns),
-                                innovation: &innovation,
-                                nis,
-                                rejected,
-                                gate_nis,
+                                innovation: &u.innovation,
+                                nis: u.nis,
+                                rejected: u.rejected,
+                                gate_nis: u.gate_nis,
+                                reinstated: u.reinstated,
                             },
                         )?;
                     }

@@ -90,7 +90,7 @@ pub struct UpdatePoint {
     pub nis: f64,
     /// Its dimension: the components measured (non-zero).
     pub dim: usize,
-    /// Rejected by the gate.
+    /// Rejected by the gate (and not used late).
     pub rejected: bool,
 }
 
@@ -107,8 +107,10 @@ pub struct LogData {
     pub updates: Thinned<UpdatePoint>,
     /// Rejected updates: time ns, NIS (the first [`MAX_MARKS`]).
     pub rejected: Vec<(i64, f64)>,
-    /// Rejected updates in all.
+    /// Rejected updates in all (not counting those used late).
     pub rejected_count: u64,
+    /// Updates rejected at their epoch and used late (the look-ahead gate).
+    pub reinstated_count: u64,
     /// Sum of NIS and of the dimension over the accepted updates.
     pub accepted_nis_dim: (f64, u64),
     /// Accepted updates in all.
@@ -170,6 +172,8 @@ struct InnovationMsg {
     rejected: bool,
     #[serde(default)]
     gate_nis: Option<f64>,
+    #[serde(default)]
+    reinstated: bool,
 }
 
 #[derive(Deserialize)]
@@ -293,7 +297,12 @@ pub fn read(path: &Path) -> Result<LogData, ReportError> {
                 let dim = innovation.iter().filter(|v| **v != 0.0).count();
                 d.components = d.components.max(innovation.len());
                 updated.insert(time_ns);
-                if u.rejected {
+                // Used late: neither rejected nor among the updates taken at their epoch
+                // (whose NIS the report's `nis_mean` averages).
+                let rejected = u.rejected && !u.reinstated;
+                if u.reinstated {
+                    d.reinstated_count += 1;
+                } else if rejected {
                     d.rejected_count += 1;
                     if d.rejected.len() < MAX_MARKS {
                         d.rejected.push((time_ns, nis));
@@ -308,7 +317,7 @@ pub fn read(path: &Path) -> Result<LogData, ReportError> {
                     innovation,
                     nis,
                     dim,
-                    rejected: u.rejected,
+                    rejected,
                 });
             }
             (POSE, "foxglove.PoseInFrame") => {

@@ -218,6 +218,9 @@ fn summary_tables(o: &mut String, d: &LogData) {
         _ => {
             row(o, "updates", &d.updates.seen().to_string());
             row(o, "rejected", &d.rejected_count.to_string());
+            if d.reinstated_count > 0 {
+                row(o, "used late", &d.reinstated_count.to_string());
+            }
             row(o, "coasted epochs", &d.coasted_count.to_string());
         }
     }

@@ -66,6 +66,10 @@ pub struct Innovation<'a> {
     pub rejected: bool,
     /// The gate's NIS threshold (`null` when the gate is off).
     pub gate_nis: Option<f64>,
+    /// Rejected at its epoch, then used late: the look-ahead gate found that the updates after
+    /// it agreed with it (written only when true).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub reinstated: bool,
 }
 
 /// `foxglove.Vector3`.
