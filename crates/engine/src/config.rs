@@ -1009,7 +1009,7 @@ impl Config {
             imu_gate_look_ahead: match self.imu.gate_look_ahead {
                 Some(n) if n > MAX_GATE_LOOK_AHEAD => {
                     return Err(invalid(format!(
-                        "[imu] gate_look_ahead must be 0..{MAX_GATE_LOOK_AHEAD} updates, got {n}"
+                        "[imu] gate_look_ahead must be 0 to {MAX_GATE_LOOK_AHEAD} updates, got {n}"
                     )))
                 }
                 n => n.unwrap_or(DEFAULT_GATE_LOOK_AHEAD),
@@ -1192,6 +1192,10 @@ mod tests {
                 "[initial] beta_sigma_arcmin must be positive, got 0",
             ),
             (
+                "[imu]\ngate_look_ahead = 11\n",
+                "[imu] gate_look_ahead must be 0 to 10 updates, got 11",
+            ),
+            (
                 "[mounting]\nroll_deg = 0\npitch_deg = 0\nyaw_deg = 5400\n",
                 "[mounting] yaw_deg must be an angle within ±360 degrees, got 5400",
             ),
@@ -1217,6 +1221,10 @@ mod tests {
             .unwrap();
         assert!(!s.imu_gate);
         assert!(Config::default().settings("d").unwrap().imu_gate);
+        assert_eq!(
+            Config::default().settings("d").unwrap().imu_gate_look_ahead,
+            DEFAULT_GATE_LOOK_AHEAD
+        );
         assert!(Config::parse("[imu]\ngate = 1\n", "c").is_err());
         let c = Config::parse("[gnss]\ngate_sigma = 0.0\ntime_offset_s = 0\n", "c").unwrap();
         assert!(c.settings("c").is_ok());
