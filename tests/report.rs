@@ -94,6 +94,13 @@ fn report_draws_every_figure_of_the_sample_a_simulated_log_and_the_drive() {
         "sample"
     );
     assert!(html.contains("gate: 28.74"), "sample: the gate line");
+    // The drive's gate used most of the records it rejected late (its look-ahead): the page
+    // counts them apart, as the report does.
+    let html = std::fs::read_to_string(dir.path().join("drive.html")).unwrap();
+    assert!(
+        html.contains("2007 measured, 13 used late, 6 rejected by the gate, 8 coasted"),
+        "drive"
+    );
 }
 
 #[test]

@@ -499,7 +499,11 @@ fn nis(d: &LogData) -> Result<Figure> {
             dims as f64 / accepted,
             if dims > 0 { sum / dims as f64 } else { f64::NAN },
             if d.gate_nis.is_some() {
-                format!("; {} by the gate", count(d.rejected_count, "update") + " rejected")
+                format!(
+                    "; {} by the gate{}",
+                    count(d.rejected_count, "update") + " rejected",
+                    used_late(d)
+                )
             } else {
                 "; the gate is off".to_string()
             }
@@ -562,8 +566,9 @@ fn gnss(d: &LogData) -> Result<Figure> {
     Ok(Figure {
         name: "gnss",
         caption: format!(
-            "GNSS accounting per epoch: {} measured, {} rejected by the gate, {} coasted (no usable GNSS record: gaps and configured outages)",
+            "GNSS accounting per epoch: {} measured{}, {} rejected by the gate, {} coasted (no usable GNSS record: gaps and configured outages)",
             d.accepted_count,
+            used_late(d),
             d.rejected_count,
             d.coasted_count
         ),
@@ -685,4 +690,13 @@ fn truth(d: &LogData) -> Result<Figure> {
         ),
         svg,
     })
+}
+
+/// ", N used late" when the look-ahead gate used any rejected update late (IMU logs), else "".
+fn used_late(d: &LogData) -> String {
+    if d.reinstated_count > 0 {
+        format!(", {} used late", d.reinstated_count)
+    } else {
+        String::new()
+    }
 }
