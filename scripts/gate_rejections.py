@@ -6,15 +6,17 @@ the gate's threshold, the speed and turn rate there (from /dgkf/location), and t
 how far the record's velocity is off its neighbours' (|v_k − (v_k−1 + v_k+1)/2| over the white
 noise that difference has, sqrt(1.5) × the report's `gnss.velocity_noise.measured_mps`): a
 record well off its neighbours is a jump in the receiver's velocity, or in the vehicle's (a jerk
-the IMU saw too). The test that decides is in the last two columns: the NIS of the next two
-updates this run took after the record, with the record rejected (this run) and with it used
-(a second run with the gate off and this run's GNSS noise fixed: `[gnss]
-velocity_sigma_scale`, `velocity_sigma_per_accel_s`, `position_sigma_scale` from its report).
-Rejections with fewer than AFTER updates taken between them are judged together, as the second
-run uses them all (and as the run's look-ahead gate, `[imu] gate_look_ahead`, judges them). A
-record that makes the following updates worse when used is an outlier; one that makes them
-better agreed with what came after it and was rejected in error — or shares an error with the
-records after it (a receiver error lasting several records would look the same).
+the IMU saw too). The test that decides is in the next columns: the NIS of the next two
+updates this run's gate passed after the record (not one taken with no gate: after two rejected
+in a row, at rest), with the record rejected (this run) and with it used (a second run with the
+gate off and this run's GNSS noise fixed: `[gnss] velocity_sigma_scale`,
+`velocity_sigma_per_accel_s`, `position_sigma_scale` from its report). Rejections with fewer
+than AFTER such updates between them are judged together, as the second run uses them all (and
+as the run's look-ahead gate, `[imu] gate_look_ahead`, judges them). A record that makes the
+following updates worse when used is an outlier; one that makes them better agreed with what
+came after it — or shares an error with the records after it (a receiver error lasting several
+records would look the same); within TIE of each other the updates cannot tell. The last
+column is what the run did.
 
     cargo build --release && target/refenv/bin/python scripts/gate_rejections.py
 
@@ -28,7 +30,8 @@ from mcap.reader import make_reader
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import outage_sweep  # noqa: E402  (the drive and the binary)
 
-AFTER = 2  # a group of rejections is judged by the next AFTER updates taken after it
+AFTER = 2  # a group of rejections is judged by the next AFTER updates the gate passed after it
+TIE = 0.1  # NIS sums within this share of the smaller: the updates cannot tell
 
 
 def main():
@@ -81,19 +84,30 @@ def main():
     # Rejections with fewer than AFTER updates taken between them are judged together (the gate-off run uses them
     # all): by the next two updates the default run took after the cluster's last.
     rejected = [n for n, (_, j) in enumerate(inn) if j["rejected"]]
+
+    def judge(x):
+        """An update the gate passed (not one taken with no gate: settling, at rest, after two
+        rejected in a row)."""
+        return not x["rejected"] and x["gate_nis"] is not None
+
     clusters = []
     for n in rejected:
-        between = n - clusters[-1][-1] - 1 if clusters else AFTER
+        between = sum(judge(x) for _, x in inn[clusters[-1][-1] + 1:n]) if clusters else AFTER
         if between < AFTER:
             clusters[-1].append(n)
         else:
             clusters.append([n])
     judged, by_time = {}, dict(inn)
     for c in clusters:
-        after = [u for u, x in inn[c[-1] + 1:] if not x["rejected"]][:AFTER]
+        after = [u for u, x in inn[c[-1] + 1:] if judge(x)][:AFTER]
         nis_rejected = sum(by_time[u]["nis"] for u in after)
         nis_used = sum(used[u] for u in after)
-        verdict = "outlier" if nis_used > nis_rejected else "agrees with what follows"
+        if abs(nis_used - nis_rejected) <= TIE * min(nis_used, nis_rejected):
+            verdict = "cannot tell"
+        elif nis_used > nis_rejected:
+            verdict = "outlier"
+        else:
+            verdict = "agrees with what follows"
         for n in c:
             judged[n] = (nis_rejected, nis_used, verdict, len(c))
     verdicts = [judged[n][2] for n in rejected]
@@ -115,11 +129,13 @@ def main():
     print()
     late = [judged[n][2] for n in rejected if inn[n][1].get("reinstated")]
     kept = [judged[n][2] for n in rejected if not inn[n][1].get("reinstated")]
-    print(f"{len(clusters)} groups of rejected records (fewer than {AFTER} updates taken between them). "
-          f"The run kept {len(kept)} records rejected: {kept.count('outlier')} in groups that make the next "
-          f"{AFTER} updates worse when used (outliers), {len(kept) - kept.count('outlier')} in groups that make "
-          f"them better (rejected in error). It used {len(late)} late: {len(late) - late.count('outlier')} "
-          f"agree with what follows, {late.count('outlier')} are outliers (used in error).")
+    print(f"{len(clusters)} groups of rejected records (fewer than {AFTER} updates the gate passed between "
+          f"them). The run kept {len(kept)} records rejected: {kept.count('outlier')} in groups that make the "
+          f"next {AFTER} updates worse when used (outliers), {kept.count('cannot tell')} where they cannot tell "
+          f"(within {TIE:.0%}), {kept.count('agrees with what follows')} in groups that make them better "
+          f"(rejected in error). It used {len(late)} late: {late.count('agrees with what follows')} agree with "
+          f"what follows, {late.count('cannot tell')} cannot tell, {late.count('outlier')} are outliers "
+          f"(used in error).")
 
 if __name__ == "__main__":
     main()

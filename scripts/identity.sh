@@ -20,7 +20,7 @@
 # And again the outputs with GNSS gaps (the real drive, bad-gnss): coast epochs at the GNSS
 # records' interval after the first (dgkf_core::epoch::CoastClock); every other line unchanged.
 # And again the real drive's outputs and reports (the gate's look-ahead, `[imu]
-# gate_look_ahead`, uses 13 of its 19 rejected records late); every other line unchanged.
+# gate_look_ahead`, uses 10 of its 19 rejected records late); every other line unchanged.
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail

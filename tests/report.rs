@@ -98,7 +98,7 @@ fn report_draws_every_figure_of_the_sample_a_simulated_log_and_the_drive() {
     // counts them apart, as the report does.
     let html = std::fs::read_to_string(dir.path().join("drive.html")).unwrap();
     assert!(
-        html.contains("2007 measured, 13 used late, 6 rejected by the gate, 8 coasted"),
+        html.contains("2007 measured, 10 used late, 9 rejected by the gate, 8 coasted"),
         "drive"
     );
 }

@@ -815,14 +815,16 @@ fn the_gate_is_on_for_imu_logs() {
 }
 
 /// The real drive with no configuration rejects no record in error (issue 17), by the test
-/// of `scripts/gate_rejections.py`: a group of rejected records (fewer than two updates taken
-/// between them) is judged by the next two updates taken after it — their NIS summed with the
-/// records rejected (the default run) and with them used (a second run with the gate off and
-/// the default run's matched GNSS noise fixed). Every record the run keeps rejected must make
-/// those updates worse when used (an outlier), every one it used late better. Without the
-/// look-ahead (`[imu] gate_look_ahead = 0`) the same test finds records rejected in error.
+/// of `scripts/gate_rejections.py`: a group of rejected records (fewer than two updates the
+/// gate passed between them) is judged by the next two updates the gate passed after it —
+/// their NIS summed with the records rejected (the default run) and with them used (a second
+/// run with the gate off and the default run's matched GNSS noise fixed); within 10 % of each
+/// other they cannot tell. No record the run keeps rejected may make those updates better
+/// when used (rejected in error), none it used late worse. Without the look-ahead
+/// (`[imu] gate_look_ahead = 0`) the same test finds records rejected in error.
 #[test]
 fn the_gate_rejects_no_record_in_error_on_the_drive() {
+    const TIE: f64 = 0.1;
     let dir = tempfile::tempdir().unwrap();
     let input = shared().join("data/drive_0708.mcap");
     let innovations = |out: &Path| -> Vec<(i64, serde_json::Value)> {
@@ -844,8 +846,15 @@ fn the_gate_rejects_no_record_in_error_on_the_drive() {
         );
         (r, innovations(&out))
     };
-    // (rejected groups judged outliers, judged in error; late groups judged right, in error)
-    let judge = |look_ahead: usize| -> [usize; 4] {
+    #[derive(Default)]
+    struct Judged {
+        kept_outliers: usize,
+        kept_in_error: usize,
+        late_right: usize,
+        late_in_error: usize,
+        cannot_tell: usize,
+    }
+    let judge = |look_ahead: usize| -> Judged {
         let (r, inn) = run(
             &format!("default-{look_ahead}"),
             &format!("[imu]\ngate_look_ahead = {look_ahead}\n"),
@@ -866,19 +875,21 @@ fn the_gate_rejects_no_record_in_error_on_the_drive() {
             .map(|(t, m)| (*t, m["nis"].as_f64().unwrap()))
             .collect();
         let flag = |n: usize, key: &str| inn[n].1[key] == true;
+        // A judge: an update the gate passed (not one taken with no gate).
+        let judge = |n: usize| !flag(n, "rejected") && inn[n].1["gate_nis"].is_number();
         let rejected: Vec<usize> = (0..inn.len()).filter(|&n| flag(n, "rejected")).collect();
         assert!(!rejected.is_empty());
         let mut groups: Vec<Vec<usize>> = vec![];
         for n in rejected {
             match groups.last_mut() {
-                Some(g) if n - g[g.len() - 1] - 1 < 2 => g.push(n),
+                Some(g) if (g[g.len() - 1] + 1..n).filter(|&k| judge(k)).count() < 2 => g.push(n),
                 _ => groups.push(vec![n]),
             }
         }
-        let mut counts = [0; 4];
+        let mut j = Judged::default();
         for g in &groups {
             let after: Vec<usize> = (g[g.len() - 1] + 1..inn.len())
-                .filter(|&n| !flag(n, "rejected"))
+                .filter(|&n| judge(n))
                 .take(2)
                 .collect();
             assert_eq!(after.len(), 2, "the drive goes on after its rejections");
@@ -895,31 +906,106 @@ fn the_gate_rejects_no_record_in_error_on_the_drive() {
                         .unwrap_or_else(|| panic!("no update at {t} ns with the gate off"))
                 })
                 .sum();
-            let outlier = nis_used > nis_rejected;
             let late = flag(g[0], "reinstated");
             assert!(
                 g.iter().all(|&n| flag(n, "reinstated") == late),
                 "a group is judged whole"
             );
-            let class = match (late, outlier) {
-                (false, true) => 0,  // kept rejected, an outlier
-                (false, false) => 1, // kept rejected, in error
-                (true, false) => 2,  // used late, agreeing with what follows
-                (true, true) => 3,   // used late, an outlier
+            let count = if (nis_used - nis_rejected).abs() <= TIE * nis_used.min(nis_rejected) {
+                &mut j.cannot_tell
+            } else {
+                match (late, nis_used > nis_rejected) {
+                    (false, true) => &mut j.kept_outliers,
+                    (false, false) => &mut j.kept_in_error,
+                    (true, false) => &mut j.late_right,
+                    (true, true) => &mut j.late_in_error,
+                }
             };
-            counts[class] += g.len();
+            *count += g.len();
         }
-        counts
+        j
     };
-    let [kept_outliers, kept_in_error, late_right, late_in_error] = judge(2);
-    assert!(kept_outliers > 0, "the drive has outliers to reject");
-    assert_eq!(kept_in_error, 0, "records rejected in error");
-    assert!(late_right > 0);
-    assert_eq!(late_in_error, 0, "outliers used late");
-    let [_, in_error_without, late, _] = judge(0);
-    assert_eq!(late, 0);
+    let j = judge(2);
+    assert!(j.kept_outliers > 0, "the drive has outliers to reject");
+    assert_eq!(j.kept_in_error, 0, "records rejected in error");
+    assert!(j.late_right > 0);
+    assert_eq!(j.late_in_error, 0, "outliers used late");
     assert!(
-        in_error_without > 0,
+        j.cannot_tell < j.kept_outliers + j.late_right,
+        "the test decides most"
+    );
+    let without = judge(0);
+    assert_eq!(without.late_right + without.late_in_error, 0);
+    assert!(
+        without.kept_in_error > 0,
         "without the look-ahead the gate rejects good records"
+    );
+}
+
+/// A receiver error lasting several records (the simulated drive's GNSS north velocity 1 m/s
+/// off for 3 s, four times) is not vouched for by its own records: the look-ahead judges a
+/// rejection only by updates the gate passed, not by the ones the run rule takes after two
+/// rejected in a row, so it leaves the heading no worse than a final rejection does (judged by
+/// those too, it used all 40 rejected records late and the forward heading's RMS error
+/// against the truth grew from 10.7′ to 18.3′).
+#[test]
+fn a_lasting_receiver_error_is_not_used_late() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = dir.path().join("clean.mcap");
+    simulate_to(&clean, "imu-drive", 1);
+    let biased = dir.path().join("biased.mcap");
+    {
+        let buf = std::fs::read(&clean).unwrap();
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&biased).unwrap(),
+        ))
+        .unwrap();
+        let mut ids = BTreeMap::new();
+        let mut first = None;
+        for m in mcap::MessageStream::new(&buf).unwrap() {
+            let m = m.unwrap();
+            let t_s = (m.log_time - *first.get_or_insert(m.log_time)) as f64 * 1e-9;
+            let mut data = m.data.to_vec();
+            if m.channel.topic == "/gnss"
+                && [60.0, 120.0, 180.0, 240.0]
+                    .iter()
+                    .any(|s| (*s..s + 3.0).contains(&t_s))
+            {
+                let mut j: serde_json::Value = serde_json::from_slice(&data).unwrap();
+                j["velocity_north_mps"] = (j["velocity_north_mps"].as_f64().unwrap() + 1.0).into();
+                data = serde_json::to_vec(&j).unwrap();
+            }
+            let id = copied_channel(&mut w, &mut ids, &m.channel);
+            put(&mut w, id, m.sequence, m.log_time, &data);
+        }
+        w.finish().unwrap();
+    }
+    let run = |look_ahead: usize| {
+        let config = dir.path().join(format!("la{look_ahead}.toml"));
+        std::fs::write(&config, format!("[imu]\ngate_look_ahead = {look_ahead}\n")).unwrap();
+        let out = dir.path().join(format!("out{look_ahead}.mcap"));
+        process(
+            &biased,
+            &out,
+            &["--no-passthrough", "--config", config.to_str().unwrap()],
+        )
+    };
+    let (with, without) = (run(2), run(0));
+    let rms = |r: &serde_json::Value| r["truth"]["forward"]["rms_arcmin"].as_f64().unwrap();
+    assert!(
+        without["gnss"]["rejected"].as_u64().unwrap() >= 20,
+        "{}",
+        without["gnss"]
+    );
+    let late = with["gnss"]["reinstated"].as_u64().unwrap_or(0);
+    assert!(
+        late * 2 < without["gnss"]["rejected"].as_u64().unwrap(),
+        "{late} of the biased records used late"
+    );
+    assert!(
+        rms(&with) <= rms(&without) * 1.02,
+        "forward {:.2}′ with the look-ahead, {:.2}′ without",
+        rms(&with),
+        rms(&without)
     );
 }

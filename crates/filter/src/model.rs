@@ -297,6 +297,13 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
             return Ok(None);
         };
         let used = w.used.update(&m.y, &m.h, &m.r, None)?;
+        // Only an update the gate passed is a judge. One taken without a gate (the caller's
+        // run rule after rejections in a row, or at rest) is used by both estimates but does
+        // not count: a receiver error lasting several records makes the gate reject most of
+        // them and the run rule take every third, and those would vouch for the rejected ones.
+        if self.gate_nis.is_none() {
+            return Ok(None);
+        }
         w.taken += 1;
         w.nis_rejected += u.nis;
         w.nis_used += used.nis;
