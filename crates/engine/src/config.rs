@@ -96,8 +96,8 @@ pub struct ImuSection {
     /// true; docs/strapdown.md, "The gate on IMU logs").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gate: Option<bool>,
-    /// The gate's look-ahead: a rejected update is judged by this many updates after it and
-    /// used late when they agree with it (default 2; 0 = a rejection is final;
+    /// The gate's look-ahead: a rejected update is judged by this many updates the gate
+    /// passes after it and used late when they agree better with it (default 2; 0 = a rejection is final;
     /// docs/strapdown.md, "The gate on IMU logs").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gate_look_ahead: Option<usize>,
@@ -504,7 +504,8 @@ fn as_written(v: f64) -> String {
     }
 }
 
-/// `[imu] gate_look_ahead` by default: a rejection is judged by the next two updates
+/// `[imu] gate_look_ahead` by default: a rejection is judged by the next two updates the gate
+/// passes
 /// (docs/strapdown.md, "The gate on IMU logs").
 pub const DEFAULT_GATE_LOOK_AHEAD: usize = 2;
 /// `[imu] gate_look_ahead` at most: the branch that used a rejection is linear in the

@@ -93,13 +93,13 @@ pub enum Verdict {
 
 /// A look-ahead gate's wait: the filter carries on with the rejection, and beside it the
 /// estimate had the rejected updates been taken, both predicted and updated alike, until
-/// enough updates have been taken after them to judge.
+/// the gate has passed enough updates after them to judge.
 #[derive(Clone, Copy, Debug)]
 struct LookAhead<const N: usize> {
     /// The estimate that used the rejected updates (gate off), over the same linearisation
     /// as the filter's own (its closed-loop resets are subtracted from it).
     used: Estimate<N>,
-    /// Updates the filter took since the last rejection.
+    /// Updates the gate passed since the last rejection (the judges).
     taken: usize,
     /// Their NIS summed: the filter's (`rejected`), and the `used` estimate's.
     nis_rejected: f64,
@@ -140,10 +140,11 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
     }
 
     /// Makes the gate look ahead: a rejected update is judged by the next `updates` updates
-    /// the filter takes (within `max_wait_ns` of the group's first rejection; else it stays
-    /// rejected). If their NIS summed is
-    /// smaller with the rejected updates used than without, the estimate switches to the one
-    /// that used them (see [`Verdict`]). Rejections before the verdict are judged together.
+    /// the gate passes (one taken with no gate, [`Self::set_gate`]`(None)`, is used but does
+    /// not judge), within `max_wait_ns` of the group's first rejection (else it stays
+    /// rejected). If their NIS summed is smaller with the rejected updates used than without,
+    /// the estimate switches to the one that used them (see [`Verdict`]). Rejections before
+    /// the verdict are judged together.
     /// The estimate that used them is linear in the filter's own — propagated with the same
     /// `Phi`, `Qd` and `H` — which is the error-state model's own approximation.
     pub fn set_look_ahead(&mut self, updates: usize, max_wait_ns: i64) {
