@@ -81,8 +81,8 @@ def main():
     print("| t, s | NIS | gate | speed, m/s | turn rate, °/s | innovation | record off its neighbours, σ "
           "| next 2 updates' NIS: rejected / used | verdict | the run |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    # Rejections with fewer than AFTER updates taken between them are judged together (the gate-off run uses them
-    # all): by the next two updates the default run took after the cluster's last.
+    # Rejections with fewer than AFTER updates the gate passed between them are judged together (the
+    # gate-off run uses them all): by the next AFTER updates the gate passed after the group's last.
     rejected = [n for n, (_, j) in enumerate(inn) if j["rejected"]]
 
     def judge(x):

@@ -945,11 +945,12 @@ fn the_gate_rejects_no_record_in_error_on_the_drive() {
 /// A receiver error lasting several records (the simulated drive's GNSS north velocity 1 m/s
 /// off for 3 s, four times) is not vouched for by its own records: the look-ahead judges a
 /// rejection only by updates the gate passed, not by the ones the run rule takes after two
-/// rejected in a row, so it leaves the heading no worse than a final rejection does (judged by
-/// those too, it used all 40 rejected records late and the forward heading's RMS error
-/// against the truth grew from 10.7′ to 18.3′).
+/// rejected in a row, so it uses only a quarter of them late (those the gate's passed records
+/// vouch for once the filter has taken some of the error) and leaves the heading no worse than
+/// a final rejection does (judged by the run rule's too, it used all 40 late and the forward
+/// heading's RMS error against the truth grew from 10.7′ to 18.3′).
 #[test]
-fn a_lasting_receiver_error_is_not_used_late() {
+fn a_lasting_receiver_error_does_not_vouch_for_itself() {
     let dir = tempfile::tempdir().unwrap();
     let clean = dir.path().join("clean.mcap");
     simulate_to(&clean, "imu-drive", 1);
@@ -999,7 +1000,7 @@ fn a_lasting_receiver_error_is_not_used_late() {
     );
     let late = with["gnss"]["reinstated"].as_u64().unwrap_or(0);
     assert!(
-        late * 2 < without["gnss"]["rejected"].as_u64().unwrap(),
+        late * 3 < without["gnss"]["rejected"].as_u64().unwrap(),
         "{late} of the biased records used late"
     );
     assert!(

@@ -505,8 +505,7 @@ fn as_written(v: f64) -> String {
 }
 
 /// `[imu] gate_look_ahead` by default: a rejection is judged by the next two updates the gate
-/// passes
-/// (docs/strapdown.md, "The gate on IMU logs").
+/// passes (docs/strapdown.md, "The gate on IMU logs").
 pub const DEFAULT_GATE_LOOK_AHEAD: usize = 2;
 /// `[imu] gate_look_ahead` at most: the branch that used a rejection is linear in the
 /// filter's own, so it should not be carried long.

@@ -452,4 +452,30 @@ mod tests {
         }
         assert!(verdicts >= 3, "{verdicts}");
     }
+
+    #[test]
+    fn updates_taken_with_no_gate_do_not_judge() {
+        // A record 1 m/s off is rejected; the next two, as far off, are taken with no gate (as
+        // the run rule takes them): they would vouch for it, but only updates the gate passed
+        // judge, so the wait goes on until two more the gate passes give the verdict.
+        let mut f = ForwardFilter::new(&Level, Some(25.0));
+        f.set_look_ahead(2, 10_000_000_000);
+        for k in 0..30 {
+            f.step(&epoch(k, 0.0)).unwrap();
+        }
+        let s = f.step(&epoch(30, 1.0)).unwrap();
+        assert!(s.update.unwrap().rejected && f.waiting());
+        f.set_gate(None);
+        for k in 31..33 {
+            let s = f.step(&epoch(k, 1.0)).unwrap();
+            assert_eq!(s.verdict, None, "an ungated update judged at {k}");
+            assert!(f.waiting());
+        }
+        f.set_gate(Some(25.0));
+        let mut verdicts = vec![];
+        for k in 33..40 {
+            verdicts.extend(f.step(&epoch(k, 1.0)).unwrap().verdict);
+        }
+        assert_eq!(verdicts, [Verdict::Reinstated]);
+    }
 }
