@@ -69,8 +69,8 @@ const IMU_GATE_SETTLE_NS: i64 = 10_000_000_000;
 /// a run of 20 and an error of 4 m/s.
 pub const IMU_GATE_MAX_REJECTED_IN_A_ROW: usize = 2;
 /// `[imu] gate_look_ahead`: the updates that judge a group of rejections must come within this
-/// long of its first (else it stays rejected: across a GNSS outage the linear branch that used it is not
-/// carried), ns.
+/// long of its first (else it stays rejected: across a GNSS outage the linear branch that used
+/// it is not carried), ns.
 const IMU_GATE_LOOK_AHEAD_MAX_WAIT_NS: i64 = 5_000_000_000;
 
 /// The forward pass over the log: filter, tape, accounting.

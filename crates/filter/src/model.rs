@@ -294,7 +294,7 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
             });
             return Ok(None);
         }
-        let Some(w) = self.waiting.as_mut() else {
+        let Some(mut w) = self.waiting.take() else {
             return Ok(None);
         };
         let used = w.used.update(&m.y, &m.h, &m.r, None)?;
@@ -302,16 +302,15 @@ impl<Mo: Model<N, M> + Clone, const N: usize, const M: usize> ForwardFilter<Mo, 
         // run rule after rejections in a row, or at rest) is used by both estimates but does
         // not count: a receiver error lasting several records makes the gate reject most of
         // them and the run rule take every third, and those would vouch for the rejected ones.
-        if self.gate_nis.is_none() {
-            return Ok(None);
+        if self.gate_nis.is_some() {
+            w.taken += 1;
+            w.nis_rejected += u.nis;
+            w.nis_used += used.nis;
         }
-        w.taken += 1;
-        w.nis_rejected += u.nis;
-        w.nis_used += used.nis;
         if w.taken < updates {
+            self.waiting = Some(w);
             return Ok(None);
         }
-        let w = self.waiting.take().expect("waiting: checked above");
         Ok(Some(if w.nis_used < w.nis_rejected {
             self.estimate = w.used;
             Verdict::Reinstated
