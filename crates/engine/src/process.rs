@@ -211,6 +211,8 @@ pub(crate) struct Unfinished {
     log_channel: u16,
     /// The input's file name (the log messages' `file`).
     input_name: String,
+    /// The input's SHA-256 as the run read it (None: it was not read front to back whole).
+    input_sha256: Option<[u8; 32]>,
 }
 
 impl Unfinished {
@@ -221,8 +223,11 @@ impl Unfinished {
     fn finish(mut self, input: &Path, report: &Report) -> Result<AtomicFile, ProcessError> {
         let output = self.output.clone();
         let at_output = |e| at_output(&output, e);
-        self.meta
-            .insert("input_sha256".to_string(), sha256_hex(input)?);
+        let sha256 = match self.input_sha256 {
+            Some(digest) => hex(&digest),
+            None => sha256_hex(input)?,
+        };
+        self.meta.insert("input_sha256".to_string(), sha256);
         self.meta
             .insert("input_bytes".to_string(), report.input_bytes.to_string());
         let mut mcap = self.mcap;
@@ -295,8 +300,8 @@ fn at_output(output: &Path, e: WriteError) -> WriteError {
     }
 }
 
-/// The SHA-256 of a file, lowercase hex (read again at the end of the run: from the page
-/// cache, ~1 GB/s).
+/// The SHA-256 of a file, lowercase hex, read again for it (from the page cache, ~1 GB/s):
+/// when the run did not read it front to back whole.
 fn sha256_hex(path: &Path) -> Result<String, ProcessError> {
     use sha2::Digest;
     let read_err = |source| {
@@ -317,11 +322,12 @@ fn sha256_hex(path: &Path) -> Result<String, ProcessError> {
         };
         hasher.update(&buf[..n]);
     }
-    Ok(hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+    Ok(hex(&hasher.finalize()))
+}
+
+/// Bytes as lowercase hex.
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// `process` with the kind's model.
@@ -415,6 +421,7 @@ pub(crate) fn run<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
             output: output.to_path_buf(),
             first_ns,
             input_name,
+            input_sha256: stream.input_sha256(),
         },
     ))
 }
@@ -430,6 +437,8 @@ fn open_stream(
     // holds no channel dgkf could use is not even decompressed (without pass-through, it is
     // only counted).
     mcap_source.capture_chunks(!options.no_passthrough);
+    // The output records the input's SHA-256: hashed as it is read, not read again for it.
+    mcap_source.hash_input();
     let stream_options = StreamOptions {
         strict: options.strict,
         ..settings.stream_options()

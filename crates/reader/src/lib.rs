@@ -11,6 +11,7 @@ pub mod derive;
 pub mod dyncdr;
 pub mod info;
 pub mod px4;
+mod reorder;
 pub mod ros2msg;
 pub mod samples;
 pub mod source;

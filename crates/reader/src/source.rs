@@ -100,16 +100,22 @@ fn not_a_file(path: PathBuf) -> ReadError {
     }
 }
 
-/// A file that counts the bytes read from it (for progress).
+/// A file that counts the bytes read from it (for progress), and hashes them when asked to
+/// ([`McapSource::hash_input`]).
 struct Counted {
     file: File,
     read: Arc<AtomicU64>,
+    /// The SHA-256 of every byte read so far, in file order.
+    hasher: Option<sha2::Sha256>,
 }
 
 impl std::io::Read for Counted {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         let n = std::io::Read::read(&mut self.file, buf)?;
         self.read.fetch_add(n as u64, Ordering::Relaxed);
+        if let Some(h) = self.hasher.as_mut() {
+            sha2::Digest::update(h, &buf[..n]);
+        }
         Ok(n)
     }
 }
@@ -364,6 +370,7 @@ impl McapSource {
                 Counted {
                     file,
                     read: Arc::clone(&read),
+                    hasher: None,
                 },
             ),
             reader: LinearReader::new_with_options(options),
@@ -543,6 +550,23 @@ impl McapSource {
     /// Bytes read from the file so far and its length (for progress).
     pub fn progress_bytes(&self) -> (u64, u64) {
         (self.read.load(Ordering::Relaxed), self.len)
+    }
+
+    /// Hashes the file's bytes as they are read, for [`Self::input_sha256`] (the file is then
+    /// not read a second time to hash it). Only before anything is read.
+    pub fn hash_input(&mut self) {
+        if self.read.load(Ordering::Relaxed) == 0 {
+            self.file.get_mut().hasher = Some(sha2::Sha256::default());
+        }
+    }
+
+    /// The SHA-256 of the whole file, when [`Self::hash_input`] was asked for and reading has
+    /// gone front to back through every byte of it (None otherwise: a file read through its
+    /// chunk indexes, or one read only in part).
+    pub fn input_sha256(&self) -> Option<[u8; 32]> {
+        let h = self.file.get_ref().hasher.as_ref()?;
+        (self.merge.is_none() && self.read.load(Ordering::Relaxed) == self.len)
+            .then(|| sha2::Digest::finalize(h.clone()).into())
     }
 
     /// The file being read.
@@ -1139,6 +1163,35 @@ mod tests {
         w.finish().unwrap();
         drop(w);
         buf
+    }
+
+    /// The SHA-256 hashed while reading is the file's when it was read whole (chunks passed
+    /// over or not), and none before it has been read or when it was not asked for.
+    #[test]
+    fn the_input_is_hashed_as_it_is_read() {
+        let bytes = two_chunks();
+        let path = std::env::temp_dir().join(format!("dgkf-hash-{}.mcap", std::process::id()));
+        std::fs::write(&path, &bytes).unwrap();
+        let whole: [u8; 32] =
+            sha2::Digest::finalize(sha2::Digest::chain_update(sha2::Sha256::default(), &bytes))
+                .into();
+        for pass_over in [false, true] {
+            let mut source = McapSource::open(&path).unwrap();
+            source.capture_chunks(true);
+            if pass_over {
+                source.pass_over_chunks(Box::new(|_| true));
+            }
+            source.hash_input();
+            assert_eq!(source.input_sha256(), None, "nothing read yet");
+            while let Some(item) = source.next_item() {
+                item.unwrap();
+            }
+            assert_eq!(source.input_sha256(), Some(whole), "pass over {pass_over}");
+        }
+        let mut unhashed = McapSource::open(&path).unwrap();
+        while unhashed.next_item().is_some() {}
+        assert_eq!(unhashed.input_sha256(), None);
+        std::fs::remove_file(&path).unwrap();
     }
 
     /// Reads `bytes` with chunks captured and `/camera`'s chunk allowed to be passed over:

@@ -1,8 +1,7 @@
 //! Decoded samples in sensor-time order: a reorder window over the records as read, the
 //! per-channel statistics and the records skipped (and why).
 
-use std::cmp::Reverse;
-use std::collections::{BTreeMap, BinaryHeap};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use std::sync::Arc;
@@ -10,6 +9,7 @@ use std::sync::Arc;
 use crate::decode::MAX_SPEED_MPS;
 use crate::decode::{ChannelDecoder, Ros, RosVelocity};
 use crate::derive::VelocityFromFixes;
+use crate::reorder::{Queued, Reorder};
 use crate::samples::{AttitudeSample, Bad, GnssSample, Role, RoleFinder, Sample, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result, RoleProblem};
@@ -81,7 +81,8 @@ pub struct SampleStream {
     roles: BTreeMap<u16, Option<(Role, Arc<ChannelDecoder>)>>,
     finder: RoleFinder,
     stats: BTreeMap<String, ChannelStats>,
-    heap: BinaryHeap<Reverse<Queued>>,
+    /// Decoded samples waiting for their time to be settled.
+    queue: Reorder,
     arrival: u64,
     newest_ns: i64,
     emitted_ns: Option<i64>,
@@ -190,41 +191,6 @@ enum Derive {
     UntilVelocityChannel,
 }
 
-/// A sample in the reorder heap, ordered by (sensor time, arrival).
-#[derive(Clone, Copy, Debug)]
-struct Queued {
-    time_ns: i64,
-    arrival: u64,
-    sample: Sample,
-}
-
-impl PartialEq for Queued {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == std::cmp::Ordering::Equal
-    }
-}
-impl Eq for Queued {}
-impl PartialOrd for Queued {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Queued {
-    /// At equal times truth comes first, so it is known when the epoch at that time is formed.
-    fn rank(&self) -> u8 {
-        match self.sample {
-            Sample::Truth(_) => 0,
-            _ => 1,
-        }
-    }
-}
-
-impl Ord for Queued {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        (self.time_ns, self.rank(), self.arrival).cmp(&(other.time_ns, other.rank(), other.arrival))
-    }
-}
-
 impl SampleStream {
     /// Bytes of the file read so far and its length (for progress).
     pub fn progress_bytes(&self) -> (u64, u64) {
@@ -251,7 +217,7 @@ impl SampleStream {
             roles: BTreeMap::new(),
             finder: RoleFinder::new(options.topics.clone()),
             stats: BTreeMap::new(),
-            heap: BinaryHeap::new(),
+            queue: Reorder::default(),
             arrival: 0,
             newest_ns: i64::MIN,
             emitted_ns: None,
@@ -309,6 +275,11 @@ impl SampleStream {
     /// The file being read.
     pub fn path(&self) -> PathBuf {
         self.source.path().to_path_buf()
+    }
+
+    /// The whole file's SHA-256 as it was read ([`McapSource::input_sha256`]).
+    pub fn input_sha256(&self) -> Option<[u8; 32]> {
+        self.source.input_sha256()
     }
 
     /// GNSS velocities derived from fixes so far ([`crate::derive`]).
@@ -786,17 +757,15 @@ impl SampleStream {
     /// (within the reorder window) that found no fix at their stamp take this one's position.
     fn attach_late_fix(&mut self, f: &crate::cdr::RosFix) {
         let offset = self.options.gnss_time_offset_ns;
-        let mut queued = std::mem::take(&mut self.heap).into_vec();
-        for Reverse(q) in queued.iter_mut() {
-            if let Sample::Gnss(g) = &mut q.sample {
+        self.queue.for_each_mut(|sample| {
+            if let Sample::Gnss(g) = sample {
                 let sigma = f.horizontal_sigma_m(g.time_ns.saturating_sub(offset));
                 if let (None, Some(sigma)) = (g.position_sigma_m, sigma) {
                     f.position_into(g);
                     g.position_sigma_m = Some(sigma);
                 }
             }
-        }
-        self.heap = BinaryHeap::from(queued);
+        });
         self.awaiting_fix = false;
     }
 
@@ -1042,16 +1011,22 @@ impl SampleStream {
         let last = self.last_per_role.entry(role).or_insert(t);
         *last = (*last).max(t);
         self.newest_ns = self.newest_ns.max(t);
-        self.heap.push(Reverse(Queued {
-            time_ns: t,
-            arrival,
-            sample,
-        }));
+        self.queue.push(
+            role,
+            Queued {
+                time_ns: t,
+                arrival,
+                sample,
+            },
+        );
     }
 
     /// Counts a message of `topic` as used.
     fn count_used(&mut self, topic: &str) {
-        self.stats.entry(topic.to_string()).or_default().used += 1;
+        match self.stats.get_mut(topic) {
+            Some(st) => st.used += 1,
+            None => self.stats.entry(topic.to_string()).or_default().used += 1,
+        }
     }
 
     /// The next decoded sample in time order, reading as much of the file as that takes
@@ -1068,13 +1043,13 @@ impl SampleStream {
 
     /// The decoded samples waiting in the reorder queue (in no particular order).
     pub fn queued(&self) -> impl Iterator<Item = &Sample> {
-        self.heap.iter().map(|Reverse(q)| &q.sample)
+        self.queue.iter().map(|q| &q.sample)
     }
 
     /// The next sample whose time is settled (older than the newest by the reorder window,
     /// or any sample once the file has been read to the end).
     pub fn pop_ready(&mut self) -> Option<Sample> {
-        let t = self.heap.peek()?.0.time_ns;
+        let t = self.queue.peek()?.time_ns;
         if !self.done
             && t > self
                 .newest_ns
@@ -1094,7 +1069,7 @@ impl SampleStream {
         {
             return None;
         }
-        let Reverse(q) = self.heap.pop()?;
+        let q = self.queue.pop()?;
         self.emitted_ns = Some(q.time_ns);
         self.emitted_arrival = q.arrival;
         Some(q.sample)
