@@ -111,7 +111,7 @@ pub(crate) fn read_loop(
         }
         let failed = item.is_err();
         match item {
-            Ok(dgkf_reader::Item::Raw(raw)) => {
+            Ok(dgkf_reader::Item::Raw(mut raw)) => {
                 now.extend(
                     stream
                         .take_skipped()
@@ -122,6 +122,9 @@ pub(crate) fn read_loop(
                     && !(raw.chunked && chunk_copied)
                     && !earlier_output(&raw.channel.topic)
                 {
+                    // Its own bytes: held in a batch, a range of its chunk would keep the
+                    // whole chunk in memory.
+                    raw.data.detach();
                     now.push(Ok(ReadItem::Item(dgkf_reader::Item::Raw(raw))));
                 }
             }

@@ -19,6 +19,64 @@ use crate::{ReadError, Result};
 /// record longer than the file is corruption (the reader's limit is the file's length).
 pub const DECOMPRESSED_CHUNK_LIMIT: u64 = 4 << 30;
 
+/// A message's serialised bytes: its own, or a range of the decompressed chunk it was read
+/// from (shared, so reading a chunk copies none of its messages; the chunk's buffer is freed,
+/// or reused for the next chunk, when the last of them is dropped). Derefs to the bytes.
+#[derive(Clone)]
+pub struct Payload(PayloadBytes);
+
+#[derive(Clone)]
+enum PayloadBytes {
+    Owned(Vec<u8>),
+    InChunk {
+        chunk: Arc<Vec<u8>>,
+        start: usize,
+        end: usize,
+    },
+}
+
+impl Payload {
+    /// Bytes `start..end` of a chunk's decompressed records.
+    fn in_chunk(chunk: &Arc<Vec<u8>>, start: usize, end: usize) -> Self {
+        debug_assert!(start <= end && end <= chunk.len());
+        Payload(PayloadBytes::InChunk {
+            chunk: Arc::clone(chunk),
+            start,
+            end,
+        })
+    }
+
+    /// Makes the bytes its own, letting go of the chunk they were read from (for a message
+    /// kept longer than its chunk is read: held, it would keep the whole chunk in memory).
+    pub fn detach(&mut self) {
+        if let PayloadBytes::InChunk { .. } = self.0 {
+            self.0 = PayloadBytes::Owned(self.to_vec());
+        }
+    }
+}
+
+impl From<Vec<u8>> for Payload {
+    fn from(bytes: Vec<u8>) -> Self {
+        Payload(PayloadBytes::Owned(bytes))
+    }
+}
+
+impl std::ops::Deref for Payload {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        match &self.0 {
+            PayloadBytes::Owned(v) => v,
+            PayloadBytes::InChunk { chunk, start, end } => &chunk[*start..*end],
+        }
+    }
+}
+
+impl std::fmt::Debug for Payload {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        <[u8] as std::fmt::Debug>::fmt(self, f)
+    }
+}
+
 /// One message as stored, with its channel.
 #[derive(Clone, Debug)]
 pub struct RawMessage {
@@ -31,7 +89,7 @@ pub struct RawMessage {
     /// MCAP publish time, ns.
     pub publish_time_ns: u64,
     /// The serialised message.
-    pub data: Vec<u8>,
+    pub data: Payload,
     /// It was read from a chunk (the one last yielded as [`SourceItem::Chunk`], when chunks
     /// are captured), not from a message record outside chunks.
     pub chunked: bool,
@@ -377,7 +435,7 @@ impl McapSource {
             rec: Records {
                 channels: ChannelAccumulator::default(),
                 decompressor,
-                scratch: Vec::new(),
+                chunk_buf: None,
                 pending: VecDeque::new(),
                 out: VecDeque::new(),
                 chunk_indexes: BTreeMap::new(),
@@ -691,7 +749,8 @@ impl McapSource {
 struct Records {
     channels: ChannelAccumulator<'static>,
     decompressor: zstd::bulk::Decompressor<'static>,
-    scratch: Vec<u8>,
+    /// The decompressed records of the chunk read last, which its messages share.
+    chunk_buf: Option<Arc<Vec<u8>>>,
     /// Messages of the chunk being read, in file order (until queued in `out`).
     pending: VecDeque<RawMessage>,
     /// What the source yields next, in order: each chunk (when captured) before its messages.
@@ -732,7 +791,7 @@ impl Records {
                     sequence: header.sequence,
                     log_time_ns: header.log_time,
                     publish_time_ns: header.publish_time,
-                    data: data.into_owned(),
+                    data: Payload::from(data.into_owned()),
                     chunked: false,
                 }))),
                 None => Err(McapError::UnknownChannel(
@@ -757,9 +816,16 @@ impl Records {
         data: &[u8],
         capture: bool,
     ) -> std::result::Result<Option<Box<InputChunk>>, McapError> {
-        let records = decompressed(&mut self.decompressor, &mut self.scratch, &header, data)?;
+        // The last chunk's buffer again, unless a message of it is still held.
+        let mut buf = match self.chunk_buf.take().map(Arc::try_unwrap) {
+            Some(Ok(buf)) => buf,
+            _ => Vec::new(),
+        };
+        decompressed(&mut self.decompressor, &mut buf, &header, data)?;
+        let records = Arc::new(buf);
         let contents =
-            ChunkContents::read(records, capture, &mut self.channels, &mut self.pending)?;
+            ChunkContents::read(&records, capture, &mut self.channels, &mut self.pending)?;
+        self.chunk_buf = Some(records);
         if !capture {
             return Ok(None);
         }
@@ -887,50 +953,44 @@ impl Records {
     }
 }
 
-/// A chunk's records, decompressed (into `scratch` unless stored uncompressed) and checked
-/// against the chunk header's size and CRC.
-fn decompressed<'a>(
+/// A chunk's records, decompressed (or copied, when stored uncompressed) into `buf` and
+/// checked against the chunk header's size and CRC.
+fn decompressed(
     decompressor: &mut zstd::bulk::Decompressor<'static>,
-    scratch: &'a mut Vec<u8>,
+    buf: &mut Vec<u8>,
     header: &mcap::records::ChunkHeader,
-    data: &'a [u8],
-) -> std::result::Result<&'a [u8], McapError> {
+    data: &[u8],
+) -> std::result::Result<(), McapError> {
     let size = header.uncompressed_size;
     if size > DECOMPRESSED_CHUNK_LIMIT {
         return Err(McapError::ChunkTooLarge(size));
     }
     let size = size as usize;
-    let records: &[u8] = match header.compression.as_str() {
-        "" => data,
+    buf.clear();
+    match header.compression.as_str() {
+        "" => buf.extend_from_slice(data),
         "zstd" => {
-            scratch.clear();
-            scratch.reserve(size);
+            buf.reserve(size);
             decompressor
-                .decompress_to_buffer(data, &mut *scratch)
+                .decompress_to_buffer(data, &mut *buf)
                 .map_err(|e| McapError::DecompressionError(e.to_string()))?;
-            &scratch[..]
         }
         "lz4" => {
-            scratch.clear();
             let decoder = lz4::Decoder::new(data)
                 .map_err(|e| McapError::DecompressionError(e.to_string()))?;
-            std::io::Read::read_to_end(
-                &mut std::io::Read::take(decoder, size as u64 + 1),
-                &mut *scratch,
-            )
-            .map_err(|e| McapError::DecompressionError(e.to_string()))?;
-            &scratch[..]
+            std::io::Read::read_to_end(&mut std::io::Read::take(decoder, size as u64 + 1), buf)
+                .map_err(|e| McapError::DecompressionError(e.to_string()))?;
         }
         other => return Err(McapError::UnsupportedCompression(other.to_string())),
     };
-    if records.len() != size {
+    if buf.len() != size {
         return Err(McapError::DecompressionError(format!(
             "chunk decompressed to {} bytes, its header says {size}",
-            records.len()
+            buf.len()
         )));
     }
     if header.uncompressed_crc != 0 {
-        let calculated = crc32fast::hash(records);
+        let calculated = crc32fast::hash(buf);
         if calculated != header.uncompressed_crc {
             return Err(McapError::BadChunkCrc {
                 saved: header.uncompressed_crc,
@@ -938,7 +998,7 @@ fn decompressed<'a>(
             });
         }
     }
-    Ok(records)
+    Ok(())
 }
 
 /// What a chunk defines and indexes, as a writer needs it to copy the chunk through (the
@@ -954,7 +1014,7 @@ impl ChunkContents {
     /// Walks a chunk's decompressed records: adds its schemas and channels and queues its
     /// messages.
     fn read(
-        records: &[u8],
+        records: &Arc<Vec<u8>>,
         capture: bool,
         channels: &mut ChannelAccumulator<'static>,
         pending: &mut VecDeque<RawMessage>,
@@ -1000,12 +1060,16 @@ impl ChunkContents {
                             .or_default()
                             .push((header.log_time, at as u64));
                     }
+                    // A message record's body: channel id (2), sequence (4), log and publish
+                    // times (8 each), then its data to the end.
+                    let end = at + 9 + body.len();
+                    let start = end - data.len();
                     pending.push_back(RawMessage {
                         channel,
                         sequence: header.sequence,
                         log_time_ns: header.log_time,
                         publish_time_ns: header.publish_time,
-                        data: data.into_owned(),
+                        data: Payload::in_chunk(records, start, end),
                         chunked: true,
                     });
                 }
@@ -1163,6 +1227,58 @@ mod tests {
         w.finish().unwrap();
         drop(w);
         buf
+    }
+
+    /// A chunk's messages are ranges of its decompressed records, not copies; a message held
+    /// past its chunk keeps its bytes (the next chunk gets a buffer of its own), and once a
+    /// chunk's messages are gone its buffer is reused.
+    #[test]
+    fn messages_share_their_chunk_and_a_held_one_keeps_its_bytes() {
+        let bytes = two_chunks();
+        let path = std::env::temp_dir().join(format!("dgkf-payload-{}.mcap", std::process::id()));
+        std::fs::write(&path, &bytes).unwrap();
+        let chunk_of = |m: &RawMessage| match &m.data.0 {
+            PayloadBytes::InChunk { chunk, .. } => Arc::as_ptr(chunk) as usize,
+            PayloadBytes::Owned(_) => 0,
+        };
+        let buffer_of = |m: &RawMessage| match &m.data.0 {
+            PayloadBytes::InChunk { chunk, .. } => chunk.as_ptr() as usize,
+            PayloadBytes::Owned(_) => 0,
+        };
+        let mut source = McapSource::open(&path).unwrap();
+        let first: Vec<RawMessage> = (&mut source).take(3).map(|m| m.unwrap()).collect();
+        assert!(first.iter().all(|m| m.channel.topic == "/imu"));
+        for (i, m) in first.iter().enumerate() {
+            assert_eq!(&m.data[..], &[i as u8; 100][..]);
+        }
+        assert!(
+            chunk_of(&first[0]) != 0 && first.iter().all(|m| chunk_of(m) == chunk_of(&first[0]))
+        );
+        // Held while the camera chunk is read: a buffer of its own, the /imu bytes intact.
+        let camera = source.next().unwrap().unwrap();
+        assert_eq!(camera.channel.topic, "/camera");
+        assert_ne!(buffer_of(&camera), buffer_of(&first[0]));
+        for (i, m) in first.iter().enumerate() {
+            assert_eq!(&m.data[..], &[i as u8; 100][..]);
+        }
+        // A detached message owns its bytes.
+        let mut held = first[1].clone();
+        held.data.detach();
+        assert_eq!((chunk_of(&held), &held.data[..]), (0, &[1u8; 100][..]));
+        // The camera chunk's messages dropped: the /late chunk reuses its buffer.
+        let camera_buffer = buffer_of(&camera);
+        drop(camera);
+        let rest: Vec<RawMessage> = (&mut source).take(2).map(|m| m.unwrap()).collect();
+        assert_eq!(rest[0].channel.topic, "/camera");
+        drop(rest);
+        let late = source.next().unwrap().unwrap();
+        assert_eq!(
+            (late.channel.topic.as_str(), &late.data[..]),
+            ("/late", &b"late"[..])
+        );
+        assert_eq!(buffer_of(&late), camera_buffer);
+        assert!(source.next().is_none());
+        std::fs::remove_file(&path).unwrap();
     }
 
     /// The SHA-256 hashed while reading is the file's when it was read whole (chunks passed
