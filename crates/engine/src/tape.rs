@@ -110,6 +110,12 @@ impl FileTape {
         let read = file
             .seek(SeekFrom::Start(at))
             .and_then(|_| file.read_exact(&mut bytes));
+        if read.is_ok() {
+            // What was read back is not needed again: cut off, its pages are free at once for
+            // the output being written, and one not yet written to the disk never will be. (A
+            // file that cannot be cut only stays longer: the next block overwrites it.)
+            let _ = file.set_len(at);
+        }
         self.buf.clear();
         self.buf.extend(
             bytes
@@ -187,6 +193,10 @@ mod tests {
             assert!(t.pop(&mut r).unwrap());
             let v = i as f64;
             assert_eq!(r, [v, v + 0.5, -v]);
+            // The file holds only what is still to be read back.
+            if let Some(f) = &t.file {
+                assert_eq!(f.metadata().unwrap().len(), t.offset(t.on_disk));
+            }
         }
         assert!(!t.pop(&mut r).unwrap());
     }

@@ -588,7 +588,10 @@ impl McapSource {
             };
         }
         let merge = self.merge.as_mut().expect("merging");
-        for m in self.rec.pending.drain(..) {
+        for mut m in self.rec.pending.drain(..) {
+            // Held in the heap until its time comes: its own bytes, so that a chunk's buffer
+            // is not kept whole for its latest message (and is reused for the next chunk).
+            m.data.detach();
             merge.arrival += 1;
             merge.heap.push(std::cmp::Reverse(ByLogTime(
                 m.log_time_ns,
