@@ -1,9 +1,12 @@
-//! One dg9 epoch: discretisation alone, and a full forward step (discretise, predict, update).
+//! One epoch of the dg9 model and of the software DG's 12-state `ins` model: discretisation
+//! alone, and a full forward step (discretise, predict, update).
 use criterion::{criterion_group, criterion_main, Criterion};
-use dgkf_core::Epoch;
+use dgkf_core::{Epoch, Platform};
 use dgkf_filter::dg9::{Dg9, DgParams};
 use dgkf_filter::disc::discretize;
+use dgkf_filter::ins::Ins;
 use dgkf_filter::model::{ForwardFilter, Model};
+use nalgebra::Matrix3;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -18,6 +21,37 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("dg9_forward_step", |b| {
         let mut kf = ForwardFilter::new(&model, None);
+        let mut k = 0i64;
+        b.iter(|| {
+            k += 1;
+            let e = Epoch {
+                time_ns: k * 100_000_000,
+                ..e
+            };
+            kf.step(black_box(&e)).unwrap()
+        })
+    });
+
+    // The software DG at speed, heading 30°, level, accelerating a little.
+    let ins = Ins {
+        params: Default::default(),
+    };
+    let mut e = Epoch::at_operating_point(40.0, [10.4, 6.0], 0.05);
+    e.accel_en_mps2 = [0.4, -0.3];
+    let (sin, cos) = 30f64.to_radians().sin_cos();
+    e.platform = Some(Platform {
+        body_to_platform: Matrix3::new(sin, -cos, 0.0, cos, sin, 0.0, 0.0, 0.0, 1.0),
+        zero_rate: None,
+        levelled_attitude: None,
+        heading_aid: None,
+    });
+    let a = ins.interval_system_matrix(&e, &e, 0.1);
+    let w = ins.noise_intensity_at(&e);
+    c.bench_function("ins_discretize_0.1s", |b| {
+        b.iter(|| discretize(black_box(&a), black_box(&w), black_box(0.1)).unwrap())
+    });
+    c.bench_function("ins_forward_step", |b| {
+        let mut kf = ForwardFilter::new(&ins, None);
         let mut k = 0i64;
         b.iter(|| {
             k += 1;

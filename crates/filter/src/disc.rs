@@ -99,54 +99,64 @@ pub fn discretize<const N: usize>(
             }
         }
     }
-    let a_times = |m: &SMatrix<f64, N, N>, scale: f64| {
+    // The series keeps its terms transposed (`*_t` = termᵀ): A's product from the left then
+    // adds whole columns, contiguous in nalgebra's column-major storage (so the compiler
+    // vectorises it), where a row of `A m` would be strided. Every entry is the same sum of
+    // the same products in the same order as without the transposes, bit for bit.
+    let a_times_t = |m_t: &SMatrix<f64, N, N>, scale: f64| {
+        // (A m)ᵀ: column i += A[i, j] scale · column j of mᵀ, over A's non-zeros in order.
         let mut out = SMatrix::<f64, N, N>::zeros();
+        let (dst, src) = (out.as_mut_slice(), m_t.as_slice());
+        let mut add = |i: usize, j: usize, v: f64| {
+            let column = &mut dst[i * N..(i + 1) * N];
+            for (o, m) in column.iter_mut().zip(&src[j * N..(j + 1) * N]) {
+                *o += v * m;
+            }
+        };
         if dense {
             for j in 0..N {
                 for i in 0..N {
                     let v = a[(i, j)];
                     if v != 0.0 {
-                        let v = v * scale;
-                        for c in 0..N {
-                            out[(i, c)] += v * m[(j, c)];
-                        }
+                        add(i, j, v * scale);
                     }
                 }
             }
         } else {
             for &(i, j, v) in &nonzeros[..count] {
-                let (i, j, v) = (usize::from(i), usize::from(j), v * scale);
-                for c in 0..N {
-                    out[(i, c)] += v * m[(j, c)];
-                }
+                add(usize::from(i), usize::from(j), v * scale);
             }
         }
         out
     };
     let id = SMatrix::<f64, N, N>::identity();
-    let mut phi = id;
-    let mut integral = id * h;
-    let mut qd = w_intensity * h;
-    // term_a = A^k h^k / k!, term_m = M_k h^(k+1) / (k+1)!
-    let mut term_a = id;
-    let mut term_m = w_intensity * h;
+    let mut phi_t = id;
+    let mut integral_t = id * h;
+    let w_h_t = (w_intensity * h).transpose();
+    let mut qd_t = w_h_t;
+    // term_a = A^k h^k / k!, term_m = M_k h^(k+1) / (k+1)! (both transposed)
+    let mut term_a_t = id;
+    let mut term_m_t = w_h_t;
     // Stop when a term no longer changes the sums: Phi ≥ I in size, Q ≥ its first term W h.
     let phi_size = 1.0;
-    let q_size = max_abs(&term_m).max(f64::MIN_POSITIVE);
+    let q_size = max_abs(&term_m_t).max(f64::MIN_POSITIVE);
     for k in 1..MAX_TERMS {
         let kf = k as f64;
-        term_a = a_times(&term_a, h / kf);
-        let am = a_times(&term_m, h / (kf + 1.0));
-        term_m = am + am.transpose();
-        phi += term_a;
-        integral += term_a * (h / (kf + 1.0));
-        qd += term_m;
-        if max_abs(&term_a) <= TERM_TOLERANCE * phi_size
-            && max_abs(&term_m) <= TERM_TOLERANCE * q_size
+        term_a_t = a_times_t(&term_a_t, h / kf);
+        // M_k = A M_(k-1) + M_(k-1) Aᵀ = am + amᵀ, so M_kᵀ = am_t + am_tᵀ entry for entry.
+        let am_t = a_times_t(&term_m_t, h / (kf + 1.0));
+        term_m_t = am_t + am_t.transpose();
+        phi_t += term_a_t;
+        integral_t += term_a_t * (h / (kf + 1.0));
+        qd_t += term_m_t;
+        if max_abs(&term_a_t) <= TERM_TOLERANCE * phi_size
+            && max_abs(&term_m_t) <= TERM_TOLERANCE * q_size
         {
             break;
         }
     }
+    let (mut phi, mut integral, mut qd) =
+        (phi_t.transpose(), integral_t.transpose(), qd_t.transpose());
     for _ in 0..squarings {
         qd += phi * qd * phi.transpose();
         integral += phi * integral;
@@ -158,16 +168,28 @@ pub fn discretize<const N: usize>(
 }
 
 /// `max |m_ij|` (nalgebra's `amax` also tracks the index and is several times slower).
-/// Inputs are checked finite, so a plain comparison (no NaN handling) is enough.
+/// Inputs are checked finite, so a plain comparison (no NaN handling) is enough. Eight running
+/// maxima instead of one: a single one waits on every comparison before the next (the
+/// series' stopping test was most of its time), and a maximum is the same in any order.
 fn max_abs<const N: usize>(m: &SMatrix<f64, N, N>) -> f64 {
-    let mut best = 0.0;
-    for v in m.as_slice() {
-        let a = v.abs();
-        if a > best {
-            best = a;
+    let mut best = [0.0f64; 8];
+    let chunks = m.as_slice().chunks_exact(8);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (b, v) in best.iter_mut().zip(chunk) {
+            let a = v.abs();
+            if a > *b {
+                *b = a;
+            }
         }
     }
-    best
+    for (b, v) in best.iter_mut().zip(rest) {
+        let a = v.abs();
+        if a > *b {
+            *b = a;
+        }
+    }
+    best.into_iter().fold(0.0, |m, b| if b > m { b } else { m })
 }
 
 #[cfg(test)]
@@ -261,6 +283,104 @@ mod tests {
         assert!((d.qd - q).amax() < 1e-9 * q.amax(), "{} vs {}", d.qd, q);
         assert!((d.integral - integral).amax() < 1e-9 * integral.amax());
         assert!((d.phi - expm_fine(&a, dt, 2000)).amax() < 1e-11);
+    }
+
+    /// The series as it was before its terms were kept transposed: a plain scan of A's
+    /// non-zeros into rows of `A m` (no list, no squaring: `h` small enough).
+    fn series_untransposed<const N: usize>(
+        a: &SMatrix<f64, N, N>,
+        w: &SMatrix<f64, N, N>,
+        h: f64,
+    ) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+        let a_times = |m: &SMatrix<f64, N, N>, scale: f64| {
+            let mut out = SMatrix::<f64, N, N>::zeros();
+            for j in 0..N {
+                for i in 0..N {
+                    let v = a[(i, j)];
+                    if v != 0.0 {
+                        let v = v * scale;
+                        for c in 0..N {
+                            out[(i, c)] += v * m[(j, c)];
+                        }
+                    }
+                }
+            }
+            out
+        };
+        let id = SMatrix::<f64, N, N>::identity();
+        let (mut phi, mut integral, mut qd) = (id, id * h, w * h);
+        let (mut term_a, mut term_m) = (id, w * h);
+        let q_size = max_abs(&term_m).max(f64::MIN_POSITIVE);
+        for k in 1..MAX_TERMS {
+            let kf = k as f64;
+            term_a = a_times(&term_a, h / kf);
+            let am = a_times(&term_m, h / (kf + 1.0));
+            term_m = am + am.transpose();
+            phi += term_a;
+            integral += term_a * (h / (kf + 1.0));
+            qd += term_m;
+            if max_abs(&term_a) <= TERM_TOLERANCE && max_abs(&term_m) <= TERM_TOLERANCE * q_size {
+                break;
+            }
+        }
+        (phi, integral, (qd + qd.transpose()) * 0.5)
+    }
+
+    /// A reproducible pseudo-random matrix with about `fill` of its entries non-zero.
+    fn sparse<const N: usize>(seed: &mut u64, fill: f64, size: f64) -> SMatrix<f64, N, N> {
+        SMatrix::from_fn(|_, _| {
+            let mut next = || {
+                *seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (*seed >> 11) as f64 / (1u64 << 53) as f64
+            };
+            if next() < fill {
+                (next() - 0.5) * size
+            } else {
+                0.0
+            }
+        })
+    }
+
+    #[test]
+    fn transposed_series_is_the_plain_one_to_the_bit() {
+        // The models' own matrices (sparse: the list), an asymmetric W (so the first Q term
+        // is not symmetric), and a dense A beyond the list's length (the scan).
+        use crate::model::Model;
+        let mut e = dgkf_core::Epoch::at_operating_point(40.0, [10.4, 6.0], 0.05);
+        e.accel_en_mps2 = [0.4, -0.3];
+        let (sin, cos) = 30f64.to_radians().sin_cos();
+        e.platform = Some(dgkf_core::Platform {
+            body_to_platform: Matrix3::new(sin, -cos, 0.0, cos, sin, 0.0, 0.0, 0.0, 1.0),
+            zero_rate: None,
+            levelled_attitude: None,
+            heading_aid: None,
+        });
+        let ins = crate::ins::Ins {
+            params: Default::default(),
+        };
+        let cases_12 = [
+            (
+                ins.interval_system_matrix(&e, &e, 0.1),
+                ins.noise_intensity_at(&e),
+            ),
+            (
+                sparse::<12>(&mut 1, 0.2, 4.0),
+                sparse::<12>(&mut 2, 0.5, 1e-3),
+            ),
+        ];
+        for (a, w) in cases_12 {
+            let h = 0.5 / a.column_iter().map(|c| c.abs().sum()).fold(1e-9, f64::max);
+            let d = discretize(&a, &w, h).unwrap();
+            assert_eq!((d.phi, d.integral, d.qd), series_untransposed(&a, &w, h));
+        }
+        let (a, w) = (
+            sparse::<13>(&mut 3, 1.0, 0.2),
+            sparse::<13>(&mut 4, 1.0, 1e-2),
+        );
+        let d = discretize(&a, &w, 0.1).unwrap();
+        assert_eq!((d.phi, d.integral, d.qd), series_untransposed(&a, &w, 0.1));
     }
 
     #[test]
