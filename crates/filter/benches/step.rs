@@ -5,8 +5,9 @@ use dgkf_core::{Epoch, Platform};
 use dgkf_filter::dg9::{Dg9, DgParams};
 use dgkf_filter::disc::discretize;
 use dgkf_filter::ins::Ins;
+use dgkf_filter::kalman::cholesky_solve_t;
 use dgkf_filter::model::{ForwardFilter, Model};
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, SMatrix};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -49,6 +50,19 @@ fn bench(c: &mut Criterion) {
     let w = ins.noise_intensity_at(&e);
     c.bench_function("ins_discretize_0.1s", |b| {
         b.iter(|| discretize(black_box(&a), black_box(&w), black_box(0.1)).unwrap())
+    });
+    // The smoother's gain, C_kᵀ from P⁻ C_kᵀ = Phi P⁺ (12 right-hand sides), by nalgebra's
+    // Cholesky solve and by ours (the same operations, all right-hand sides together).
+    let d = discretize(&a, &w, 0.1).unwrap();
+    let p_post = SMatrix::<f64, 12, 12>::identity() * 1e-4 + d.qd;
+    let p_prior = d.phi * p_post * d.phi.transpose() + d.qd;
+    let chol = p_prior.cholesky().unwrap();
+    let rhs = d.phi * p_post;
+    c.bench_function("rts_gain_nalgebra", |b| {
+        b.iter(|| black_box(&chol).solve(black_box(&rhs)).transpose())
+    });
+    c.bench_function("rts_gain", |b| {
+        b.iter(|| cholesky_solve_t(black_box(&chol).l_dirty(), &black_box(&rhs).transpose()))
     });
     c.bench_function("ins_forward_step", |b| {
         let mut kf = ForwardFilter::new(&ins, None);

@@ -78,8 +78,9 @@ impl<const N: usize> Estimate<N> {
         let nis = innovation.dot(&chol.solve(&innovation));
         let rejected = gate_nis.is_some_and(|c| nis > c);
         if !rejected {
-            // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P  (S and P symmetric)
-            let k = chol.solve(&pht.transpose()).transpose();
+            // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P  (S and P symmetric): Kᵀ's right-hand sides are
+            // the columns of (P Hᵀ)ᵀ, so K = cholesky_solve_t(L, P Hᵀ)
+            let k = cholesky_solve_t(chol.l_dirty(), &pht);
             self.x += k * innovation;
             let ikh = SMatrix::<f64, N, N>::identity() - k * h;
             let p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
@@ -94,6 +95,72 @@ impl<const N: usize> Estimate<N> {
     }
 }
 
+/// `X` of `L Lᵀ X = B` for a Cholesky factor `L` (the lower triangle of `l`; what is above
+/// its diagonal is not read), with `B` and `X` transposed: `bt = Bᵀ` holds one right-hand
+/// side per row (R of them), and the result is `Xᵀ`.
+///
+/// The same operations in the same order as nalgebra's `Cholesky::solve` on each right-hand
+/// side (forward substitution by axpy, then back substitution by its dot product of eight
+/// accumulators), so the result is the same to the bit; but all right-hand sides advance
+/// together, contiguous in `bt`'s columns, where nalgebra walks them one at a time.
+pub fn cholesky_solve_t<const N: usize, const R: usize>(
+    l: &SMatrix<f64, N, N>,
+    bt: &SMatrix<f64, R, N>,
+) -> SMatrix<f64, R, N> {
+    let mut x = *bt;
+    // L y = b: y_i = b_i / L_ii, then b_k += (-y_i) L_ki below it (nalgebra: (-y_i) L_ki + b_k).
+    for i in 0..N {
+        let d = l[(i, i)];
+        let mut y = [0.0f64; R];
+        for (c, yc) in y.iter_mut().enumerate() {
+            *yc = x[(c, i)] / d;
+            x[(c, i)] = *yc;
+        }
+        for k in i + 1..N {
+            let lki = l[(k, i)];
+            for (c, yc) in y.iter().enumerate() {
+                x[(c, k)] += -yc * lki;
+            }
+        }
+    }
+    // Lᵀ x = y: x_i = (y_i - Σ_(k>i) L_ki x_k) / L_ii, the sum as nalgebra's `dot`: eight
+    // accumulators over whole groups of eight terms, folded (0+4), (1+5), (2+6), (3+7) into
+    // zero, then the remaining terms one by one.
+    for i in (0..N).rev() {
+        let len = N - 1 - i;
+        let mut acc = [[0.0f64; R]; 8];
+        let mut j = 0;
+        while len - j >= 8 {
+            for (m, a) in acc.iter_mut().enumerate() {
+                let k = i + 1 + j + m;
+                let lki = l[(k, i)];
+                for (c, ac) in a.iter_mut().enumerate() {
+                    *ac += lki * x[(c, k)];
+                }
+            }
+            j += 8;
+        }
+        let mut dot = [0.0f64; R];
+        for (c, dc) in dot.iter_mut().enumerate() {
+            *dc += acc[0][c] + acc[4][c];
+            *dc += acc[1][c] + acc[5][c];
+            *dc += acc[2][c] + acc[6][c];
+            *dc += acc[3][c] + acc[7][c];
+        }
+        for k in i + 1 + j..N {
+            let lki = l[(k, i)];
+            for (c, dc) in dot.iter_mut().enumerate() {
+                *dc += lki * x[(c, k)];
+            }
+        }
+        let d = l[(i, i)];
+        for (c, dc) in dot.iter().enumerate() {
+            x[(c, i)] = (x[(c, i)] - dc) / d;
+        }
+    }
+    x
+}
+
 /// `(P + Pᵀ)/2`.
 pub(crate) fn symmetrize<const N: usize>(p: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     (p + p.transpose()) * 0.5
@@ -103,6 +170,44 @@ pub(crate) fn symmetrize<const N: usize>(p: &SMatrix<f64, N, N>) -> SMatrix<f64,
 mod tests {
     use super::*;
     use crate::disc::discretize;
+
+    /// A reproducible pseudo-random matrix, entries in (-0.5, 0.5) × `size`, some exactly 0.
+    fn random<const R: usize, const C: usize>(seed: &mut u64, size: f64) -> SMatrix<f64, R, C> {
+        SMatrix::from_fn(|_, _| {
+            *seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let u = (*seed >> 11) as f64 / (1u64 << 53) as f64;
+            if u < 0.1 {
+                0.0
+            } else {
+                (u - 0.5) * size
+            }
+        })
+    }
+
+    fn solve_matches_nalgebra<const N: usize, const R: usize>(seed: u64) {
+        let mut seed = seed;
+        for _ in 0..20 {
+            let g = random::<N, N>(&mut seed, 2.0);
+            let a = g * g.transpose() + SMatrix::<f64, N, N>::identity() * 1e-3;
+            let bt = random::<R, N>(&mut seed, 1e3);
+            let chol = a.cholesky().unwrap();
+            let ours = cholesky_solve_t(chol.l_dirty(), &bt);
+            assert_eq!(ours, chol.solve(&bt.transpose()).transpose());
+        }
+    }
+
+    #[test]
+    fn cholesky_solve_t_is_nalgebras_solve_to_the_bit() {
+        // The update's (S 6 × 6, 12 right-hand sides) and the smoother's (12 × 12) sizes, the
+        // dot's eight-term groups (N > 8) and its tail alone (N ≤ 8), one right-hand side.
+        solve_matches_nalgebra::<6, 12>(1);
+        solve_matches_nalgebra::<12, 12>(2);
+        solve_matches_nalgebra::<9, 3>(3);
+        solve_matches_nalgebra::<17, 2>(4);
+        solve_matches_nalgebra::<3, 1>(5);
+    }
 
     #[test]
     fn scalar_filter_reaches_closed_form_steady_state() {

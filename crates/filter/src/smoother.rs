@@ -19,7 +19,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::kalman::{symmetrize, Estimate};
+use crate::kalman::{cholesky_solve_t, symmetrize, Estimate};
 use crate::{FilterError, Result};
 
 /// The error a tape's storage reports.
@@ -210,7 +210,7 @@ impl<T: Tape, const N: usize, const A: usize> Iterator for Backward<T, N, A> {
                         what: "predicted covariance P⁻ in the smoother gain",
                     }));
                 };
-                let c = chol.solve(&(phi * post.p)).transpose();
+                let c = cholesky_solve_t(chol.l_dirty(), &(phi * post.p).transpose());
                 Estimate {
                     // x^s_k = x⁺_k + C_k (x^s_(k+1) - x⁻_(k+1))
                     x: post.x + c * (s.x - x_prior),
