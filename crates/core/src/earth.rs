@@ -37,28 +37,18 @@ impl Wgs84 {
     /// Meridian (north–south) and prime-vertical (east–west) radii of curvature at latitude
     /// `lat_rad`, m.
     pub fn radii_m(&self, lat_rad: f64) -> (f64, f64) {
-        let s2 = lat_rad.sin().powi(2);
-        let w = (1.0 - self.eccentricity_sq * s2).sqrt();
-        let r_e = self.semi_major_axis_m / w;
-        let r_n = self.semi_major_axis_m * (1.0 - self.eccentricity_sq) / (w * w * w);
-        (r_n, r_e)
+        self.radii_from_sin_sq(lat_rad.sin().powi(2))
     }
 
     /// Normal gravity (Somigliana, with the free-air gradient), m/s².
     pub fn gravity_mps2(&self, lat_rad: f64, height_m: f64) -> f64 {
         let s2 = lat_rad.sin().powi(2);
-        9.780_325_335_9 * (1.0 + 0.001_931_852_652_41 * s2)
-            / (1.0 - self.eccentricity_sq * s2).sqrt()
-            - 3.086e-6 * height_m
+        self.gravity_from(s2, (1.0 - self.eccentricity_sq * s2).sqrt(), height_m)
     }
 
     /// Earth rate in the platform frame (ENU), rad/s.
     pub fn rate_enu_radps(&self, lat_rad: f64) -> Vector3<f64> {
-        Vector3::new(
-            0.0,
-            self.rate_radps * lat_rad.cos(),
-            self.rate_radps * lat_rad.sin(),
-        )
+        self.rate_from(lat_rad.sin(), lat_rad.cos())
     }
 
     /// Transport rate of the platform (ENU) for velocity `v_enu` at latitude and height, rad/s.
@@ -68,10 +58,79 @@ impl Wgs84 {
         height_m: f64,
         v_enu: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let (r_n, r_e) = self.radii_m(lat_rad);
-        let (rn, re) = (r_n + height_m, r_e + height_m);
-        Vector3::new(-v_enu.y / rn, v_enu.x / re, v_enu.x * lat_rad.tan() / re)
+        transport_rate(self.radii_m(lat_rad), lat_rad.tan(), height_m, v_enu)
     }
+
+    /// Everything above at one latitude and height, each trigonometric function and square
+    /// root taken once (the mechanisation's every sample needs them all); the same values to
+    /// the bit as the functions one by one.
+    pub fn at(&self, lat_rad: f64, height_m: f64) -> LocalEarth {
+        let (sin, cos) = (lat_rad.sin(), lat_rad.cos());
+        let s2 = sin.powi(2);
+        let w = (1.0 - self.eccentricity_sq * s2).sqrt();
+        LocalEarth {
+            radii_m: self.radii_from(w),
+            gravity_mps2: self.gravity_from(s2, w, height_m),
+            rate_enu_radps: self.rate_from(sin, cos),
+            cos_lat: cos,
+            tan_lat: lat_rad.tan(),
+            height_m,
+        }
+    }
+
+    fn radii_from_sin_sq(&self, s2: f64) -> (f64, f64) {
+        self.radii_from((1.0 - self.eccentricity_sq * s2).sqrt())
+    }
+
+    /// The radii from `w = √(1 − e² sin² φ)`.
+    fn radii_from(&self, w: f64) -> (f64, f64) {
+        let r_e = self.semi_major_axis_m / w;
+        let r_n = self.semi_major_axis_m * (1.0 - self.eccentricity_sq) / (w * w * w);
+        (r_n, r_e)
+    }
+
+    /// Gravity from `sin² φ` and `w = √(1 − e² sin² φ)`.
+    fn gravity_from(&self, s2: f64, w: f64, height_m: f64) -> f64 {
+        9.780_325_335_9 * (1.0 + 0.001_931_852_652_41 * s2) / w - 3.086e-6 * height_m
+    }
+
+    fn rate_from(&self, sin: f64, cos: f64) -> Vector3<f64> {
+        Vector3::new(0.0, self.rate_radps * cos, self.rate_radps * sin)
+    }
+}
+
+/// [`Wgs84`] at one latitude and height ([`Wgs84::at`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocalEarth {
+    /// Meridian and prime-vertical radii of curvature, m.
+    pub radii_m: (f64, f64),
+    /// Normal gravity, m/s².
+    pub gravity_mps2: f64,
+    /// Earth rate in the platform frame (ENU), rad/s.
+    pub rate_enu_radps: Vector3<f64>,
+    /// cos φ.
+    pub cos_lat: f64,
+    /// tan φ.
+    pub tan_lat: f64,
+    /// The height it is taken at, m.
+    pub height_m: f64,
+}
+
+impl LocalEarth {
+    /// Transport rate of the platform (ENU) for velocity `v_enu`, rad/s.
+    pub fn transport_rate_enu_radps(&self, v_enu: &Vector3<f64>) -> Vector3<f64> {
+        transport_rate(self.radii_m, self.tan_lat, self.height_m, v_enu)
+    }
+}
+
+fn transport_rate(
+    (r_n, r_e): (f64, f64),
+    tan_lat: f64,
+    height_m: f64,
+    v_enu: &Vector3<f64>,
+) -> Vector3<f64> {
+    let (rn, re) = (r_n + height_m, r_e + height_m);
+    Vector3::new(-v_enu.y / rn, v_enu.x / re, v_enu.x * tan_lat / re)
 }
 
 /// The seed paper's spherical Earth (the dg models' configured constants).
@@ -115,5 +174,25 @@ mod tests {
         let w = e.transport_rate_enu_radps(0.0, 0.0, &Vector3::new(20.0, 0.0, 0.0));
         assert!((w.y - 20.0 / 6_378_137.0).abs() < 1e-15 && w.x == 0.0);
         assert_eq!(Spherical::default().radius_m, 6_371_000.0);
+    }
+
+    #[test]
+    fn local_earth_is_the_functions_one_by_one_to_the_bit() {
+        let e = Wgs84::default();
+        let v = Vector3::new(13.7, -4.1, 0.3);
+        for lat_deg in [-89.9, -61.3, -0.7, 0.0, 1e-9, 40.097, 52.5, 89.99] {
+            let lat: f64 = f64::to_radians(lat_deg);
+            for h in [-400.0, 0.0, 1600.0, 11_000.0] {
+                let at = e.at(lat, h);
+                assert_eq!(at.radii_m, e.radii_m(lat));
+                assert_eq!(at.gravity_mps2, e.gravity_mps2(lat, h));
+                assert_eq!(at.rate_enu_radps, e.rate_enu_radps(lat));
+                assert_eq!(at.cos_lat, lat.cos());
+                assert_eq!(
+                    at.transport_rate_enu_radps(&v),
+                    e.transport_rate_enu_radps(lat, h, &v)
+                );
+            }
+        }
     }
 }

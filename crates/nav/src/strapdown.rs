@@ -77,10 +77,10 @@ impl Strapdown {
         if dt_s.is_nan() || dt_s <= 0.0 {
             return;
         }
-        let lat = self.latitude_rad;
         let v = self.velocity_enu_mps;
-        let w_ie = self.earth.rate_enu_radps(lat);
-        let w_en = self.earth.transport_rate_enu_radps(lat, self.height_m, &v);
+        let earth = self.earth.at(self.latitude_rad, self.height_m);
+        let w_ie = earth.rate_enu_radps;
+        let w_en = earth.transport_rate_enu_radps(&v);
         // Specific force on the platform at the interval's mid-attitude (both half-steps).
         let q_mid = UnitQuaternion::from_scaled_axis(-(w_ie + w_en) * (0.5 * dt_s))
             * self.q_nb
@@ -92,14 +92,14 @@ impl Strapdown {
             * self.q_nb
             * UnitQuaternion::from_scaled_axis(omega_b_radps * dt_s);
         // v' = f^n − (2 ω_ie + ω_en) × v + g^n, horizontal only.
-        let g = Vector3::new(0.0, 0.0, -self.earth.gravity_mps2(lat, self.height_m));
+        let g = Vector3::new(0.0, 0.0, -earth.gravity_mps2);
         let dv = (f_n - (2.0 * w_ie + w_en).cross(&v) + g) * dt_s;
         self.velocity_enu_mps.x += dv.x;
         self.velocity_enu_mps.y += dv.y;
-        let (r_n, r_e) = self.earth.radii_m(lat);
+        let (r_n, r_e) = earth.radii_m;
         let v_mid = (v + self.velocity_enu_mps) * 0.5;
         self.latitude_rad += v_mid.y / (r_n + self.height_m) * dt_s;
-        self.longitude_rad += v_mid.x / ((r_e + self.height_m) * lat.cos()) * dt_s;
+        self.longitude_rad += v_mid.x / ((r_e + self.height_m) * earth.cos_lat) * dt_s;
     }
 
     /// Removes a platform error: `psi_enu` is the small rotation (rad, ENU) of the computed
