@@ -81,10 +81,11 @@ impl FileTape {
     /// Moves the block above the file to the end of the file.
     fn spill(&mut self) -> std::io::Result<()> {
         let n = self.buf.len();
-        self.bytes.clear();
-        for v in self.buf.drain(..) {
-            self.bytes.extend_from_slice(&v.to_le_bytes());
+        self.bytes.resize(n * 8, 0);
+        for (b, v) in self.bytes.chunks_exact_mut(8).zip(&self.buf) {
+            b.copy_from_slice(&v.to_le_bytes());
         }
+        self.buf.clear();
         let at = self.offset(self.on_disk);
         let bytes = std::mem::take(&mut self.bytes);
         let file = self.file()?;
@@ -117,11 +118,12 @@ impl FileTape {
             let _ = file.set_len(at);
         }
         self.buf.clear();
-        self.buf.extend(
-            bytes
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk"))),
-        );
+        self.buf.resize(bytes.len() / 8, 0.0);
+        for (v, c) in self.buf.iter_mut().zip(bytes.chunks_exact(8)) {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(c);
+            *v = f64::from_le_bytes(b);
+        }
         self.bytes = bytes;
         read
     }
