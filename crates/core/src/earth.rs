@@ -194,5 +194,70 @@ mod tests {
                 );
             }
         }
+        // Both sides above share the helpers: the values themselves, as the one-by-one
+        // functions gave them before `at` existed (their bits at 1d233e0).
+        let gold: [(f64, f64, [u64; 9]); 3] = [
+            (
+                -61.3,
+                -400.0,
+                [
+                    0x41585b0fbbb4598b,
+                    0x415864c08d3ac1b9,
+                    0x4023a49107585bc6,
+                    0x3f025c18c4f8cafc,
+                    0xbf10c47380a522ca,
+                    0x3ea58c74f5f9ca1a,
+                    0x3ec1f91bac48d2bf,
+                    0xbed06a0c45d05daa,
+                    0x3fdebbfb561282d7,
+                ],
+            ),
+            (
+                40.097,
+                1600.0,
+                [
+                    0x415844d0aa7322c1,
+                    0x41585d50facad729,
+                    0x402397fc285a7b63,
+                    0x3f0d3eda9139e7de,
+                    0x3f089fd8a95613ce,
+                    0x3ea59e789568362c,
+                    0x3ec1fd26caefab6f,
+                    0x3ebe4af89ecdf160,
+                    0x3fe87a832c30cfea,
+                ],
+            ),
+            (
+                89.99,
+                11_000.0,
+                [
+                    0x4158699a67ec2386,
+                    0x4158699a6801aa10,
+                    0x402398b2c61b5dce,
+                    0x3e4b54d1efac5ddd,
+                    0x3f131da7cc755f92,
+                    0x3ea575d549fd56f0,
+                    0x3ec1ed5c520a185a,
+                    0x3f8913b3b30e7df6,
+                    0x3f26e05a676cb4e9,
+                ],
+            ),
+        ];
+        for (lat_deg, h, bits) in gold {
+            let at = e.at(f64::to_radians(lat_deg), h);
+            let t = at.transport_rate_enu_radps(&v);
+            let values = [
+                at.radii_m.0,
+                at.radii_m.1,
+                at.gravity_mps2,
+                at.rate_enu_radps.y,
+                at.rate_enu_radps.z,
+                t.x,
+                t.y,
+                t.z,
+                at.cos_lat,
+            ];
+            assert_eq!(values.map(f64::to_bits), bits, "at {lat_deg}°, {h} m");
+        }
     }
 }

@@ -72,10 +72,11 @@ impl FileTape {
     }
 
     fn file(&mut self) -> std::io::Result<&mut File> {
-        if self.file.is_none() {
-            self.file = Some(tempfile::tempfile()?);
-        }
-        Ok(self.file.as_mut().expect("just created"))
+        let file = match self.file.take() {
+            Some(f) => f,
+            None => tempfile::tempfile()?,
+        };
+        Ok(self.file.insert(file))
     }
 
     /// Moves the block above the file to the end of the file.
@@ -111,12 +112,14 @@ impl FileTape {
         let read = file
             .seek(SeekFrom::Start(at))
             .and_then(|_| file.read_exact(&mut bytes));
-        if read.is_ok() {
-            // What was read back is not needed again: cut off, its pages are free at once for
-            // the output being written, and one not yet written to the disk never will be. (A
-            // file that cannot be cut only stays longer: the next block overwrites it.)
-            let _ = file.set_len(at);
+        if let Err(e) = read {
+            self.bytes = bytes;
+            return Err(e);
         }
+        // What was read back is not needed again: cut off, its pages are free at once for the
+        // output being written, and one not yet written to the disk never will be. (A file
+        // that cannot be cut only stays longer: the next block overwrites it.)
+        let _ = file.set_len(at);
         self.buf.clear();
         self.buf.resize(bytes.len() / 8, 0.0);
         for (v, c) in self.buf.iter_mut().zip(bytes.chunks_exact(8)) {
@@ -125,7 +128,7 @@ impl FileTape {
             *v = f64::from_le_bytes(b);
         }
         self.bytes = bytes;
-        read
+        Ok(())
     }
 }
 

@@ -326,6 +326,17 @@ mod tests {
         (phi, integral, (qd + qd.transpose()) * 0.5)
     }
 
+    /// Every entry the same bits (`==` would let +0 and −0 pass for each other).
+    fn assert_same_bits<const N: usize>(
+        d: &Discrete<N>,
+        (phi, integral, qd): (SMatrix<f64, N, N>, SMatrix<f64, N, N>, SMatrix<f64, N, N>),
+    ) {
+        let bits = |m: &SMatrix<f64, N, N>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&d.phi), bits(&phi));
+        assert_eq!(bits(&d.integral), bits(&integral));
+        assert_eq!(bits(&d.qd), bits(&qd));
+    }
+
     /// A reproducible pseudo-random matrix with about `fill` of its entries non-zero.
     fn sparse<const N: usize>(seed: &mut u64, fill: f64, size: f64) -> SMatrix<f64, N, N> {
         SMatrix::from_fn(|_, _| {
@@ -373,14 +384,14 @@ mod tests {
         for (a, w) in cases_12 {
             let h = 0.5 / a.column_iter().map(|c| c.abs().sum()).fold(1e-9, f64::max);
             let d = discretize(&a, &w, h).unwrap();
-            assert_eq!((d.phi, d.integral, d.qd), series_untransposed(&a, &w, h));
+            assert_same_bits(&d, series_untransposed(&a, &w, h));
         }
         let (a, w) = (
             sparse::<13>(&mut 3, 1.0, 0.2),
             sparse::<13>(&mut 4, 1.0, 1e-2),
         );
         let d = discretize(&a, &w, 0.1).unwrap();
-        assert_eq!((d.phi, d.integral, d.qd), series_untransposed(&a, &w, 0.1));
+        assert_same_bits(&d, series_untransposed(&a, &w, 0.1));
     }
 
     #[test]

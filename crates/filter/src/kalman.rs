@@ -194,7 +194,12 @@ mod tests {
             let bt = random::<R, N>(&mut seed, 1e3);
             let chol = a.cholesky().unwrap();
             let ours = cholesky_solve_t(chol.l_dirty(), &bt);
-            assert_eq!(ours, chol.solve(&bt.transpose()).transpose());
+            let theirs = chol.solve(&bt.transpose()).transpose();
+            // Bit for bit (`==` would let +0 and −0 pass for each other).
+            assert!(ours
+                .iter()
+                .zip(theirs.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
 
