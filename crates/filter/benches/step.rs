@@ -10,18 +10,15 @@ use dgkf_filter::model::{ForwardFilter, Model};
 use nalgebra::{Matrix3, SMatrix};
 use std::hint::black_box;
 
-fn bench(c: &mut Criterion) {
-    let model = Dg9 {
-        params: DgParams::default(),
-    };
-    let e = Epoch::at_operating_point(0.86f64.to_degrees(), [14.0, 14.0], 0.1);
-    let a = model.system_matrix(&e);
-    let w = model.noise_intensity();
-    c.bench_function("dg9_discretize_0.1s", |b| {
-        b.iter(|| discretize(black_box(&a), black_box(&w), black_box(0.1)).unwrap())
-    });
-    c.bench_function("dg9_forward_step", |b| {
-        let mut kf = ForwardFilter::new(&model, None);
+/// A forward step (discretise, predict, update) of `model` at epoch `e`, 0.1 s after the last.
+fn forward_step<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
+    c: &mut Criterion,
+    name: &str,
+    model: &Mo,
+    e: Epoch,
+) {
+    c.bench_function(name, |b| {
+        let mut kf = ForwardFilter::new(model, None);
         let mut k = 0i64;
         b.iter(|| {
             k += 1;
@@ -32,6 +29,19 @@ fn bench(c: &mut Criterion) {
             kf.step(black_box(&e)).unwrap()
         })
     });
+}
+
+fn bench(c: &mut Criterion) {
+    let model = Dg9 {
+        params: DgParams::default(),
+    };
+    let e = Epoch::at_operating_point(0.86f64.to_degrees(), [14.0, 14.0], 0.1);
+    let a = model.system_matrix(&e);
+    let w = model.noise_intensity();
+    c.bench_function("dg9_discretize_0.1s", |b| {
+        b.iter(|| discretize(black_box(&a), black_box(&w), black_box(0.1)).unwrap())
+    });
+    forward_step(c, "dg9_forward_step", &model, e);
 
     // The software DG at speed, heading 30°, level, accelerating a little.
     let ins = Ins {
@@ -64,18 +74,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("rts_gain", |b| {
         b.iter(|| cholesky_solve_t(black_box(&chol).l_dirty(), &black_box(&rhs).transpose()))
     });
-    c.bench_function("ins_forward_step", |b| {
-        let mut kf = ForwardFilter::new(&ins, None);
-        let mut k = 0i64;
-        b.iter(|| {
-            k += 1;
-            let e = Epoch {
-                time_ns: k * 100_000_000,
-                ..e
-            };
-            kf.step(black_box(&e)).unwrap()
-        })
-    });
+    forward_step(c, "ins_forward_step", &ins, e);
 }
 
 criterion_group!(benches, bench);
