@@ -21,6 +21,8 @@
 # records' interval after the first (dgkf_core::epoch::CoastClock); every other line unchanged.
 # And again the real drive's outputs and reports (the gate's look-ahead, `[imu]
 # gate_look_ahead`, uses 10 of its 19 rejected records late); every other line unchanged.
+# With issue 30 (before its refactor, at 4e51802) the batch lines: `batch --junit --html` over the
+# sample and two simulated logs, and shards 0/2, 1/2 joined by `batch merge`.
 # Paths inside the outputs are relative (the script runs from a fixed temporary directory name),
 # so the hashes do not depend on where the checkout is.
 set -euo pipefail
@@ -57,6 +59,31 @@ run golden golden.mcap --config golden.toml --smooth
 run drive drive.mcap
 run drive.smooth drive.mcap --smooth
 run drive.outage drive.mcap --smooth --gnss-outage 150:20
-# peak_rss_kb is the one field of a report that differs between identical runs.
-sed -i -E 's/"peak_rss_kb": *[0-9]+/"peak_rss_kb":0/' ./*.json
-sha256sum ./*.mcap ./*.json | grep -v ' ./drive.mcap$' | sed 's| \./| |' | LC_ALL=C sort -k2
+# dgkf batch (issue 30): the sample and two simulated logs with --junit --html, and the same
+# as shards 0/2 and 1/2 joined by `batch merge`.
+mkdir -p batch-in
+cp sample.mcap sim-paper-basic.mcap sim-multirotor.mcap batch-in/
+batch() { # name, args...: a batch into batch-NAME/, its summary and JUnit beside it
+  local name="$1"
+  shift
+  "$bin" batch batch-in --out-dir "batch-$name" --jobs 2 --junit "batch-$name.junit.xml" \
+    --summary "batch-$name.summary.json" "$@" 2>"batch-$name.err" || true
+}
+batch all --html
+batch shard0 --html --shard 0/2
+batch shard1 --html --shard 1/2
+"$bin" batch merge batch-shard0.summary.json batch-shard1.summary.json \
+  --summary batch-merged.summary.json --junit batch-merged.junit.xml 2>batch-merged.err || true
+# peak_rss_kb and wall_time_s are the fields of a report or summary that differ between
+# identical runs, and JUnit's time attributes.
+find . -name '*.json' -exec sed -i -E 's/"peak_rss_kb": *[0-9]+/"peak_rss_kb":0/; s/"wall_time_s": *[0-9.eE+-]+/"wall_time_s":0/' {} +
+sed -i -E 's/time="[0-9.]+"/time="0"/g' ./*.junit.xml
+# The progress lines come in the order the workers finish, each with its time.
+for f in ./batch-*.err; do
+  sed -E 's/\[[0-9]+\/[0-9]+\]/[n]/; s/\([0-9.]+ s\)/(t s)/' "$f" | LC_ALL=C sort >"$f.sorted"
+  mv "$f.sorted" "$f"
+done
+{
+  sha256sum ./*.mcap ./sim-*.json ./sample*.json ./golden*.json ./drive*.json
+  find ./batch-* -type f -print0 | xargs -0 sha256sum
+} | grep -v ' ./drive.mcap$' | sed 's| \./| |' | LC_ALL=C sort -k2
