@@ -1,7 +1,7 @@
 //! JUnit XML from a summary's logs: one test case per log; a gate failure is a `failure`, a
 //! log that could not be processed an `error`.
 
-use crate::summary::{LogResult, Status};
+use crate::result::{LogResult, Status};
 
 /// Escapes text for an XML attribute.
 pub(crate) fn xml(s: &str) -> String {

@@ -8,7 +8,8 @@
 //!   the [`shard`]'s share taken);
 //! - [`run`]: a pool of workers over `dgkf_engine::process`, reusing up-to-date outputs
 //!   ([`fresh`]), judging each report by the [`gates`], reporting [`Progress`];
-//! - [`summary`]: the typed [`Summary`], its text and exit status, with [`junit`];
+//! - [`summary`]: the typed [`Summary`] of the logs' [`result`]s, its text and exit status,
+//!   with [`junit`];
 //!   [`merge`] joins the shards' summaries into the one an unsharded batch writes.
 //!
 //! ```no_run
@@ -34,6 +35,7 @@ pub mod junit;
 pub mod listing;
 pub mod merge;
 pub mod plan;
+pub mod result;
 pub mod run;
 pub mod shard;
 pub mod summary;
@@ -43,6 +45,7 @@ pub use gates::Gates;
 pub use listing::Log;
 pub use merge::merge;
 pub use plan::{BatchOptions, Plan};
+pub use result::{Counts, LogResult, Status};
 pub use run::{run, Progress, Quiet};
 pub use shard::Shard;
-pub use summary::{Counts, LogResult, Status, Summary};
+pub use summary::Summary;

@@ -11,7 +11,8 @@ use serde_json::Value;
 
 use crate::error::BatchError;
 use crate::files::{check_side_file, resolved};
-use crate::summary::{LogResult, Summary};
+use crate::result::LogResult;
+use crate::summary::Summary;
 
 /// What `merge` reads of a summary: its shard, and each log's entry as text.
 #[derive(Deserialize)]
@@ -109,7 +110,7 @@ mod tests {
     use super::*;
     use crate::shard::Shard;
     use crate::summary::tests::result;
-    use crate::summary::Status;
+    use crate::result::Status;
 
     /// Writes the summary of `names` as shard `shard` into `dir`.
     fn shard_file(dir: &Path, names: &[&str], shard: Option<Shard>) -> PathBuf {

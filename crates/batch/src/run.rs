@@ -15,7 +15,8 @@ use crate::error::BatchError;
 use crate::fresh::up_to_date;
 use crate::listing::Log;
 use crate::plan::Plan;
-use crate::summary::{LogResult, Status, Summary};
+use crate::result::{LogResult, Status};
+use crate::summary::Summary;
 
 /// What a caller is told while a batch runs (the CLI draws its progress bar from it). Called
 /// from the worker threads.

@@ -1,74 +1,17 @@
-//! The batch's summary: one typed result per log (sorted by name), the counts, the shard; its
+//! The batch's summary: the typed results of its logs (sorted by name), the counts, the shard; its
 //! text, which `batch` writes and `batch merge` rebuilds from the shards byte for byte; the
 //! exit status a CI system reads.
 
 use std::io::Write;
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
-use serde_json::Value;
+use serde::Serialize;
 
 use crate::error::BatchError;
 use crate::files::write_atomically;
 use crate::junit::junit;
+use crate::result::{Counts, LogResult, Status};
 use crate::shard::Shard;
-
-/// What became of one log.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Status {
-    /// Processed (or up to date), every gate passed.
-    Ok,
-    /// Processed, but a gate failed.
-    GateFailed,
-    /// Not processed: its error says why.
-    Error,
-}
-
-impl Status {
-    /// As the summary writes it.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Status::Ok => "ok",
-            Status::GateFailed => "gate_failed",
-            Status::Error => "error",
-        }
-    }
-}
-
-/// One log's entry in the summary (fields in the summary's alphabetical key order).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct LogResult {
-    /// Why it could not be processed (one line: the error and its causes).
-    pub error: Option<String>,
-    /// The gates it failed, each naming the value and the threshold.
-    pub gates_failed: Vec<String>,
-    /// The input as listed.
-    pub input: String,
-    /// Its name in the batch (path below the inputs' common folder, without `.mcap`).
-    pub name: String,
-    /// Its output MCAP (none when it could not be processed).
-    pub output: Option<String>,
-    /// Its run report as `dgkf process` wrote it (none when it could not be processed).
-    pub report: Option<Value>,
-    /// What became of it.
-    pub status: Status,
-    /// The output was up to date and not made again.
-    pub up_to_date: bool,
-    /// Its wall time in this batch (listing to report), s.
-    pub wall_time_s: f64,
-}
-
-/// How many logs ended each way.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Counts {
-    /// Not processed.
-    pub error: usize,
-    /// A gate failed.
-    pub gate_failed: usize,
-    /// Processed, gates passed.
-    pub ok: usize,
-}
 
 /// A batch's (or a merge's) summary.
 #[derive(Clone, Debug, PartialEq)]
@@ -179,6 +122,7 @@ impl Summary {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use serde_json::Value;
 
     pub(crate) fn result(name: &str, status: Status) -> LogResult {
         LogResult {

@@ -26,31 +26,11 @@ use dgkf_reader::GnssSample;
 use nalgebra::{SMatrix, Vector3};
 
 use super::mech::{EpochContext, Mech};
+use super::settings::BankSettings;
 
 /// A member's NIS counts at most this much in its likelihood: one gross GNSS error must not
 /// remove the right member for good.
 const NIS_CAP: f64 = 25.0;
-
-/// How the bank decides.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BankSettings {
-    /// Number of yaw hypotheses on the circle.
-    pub hypotheses: usize,
-    /// The heading is acquired once the combined yaw sigma is below this, rad …
-    pub acquire_sigma_rad: f64,
-    /// … and at least this many GNSS updates have been weighed.
-    pub min_updates: usize,
-}
-
-impl Default for BankSettings {
-    fn default() -> Self {
-        BankSettings {
-            hypotheses: 12,
-            acquire_sigma_rad: 3f64.to_radians(),
-            min_updates: 10,
-        }
-    }
-}
 
 /// One yaw hypothesis.
 struct Member {

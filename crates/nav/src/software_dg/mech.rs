@@ -15,7 +15,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::Strapdown;
 
-use super::SoftwareDgSettings;
+use super::settings::{gnss_stopped, SoftwareDgSettings};
 
 /// Gyro white noise per sample assumed for the zero-rate update's sigma, rad/s.
 /// (Written `0.2·π / 180`, not `0.2 * DEG`: the two round differently in the last bit, and the
@@ -245,7 +245,7 @@ impl Mech {
         // z gyro measures its bias (a vehicle yawing in place has no GNSS speed either).
         let zero_rate = fix
             .filter(|g| {
-                super::gnss_stopped(g, settings, ctx.default_velocity_sigma_mps)
+                gnss_stopped(g, settings, ctx.default_velocity_sigma_mps)
                     && self.interval.n > 0
                     && !self.interval.moved
             })
