@@ -15,7 +15,8 @@ mod vehicle;
 #[cfg(test)]
 mod vehicle_tests;
 
-pub use scenario::{Gait, ImuScenario, Leg, Motion, Vehicle, IMU_BUILT_IN};
+pub use built_in::IMU_BUILT_IN;
+pub use scenario::{Gait, ImuScenario, Leg, Motion, Vehicle};
 
 use std::path::Path;
 
@@ -24,9 +25,10 @@ use dgkf_core::units::{s_to_ns, DEG_PER_H};
 use dgkf_nav::Mounting;
 use dgkf_writer::messages::Time;
 use dgkf_writer::CdrWriter;
-use dgkf_writer::{AtomicFile, McapOut};
+use dgkf_writer::{AtomicFile, McapOut, WriteError};
 use nalgebra::{UnitQuaternion, Vector3};
 
+use crate::px4::{frd_to_ned, transcode_to_px4, GpsLayout, TranscodeStats};
 use crate::rng::Rng;
 use crate::SimError;
 
@@ -41,8 +43,9 @@ pub struct ImuStats {
     pub gnss_outliers: usize,
 }
 
-/// Simulates `scenario` with `seed` and writes the IMU, GNSS and `/truth` channels (for the
-/// `px4` encoding through [`crate::px4::simulate_px4`]).
+/// Simulates `scenario` with `seed` and writes the IMU, GNSS and `/truth` channels: native
+/// JSON or ROS 2 CDR (`write_log`), px4_msgs (`simulate_px4`: the ROS 2 log, transcoded by
+/// [`crate::px4::transcode_to_px4`]).
 pub fn simulate_imu(
     scenario: &ImuScenario,
     seed: u64,
@@ -55,8 +58,13 @@ pub fn simulate_imu(
             message,
         })?;
     if scenario.encoding == "px4" {
-        return crate::px4::simulate_px4(scenario, seed, output).map(|(stats, _)| stats);
+        return simulate_px4(scenario, seed, output).map(|(stats, _)| stats);
     }
+    write_log(scenario, seed, output)
+}
+
+/// Writes the log of a validated `scenario` whose encoding is `json` or `ros2`.
+fn write_log(scenario: &ImuScenario, seed: u64, output: &Path) -> Result<ImuStats, SimError> {
     let mut sim = ImuSimulation::new(scenario, seed, output)?;
     for k in 0..sim.n_imu {
         let t = k as f64 * sim.dt;
@@ -73,6 +81,39 @@ pub fn simulate_imu(
         }
     }
     sim.finish()
+}
+
+/// Simulates a validated `scenario` (an IMU log whose encoding is `px4`) as px4_msgs: the
+/// ROS 2 log of the same seed ([`write_log`]), transcoded ([`transcode_to_px4`], SensorGps of
+/// PX4 v1.15 on) with the true attitude of the scenario's motion as VehicleAttitude; `/truth`
+/// as in every log.
+fn simulate_px4(
+    scenario: &ImuScenario,
+    seed: u64,
+    output: &Path,
+) -> Result<(ImuStats, TranscodeStats), SimError> {
+    let ros = ImuScenario {
+        encoding: "ros2".into(),
+        ..scenario.clone()
+    };
+    let dir = output.parent().filter(|d| !d.as_os_str().is_empty());
+    let tmp = tempfile::Builder::new()
+        .prefix(".dgkf-px4-")
+        .suffix(".mcap")
+        .tempfile_in(dir.unwrap_or(Path::new(".")))
+        .map_err(|source| WriteError::Io {
+            path: output.to_path_buf(),
+            source,
+        })?;
+    let stats = write_log(&ros, seed, tmp.path())?;
+    let t0_ns = dgkf_core::units::s_to_ns(scenario.start_unix_s);
+    let truth = |t_ns: i64| {
+        let t = dgkf_core::units::ns_to_s(t_ns - t0_ns);
+        frd_to_ned(&scenario.motion(t).q_nb)
+    };
+    let px4 = transcode_to_px4(tmp.path(), output, GpsLayout::SensorGpsF64, Some(&truth))
+        .map_err(Box::new)?;
+    Ok((stats, px4))
 }
 
 /// The state of one IMU-log simulation: the sensors, the integrated position, the log being

@@ -16,7 +16,6 @@ use dgkf_reader::cdr::{self, RosFix};
 use dgkf_reader::px4::{SENSOR_COMBINED, VEHICLE_ATTITUDE};
 use dgkf_reader::{McapSource, ReadError};
 
-use crate::imu::{ImuScenario, ImuStats};
 use dgkf_writer::{AtomicFile, ChunkedWriter, WriteError};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -841,38 +840,6 @@ pub fn transcode_to_px4(
     }
     t.out.w.finish().map_err(io)?.commit()?;
     Ok(t.stats)
-}
-
-/// Simulates `scenario` (an IMU log whose encoding is `px4`) as px4_msgs: the ROS 2 log of
-/// the same seed, transcoded ([`transcode_to_px4`], SensorGps of PX4 v1.15 on) with the
-/// true attitude of the scenario's motion as VehicleAttitude; `/truth` as in every log.
-pub fn simulate_px4(
-    scenario: &ImuScenario,
-    seed: u64,
-    output: &Path,
-) -> Result<(ImuStats, TranscodeStats), crate::SimError> {
-    let ros = ImuScenario {
-        encoding: "ros2".into(),
-        ..scenario.clone()
-    };
-    let dir = output.parent().filter(|d| !d.as_os_str().is_empty());
-    let tmp = tempfile::Builder::new()
-        .prefix(".dgkf-px4-")
-        .suffix(".mcap")
-        .tempfile_in(dir.unwrap_or(Path::new(".")))
-        .map_err(|source| WriteError::Io {
-            path: output.to_path_buf(),
-            source,
-        })?;
-    let stats = crate::imu::simulate_imu(&ros, seed, tmp.path())?;
-    let t0_ns = dgkf_core::units::s_to_ns(scenario.start_unix_s);
-    let truth = |t_ns: i64| {
-        let t = dgkf_core::units::ns_to_s(t_ns - t0_ns);
-        frd_to_ned(&scenario.motion(t).q_nb)
-    };
-    let px4 = transcode_to_px4(tmp.path(), output, GpsLayout::SensorGpsF64, Some(&truth))
-        .map_err(Box::new)?;
-    Ok((stats, px4))
 }
 
 #[cfg(test)]

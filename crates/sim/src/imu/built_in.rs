@@ -1,7 +1,10 @@
-//! The built-in vehicle scenarios (docs/vehicles.md; each also as data/scenarios/NAME.toml):
-//! `multirotor`, `fixed-wing` and `walker`, all in the ROS 2 encoding.
+//! Where IMU-log scenarios come from: the built-ins by name ([`IMU_BUILT_IN`]) — the drive, and
+//! the vehicle scenarios (docs/vehicles.md; each also as data/scenarios/NAME.toml)
+//! `multirotor`, `fixed-wing` and `walker`, all in the ROS 2 encoding — and scenario files
+//! (`ImuScenario::from_toml`, checked by `ImuScenario::validate`, vehicle.rs).
 
 use super::scenario::{Gait, ImuScenario, Leg, Vehicle};
+use crate::SimError;
 
 /// A multirotor leg: velocity change (east, north, up) and body yaw change over `duration_s`.
 fn hop(duration_s: f64, dv_enu_mps: [f64; 3], yaw_change_deg: f64) -> Leg {
@@ -205,5 +208,52 @@ pub(super) fn walker() -> ImuScenario {
         gnss_velocity_sigma_mps: 0.4,
         gnss_position_sigma_m: 3.0,
         ..ImuScenario::default()
+    }
+}
+
+/// Built-in IMU-log scenarios: `imu-drive` (native JSON) and `imu-drive-ros` (ROS 2 CDR), and
+/// the vehicles of docs/vehicles.md (ROS 2 CDR): `multirotor`, `fixed-wing`, `walker`.
+pub const IMU_BUILT_IN: [&str; 5] = [
+    "imu-drive",
+    "imu-drive-ros",
+    "multirotor",
+    "fixed-wing",
+    "walker",
+];
+
+impl ImuScenario {
+    /// Parses a TOML scenario file's text.
+    pub fn from_toml(text: &str, name: &str) -> Result<ImuScenario, SimError> {
+        let s: ImuScenario = toml::from_str(text).map_err(|e| SimError::BadScenario {
+            path: name.to_string(),
+            message: crate::one_line(&e),
+        })?;
+        s.validate().map_err(|message| SimError::BadScenario {
+            path: name.to_string(),
+            message,
+        })?;
+        Ok(s)
+    }
+
+    /// A built-in IMU scenario by name.
+    pub fn built_in(name: &str) -> Option<ImuScenario> {
+        match name {
+            "imu-drive" => Some(ImuScenario::default()),
+            "imu-drive-ros" => Some(ImuScenario {
+                encoding: "ros2".into(),
+                ..ImuScenario::default()
+            }),
+            "multirotor" => Some(multirotor()),
+            "fixed-wing" => Some(fixed_wing()),
+            "walker" => Some(walker()),
+            _ => None,
+        }
+    }
+
+    /// Is this TOML text an IMU-log scenario (it has `legs` or `encoding`)?
+    pub fn is_imu_toml(text: &str) -> bool {
+        toml::from_str::<toml::Table>(text)
+            .map(|t| t.contains_key("legs") || t.contains_key("encoding"))
+            .unwrap_or(false)
     }
 }

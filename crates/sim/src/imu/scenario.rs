@@ -1,10 +1,9 @@
-//! The IMU-log scenarios: the drive (legs), the sensors and receiver, the built-ins, and the
-//! true motion along the drive.
+//! The IMU-log scenarios: the drive (legs), the sensors and receiver, and a car's true motion
+//! along the drive (the other vehicles', the motion by kind and the checks: vehicle.rs; the
+//! built-ins and scenario files: built_in.rs).
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
-
-use crate::SimError;
 
 /// One leg of the motion. A car (`vehicle = "car"`, the default) uses `accel_mps2`,
 /// `yaw_rate_deg_s` and `pitch_rate_deg_s`: for `duration_s` it accelerates along the path, turns
@@ -251,20 +250,10 @@ impl ImuScenario {
         self.legs.iter().map(|l| l.duration_s).sum()
     }
 
-    /// The true motion at `t` (s from the start), by the vehicle's kind.
-    pub fn motion(&self, t: f64) -> Motion {
-        match self.vehicle {
-            Vehicle::Car => self.car_motion(t),
-            Vehicle::Multirotor => super::vehicle::multirotor(self, t),
-            Vehicle::FixedWing => super::vehicle::fixed_wing(self, t),
-            Vehicle::Walker => super::vehicle::walker(self, t),
-        }
-    }
-
     /// A car's motion at `t`: speed, heading and pitch integrated leg by leg (each piecewise
     /// linear in time), the body along the velocity. Lap `k` (of [`ImuScenario::laps`]) starts
     /// at rest and level, turned by `k` times the legs' heading change.
-    fn car_motion(&self, t: f64) -> Motion {
+    pub(super) fn car_motion(&self, t: f64) -> Motion {
         let (lap_s, mut heading) = (self.lap_s(), self.heading_deg.to_radians());
         let mut t = t;
         if self.laps.is_some() && t >= lap_s {
@@ -324,7 +313,7 @@ impl ImuScenario {
     }
 
     /// `laps` and `truth_rate_hz`: a lap that ends moving or pitched would jump.
-    fn validate_laps(&self) -> Result<(), String> {
+    pub(super) fn validate_laps(&self) -> Result<(), String> {
         if let Some(laps) = self.laps {
             if laps == 0 || self.vehicle != Vehicle::Car {
                 return Err("laps must be 1 or more, for vehicle = \"car\" only".into());
@@ -363,89 +352,6 @@ impl ImuScenario {
             }
         }
         Ok(())
-    }
-
-    pub(crate) fn validate(&self) -> Result<(), String> {
-        if !matches!(self.encoding.as_str(), "json" | "ros2" | "px4") {
-            return Err(format!(
-                "encoding must be \"json\", \"ros2\" or \"px4\", got {:?}",
-                self.encoding
-            ));
-        }
-        for (n, v) in [
-            ("imu_rate_hz", self.imu_rate_hz),
-            ("gnss_rate_hz", self.gnss_rate_hz),
-        ] {
-            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
-                return Err(format!("{n} must be in (0, 10000], got {v}"));
-            }
-        }
-        if self.legs.is_empty()
-            || self
-                .legs
-                .iter()
-                .any(|l| l.duration_s.is_nan() || l.duration_s <= 0.0)
-        {
-            return Err("legs must be non-empty, each with a positive duration_s".into());
-        }
-        if !(self.vibration_hz.is_finite() && self.vibration_hz >= 0.0) {
-            return Err(format!(
-                "vibration_hz must be 0 or positive, got {}",
-                self.vibration_hz
-            ));
-        }
-        if self.duration_s() * self.imu_rate_hz > 5e7 {
-            return Err("too many IMU records (duration × rate > 5e7)".into());
-        }
-        self.validate_laps()?;
-        super::vehicle::validate(self)
-    }
-
-    /// Parses a TOML scenario file's text.
-    pub fn from_toml(text: &str, name: &str) -> Result<ImuScenario, SimError> {
-        let s: ImuScenario = toml::from_str(text).map_err(|e| SimError::BadScenario {
-            path: name.to_string(),
-            message: crate::one_line(&e),
-        })?;
-        s.validate().map_err(|message| SimError::BadScenario {
-            path: name.to_string(),
-            message,
-        })?;
-        Ok(s)
-    }
-}
-
-/// Built-in IMU-log scenarios: `imu-drive` (native JSON) and `imu-drive-ros` (ROS 2 CDR), and
-/// the vehicles of docs/vehicles.md (ROS 2 CDR): `multirotor`, `fixed-wing`, `walker`.
-pub const IMU_BUILT_IN: [&str; 5] = [
-    "imu-drive",
-    "imu-drive-ros",
-    "multirotor",
-    "fixed-wing",
-    "walker",
-];
-
-impl ImuScenario {
-    /// A built-in IMU scenario by name.
-    pub fn built_in(name: &str) -> Option<ImuScenario> {
-        match name {
-            "imu-drive" => Some(ImuScenario::default()),
-            "imu-drive-ros" => Some(ImuScenario {
-                encoding: "ros2".into(),
-                ..ImuScenario::default()
-            }),
-            "multirotor" => Some(super::built_in::multirotor()),
-            "fixed-wing" => Some(super::built_in::fixed_wing()),
-            "walker" => Some(super::built_in::walker()),
-            _ => None,
-        }
-    }
-
-    /// Is this TOML text an IMU-log scenario (it has `legs` or `encoding`)?
-    pub fn is_imu_toml(text: &str) -> bool {
-        toml::from_str::<toml::Table>(text)
-            .map(|t| t.contains_key("legs") || t.contains_key("encoding"))
-            .unwrap_or(false)
     }
 }
 

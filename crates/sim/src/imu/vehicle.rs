@@ -1,7 +1,8 @@
 //! The true motion of the vehicles whose body does not point along the velocity
 //! (docs/vehicles.md): a multirotor (body yaw free of the velocity, tilted by its acceleration),
 //! a fixed-wing aircraft in wind (body along the air velocity, so it crabs; banked coordinated
-//! turns) and a walker (a path with a gait's bounce, surge and sway).
+//! turns) and a walker (a path with a gait's bounce, surge and sway); and, for every vehicle,
+//! `ImuScenario::motion` (a car's from scenario.rs) and the scenario's checks.
 //!
 //! Everything is in closed form — velocity, acceleration and the attitude's Euler angles with
 //! their exact rates — so the IMU built from it (`ω_nb^b` from the Euler rates, `f^b` from the
@@ -347,6 +348,56 @@ fn check_keys<const N: usize>(keys: Keys<N>, vehicle: Vehicle, at: &str) -> Resu
             who.iter().map(|v| v.name()).collect::<Vec<_>>().join(", ")
         )),
         None => Ok(()),
+    }
+}
+
+/// The motion and the checks of a scenario, by its vehicle's kind.
+impl ImuScenario {
+    /// The true motion at `t` (s from the start), by the vehicle's kind.
+    pub fn motion(&self, t: f64) -> Motion {
+        match self.vehicle {
+            Vehicle::Car => self.car_motion(t),
+            Vehicle::Multirotor => multirotor(self, t),
+            Vehicle::FixedWing => fixed_wing(self, t),
+            Vehicle::Walker => walker(self, t),
+        }
+    }
+
+    /// The scenario's checks: the common ones, a car's laps, then the vehicle's own.
+    pub(crate) fn validate(&self) -> Result<(), String> {
+        if !matches!(self.encoding.as_str(), "json" | "ros2" | "px4") {
+            return Err(format!(
+                "encoding must be \"json\", \"ros2\" or \"px4\", got {:?}",
+                self.encoding
+            ));
+        }
+        for (n, v) in [
+            ("imu_rate_hz", self.imu_rate_hz),
+            ("gnss_rate_hz", self.gnss_rate_hz),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 10_000.0) {
+                return Err(format!("{n} must be in (0, 10000], got {v}"));
+            }
+        }
+        if self.legs.is_empty()
+            || self
+                .legs
+                .iter()
+                .any(|l| l.duration_s.is_nan() || l.duration_s <= 0.0)
+        {
+            return Err("legs must be non-empty, each with a positive duration_s".into());
+        }
+        if !(self.vibration_hz.is_finite() && self.vibration_hz >= 0.0) {
+            return Err(format!(
+                "vibration_hz must be 0 or positive, got {}",
+                self.vibration_hz
+            ));
+        }
+        if self.duration_s() * self.imu_rate_hz > 5e7 {
+            return Err("too many IMU records (duration × rate > 5e7)".into());
+        }
+        self.validate_laps()?;
+        validate(self)
     }
 }
 
