@@ -701,6 +701,11 @@ fn is_pub_before(t: &[Token], from: usize, i: usize) -> bool {
     false
 }
 
+/// A `use` leaf at `line`.
+fn leaf(path: Vec<String>, name: Option<String>, glob: bool, line: usize) -> (Import, usize) {
+    (Import { path, name, glob }, line)
+}
+
 /// Parses a use tree at `i` under `prefix`; its leaves with their lines. Returns the index of
 /// the token that ends it (`;` at the top level).
 fn parse_use_tree(
@@ -717,14 +722,7 @@ fn parse_use_tree(
             Tok::Ident(s) if s == "as" => {
                 let alias = t.get(i + 1).and_then(Token::ident).map(String::from);
                 let name = alias.filter(|a| a != "_");
-                leaves.push((
-                    Import {
-                        path,
-                        name,
-                        glob: false,
-                    },
-                    line,
-                ));
+                leaves.push(leaf(path, name, false, line));
                 return i + 2;
             }
             Tok::Ident(s) => {
@@ -738,14 +736,7 @@ fn parse_use_tree(
             }
             Tok::PathSep => i += 1,
             Tok::Punct('*') => {
-                leaves.push((
-                    Import {
-                        path,
-                        name: None,
-                        glob: true,
-                    },
-                    tk.line,
-                ));
+                leaves.push(leaf(path, None, true, tk.line));
                 return i + 1;
             }
             Tok::Punct('{') => {
@@ -768,14 +759,7 @@ fn parse_use_tree(
                 // `,` `}` `;`: the end of a simple path.
                 if !path.is_empty() {
                     let name = path.last().cloned().filter(|n| n != "self");
-                    leaves.push((
-                        Import {
-                            path,
-                            name,
-                            glob: false,
-                        },
-                        line,
-                    ));
+                    leaves.push(leaf(path, name, false, line));
                 }
                 return i;
             }
@@ -1366,37 +1350,25 @@ fn test_modules_and_files_are_left_out() {
 
 #[test]
 fn module_paths_follow_files_mod_rs_and_path_attributes() {
-    let cycles = cycles_of(&[
-        (
-            "crates/x/src/lib.rs",
-            "pub mod a;\n#[path = \"other/c_file.rs\"]\nmod c;\n",
-        ),
-        (
-            "crates/x/src/a/mod.rs",
-            "pub mod b;\npub fn a() { crate::c::c() }\n",
-        ),
-        ("crates/x/src/a/b.rs", "pub fn b() {}\n"),
-        (
-            "crates/x/src/other/c_file.rs",
-            "pub fn c() { crate::a::b::b() }\n",
-        ),
-    ]);
+    // c (at other/c_file.rs by its #[path]) calls `c_calls`; a (a/mod.rs) calls c.
+    let with_c_calling = |c_calls: &str| {
+        let c_file = format!("pub fn c() {{ {c_calls}() }}\n");
+        cycles_of(&[
+            (
+                "crates/x/src/lib.rs",
+                "pub mod a;\n#[path = \"other/c_file.rs\"]\nmod c;\n",
+            ),
+            (
+                "crates/x/src/a/mod.rs",
+                "pub mod b;\npub fn a() { crate::c::c() }\n",
+            ),
+            ("crates/x/src/a/b.rs", "pub fn b() {}\n"),
+            ("crates/x/src/other/c_file.rs", &c_file),
+        ])
+    };
+    let cycles = with_c_calling("crate::a::b::b");
     assert!(cycles.is_empty(), "{cycles:?}");
-    let cycles = cycles_of(&[
-        (
-            "crates/x/src/lib.rs",
-            "pub mod a;\n#[path = \"other/c_file.rs\"]\nmod c;\n",
-        ),
-        (
-            "crates/x/src/a/mod.rs",
-            "pub mod b;\npub fn a() { crate::c::c() }\n",
-        ),
-        ("crates/x/src/a/b.rs", "pub fn b() {}\n"),
-        (
-            "crates/x/src/other/c_file.rs",
-            "pub fn c() { crate::a::a() }\n",
-        ),
-    ]);
+    let cycles = with_c_calling("crate::a::a");
     assert_eq!(
         cycles,
         [
