@@ -4,18 +4,15 @@
 //! directional-gyro record interpolated at their time (crates/nav pairs them into epochs).
 #![deny(missing_docs)]
 
-pub mod attitude;
-pub mod cdr;
 pub mod decode;
-pub mod derive;
-pub mod dyncdr;
 pub mod info;
-pub mod px4;
 mod reorder;
-pub mod ros2msg;
 pub mod samples;
 pub mod source;
 pub mod stream;
+
+pub use decode::{cdr, derive, dyncdr, px4, ros2msg};
+pub use samples::attitude;
 
 pub use samples::{
     AttitudeFrame, AttitudeSample, DgSample, GnssSample, ImuSample, Role, RoleFinder, Sample,
@@ -58,7 +55,7 @@ pub enum ReadError {
         topic: String,
         /// What is wrong with the schema.
         #[source]
-        source: Box<ros2msg::SchemaError>,
+        source: Box<decode::ros2msg::SchemaError>,
     },
     /// Which channel has a role cannot be told, or `[topics]` names an unusable one.
     #[error("{path}: {problem}")]

@@ -6,11 +6,11 @@ use std::path::PathBuf;
 
 use std::sync::Arc;
 
+use crate::decode::derive::VelocityFromFixes;
 use crate::decode::MAX_SPEED_MPS;
 use crate::decode::{ChannelDecoder, Ros, RosVelocity};
-use crate::derive::VelocityFromFixes;
 use crate::reorder::{Queued, Reorder};
-use crate::samples::{AttitudeSample, Bad, GnssSample, Role, RoleFinder, Sample, Topics};
+use crate::samples::{AttitudeSample, Bad, GnssSample, Role, RoleFinder, Sample, Skipped, Topics};
 use crate::source::{InputChunk, McapSource, RawMessage, SourceItem};
 use crate::{ReadError, Result, RoleProblem};
 use dgkf_core::earth::Wgs84;
@@ -28,21 +28,10 @@ pub struct ChannelStats {
     pub used: u64,
     /// Skipped messages by reason.
     pub skipped: BTreeMap<String, u64>,
-    /// GNSS velocities derived from this channel's fixes ([`crate::derive`]).
+    /// GNSS velocities derived from this channel's fixes ([`crate::decode::derive`]).
     pub derived_velocities: u64,
-    /// Attitude samples taken from this IMU channel's orientations ([`crate::attitude`]).
+    /// Attitude samples taken from this IMU channel's orientations ([`crate::samples::attitude`]).
     pub imu_orientations: u64,
-}
-
-/// A skipped record, for logs.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Skipped {
-    /// Topic.
-    pub topic: String,
-    /// MCAP log time, ns.
-    pub log_time_ns: u64,
-    /// Why.
-    pub reason: String,
 }
 
 /// Options of [`SampleStream`].
@@ -90,11 +79,11 @@ pub struct SampleStream {
     emitted_arrival: u64,
     last_per_role: BTreeMap<Role, i64>,
     skipped_log: Vec<Skipped>,
-    last_fix: Option<crate::cdr::RosFix>,
+    last_fix: Option<crate::decode::cdr::RosFix>,
     /// The latest NavSatFix said "no fix": the GNSS velocities recorded now are not used.
     fix_lost: bool,
     /// NavSatFix records in a row that jumped from the last fix used (and the first of them).
-    jumps: (usize, Option<crate::cdr::RosFix>),
+    jumps: (usize, Option<crate::decode::cdr::RosFix>),
     /// A queued GNSS velocity has no fix at its stamp yet.
     awaiting_fix: bool,
     frames: Frames,
@@ -132,7 +121,7 @@ pub struct SampleStream {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Frames {
     /// Every transform read, in file order (a later one for the same child replaces it).
-    pub transforms: Vec<crate::cdr::RosTransform>,
+    pub transforms: Vec<crate::decode::cdr::RosTransform>,
     /// The IMU's frame (None: no ROS IMU message yet).
     pub imu_frame: Option<String>,
     /// Counts the changes: a reader that has seen this version has seen everything above.
@@ -181,7 +170,7 @@ const JUMP_SLACK_M: f64 = 100.0;
 /// times go on past that one's, are a clock that stepped back (an error, not skipped records).
 const CLOCK_STEP_RECORDS: usize = 10;
 
-/// When [`SampleStream`] derives GNSS velocities from fixes ([`crate::derive`]): decided by
+/// When [`SampleStream`] derives GNSS velocities from fixes ([`crate::decode::derive`]): decided by
 /// the file's summary when it has one (no GNSS velocity channel with messages: derive), else
 /// while no GNSS velocity channel has been seen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -282,7 +271,7 @@ impl SampleStream {
         self.source.input_sha256()
     }
 
-    /// GNSS velocities derived from fixes so far ([`crate::derive`]).
+    /// GNSS velocities derived from fixes so far ([`crate::decode::derive`]).
     pub fn derived_velocities(&self) -> u64 {
         self.stats.values().map(|s| s.derived_velocities).sum()
     }
@@ -755,7 +744,7 @@ impl SampleStream {
 
     /// A fix recorded after the velocity records it belongs to: the queued GNSS samples
     /// (within the reorder window) that found no fix at their stamp take this one's position.
-    fn attach_late_fix(&mut self, f: &crate::cdr::RosFix) {
+    fn attach_late_fix(&mut self, f: &crate::decode::cdr::RosFix) {
         let offset = self.options.gnss_time_offset_ns;
         self.queue.for_each_mut(|sample| {
             if let Sample::Gnss(g) = sample {
@@ -870,7 +859,7 @@ impl SampleStream {
     /// The GNSS velocity derived from the fixes up to `f`, when this log's are derived.
     fn derived_velocity(
         &mut self,
-        f: &crate::cdr::RosFix,
+        f: &crate::decode::cdr::RosFix,
     ) -> std::result::Result<Option<GnssSample>, Bad> {
         let deriving = match self.derive {
             Derive::Yes => true,
@@ -904,8 +893,8 @@ impl SampleStream {
     /// noise). After [`JUMP_FIXES`] such fixes in a row, the first of them within reach of
     /// the others, the vehicle is there (a log that starts with a bad fix, or one spliced)
     /// and the fixes are used from it on.
-    fn position_jump(&mut self, f: &crate::cdr::RosFix) -> Option<Bad> {
-        let reach = |a: &crate::cdr::RosFix, b: &crate::cdr::RosFix| {
+    fn position_jump(&mut self, f: &crate::decode::cdr::RosFix) -> Option<Bad> {
+        let reach = |a: &crate::decode::cdr::RosFix, b: &crate::decode::cdr::RosFix| {
             let dt = ((b.stamp_ns - a.stamp_ns) as f64 * 1e-9).abs();
             let (r_n, r_e) = Wgs84::default().radii_m(a.latitude_deg.to_radians());
             let dn = (b.latitude_deg - a.latitude_deg).to_radians() * r_n;

@@ -21,7 +21,7 @@
 use dgkf_core::earth::Wgs84;
 use dgkf_core::units::heading_difference_deg;
 
-use crate::cdr::RosFix;
+use crate::decode::cdr::RosFix;
 use crate::samples::{Bad, GnssSample};
 
 /// The longest interval between two consecutive fixes a velocity is derived across, ns: a
@@ -67,8 +67,8 @@ fn central(p0: &RosFix, p1: &RosFix, p2: &RosFix) -> Result<GnssSample, Bad> {
     let vn = (p2.latitude_deg - p0.latitude_deg).to_radians() * (r_n + h) / dt;
     let ve = dlon_deg.to_radians() * (r_e + h) * lat_deg.to_radians().cos() / dt;
     let vu = (p2.altitude_m - p0.altitude_m) / dt;
-    crate::decode::finite(&[vn, ve, vu, lat_deg, p1.longitude_deg, h])?;
-    crate::decode::plausible(lat_deg, p1.longitude_deg, vn, ve)?;
+    crate::decode::check::finite(&[vn, ve, vu, lat_deg, p1.longitude_deg, h])?;
+    crate::decode::check::plausible(lat_deg, p1.longitude_deg, vn, ve)?;
     // σ_v = √(σ₀² + σ₂²) / (t₂ − t₀).
     let sigma = match (
         p0.horizontal_sigma_m(p0.stamp_ns),

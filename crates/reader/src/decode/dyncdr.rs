@@ -1,10 +1,10 @@
 //! A CDR payload decoded by the [`Schema`] its MCAP channel carries, for message types whose
 //! layout changes between versions (px4_msgs): every field in wire order, each aligned to its
 //! own size relative to the end of the 4-byte encapsulation header (little- or big-endian as
-//! the header says, [`crate::cdr::Cdr`]); fields are then found by name ([`Schema::field`]).
+//! the header says, [`crate::decode::cdr::Cdr`]); fields are then found by name ([`Schema::field`]).
 
-use crate::cdr::{Cdr, CdrError};
-use crate::ros2msg::{Arity, Base, FieldPath, FieldType, Primitive, Schema};
+use crate::decode::cdr::{Cdr, CdrError};
+use crate::decode::ros2msg::{Arity, Base, FieldPath, FieldType, Primitive, Schema};
 
 /// A decoded field.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,6 +1,6 @@
 //! px4_msgs channels (PX4's uORB topics bridged to ROS 2), decoded by the schema text the MCAP
 //! carries: PX4 changes its field layouts between versions, so fields are found by name in
-//! that text ([`crate::ros2msg`]) and read by [`crate::dyncdr`] — no layout is built in.
+//! that text ([`crate::decode::ros2msg`]) and read by [`crate::decode::dyncdr`] — no layout is built in.
 //!
 //! - `px4_msgs/msg/SensorCombined` → an IMU sample: `gyro_rad` and `accelerometer_m_s2` in
 //!   PX4's FRD body axes, turned into FLU (x, −y, −z) as the rest of dgkf expects.
@@ -21,19 +21,18 @@
 //! agent's), so a log whose px4 channels and other channels (a ROS NavSatFix, say) are in
 //! different clocks does not line up; px4 channels alone always do.
 
-use crate::attitude::{AttitudeFrame, AttitudeSample};
-use crate::dyncdr::{self, Value};
-use crate::ros2msg::{Arity, Base, FieldPath, Schema, SchemaError};
-use crate::samples::{Bad, GnssSample, ImuSample};
+use crate::decode::dyncdr::{self, Value};
+use crate::decode::ros2msg::{Arity, Base, FieldPath, Schema, SchemaError};
+use crate::samples::{schema, AttitudeFrame, AttitudeSample, Bad, GnssSample, ImuSample};
 
 /// The px4 IMU schema.
-pub const SENSOR_COMBINED: &str = "px4_msgs/msg/SensorCombined";
+pub const SENSOR_COMBINED: &str = schema::PX4_IMU;
 /// The px4 GNSS schema (PX4 v1.14 on).
-pub const SENSOR_GPS: &str = "px4_msgs/msg/SensorGps";
+pub const SENSOR_GPS: &str = schema::PX4_GPS;
 /// The px4 GNSS schema of older versions.
-pub const VEHICLE_GPS_POSITION: &str = "px4_msgs/msg/VehicleGpsPosition";
+pub const VEHICLE_GPS_POSITION: &str = schema::PX4_GPS_OLD;
 /// The px4 attitude estimate schema.
-pub const VEHICLE_ATTITUDE: &str = "px4_msgs/msg/VehicleAttitude";
+pub const VEHICLE_ATTITUDE: &str = schema::PX4_ATTITUDE;
 /// `SensorCombined.RELATIVE_TIMESTAMP_INVALID`: the accelerometer values are invalid.
 pub const RELATIVE_TIMESTAMP_INVALID: i64 = 2_147_483_647;
 
@@ -115,7 +114,7 @@ impl Px4Gps {
             return Err(Bad::new("no velocity", "vel_ned_valid is false"));
         }
         let [vn, ve, vd] = self.velocity_ned_mps;
-        crate::decode::finite(&[
+        crate::decode::check::finite(&[
             self.latitude_deg,
             self.longitude_deg,
             self.altitude_m,
@@ -123,7 +122,7 @@ impl Px4Gps {
             ve,
             vd,
         ])?;
-        crate::decode::plausible(self.latitude_deg, self.longitude_deg, vn, ve)?;
+        crate::decode::check::plausible(self.latitude_deg, self.longitude_deg, vn, ve)?;
         let positive = |v: Option<f64>| v.filter(|s| s.is_finite() && *s > 0.0);
         Ok(GnssSample {
             time_ns,
@@ -460,7 +459,7 @@ impl Px4Decoder {
     pub fn decode(&self, data: &[u8]) -> Result<Px4Message, Bad> {
         let v = dyncdr::decode(&self.schema, data).map_err(|e| {
             let kind = match e.cause {
-                crate::cdr::CdrError::Truncated { .. } => "truncated cdr",
+                crate::decode::cdr::CdrError::Truncated { .. } => "truncated cdr",
                 _ => "invalid cdr",
             };
             Bad::new(kind, format!("{}: {e}", self.schema.name()))
@@ -473,7 +472,7 @@ impl Px4Decoder {
     }
 
     /// Decodes one message into its sample at its payload time (module docs).
-    pub fn sample(&self, data: &[u8]) -> Result<crate::Sample, Bad> {
+    pub fn sample(&self, data: &[u8]) -> Result<crate::samples::Sample, Bad> {
         match self.decode(data)? {
             Px4Message::Imu(m) => {
                 if m.accelerometer_timestamp_relative_us == Some(RELATIVE_TIMESTAMP_INVALID) {
@@ -483,20 +482,20 @@ impl Px4Decoder {
                     ));
                 }
                 let s = m.sample(us_to_ns("timestamp", m.timestamp_us)?);
-                crate::decode::finite(&s.angular_velocity_radps)?;
-                crate::decode::finite(&s.linear_acceleration_mps2)?;
-                Ok(crate::Sample::Imu(s))
+                crate::decode::check::finite(&s.angular_velocity_radps)?;
+                crate::decode::check::finite(&s.linear_acceleration_mps2)?;
+                Ok(crate::samples::Sample::Imu(s))
             }
             Px4Message::Gps(m) => m
                 .sample(us_to_ns("timestamp", m.timestamp_us)?)
-                .map(crate::Sample::Gnss),
+                .map(crate::samples::Sample::Gnss),
             Px4Message::Attitude(m) => {
                 let time_ns = match m.timestamp_sample_us {
                     Some(us) => us_to_ns("timestamp_sample", us)?,
                     None => us_to_ns("timestamp", m.timestamp_us)?,
                 };
                 AttitudeSample::new(time_ns, m.q, AttitudeFrame::BodyFrdToNed)
-                    .map(crate::Sample::Attitude)
+                    .map(crate::samples::Sample::Attitude)
                     .ok_or_else(|| {
                         Bad::new("invalid attitude", format!("q {:?} is not a rotation", m.q))
                     })
@@ -508,7 +507,7 @@ impl Px4Decoder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Sample;
+    use crate::samples::Sample;
 
     /// A CDR encoder for the tests: each value aligned to its size after the header.
     #[derive(Default)]

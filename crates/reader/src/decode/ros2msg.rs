@@ -1,5 +1,5 @@
 //! ROS 2 `.msg` schema text (MCAP schema encoding `ros2msg`) → a resolved message definition
-//! that [`crate::dyncdr`] decodes CDR payloads with.
+//! that [`crate::decode::dyncdr`] decodes CDR payloads with.
 //!
 //! The text is the root type's definition, then each type it depends on after a line of `=`
 //! characters and a `MSG: pkg/Name` header — the format rosbag2 and mcap-ros2-support write.

@@ -300,7 +300,7 @@ pub const FIX_MATCH_NS: i64 = 5_000_000;
 
 impl RosFix {
     /// Gives `g` this fix's position (latitude, longitude, altitude).
-    pub fn position_into(&self, g: &mut crate::GnssSample) {
+    pub fn position_into(&self, g: &mut crate::samples::GnssSample) {
         g.latitude_deg = self.latitude_deg;
         g.longitude_deg = self.longitude_deg;
         g.altitude_m = self.altitude_m;
