@@ -2,11 +2,16 @@
 //! decodes the native `dgkf.*` JSON channels, finds each channel's role by schema name (or by
 //! a configured topic), puts samples in sensor-time order and pairs GNSS epochs with the
 //! directional-gyro record interpolated at their time (crates/nav pairs them into epochs).
+//!
+//! The modules are layers, each naming only those below it (and this root's error types):
+//! [`samples`], the vocabulary, and [`source`], the MCAP reading, at the bottom; the decoders
+//! ([`decode`]) above the samples; the [`stream`] above the decoders and the source; [`info`]
+//! on top. The decoders' modules are re-exported here as they were named before (`cdr`, `px4`,
+//! `ros2msg`, `dyncdr`, `derive`, and `attitude` from the samples).
 #![deny(missing_docs)]
 
 pub mod decode;
 pub mod info;
-mod reorder;
 pub mod samples;
 pub mod source;
 pub mod stream;
