@@ -2,20 +2,22 @@
 //! decodes the native `dgkf.*` JSON channels, finds each channel's role by schema name (or by
 //! a configured topic), puts samples in sensor-time order and pairs GNSS epochs with the
 //! directional-gyro record interpolated at their time (crates/nav pairs them into epochs).
+//!
+//! The modules are layers, each naming only those below it (and this root's error types):
+//! [`samples`], the vocabulary, and [`source`], the MCAP reading, at the bottom; the decoders
+//! ([`decode`]) above the samples; the [`stream`] above the decoders and the source; [`info`]
+//! on top. The decoders' modules are re-exported here as they were named before (`cdr`, `px4`,
+//! `ros2msg`, `dyncdr`, `derive`, and `attitude` from the samples).
 #![deny(missing_docs)]
 
-pub mod attitude;
-pub mod cdr;
 pub mod decode;
-pub mod derive;
-pub mod dyncdr;
 pub mod info;
-pub mod px4;
-mod reorder;
-pub mod ros2msg;
 pub mod samples;
 pub mod source;
 pub mod stream;
+
+pub use decode::{cdr, derive, dyncdr, px4, ros2msg};
+pub use samples::attitude;
 
 pub use samples::{
     AttitudeFrame, AttitudeSample, DgSample, GnssSample, ImuSample, Role, RoleFinder, Sample,
@@ -58,7 +60,7 @@ pub enum ReadError {
         topic: String,
         /// What is wrong with the schema.
         #[source]
-        source: Box<ros2msg::SchemaError>,
+        source: Box<decode::ros2msg::SchemaError>,
     },
     /// Which channel has a role cannot be told, or `[topics]` names an unusable one.
     #[error("{path}: {problem}")]
