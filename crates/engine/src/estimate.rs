@@ -18,7 +18,7 @@ use dgkf_reader::samples::Role;
 use dgkf_reader::{ReadError, SampleStream};
 use nalgebra::SMatrix;
 
-use crate::batch::Batcher;
+use crate::channel::BatchSender;
 use crate::config::Settings;
 use crate::epochs::{EpochStage, Outages};
 use crate::error::ProcessError;
@@ -187,7 +187,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         &mut self,
         e: Epoch,
         epochs: &mut EpochStage,
-        sink: &mut Batcher<OutRecord<N, M>>,
+        sink: &mut BatchSender<OutRecord<N, M>>,
     ) -> Result<(), ProcessError> {
         if self.model.uses_east_channel() && e.dg.east.is_none() {
             return Err(ProcessError::NoEastChannel {
@@ -322,7 +322,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
     fn release(
         &mut self,
         reinstated: bool,
-        sink: &mut Batcher<OutRecord<N, M>>,
+        sink: &mut BatchSender<OutRecord<N, M>>,
     ) -> Result<(), ProcessError> {
         for mut r in self.held.drain(..) {
             if let OutRecord::Forward {
@@ -364,7 +364,7 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         mut self,
         epochs: &mut EpochStage,
         stream: &SampleStream,
-        sink: &mut Batcher<OutRecord<N, M>>,
+        sink: &mut BatchSender<OutRecord<N, M>>,
         progress: &crate::progress::Progress,
     ) -> Result<Summary<N>, ProcessError> {
         // A rejection still waiting for the look-ahead gate's updates stays rejected.
@@ -467,7 +467,7 @@ pub(crate) fn produce<Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
     model: &Mo,
     epochs: &mut EpochStage,
     reader: ReaderStage<'_>,
-    sink: &mut Batcher<OutRecord<N, M>>,
+    sink: &mut BatchSender<OutRecord<N, M>>,
     settings: &Settings,
     smooth: bool,
     path: &Path,
@@ -675,7 +675,7 @@ fn skipped_by_reason(stream: &SampleStream) -> String {
 /// messages by log time through the chunk indexes; within a chunk the messages are in order.)
 fn smooth_out<T: Tape, const N: usize, const M: usize>(
     smoother: RtsSmoother<T, N, { Track::LEN }>,
-    sink: &mut Batcher<OutRecord<N, M>>,
+    sink: &mut BatchSender<OutRecord<N, M>>,
     path: &Path,
     gamma_index: usize,
     outages: &Outages,
@@ -687,7 +687,7 @@ fn smooth_out<T: Tape, const N: usize, const M: usize>(
         source,
     };
     let mut block = Vec::with_capacity(SMOOTHED_BLOCK);
-    let send = |block: &mut Vec<OutRecord<N, M>>, sink: &mut Batcher<OutRecord<N, M>>| {
+    let send = |block: &mut Vec<OutRecord<N, M>>, sink: &mut BatchSender<OutRecord<N, M>>| {
         for r in block.drain(..).rev() {
             sink.send(r)?;
         }

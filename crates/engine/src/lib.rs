@@ -2,7 +2,7 @@
 //! records or the software DG), estimates (forward Kalman filter, RTS smoother) and writes the
 //! output MCAP and the report. The CLI (`src/main.rs`) only parses flags and calls in.
 
-mod batch;
+mod channel;
 pub mod config;
 mod epochs;
 mod error;

@@ -15,7 +15,7 @@ use std::io::Write;
 
 use dgkf_writer::{AtomicFile, WriteError};
 
-use crate::batch::{Batcher, BATCHES_IN_FLIGHT};
+use crate::channel::{BatchSender, BATCHES_IN_FLIGHT};
 use crate::config::{ModelKind, Settings};
 use crate::epochs::{EpochStage, Outages};
 pub use crate::error::ProcessError;
@@ -495,7 +495,7 @@ fn run_stages<'p, Mo: Model<N, M> + Clone, const N: usize, const M: usize>(
                 read_loop(stream, read_tx, bar, !options.no_passthrough)
             })
             .map_err(spawn_err)?;
-        let mut sink = Batcher::new(tx);
+        let mut sink = BatchSender::new(tx);
         let produced = produce(
             model,
             epochs,

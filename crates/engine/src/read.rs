@@ -5,7 +5,7 @@ use std::path::Path;
 use dgkf_reader::samples::{Role, Skipped};
 use dgkf_reader::{McapSource, ReadError, Sample, SampleStream, StreamOptions};
 
-use crate::batch::{Batcher, Weigh};
+use crate::channel::{BatchSender, Weigh};
 use crate::error::ProcessError;
 use crate::progress::Progress;
 
@@ -98,7 +98,7 @@ pub(crate) fn read_loop(
     bar: indicatif::ProgressBar,
     passthrough: bool,
 ) -> SampleStream {
-    let mut out = Batcher::new(tx);
+    let mut out = BatchSender::new(tx);
     // The messages of the last chunk read went through with it.
     let mut chunk_copied = false;
     let mut frames = 0;

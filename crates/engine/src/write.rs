@@ -6,7 +6,7 @@ use dgkf_core::units::{wrap_heading_deg, RAD2ARCMIN, RAD2DEG};
 use dgkf_core::{Epoch, NavState};
 use dgkf_reader::samples::Skipped;
 
-use crate::batch::Weigh;
+use crate::channel::Weigh;
 use dgkf_writer::messages::{self, Heading, Time};
 use dgkf_writer::{AtomicFile, McapOut, OwnIds, WriteError};
 

@@ -1,5 +1,6 @@
-//! Batches between the threads: items cross bounded channels in batches bounded in count and
-//! in bytes of passed-through data.
+//! The channels between the threads (read → estimate → write): items cross bounded channels in
+//! batches of items (not `dgkf batch`'s logs), bounded in count and in bytes of passed-through
+//! data.
 
 use crate::error::ProcessError;
 
@@ -21,7 +22,7 @@ pub(crate) trait Weigh {
 }
 
 /// The sending end of a channel between two threads, in batches.
-pub(crate) struct Batcher<T> {
+pub(crate) struct BatchSender<T> {
     pub(crate) tx: std::sync::mpsc::SyncSender<Vec<T>>,
     pub(crate) batch: Vec<T>,
     /// Bytes of passed-through data in the batch.
@@ -33,9 +34,9 @@ pub(crate) fn writer_stopped() -> ProcessError {
     ProcessError::WriterStopped
 }
 
-impl<T: Weigh> Batcher<T> {
+impl<T: Weigh> BatchSender<T> {
     pub(crate) fn new(tx: std::sync::mpsc::SyncSender<Vec<T>>) -> Self {
-        Batcher {
+        BatchSender {
             tx,
             batch: Vec::with_capacity(BATCH),
             bytes: 0,
