@@ -110,11 +110,11 @@ impl<'a, Mo: Model<N, M> + Clone, const N: usize, const M: usize> Estimator<'a, 
         path: &'a Path,
     ) -> Result<Self, ProcessError> {
         // The software DG is gated unless `[imu] gate = false` (issue 17): with the GNSS
-        // noise matched to the log's innovations (crate::innovations) the NIS is near its
-        // dimension. The gate waits for the filter to settle, skips epochs at rest and takes
-        // the update after a run of rejections (see `epoch`); docs/strapdown.md lists what it
-        // rejects on the real drive. Gross GNSS errors are rejected against the mechanisation
-        // in any case (`[imu] outlier_velocity_mps`).
+        // noise matched to the log's innovations (crate::calibrate::innovations) the NIS is
+        // near its dimension. The gate waits for the filter to settle, skips epochs at rest and
+        // takes the update after a run of rejections (see `epoch`); docs/strapdown.md lists
+        // what it rejects on the real drive. Gross GNSS errors are rejected against the
+        // mechanisation in any case (`[imu] outlier_velocity_mps`).
         let gate_nis = if closed_loop && !settings.imu_gate {
             None
         } else {

@@ -2,14 +2,12 @@
 //! records or the software DG), estimates (forward Kalman filter, RTS smoother) and writes the
 //! output MCAP and the report. The CLI (`src/main.rs`) only parses flags and calls in.
 
+pub mod calibrate;
 mod channel;
 pub mod config;
 mod epochs;
 mod error;
 mod estimate;
-pub mod innovations;
-pub mod latency;
-pub mod noise;
 pub mod observability;
 mod process;
 mod progress;

@@ -15,6 +15,7 @@ use std::io::Write;
 
 use dgkf_writer::{AtomicFile, WriteError};
 
+use crate::calibrate;
 use crate::channel::{BatchSender, BATCHES_IN_FLIGHT};
 use crate::config::{ModelKind, Settings};
 use crate::epochs::{EpochStage, Outages};
@@ -118,42 +119,13 @@ pub fn process(
     // whatever the configured DG model; the DG models need a DG.
     let strapdown = settings.kind == ModelKind::Ins
         || heading_source(input, &settings.topics)? == Some(Role::Imu);
-    // The software DG's IMU noise and GNSS latency, from the log unless configured.
-    let measured;
-    let (settings, noise, velocity_noise, position_noise, latency) = if strapdown {
-        let mut s = settings.clone();
-        let (noise, mut velocity_noise) = crate::noise::measure(input, &mut s)?;
-        let latency = crate::latency::latency(input, &s)?;
-        s.gnss_time_offset_ns -= dgkf_core::units::s_to_ns(latency.latency_s);
-        s.software.velocity_lag_s = latency.velocity_lag_s;
-        // The GNSS sigmas as the innovations at that latency show them.
-        let gnss = crate::innovations::noise_scales(input, &s)?;
-        s.software.velocity_sigma_scale = gnss.velocity.sigma_scale;
-        s.software.velocity_sigma_per_accel_s = gnss.velocity_per_accel.sigma_scale;
-        s.software.position_sigma_scale = gnss.position.sigma_scale;
-        velocity_noise.sigma_scale = gnss.velocity.sigma_scale;
-        velocity_noise.source = gnss.velocity.source;
-        velocity_noise.components = gnss
-            .velocity
-            .components
-            .or(gnss.velocity_per_accel.components);
-        velocity_noise.sigma_per_accel_s = gnss.velocity_per_accel.sigma_scale;
-        velocity_noise.per_accel_source = gnss.velocity_per_accel.source;
-        measured = s;
-        // The position's noise when positions are used: configured, or seen by the probes.
-        let position = (measured.software.use_positions
-            && (gnss.positions_seen || gnss.position.source == "config"))
-            .then_some(gnss.position);
-        (
-            &measured,
-            Some(noise),
-            Some(velocity_noise),
-            position,
-            Some(latency),
-        )
+    // The software DG's IMU noise, GNSS latency and noise, from the log unless configured.
+    let calibration = if strapdown {
+        Some(calibrate::run(input, settings)?)
     } else {
-        (settings, None, None, None, None)
+        None
     };
+    let settings = calibration.as_ref().map_or(settings, |c| &c.settings);
     let (kind, source): (_, Box<dyn EpochSource>) = if strapdown {
         (
             ModelKind::Ins,
@@ -190,6 +162,15 @@ pub fn process(
     if strapdown {
         report.rest_periods_s.get_or_insert_with(Vec::new);
     }
+    let (noise, velocity_noise, position_noise, latency) = match calibration {
+        Some(c) => (
+            Some(c.imu_noise),
+            Some(c.velocity_noise),
+            c.position_noise,
+            Some(c.latency),
+        ),
+        None => (None, None, None, None),
+    };
     report.gnss.latency = latency;
     report.gnss.velocity_noise = velocity_noise;
     report.gnss.position_noise = position_noise;

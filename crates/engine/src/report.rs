@@ -87,14 +87,14 @@ pub struct GnssReport {
     pub outages_s: Vec<[f64; 2]>,
     /// IMU logs: the GNSS velocity latency applied, s, and how it was found.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub latency: Option<crate::latency::LatencyEstimate>,
+    pub latency: Option<crate::calibrate::latency::LatencyEstimate>,
     /// IMU logs: the scale on the GNSS velocity sigma, and how it was found.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub velocity_noise: Option<crate::noise::VelocityNoise>,
+    pub velocity_noise: Option<crate::calibrate::noise::VelocityNoise>,
     /// IMU logs whose positions are used: the GNSS position sigma's scale and where it came
     /// from.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub position_noise: Option<crate::innovations::SigmaScale>,
+    pub position_noise: Option<crate::calibrate::innovations::SigmaScale>,
 }
 
 /// Per-channel counts in the report.
@@ -405,7 +405,7 @@ pub struct Report {
     pub rest_periods_s: Option<Vec<[f64; 2]>>,
     /// IMU logs: the accelerometer and gyro noise used and where they came from.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub imu_noise: Option<crate::noise::ImuNoise>,
+    pub imu_noise: Option<crate::calibrate::noise::ImuNoise>,
     /// Peak resident memory of the process so far, kB (Linux `VmHWM`; None elsewhere).
     pub peak_rss_kb: Option<u64>,
     /// With `--smooth`: the largest size of the smoother's temporary file (in `TMPDIR`,

@@ -313,10 +313,10 @@ impl ImuSection {
         Ok(dgkf_nav::SoftwareDgSettings {
             max_imu_gap_s,
             // `[gnss] velocity_lag_s` or the log's estimate, set before the run
-            // (crate::latency).
+            // (crate::calibrate).
             velocity_lag_s: 0.0,
             // `[gnss] velocity_sigma_scale` and `position_sigma_scale` or the innovations'
-            // estimates, set before the run (crate::latency::noise_scales).
+            // estimates, set before the run (crate::calibrate).
             velocity_sigma_scale: 1.0,
             position_sigma_scale: 1.0,
             velocity_sigma_per_accel_s: 0.0,

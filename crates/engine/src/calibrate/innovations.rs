@@ -7,8 +7,8 @@
 //! Covariance matching (Mehra 1970; Groves, *Principles of GNSS, Inertial, and Multisensor
 //! Integrated Navigation*, 2nd ed., §3.4.4): with the model right, each innovation component
 //! has `E[νᵢ²] = (H P⁻ Hᵀ)ᵢᵢ + Rᵢᵢ`, so over the updates of a probe run (the real run's
-//! settings, forward only, over [`crate::latency::PROBE_SPAN_S`] after its first epoch)
-//! `νᵢ² − (Sᵢᵢ − Rᵢᵢ)` is the measurement noise the log shows ([`crate::latency::Sums`]).
+//! settings, forward only, over [`super::latency::PROBE_SPAN_S`] after its first epoch)
+//! `νᵢ² − (Sᵢᵢ − Rᵢᵢ)` is the measurement noise the log shows ([`super::latency::Sums`]).
 //! The velocity's is fitted as `(scale σ_stated)² + (k |a|)²`: a receiver's velocity is worse
 //! in hard acceleration (on the real drive the NIS per dimension rises from 0.7 on straights
 //! to 1.9 in the parking lot's 2–3 m/s² turns), as a timing error of `δt` against the IMU
@@ -23,9 +23,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::latency::{common_span, sweep, Probed, Sums};
 use crate::config::Settings;
 use crate::error::ProcessError;
-use crate::latency::{common_span, sweep, Probed, Sums};
 
 /// Probe runs at most.
 const MAX_RUNS: usize = 4;

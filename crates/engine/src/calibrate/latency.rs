@@ -348,7 +348,7 @@ pub(crate) struct Probed {
     /// The update's time (unmoved), ns.
     pub time_ns: i64,
     pub nis: f64,
-    /// Its GNSS components' terms for covariance matching ([`crate::innovations`]).
+    /// Its GNSS components' terms for covariance matching ([`super::innovations`]).
     pub matching: Matching,
 }
 

@@ -40,7 +40,7 @@ pub struct ImuNoise {
 pub struct VelocityNoise {
     /// Every GNSS velocity sigma is taken times this.
     pub sigma_scale: f64,
-    /// `innovations` (estimated from the run's innovations, [`crate::innovations`]), `config`
+    /// `innovations` (estimated from the run's innovations, [`super::innovations`]), `config`
     /// (`[gnss] velocity_sigma_scale`) or `stated` (1: the receiver's sigma as it states it,
     /// too few updates to estimate it). Not taken from the scatter below: second differences
     /// understate a smoothed receiver's error.
@@ -144,7 +144,7 @@ pub(crate) fn measure(
     let deg_rt_h = |v: f64| v / DEG * RT_H;
     let velocity = velocity_noise(velocity_fixed, &velocity);
     // The configured GNSS noise, for the latency probes (what is not configured is matched to
-    // the innovations after them, crate::innovations).
+    // the innovations after them, super::innovations).
     settings.software.velocity_sigma_scale = velocity.sigma_scale;
     if let Some(v) = settings.gnss_position_sigma_scale {
         settings.software.position_sigma_scale = v;
