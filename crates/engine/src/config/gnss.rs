@@ -75,6 +75,16 @@ impl Default for GnssSection {
     }
 }
 
+/// A `[gnss]` key in seconds within `0..=max` (None stays None).
+fn seconds_within(key: &str, v: Option<f64>, max: f64) -> Result<Option<f64>, String> {
+    match v {
+        Some(v) if !(0.0..=max).contains(&v) => {
+            Err(format!("[gnss] {key} must be within 0..{max} s, got {v}"))
+        }
+        v => Ok(v),
+    }
+}
+
 /// A `[gnss] *_sigma_scale`: above 0, at most 10.
 fn sigma_scale(key: &str, v: Option<f64>) -> Result<Option<f64>, String> {
     match v {
@@ -88,13 +98,7 @@ fn sigma_scale(key: &str, v: Option<f64>) -> Result<Option<f64>, String> {
 impl GnssSection {
     /// `velocity_sigma_mps`, positive.
     pub(super) fn velocity_sigma_mps(&self) -> Result<f64, String> {
-        let sv = self.velocity_sigma_mps;
-        if !(sv.is_finite() && sv > 0.0) {
-            return Err(format!(
-                "[gnss] velocity_sigma_mps must be positive, got {sv}"
-            ));
-        }
-        Ok(sv)
+        check("[gnss] velocity_sigma_mps", self.velocity_sigma_mps, true)
     }
 
     /// `gate_sigma`, 0 (off) or positive.
@@ -110,13 +114,7 @@ impl GnssSection {
 
     /// `accel_filter_tau_s`, 0 or positive.
     pub(super) fn accel_filter_tau_s(&self) -> Result<f64, String> {
-        let tau = self.accel_filter_tau_s;
-        if !(tau.is_finite() && tau >= 0.0) {
-            return Err(format!(
-                "[gnss] accel_filter_tau_s must be 0 or positive, got {tau}"
-            ));
-        }
-        Ok(tau)
+        check("[gnss] accel_filter_tau_s", self.accel_filter_tau_s, false)
     }
 
     /// `time_offset_s` in ns.
@@ -126,22 +124,12 @@ impl GnssSection {
 
     /// `latency_s`, within 0..2 s.
     pub(super) fn latency_s(&self) -> Result<Option<f64>, String> {
-        match self.latency_s {
-            Some(v) if !(0.0..=2.0).contains(&v) => {
-                Err(format!("[gnss] latency_s must be within 0..2 s, got {v}"))
-            }
-            v => Ok(v),
-        }
+        seconds_within("latency_s", self.latency_s, 2.0)
     }
 
     /// `velocity_lag_s`, within 0..1 s.
     pub(super) fn velocity_lag_s(&self) -> Result<Option<f64>, String> {
-        match self.velocity_lag_s {
-            Some(v) if !(0.0..=1.0).contains(&v) => Err(format!(
-                "[gnss] velocity_lag_s must be within 0..1 s, got {v}"
-            )),
-            v => Ok(v),
-        }
+        seconds_within("velocity_lag_s", self.velocity_lag_s, 1.0)
     }
 
     /// `velocity_sigma_scale`.
@@ -156,12 +144,11 @@ impl GnssSection {
 
     /// `velocity_sigma_per_accel_s`, within 0..1 s.
     pub(super) fn velocity_sigma_per_accel_s(&self) -> Result<Option<f64>, String> {
-        match self.velocity_sigma_per_accel_s {
-            Some(v) if !(0.0..=1.0).contains(&v) => Err(format!(
-                "[gnss] velocity_sigma_per_accel_s must be within 0..1 s, got {v}"
-            )),
-            v => Ok(v),
-        }
+        seconds_within(
+            "velocity_sigma_per_accel_s",
+            self.velocity_sigma_per_accel_s,
+            1.0,
+        )
     }
 
     /// `antenna_lever_arm_m`, each within 100 m.
@@ -191,5 +178,44 @@ impl GnssSection {
             self.position_sigma_floor_m.unwrap_or(0.0),
             false,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::config::Config;
+
+    /// The range checks' messages as they were when each was written out in `settings`.
+    #[test]
+    fn seconds_out_of_range_are_named_with_their_range() {
+        for (text, expected) in [
+            (
+                "[gnss]\nlatency_s = 2.5\n",
+                "c: [gnss] latency_s must be within 0..2 s, got 2.5",
+            ),
+            (
+                "[gnss]\nvelocity_lag_s = -0.1\n",
+                "c: [gnss] velocity_lag_s must be within 0..1 s, got -0.1",
+            ),
+            (
+                "[gnss]\nvelocity_sigma_per_accel_s = 1.5\n",
+                "c: [gnss] velocity_sigma_per_accel_s must be within 0..1 s, got 1.5",
+            ),
+            (
+                "[gnss]\nvelocity_sigma_mps = 0.0\n",
+                "c: [gnss] velocity_sigma_mps must be positive, got 0",
+            ),
+            (
+                "[gnss]\ngate_sigma = -1.0\n",
+                "c: [gnss] gate_sigma must be 0 (off) or positive, got -1",
+            ),
+        ] {
+            let e = Config::parse(text, "c")
+                .unwrap()
+                .settings("c")
+                .unwrap_err()
+                .to_string();
+            assert_eq!(e, expected);
+        }
     }
 }
