@@ -1,9 +1,9 @@
 //! The self-calibration of a strapdown (software DG) run: before the final pass the log is read
 //! again to find what the configuration leaves unset — the IMU noise from the log's scatter
 //! ([`noise`]), the GNSS latency and velocity lag from sweeps of probe runs ([`latency`]) and
-//! the GNSS sigma scales matched to the probes' innovations ([`innovations`]). [`run`] is the
+//! the GNSS sigma scales matched to the probes' innovations ([`innovations`]). `run` is the
 //! one entry point the process stage calls: it returns the settings of the final pass and the
-//! report's parts ([`Calibration`]), so that replacing the calibration (by estimating these
+//! report's parts (`Calibration`), so that replacing the calibration (by estimating these
 //! inside the estimator) is a change in this one place.
 
 pub mod innovations;
