@@ -108,9 +108,9 @@ pub fn merge(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::result::Status;
     use crate::shard::Shard;
     use crate::summary::tests::result;
-    use crate::result::Status;
 
     /// Writes the summary of `names` as shard `shard` into `dir`.
     fn shard_file(dir: &Path, names: &[&str], shard: Option<Shard>) -> PathBuf {
