@@ -148,6 +148,13 @@ fn main() -> ExitCode {
 mod tests {
     use super::*;
 
+    /// The summary and the reports record the engine's version, the binary says its own: one
+    /// number.
+    #[test]
+    fn one_version() {
+        assert_eq!(dgkf_engine::VERSION, env!("CARGO_PKG_VERSION"));
+    }
+
     #[test]
     fn parses_process_flags() {
         let cli = Cli::try_parse_from(["dgkf", "process", "in.mcap", "--smooth", "-o", "o.mcap"])

@@ -4,8 +4,11 @@
 
 use std::path::PathBuf;
 
-/// Why a batch or a merge stopped (the CLI exits 2: 1 means a gate failed).
+/// Why a batch or a merge stopped (the CLI exits 2: 1 means a gate failed). An I/O cause is
+/// the error's `source()`, not part of its message: print the chain (`{:#}` with anyhow) to
+/// see it.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum BatchError {
     /// A gate's threshold is out of its range.
     #[error("{0}")]
@@ -43,7 +46,7 @@ pub enum BatchError {
     #[error("{0}")]
     SideFile(String),
     /// The output folder cannot be made.
-    #[error("cannot make the output folder {}: {source}", path.display())]
+    #[error("cannot make the output folder {}", path.display())]
     OutDir {
         /// The folder.
         path: PathBuf,
@@ -51,7 +54,7 @@ pub enum BatchError {
         source: std::io::Error,
     },
     /// Writing a side file failed.
-    #[error("writing {}: {source}", path.display())]
+    #[error("writing {}", path.display())]
     Write {
         /// The file.
         path: PathBuf,
@@ -65,7 +68,7 @@ pub enum BatchError {
     #[error(transparent)]
     Index(#[from] dgkf_report::ReportError),
     /// A summary given to `merge` cannot be read.
-    #[error("cannot read the summary {}: {source}", path.display())]
+    #[error("cannot read the summary {}", path.display())]
     ReadSummary {
         /// The summary file.
         path: PathBuf,

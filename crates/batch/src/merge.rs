@@ -5,7 +5,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
 use serde_json::value::RawValue;
 use serde_json::Value;
 
@@ -13,13 +12,6 @@ use crate::error::BatchError;
 use crate::files::{check_side_file, resolved};
 use crate::result::LogResult;
 use crate::summary::Summary;
-
-/// What `merge` reads of a summary: its shard, and each log's entry as text.
-#[derive(Deserialize)]
-struct ShardSummary {
-    logs: Option<Vec<Box<RawValue>>>,
-    shard: Option<Value>,
-}
 
 /// Merges the shards' summaries `paths`, after checking that the merged summary and JUnit
 /// XML may be written at `summary` and `junit` (none: not written).
@@ -40,13 +32,14 @@ pub fn merge(
             path: path.clone(),
             detail,
         };
-        let s: ShardSummary =
+        let top: BTreeMap<String, Box<RawValue>> =
             serde_json::from_str(&text).map_err(|e| not_summary(e.to_string()))?;
-        let these = s
-            .logs
-            .ok_or_else(|| not_summary("no `logs` list".to_string()))?;
-        let shard = s.shard.unwrap_or(Value::Null);
-        let shard = (shard["index"].as_u64(), shard["count"].as_u64());
+        let s: Value = serde_json::from_str(&text).map_err(|e| not_summary(e.to_string()))?;
+        let these: Vec<Box<RawValue>> = top
+            .get("logs")
+            .ok_or_else(|| not_summary("no `logs` list".to_string()))
+            .and_then(|l| serde_json::from_str(l.get()).map_err(|e| not_summary(e.to_string())))?;
+        let shard = (s["shard"]["index"].as_u64(), s["shard"]["count"].as_u64());
         if let (Some(i), Some(n)) = shard {
             if let Some(other) = shards.insert((i, n), path.clone()) {
                 return Err(BatchError::Shards(format!(
@@ -64,8 +57,6 @@ pub fn merge(
             let Some(name) = l["name"].as_str().map(str::to_string) else {
                 return Err(not_summary("a log without a `name`".to_string()));
             };
-            let log: LogResult =
-                serde_json::from_value(l).map_err(|e| not_summary(format!("log `{name}`: {e}")))?;
             if let Some(other) = names.insert(name.clone(), path.clone()) {
                 return Err(BatchError::Shards(format!(
                     "log `{name}` is in two summaries: {} and {}",
@@ -73,6 +64,8 @@ pub fn merge(
                     path.display()
                 )));
             }
+            let log: LogResult =
+                serde_json::from_value(l).map_err(|e| not_summary(format!("log `{name}`: {e}")))?;
             logs.push((log, Some(raw.get().to_string())));
         }
     }
@@ -158,6 +151,15 @@ mod tests {
         std::fs::write(d.join("bad.json"), "{\"logs\": [{\"status\": \"ok\"}]}").unwrap();
         assert!(err(&[d.join("bad.json")]).contains("a log without a `name`"));
         assert!(err(&[d.join("missing.json")]).contains("cannot read the summary"));
+        // An entry of an older summary (no `up_to_date`, `gates_failed` or `wall_time_s`).
+        std::fs::write(
+            d.join("old.json"),
+            "{\"logs\": [{\"name\": \"o\", \"status\": \"ok\", \"output\": null}]}",
+        )
+        .unwrap();
+        let old = merge(&[d.join("old.json")], None, None).unwrap();
+        assert_eq!(old.logs[0].name, "o");
+        assert!(!old.logs[0].up_to_date);
         // The merged summary may not overwrite a shard's.
         let e = merge(&[s0.clone(), s1.clone()], Some(&s0), None).unwrap_err();
         assert!(e.to_string().contains("an input or an output"), "{e}");

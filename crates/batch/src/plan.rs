@@ -59,6 +59,12 @@ impl Plan {
     /// against the inputs and the side files, the output folder made, the shard taken.
     pub fn new(options: BatchOptions) -> Result<Plan, BatchError> {
         options.gates.check().map_err(BatchError::Gate)?;
+        if let Some(sh) = options.shard.filter(|sh| !sh.is_valid()) {
+            return Err(BatchError::Shards(format!(
+                "shard {}/{}: I/N needs N ≥ 1 and 0 ≤ I < N",
+                sh.index, sh.count
+            )));
+        }
         let out_dir = &options.out_dir;
         let mut logs = logs(&options.inputs, options.recursive, out_dir)?;
         // No output may land on an input, nor a side file on either.
@@ -196,6 +202,14 @@ mod tests {
         })
         .unwrap_err();
         assert!(e.to_string().contains("--min-measured-fraction"), "{e}");
+        for (index, count) in [(0, 0), (3, 3)] {
+            let e = Plan::new(BatchOptions {
+                shard: Some(Shard { index, count }),
+                ..options(d)
+            })
+            .unwrap_err();
+            assert!(e.to_string().contains("I/N needs"), "{e}");
+        }
         // Nothing was made for a refused plan.
         assert!(!d.join("out").exists());
     }

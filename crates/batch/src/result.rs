@@ -33,8 +33,10 @@ pub struct LogResult {
     /// Why it could not be processed (one line: the error and its causes).
     pub error: Option<String>,
     /// The gates it failed, each naming the value and the threshold.
+    #[serde(default)]
     pub gates_failed: Vec<String>,
     /// The input as listed.
+    #[serde(default)]
     pub input: String,
     /// Its name in the batch (path below the inputs' common folder, without `.mcap`).
     pub name: String,
@@ -44,9 +46,12 @@ pub struct LogResult {
     pub report: Option<Value>,
     /// What became of it.
     pub status: Status,
-    /// The output was up to date and not made again.
+    /// The output was up to date and not made again (summaries before it was recorded lack
+    /// it: read as false).
+    #[serde(default)]
     pub up_to_date: bool,
     /// Its wall time in this batch (listing to report), s.
+    #[serde(default)]
     pub wall_time_s: f64,
 }
 

@@ -25,9 +25,12 @@ pub trait Progress: Sync {
     fn started(&self, log: &Log);
     /// `log` is done (`done` of `total` logs so far).
     fn finished(&self, log: &Log, result: &LogResult, done: usize, total: usize);
+    /// Every log is done; the index page, summary and JUnit XML are written next.
+    fn all_done(&self) {}
 }
 
 /// No progress reported.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Quiet;
 
 impl Progress for Quiet {
@@ -159,8 +162,10 @@ fn one_log(
     (result, reused)
 }
 
-/// Runs `plan` with `settings` on `plan.jobs` workers, telling `progress`; writes the index
-/// page (`html`), the summary and the JUnit XML, and returns the summary.
+/// Runs `plan` with `settings` on `plan.jobs` workers (at least one), telling `progress`;
+/// writes the index page (`html`), the summary and the JUnit XML, and returns the summary.
+/// A panic inside `process` is caught and recorded as that log's error; one elsewhere (a
+/// `progress` callback, the HTML page) ends the batch.
 pub fn run(
     plan: &Plan,
     settings: &Settings,
@@ -173,7 +178,7 @@ pub fn run(
     let done = AtomicUsize::new(0);
     let mut results: Vec<Option<LogResult>> = (0..logs.len()).map(|_| None).collect();
     std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..plan.jobs)
+        let handles: Vec<_> = (0..plan.jobs.max(1))
             .map(|_| {
                 let (next, done, config_toml) = (&next, &done, &config_toml);
                 scope.spawn(move || {
@@ -234,6 +239,7 @@ pub fn run(
             }
         }
     });
+    progress.all_done();
     // Every index was taken by exactly one worker, and the workers were joined.
     let results: Vec<LogResult> = results.into_iter().flatten().collect();
     if let Some(index) = &plan.index {

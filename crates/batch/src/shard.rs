@@ -17,10 +17,18 @@ impl Shard {
     /// Whether the log named `name` is in this share: FNV-1a of the name, mod `count` (stable
     /// across machines, runs and listing orders).
     pub fn takes(&self, name: &str) -> bool {
+        if self.count == 0 {
+            return false;
+        }
         let hash = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
             (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
         });
         hash % self.count == self.index
+    }
+
+    /// Whether this is a share at all: N ≥ 1 and 0 ≤ I < N.
+    pub fn is_valid(&self) -> bool {
+        self.count > 0 && self.index < self.count
     }
 
     /// `I/N` with 0 ≤ I < N.

@@ -58,13 +58,24 @@ impl Progress for BatchBar {
             None => eprintln!("{line}"),
         }
     }
+
+    fn all_done(&self) {
+        self.clear();
+    }
+}
+
+impl BatchBar {
+    /// The bar cleared (the lines above it stay).
+    fn clear(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 impl Drop for BatchBar {
     fn drop(&mut self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
-        }
+        self.clear();
     }
 }
 
