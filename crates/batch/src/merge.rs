@@ -34,12 +34,16 @@ pub fn merge(
         };
         let top: BTreeMap<String, Box<RawValue>> =
             serde_json::from_str(&text).map_err(|e| not_summary(e.to_string()))?;
-        let s: Value = serde_json::from_str(&text).map_err(|e| not_summary(e.to_string()))?;
         let these: Vec<Box<RawValue>> = top
             .get("logs")
             .ok_or_else(|| not_summary("no `logs` list".to_string()))
             .and_then(|l| serde_json::from_str(l.get()).map_err(|e| not_summary(e.to_string())))?;
-        let shard = (s["shard"]["index"].as_u64(), s["shard"]["count"].as_u64());
+        // The shard from its own text: the logs are read one by one below, not all at once.
+        let shard: Value = top
+            .get("shard")
+            .map_or(Ok(Value::Null), |r| serde_json::from_str(r.get()))
+            .map_err(|e| not_summary(e.to_string()))?;
+        let shard = (shard["index"].as_u64(), shard["count"].as_u64());
         if let (Some(i), Some(n)) = shard {
             if let Some(other) = shards.insert((i, n), path.clone()) {
                 return Err(BatchError::Shards(format!(

@@ -41,11 +41,14 @@ impl Shard {
                 .parse::<u64>()
                 .map_err(|_| format!("`{v}` in `{s}` is not a whole number"))
         };
-        let (index, count) = (num(i)?, num(n)?);
-        if count == 0 || index >= count {
+        let shard = Shard {
+            index: num(i)?,
+            count: num(n)?,
+        };
+        if !shard.is_valid() {
             return Err(format!("`{s}`: I/N needs N ≥ 1 and 0 ≤ I < N"));
         }
-        Ok(Shard { index, count })
+        Ok(shard)
     }
 
     /// A file name for this shard's own side file: `STEM.shard-I-of-N.EXT`.
